@@ -1,0 +1,153 @@
+"""The Result of a solve, its JSON form, and atomic file writing."""
+
+import dataclasses as dc
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+#: Statuses of a Result.
+FEASIBLE = "feasible"
+INFEASIBLE = "infeasible"
+FAILED = "failed"
+STATUSES = (FEASIBLE, INFEASIBLE, FAILED)
+
+
+@dc.dataclass
+class ObstacleResult:
+    """Per-obstacle outcome.
+
+    Attributes:
+        name: the obstacle's name.
+        mode: translate, rotate or fixed.
+        y: planning-phase overlap y_i = max_j |md_ij| (m), or for a rotate obstacle the rotation
+            (rad) that clears it to first order.
+        d: final displacement magnitude |d_i| (m for translate, rad for rotate).
+        displacement: [dx, dy] (m) for translate, [dtheta] (rad) for rotate, [] for fixed.
+        pose: displaced pose [x, y, theta] in the world.
+        direction: unit push direction [x, y] found by the planning phase (translate) or the sign
+            of the rotation ([+-1]) (empty when untouched).
+        d_sampling: |d_i| after the sampling refinement, before the polish.
+        profile: the planning-phase overlap along the path, [[s, md], ...], s the path parameter
+            (state index, fractional between states) and md <= 0 the signed distance (m); only
+            samples where the robot touches this obstacle.
+    """
+
+    name: str
+    mode: str
+    y: float = 0.0
+    d: float = 0.0
+    displacement: list[float] = dc.field(default_factory=list)
+    pose: list[float] = dc.field(default_factory=list)
+    direction: list[float] = dc.field(default_factory=list)
+    d_sampling: float = 0.0
+    profile: list[list[float]] = dc.field(default_factory=list)
+
+
+@dc.dataclass
+class Timings:
+    planning_s: float = 0.0
+    refinement_s: float = 0.0
+    polish_s: float = 0.0
+    verify_s: float = 0.0
+    total_s: float = 0.0
+    steps: int = 0
+    step_median_ms: float = 0.0
+    step_max_ms: float = 0.0
+
+
+@dc.dataclass
+class Result:
+    """Everything one solve produced; saved as ``result.json``."""
+
+    status: str = FAILED
+    feasible: bool = False
+    message: str = ""
+    sum_y: float = 0.0
+    sum_d: float = 0.0
+    sum_d_sampling: float = 0.0
+    moved: int = 0
+    touched: int = 0
+    reached_goal: bool = False
+    trajectory: list[list[float]] = dc.field(default_factory=list)
+    times: list[float] = dc.field(default_factory=list)
+    controls: list[list[float]] = dc.field(default_factory=list)
+    obstacles: list[ObstacleResult] = dc.field(default_factory=list)
+    violations: list[dict] = dc.field(default_factory=list)
+    timings: Timings = dc.field(default_factory=Timings)
+    solver: dict = dc.field(default_factory=dict)
+    steps: list[dict] = dc.field(default_factory=list)
+    refinement: dict = dc.field(default_factory=dict)
+    scene: dict = dc.field(default_factory=dict)
+    seed: int = 0
+    version: str = ""
+
+    def displacements(self) -> dict[str, list[float]]:
+        """Obstacle name -> displacement, as the verifier takes them."""
+        return {o.name: list(o.displacement) for o in self.obstacles if o.displacement}
+
+    def to_dict(self) -> dict[str, Any]:
+        return _clean(dc.asdict(self))
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1, allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Result":
+        data = dict(data)
+        known = {f.name for f in dc.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown Result fields: {sorted(unknown)}")
+        data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
+        data["timings"] = Timings(**data.get("timings", {}))
+        return cls(**data)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result as JSON atomically (temporary file, then rename)."""
+        return write_atomic(path, self.to_json() + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Result":
+        with open(path, encoding="utf-8") as f:
+            return cls.from_dict(json.load(f))
+
+
+def _clean(value):
+    """JSON-safe copy: non-finite floats become None (inf) so that the file stays strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return _clean(value.item())
+    return value
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename, so a
+    reader never sees a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

@@ -1,0 +1,548 @@
+"""The Drake world of a scene: a MultibodyPlant + SceneGraph and the geometry queries on it.
+
+The planar problem lives in 3-D: every shape is a prism symmetric about the plane z = 0, and a
+disc is a ``Sphere`` centred in that plane (exact in the plane, and sphere pairs are the cheapest
+and most accurate in SceneGraph). A prism's height is ``PRISM_HEIGHT_FACTOR`` times its in-plane
+diameter. Two shapes can penetrate in the plane by at most half the sum of their in-plane
+diameters, while their overlap along z is half the sum of their heights, which this factor keeps
+strictly larger: so the minimum-translation (penetration) direction always lies in the plane.
+Heights are kept no larger than that because FCL bounds a rotating shape by its bounding sphere
+in the broad phase.
+
+Joints make every displacement part of the plant's q:
+- the robot (and, for the planner, ``robot_copies`` copies of it) on a ``PlanarJoint`` (x, y,
+  theta);
+- a ``translate`` obstacle on two prismatic joints (dx, dy) at its original pose;
+- a ``rotate`` obstacle on a revolute joint about z at its pose origin (dtheta);
+- ``fixed`` obstacles and the four workspace walls welded to the world.
+
+All geometry queries of the project (the planner's overlap penalty, the refinement's collision
+checks and the verifier) are SceneGraph signed-distance queries on a World.
+"""
+
+import dataclasses as dc
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.geometry import (
+    Box as DrakeBox,
+)
+from pydrake.geometry import (
+    Capsule,
+    CollisionFilterDeclaration,
+    Convex,
+    GeometryId,
+    GeometrySet,
+    ProximityProperties,
+    Rgba,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.geometry import (
+    Cylinder as DrakeCylinder,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import (
+    PlanarJoint,
+    PrismaticJoint,
+    RevoluteJoint,
+    SpatialInertia,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError, Shape
+
+#: Prism height as a multiple of the shape's in-plane diameter (see the module docstring).
+PRISM_HEIGHT_FACTOR = 1.25
+#: Thickness of the workspace walls as a multiple of the largest shape diameter in the scene.
+WALL_THICKNESS_FACTOR = 2.0
+#: Height of the illustration prisms, in meters (drawing only).
+ILLUSTRATION_HEIGHT = 0.05
+#: Tolerance of the start/goal check against fixed geometry, in meters: FCL's penetration depth for
+#: touching convex shapes is accurate to about 1e-9 m; a robot placed exactly against a wall counts
+#: as clear.
+CONTACT_TOL = 1e-7
+
+ROBOT_RGBA = Rgba(0.95, 0.55, 0.1, 1.0)
+MOVABLE_RGBA = Rgba(0.6, 0.6, 0.6, 0.8)
+FIXED_RGBA = Rgba(0.2, 0.2, 0.25, 1.0)
+WALL_RGBA = Rgba(0.35, 0.35, 0.4, 1.0)
+
+# Kinds of geometry owner.
+ROBOT = "robot"
+OBSTACLE = "obstacle"
+FIXED = "fixed"
+WALL = "wall"
+GHOST = "ghost"
+
+
+def shape_pose(shape: Shape) -> RigidTransform:
+    """Pose of a shape in its body frame (from the shape's offset x, y, theta)."""
+    x, y, th = shape.offset
+    return RigidTransform(RotationMatrix.MakeZRotation(th), [x, y, 0.0])
+
+
+def shape_vertices(shape: Shape) -> np.ndarray:
+    """In-plane vertices (n x 2) of a Box or Polygon in the shape frame (before the offset)."""
+    if isinstance(shape, Box):
+        a, b = shape.size[0] / 2, shape.size[1] / 2
+        return np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
+    if isinstance(shape, Polygon):
+        return np.asarray(shape.vertices, float)
+    raise TypeError(f"{type(shape).__name__} has no vertices")
+
+
+def shape_diameter(shape: Shape) -> float:
+    """In-plane diameter of a shape (largest distance between two of its points), in meters."""
+    if isinstance(shape, Disc):
+        return 2.0 * shape.radius
+    v = shape_vertices(shape)
+    diff = v[:, None, :] - v[None, :, :]
+    return float(np.sqrt((diff**2).sum(-1)).max())
+
+
+def shape_extent(shape: Shape) -> float:
+    """Largest distance from the body origin to a point of the shape (offset included)."""
+    x, y, th = shape.offset
+    if isinstance(shape, Disc):
+        return math.hypot(x, y) + shape.radius
+    c, s = math.cos(th), math.sin(th)
+    v = shape_vertices(shape) @ np.array([[c, s], [-s, c]]) + [x, y]
+    return float(np.sqrt((v**2).sum(1)).max())
+
+
+def geometry_extent(shapes: Sequence[Shape]) -> float:
+    """Radius of the smallest origin-centred disc holding every shape of a body."""
+    return max(shape_extent(s) for s in shapes)
+
+
+def drake_shape(shape: Shape, *, label: str, height: float | None = None):
+    """The Drake proximity shape of a scene shape (a prism symmetric about z = 0)."""
+    if isinstance(shape, Disc):
+        if height is not None:
+            return DrakeCylinder(shape.radius, height)
+        return Sphere(shape.radius)
+    h = height if height is not None else PRISM_HEIGHT_FACTOR * shape_diameter(shape)
+    if isinstance(shape, Box):
+        return DrakeBox(shape.size[0], shape.size[1], h)
+    v = shape_vertices(shape)
+    pts = np.vstack([np.hstack([v, np.full((len(v), 1), -h / 2)]),
+                     np.hstack([v, np.full((len(v), 1), h / 2)])]).T
+    return Convex(pts, label)
+
+
+@dc.dataclass(frozen=True)
+class GeometryOwner:
+    """What a SceneGraph geometry belongs to.
+
+    Attributes:
+        kind: ROBOT, OBSTACLE (a movable obstacle), FIXED (a fixed obstacle) or WALL.
+        index: robot copy, index into ``scene.obstacles``, or wall number (0..3: -x, +x, -y, +y).
+        shape: index of the shape within its owner's geometry list.
+    """
+
+    kind: str
+    index: int
+    shape: int
+
+
+@dc.dataclass
+class Contact:
+    """One pair of geometries within the query distance.
+
+    ``a`` and ``b`` are ordered so that ``a`` is the robot when one of them is, else the lower
+    obstacle index. ``normal`` is the unit vector (x, y) along which moving ``b`` away from ``a``
+    increases their distance fastest; ``p_a`` and ``p_b`` are the witness points in the world (x,
+    y). ``distance`` is negative for a penetration.
+    """
+
+    a: GeometryOwner
+    b: GeometryOwner
+    distance: float
+    normal: np.ndarray
+    p_a: np.ndarray
+    p_b: np.ndarray
+
+
+_KIND_ORDER = {ROBOT: 0, OBSTACLE: 1, FIXED: 2, WALL: 3, GHOST: 4}
+
+
+class World:
+    """A Drake Diagram (MultibodyPlant + SceneGraph) holding a scene.
+
+    Args:
+        scene: the validated scene.
+        robot_copies: number of robot bodies (the planner places one per horizon knot); 0 builds a
+            world of obstacles only.
+        obstacle_pairs: report obstacle-obstacle and obstacle-fixed pairs (needed to check
+            Definition 1 condition 2; the planner needs only robot pairs).
+        robot_fixed_pairs: report robot-fixed and robot-wall pairs.
+        ghosts: robot poses (n x 3) at which the robot's shapes are welded to the world as
+            GHOST geometry (the refinement's fixed copy of the executed path).
+        ghost_capsules: when the robot is a single centred disc, weld one capsule per segment
+            between consecutive ghost poses instead (the exact swept area of the disc).
+        builder: add the plant to this builder instead of building a Diagram here (the caller
+            then builds it and calls ``attach_context``).
+    """
+
+    def __init__(self, scene: Scene, *, robot_copies: int = 1, obstacle_pairs: bool = True,
+                 robot_fixed_pairs: bool = True, ghosts: np.ndarray | None = None,
+                 ghost_capsules: bool = False, builder: DiagramBuilder | None = None):
+        self.scene = scene
+        own_builder = builder is None
+        self.builder = builder if builder is not None else DiagramBuilder()
+        self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(self.builder, time_step=0.0)
+        plant: MultibodyPlant = self.plant
+        self.source_id = plant.get_source_id()
+        self.owners: dict[GeometryId, GeometryOwner] = {}
+        self._ids: dict[tuple[str, int], list[GeometryId]] = {}
+        inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
+        world_body = plant.world_body()
+
+        diameters = [shape_diameter(s) for s in scene.robot.geometry]
+        for ob in scene.obstacles:
+            diameters += [shape_diameter(s) for s in ob.geometry]
+        self.max_diameter = max(diameters) if diameters else 1.0
+
+        # Robot copies on planar joints.
+        self.robot_copies = robot_copies
+        self._robot_joints: list[PlanarJoint] = []
+        for k in range(robot_copies):
+            body = plant.AddRigidBody(f"robot_{k}", inertia)
+            joint = plant.AddJoint(PlanarJoint(f"robot_{k}_planar", world_body.body_frame(),
+                                               body.body_frame()))
+            self._robot_joints.append(joint)
+            self._register(body, scene.robot.geometry, ROBOT, k, ROBOT_RGBA,
+                           illustrate=(k == 0))
+
+        # Obstacles.
+        self._obstacle_joints: dict[int, list] = {}
+        self._obstacle_bodies: dict[int, object] = {}
+        for i, ob in enumerate(scene.obstacles):
+            X_WO = RigidTransform(RotationMatrix.MakeZRotation(ob.pose[2]),
+                                  [ob.pose[0], ob.pose[1], 0.0])
+            if ob.mode == "fixed":
+                self._register(world_body, ob.geometry, FIXED, i, FIXED_RGBA, X_BO=X_WO,
+                               name=ob.name)
+                continue
+            body = plant.AddRigidBody(f"obstacle_{ob.name}", inertia)
+            frame = plant.AddFrame(_fixed_offset_frame(f"origin_{ob.name}", world_body, X_WO))
+            if ob.mode == "translate":
+                mid = plant.AddRigidBody(f"obstacle_{ob.name}_x", inertia)
+                # Displacements are world-frame translations: the axes are the world x and y
+                # axes expressed in the obstacle's (possibly rotated) original frame.
+                jx = plant.AddJoint(PrismaticJoint(f"{ob.name}_dx", frame, mid.body_frame(),
+                                                   _world_axis_in(X_WO, 0)))
+                jy = plant.AddJoint(PrismaticJoint(f"{ob.name}_dy", mid.body_frame(),
+                                                   body.body_frame(), _world_axis_in(X_WO, 1)))
+                self._obstacle_joints[i] = [jx, jy]
+            else:
+                jr = plant.AddJoint(RevoluteJoint(f"{ob.name}_dtheta", frame, body.body_frame(),
+                                                  [0.0, 0.0, 1.0]))
+                self._obstacle_joints[i] = [jr]
+            self._obstacle_bodies[i] = body
+            self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
+
+        # Workspace walls.
+        xmin, xmax, ymin, ymax = scene.workspace
+        t = WALL_THICKNESS_FACTOR * max(self.max_diameter, 0.1)
+        w, h = xmax - xmin, ymax - ymin
+        walls = [  # centre x, centre y, size x, size y
+            (xmin - t / 2, (ymin + ymax) / 2, t, h + 2 * t),
+            (xmax + t / 2, (ymin + ymax) / 2, t, h + 2 * t),
+            ((xmin + xmax) / 2, ymin - t / 2, w + 2 * t, t),
+            ((xmin + xmax) / 2, ymax + t / 2, w + 2 * t, t),
+        ]
+        self.walls = walls
+        for j, (cx, cy, sx, sy) in enumerate(walls):
+            shape = Box(size=[sx, sy], offset=[cx, cy, 0.0])
+            self._register(world_body, [shape], WALL, j, WALL_RGBA,
+                           height=PRISM_HEIGHT_FACTOR * 2 * max(self.max_diameter, t))
+
+        # Ghosts: the robot's shapes welded along a path, or, for a robot that is one disc
+        # centred at its origin, the exact swept shape of each straight segment (a capsule
+        # lying in the plane).
+        ghosts = np.zeros((0, 3)) if ghosts is None else np.asarray(ghosts, float)
+        self.num_ghosts = len(ghosts)
+        radius = centred_disc_radius(scene.robot.geometry)
+        if ghost_capsules and radius is not None:
+            for g in range(len(ghosts) - 1):
+                self._register_capsule(world_body, ghosts[g, :2], ghosts[g + 1, :2], radius, g)
+        else:
+            for g, pose in enumerate(ghosts):
+                X_WR = RigidTransform(RotationMatrix.MakeZRotation(pose[2]),
+                                      [pose[0], pose[1], 0.0])
+                self._register(world_body, scene.robot.geometry, GHOST, g, ROBOT_RGBA,
+                               X_BO=X_WR, illustrate=False)
+
+        plant.Finalize()
+        self._filter_pairs(obstacle_pairs=obstacle_pairs, robot_fixed_pairs=robot_fixed_pairs)
+
+        # Index maps into q.
+        self._robot_q = np.array([[j.position_start() + m for m in range(3)]
+                                  for j in self._robot_joints], dtype=int).reshape(-1, 3)
+        self._obstacle_q = {i: [j.position_start() for j in js]
+                            for i, js in self._obstacle_joints.items()}
+        self.nq = plant.num_positions()
+        self.q = np.zeros(self.nq)
+
+        self.diagram: Diagram | None = None
+        if own_builder:
+            diagram = self.builder.Build()
+            self.attach_context(diagram, diagram.CreateDefaultContext())
+
+    def attach_context(self, diagram: Diagram, context) -> None:
+        """Use ``context`` (a root context of ``diagram``, which holds this world's plant) for
+        all queries. Called by the constructor unless a ``builder`` was passed in."""
+        self.diagram = diagram
+        self.context = context
+        self.plant_context = self.plant.GetMyContextFromRoot(context)
+        self.sg_context = self.scene_graph.GetMyContextFromRoot(context)
+        self.query_object = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        self._push()
+
+    # --------------------------------------------------------------------------------------------
+    # Construction helpers
+    # --------------------------------------------------------------------------------------------
+    def _register(self, body, shapes, kind, index, rgba, *, X_BO=None, name=None, height=None,
+                  illustrate=True):
+        ids = self._ids.setdefault((kind, index), [])
+        for j, shape in enumerate(shapes):
+            X_BG = shape_pose(shape)
+            if X_BO is not None:
+                X_BG = X_BO @ X_BG
+            label = f"{kind}_{name if name is not None else index}_{j}"
+            props = ProximityProperties()
+            gid = self.plant.RegisterCollisionGeometry(
+                body, X_BG, drake_shape(shape, label=label, height=height), label, props)
+            self.owners[gid] = GeometryOwner(kind, index, j)
+            ids.append(gid)
+            if illustrate:
+                vis = drake_shape(shape, label=label + "_vis", height=ILLUSTRATION_HEIGHT)
+                self.plant.RegisterVisualGeometry(body, X_BG, vis, label + "_vis",
+                                                 np.array([rgba.r(), rgba.g(), rgba.b(), rgba.a()]))
+
+    def _register_capsule(self, body, p0, p1, radius: float, index: int) -> None:
+        d = np.asarray(p1) - np.asarray(p0)
+        length = float(np.hypot(d[0], d[1]))
+        mid = [(p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2, 0.0]
+        label = f"ghost_{index}"
+        if length < 1e-9:
+            shape, X = Sphere(radius), RigidTransform(mid)
+        else:
+            # The capsule's axis is its z axis: turn it into the segment's direction.
+            yaw = math.atan2(d[1], d[0])
+            R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeYRotation(math.pi / 2)
+            shape, X = Capsule(radius, length), RigidTransform(R, mid)
+        gid = self.plant.RegisterCollisionGeometry(body, X, shape, label, ProximityProperties())
+        self.owners[gid] = GeometryOwner(GHOST, index, 0)
+        self._ids.setdefault((GHOST, index), []).append(gid)
+
+    def _filter_pairs(self, *, obstacle_pairs: bool, robot_fixed_pairs: bool) -> None:
+        manager = self.scene_graph.collision_filter_manager()
+        robot_ids = [g for (k, _), ids in self._ids.items() if k == ROBOT for g in ids]
+        obstacle_ids = [g for (k, _), ids in self._ids.items() if k == OBSTACLE for g in ids]
+        static_ids = [g for (k, _), ids in self._ids.items() if k in (FIXED, WALL) for g in ids]
+        if robot_ids:
+            manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(robot_ids)))
+        if not obstacle_pairs:
+            manager.Apply(CollisionFilterDeclaration().ExcludeWithin(
+                GeometrySet(obstacle_ids + static_ids)))
+        if not robot_fixed_pairs and robot_ids and static_ids:
+            manager.Apply(CollisionFilterDeclaration().ExcludeBetween(
+                GeometrySet(robot_ids), GeometrySet(static_ids)))
+
+    # --------------------------------------------------------------------------------------------
+    # State
+    # --------------------------------------------------------------------------------------------
+    def _push(self) -> None:
+        self.plant.SetPositions(self.plant_context, self.q)
+
+    def robot_q_indices(self) -> np.ndarray:
+        """(robot_copies x 3) indices of each copy's (x, y, theta) in q."""
+        return self._robot_q
+
+    def obstacle_q_indices(self, index: int) -> list[int]:
+        """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate)."""
+        return self._obstacle_q[index]
+
+    def geometry_ids(self, kind: str, index: int) -> list[GeometryId]:
+        return list(self._ids.get((kind, index), []))
+
+    def set_robot_pose(self, pose: Sequence[float], *, copy: int = 0) -> None:
+        """Place robot copy ``copy`` at (x, y, theta)."""
+        self.q[self._robot_q[copy]] = pose
+        self._push()
+
+    def set_robot_poses(self, poses: np.ndarray) -> None:
+        """Place every robot copy: ``poses`` is (robot_copies x 3)."""
+        self.q[self._robot_q] = poses
+        self._push()
+
+    def set_displacement(self, index: int, d: Sequence[float] | float) -> None:
+        """Displace obstacle ``index``: (dx, dy) in meters for translate, an angle for rotate."""
+        idx = self._obstacle_q[index]
+        self.q[idx] = np.atleast_1d(np.asarray(d, float))[: len(idx)]
+        self._push()
+
+    def set_displacements(self, displacements: dict[int, Sequence[float] | float]) -> None:
+        """Displace several obstacles at once (missing ones keep their displacement)."""
+        for i, d in displacements.items():
+            idx = self._obstacle_q[i]
+            self.q[idx] = np.atleast_1d(np.asarray(d, float))[: len(idx)]
+        self._push()
+
+    def reset_displacements(self) -> None:
+        for idx in self._obstacle_q.values():
+            self.q[idx] = 0.0
+        self._push()
+
+    def set_q(self, q: np.ndarray) -> None:
+        self.q[:] = q
+        self._push()
+
+    # --------------------------------------------------------------------------------------------
+    # Queries
+    # --------------------------------------------------------------------------------------------
+    def signed_distances(self, max_distance: float = 0.0) -> list[Contact]:
+        """Every unfiltered pair of geometries closer than ``max_distance`` (penetrations too).
+
+        Pairs between two welded geometries (fixed obstacles, walls) are never reported.
+        """
+        results = self.query_object.ComputeSignedDistancePairwiseClosestPoints(max_distance)
+        inspector = self.query_object.inspector()
+        out = []
+        for r in results:
+            oa, ob = self.owners[r.id_A], self.owners[r.id_B]
+            X_WA = self.query_object.GetPoseInWorld(r.id_A)
+            X_WB = self.query_object.GetPoseInWorld(r.id_B)
+            p_a = (X_WA @ r.p_ACa)[:2]
+            p_b = (X_WB @ r.p_BCb)[:2]
+            n = -np.asarray(r.nhat_BA_W)[:2]  # from A towards B: pushes B away from A
+            if (_KIND_ORDER[oa.kind], oa.index) > (_KIND_ORDER[ob.kind], ob.index):
+                oa, ob, p_a, p_b, n = ob, oa, p_b, p_a, -n
+            norm = float(np.hypot(n[0], n[1]))
+            if norm > 0:
+                n = n / norm
+            out.append(Contact(oa, ob, float(r.distance), n, p_a, p_b))
+        del inspector
+        return out
+
+    def pair_distances(self, max_distance: float = 0.0) -> list[tuple]:
+        """(owner a, owner b, distance) for every unfiltered pair closer than ``max_distance``,
+        ordered as in ``signed_distances``; no witness points (cheaper)."""
+        owners = self.owners
+        out = []
+        for r in self.query_object.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+            oa, ob = owners[r.id_A], owners[r.id_B]
+            if (_KIND_ORDER[oa.kind], oa.index) > (_KIND_ORDER[ob.kind], ob.index):
+                oa, ob = ob, oa
+            out.append((oa, ob, r.distance))
+        return out
+
+    def robot_contacts(self, max_distance: float = 0.0) -> list[Contact]:
+        """Pairs (robot, anything) closer than ``max_distance``."""
+        return [c for c in self.signed_distances(max_distance) if c.a.kind == ROBOT]
+
+    def obstacle_contacts(self, max_distance: float = 0.0) -> list[Contact]:
+        """Pairs between obstacles, fixed geometry and walls (no robot) closer than max_distance."""
+        return [c for c in self.signed_distances(max_distance) if c.a.kind != ROBOT]
+
+    def robot_pose_in_world(self, copy: int = 0) -> np.ndarray:
+        return self.q[self._robot_q[copy]].copy()
+
+    def obstacle_pose(self, index: int, displacement=None) -> np.ndarray:
+        """World pose (x, y, theta) of obstacle ``index`` under ``displacement`` (default: the
+        current one)."""
+        ob = self.scene.obstacles[index]
+        if ob.mode == "fixed":
+            return np.asarray(ob.pose, float)
+        d = self.q[self._obstacle_q[index]] if displacement is None else np.atleast_1d(
+            np.asarray(displacement, float))
+        return displaced_pose(ob, d)
+
+
+def centred_disc_radius(shapes: Sequence[Shape]) -> float | None:
+    """The radius when a body is discs centred at its origin (their union is the largest), else
+    None."""
+    if all(isinstance(s, Disc) and s.offset[0] == 0 and s.offset[1] == 0 for s in shapes):
+        return max(s.radius for s in shapes)
+    return None
+
+
+def displaced_pose(ob: Obstacle, d) -> np.ndarray:
+    """World pose (x, y, theta) of an obstacle displaced by ``d`` ((dx, dy) or dtheta)."""
+    d = np.atleast_1d(np.asarray(d, float))
+    x, y, th = ob.pose
+    if ob.mode == "translate":
+        return np.array([x + d[0], y + d[1], th])
+    if ob.mode == "rotate":
+        return np.array([x, y, th + d[0]])
+    return np.array([x, y, th])
+
+
+def _fixed_offset_frame(name, body, X_BF):
+    from pydrake.multibody.tree import FixedOffsetFrame
+
+    return FixedOffsetFrame(name, body.body_frame(), X_BF)
+
+
+def _world_axis_in(X_WO: RigidTransform, axis: int) -> list[float]:
+    """World axis ``axis`` (0: x, 1: y) expressed in the frame of ``X_WO``."""
+    e = np.zeros(3)
+    e[axis] = 1.0
+    return list(X_WO.rotation().inverse().multiply(e))
+
+
+def check_scene_geometry(scene: Scene, *, source: str = "<scene>") -> None:
+    """Check start and goal against fixed geometry and walls; obstacles inside the workspace.
+
+    Raises:
+        SceneError: the robot at the start or goal overlaps fixed geometry or leaves the
+            workspace, or an obstacle starts outside the workspace.
+    """
+    if not scene.robot.geometry:
+        return
+    world = World(scene, robot_copies=1, obstacle_pairs=True, robot_fixed_pairs=True)
+    for key in ("start", "goal"):
+        world.set_robot_pose(getattr(scene, key))
+        for c in world.robot_contacts(0.0):
+            if c.b.kind in (FIXED, WALL) and c.distance < -CONTACT_TOL:
+                what = (f"fixed obstacle {scene.obstacles[c.b.index].name!r}"
+                        if c.b.kind == FIXED else "the workspace boundary")
+                raise SceneError(f"the robot there overlaps {what} by {-c.distance:.4g} m",
+                                 source=source, field=key)
+    xmin, xmax, ymin, ymax = scene.workspace
+    for i, ob in enumerate(scene.obstacles):
+        if ob.mode == "fixed":
+            continue
+        x, y = ob.pose[0], ob.pose[1]
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise SceneError(f"obstacle {ob.name!r} lies outside the workspace {scene.workspace}",
+                             source=source, field=f"obstacles[{i}].pose")
+    for c in world.obstacle_contacts(0.0):
+        if c.b.kind == WALL and c.a.kind == OBSTACLE and c.distance < -CONTACT_TOL:
+            raise SceneError(
+                f"obstacle {scene.obstacles[c.a.index].name!r} extends {-c.distance:.4g} m "
+                "outside the workspace", source=source, field=f"obstacles[{c.a.index}].pose")
+
+
+__all__ = [
+    "FIXED",
+    "GHOST",
+    "OBSTACLE",
+    "ROBOT",
+    "WALL",
+    "Contact",
+    "GeometryOwner",
+    "SceneGraph",
+    "World",
+    "check_scene_geometry",
+    "displaced_pose",
+    "drake_shape",
+    "geometry_extent",
+    "shape_diameter",
+    "shape_vertices",
+]

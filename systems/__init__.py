@@ -1,0 +1,29 @@
+"""Robot dynamics models as scalar-convertible Drake LeafSystems."""
+
+from .robots import (
+    MODEL_NAMES,
+    BodyVelocityRobot,
+    BodyVelocityRobot_,
+    DctRobot,
+    DctRobot_,
+    PointRobot,
+    PointRobot_,
+    RobotParams,
+    discrete_step_expressions,
+    make_robot,
+    step,
+)
+
+__all__ = [
+    "MODEL_NAMES",
+    "BodyVelocityRobot",
+    "BodyVelocityRobot_",
+    "DctRobot",
+    "DctRobot_",
+    "PointRobot",
+    "PointRobot_",
+    "RobotParams",
+    "discrete_step_expressions",
+    "make_robot",
+    "step",
+]

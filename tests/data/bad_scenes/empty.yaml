@@ -1,0 +1,2 @@
+# field: -
+# defect: no document at all, only these comments

@@ -1,0 +1,3 @@
+# field: -
+# defect: the document is a number, not a mapping
+42

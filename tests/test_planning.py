@@ -1,0 +1,171 @@
+"""Tests of the planning phase: the overlap penalty's gradient and the receding-horizon loop."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+import mdmp_drake.planning as mut
+from mdmp_drake import scenes
+from mdmp_drake.overlap import OverlapPenalty
+from mdmp_drake.scene import load_scene_string
+from mdmp_drake.world import World
+
+#: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error
+#: ~h^2 and round-off ~1e-16/h, far below the tolerances.
+FD_STEP = 1e-6
+FD_RTOL = 1e-4
+#: Absolute tolerance relative to the largest gradient entry. FCL's GJK/EPA places the witness
+#: points of a penetrating Convex (polygon) pair to about 1e-4 of the contact's scale along the
+#: contact tangent, which moves the rotational gradient n . (z x r) by that much.
+FD_ATOL = 2e-4
+#: Overlap samples are 1 cm apart along a straight pass; the deepest sample misses the closest
+#: approach by at most 5 mm along the path, which changes the depth by s^2 / (2 (r + R)) < 1e-4 m
+#: for the cases below; the planner's feasibility tolerance adds ~1e-5 m.
+OVERLAP_ATOL = 5e-4
+
+
+def _scene(robot: str, obstacles: str, *, start="[-1.5, 0, 0]", goal="[1.5, 0, 0]",
+           model="dct", limits="", workspace="[-2, 2, -1, 1]", extra="") -> object:
+    text = f"""
+name: t
+robot:
+  model: {model}
+  geometry: {robot}
+  {limits}
+start: {start}
+goal: {goal}
+workspace: {workspace}
+obstacles:
+{obstacles}
+{extra}
+"""
+    return load_scene_string(text, check_geometry=False)
+
+
+ROBOTS = {
+    "disc": "[!Disc {radius: 0.2}]",
+    "two_shapes": "[!Disc {radius: 0.15}, !Box {size: [0.6, 0.15], offset: [0.25, 0.1, 0.4]}]",
+}
+OBSTACLES = {
+    "disc": "  - {name: o, pose: [0.1, 0.05, 0], geometry: [!Disc {radius: 0.3}]}",
+    "box": "  - {name: o, pose: [0.1, 0.05, 0.3], geometry: [!Box {size: [0.5, 0.3]}]}",
+    "polygon": ("  - {name: o, pose: [0.1, 0.05, 0.2], geometry: "
+                "[!Polygon {vertices: [[-0.3, -0.2], [0.3, -0.25], [0.2, 0.3], [-0.25, 0.2]]}]}"),
+}
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("obstacle", sorted(OBSTACLES))
+def test_overlap_gradient_matches_finite_differences(robot, obstacle):
+    scene = _scene(ROBOTS[robot], OBSTACLES[obstacle])
+    world = World(scene, robot_copies=3, obstacle_pairs=False, robot_fixed_pairs=False)
+    penalty = OverlapPenalty(scene, world)
+    poses = np.array([[0.0, 0.0, 0.1], [0.15, -0.1, -0.5], [-0.1, 0.2, 1.2]])
+    value, grad = penalty.value_and_gradient(poses)
+    assert value > 0, "the test poses must overlap the obstacle"
+    z = poses.reshape(-1)
+    fd = np.zeros_like(z)
+    for j in range(len(z)):
+        e = np.zeros_like(z)
+        e[j] = FD_STEP
+        fp = penalty.value_and_gradient((z + e).reshape(-1, 3))[0]
+        fm = penalty.value_and_gradient((z - e).reshape(-1, 3))[0]
+        fd[j] = (fp - fm) / (2 * FD_STEP)
+    np.testing.assert_allclose(grad, fd, rtol=FD_RTOL, atol=FD_ATOL * max(1.0, abs(fd).max()),
+                               err_msg=f"robot={robot} obstacle={obstacle}")
+
+
+def test_overlap_value_is_the_papers_md_squared():
+    # Disc robot r = 0.2 at the origin, disc obstacle R = 0.3 at 0.4: md = 0.4 - 0.5 = -0.1.
+    scene = _scene(ROBOTS["disc"],
+                   "  - {name: o, pose: [0.4, 0, 0], geometry: [!Disc {radius: 0.3}], M: 7.0}")
+    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False)
+    value, _ = OverlapPenalty(scene, world).value_and_gradient(np.zeros((1, 3)))
+    np.testing.assert_allclose(value, 7.0 * 0.1**2, rtol=1e-9)
+
+
+def test_free_space_reaches_goal_with_no_overlap():
+    scene = _scene(ROBOTS["disc"],
+                   "  - {name: far, pose: [0, 0.8, 0], geometry: [!Disc {radius: 0.1}]}")
+    p = mut.plan(scene)
+    assert p.reached_goal, p.message
+    assert p.sum_y == 0.0
+    assert p.touched == 0
+    assert np.hypot(*(p.trajectory[-1, :2] - np.array(scene.goal[:2]))) <= (
+        scene.planner.goal_tolerance)
+
+
+@pytest.mark.parametrize("e", [0.0, 0.15, -0.3])
+def test_straight_pass_overlap_is_r_plus_R_minus_offset(e):
+    # Control limits force the dct robot straight ahead (C = T = 0, D >= 0), through a disc.
+    r, R = 0.2, 0.3
+    scene = _scene(
+        f"[!Disc {{radius: {r}}}]",
+        f"  - {{name: o, pose: [0, {e}, 0], geometry: [!Disc {{radius: {R}}}]}}",
+        limits="limits: {lower: [0, 0, 0], upper: [0.1, 0, 0]}")
+    p = mut.plan(scene)
+    assert p.reached_goal, p.message
+    assert set(p.overlaps) == {0}
+    np.testing.assert_allclose(p.overlaps[0].y, r + R - abs(e), atol=OVERLAP_ATOL)
+    # The push direction is perpendicular to the line, away from it.
+    if e != 0:
+        np.testing.assert_allclose(p.overlaps[0].direction, [0, np.sign(e)], atol=1e-3)
+
+
+def test_body_velocity_l_shaped_robot_reaches_goal():
+    scene = _scene(
+        "[!Box {size: [0.6, 0.15]}, !Box {size: [0.15, 0.4], offset: [-0.225, 0.125, 0]}]",
+        "  - {name: o, pose: [0, 0.0, 0], geometry: [!Disc {radius: 0.25}]}",
+        model="body_velocity", workspace="[-2.2, 2.2, -1.2, 1.2]")
+    p = mut.plan(scene)
+    assert p.reached_goal, p.message
+    assert p.controls.shape == (len(p.trajectory) - 1, 3)
+
+
+def test_step_cap_is_an_explicit_failure():
+    scene = _scene(ROBOTS["disc"], "  []",
+                   extra="planner: {max_steps: 5}")
+    p = mut.plan(scene)
+    assert not p.reached_goal
+    assert p.status == "step_cap"
+    assert "max_steps=5" in p.message
+    assert len(p.trajectory) == 6
+
+
+def test_unreachable_goal_stalls_with_a_cause():
+    # A fixed wall closes the corridor: no displacement can free it.
+    scene = _scene(
+        ROBOTS["disc"],
+        "  - {name: wall, mode: fixed, pose: [0, 0, 0], geometry: [!Box {size: [0.2, 2.0]}]}\n"
+        "  - {name: o, pose: [-0.6, 0.5, 0], geometry: [!Disc {radius: 0.1}]}",
+        extra="planner: {max_steps: 300}")
+    p = mut.plan(scene, options=mut.PlanningOptions(stall_window=10))
+    assert not p.reached_goal
+    assert p.status in ("stalled", "step_cap")
+    assert p.message
+
+
+def test_higher_overlap_weight_gives_smaller_sum_y():
+    base = scenes.load("two_side_by_side")
+    low = dc.replace(base, weights=dc.replace(base.weights, M_i=10.0))
+    high = dc.replace(base, weights=dc.replace(base.weights, M_i=1000.0))
+    p_low, p_high = mut.plan(low), mut.plan(high)
+    assert p_low.reached_goal and p_high.reached_goal
+    assert p_high.sum_y < p_low.sum_y, (p_low.sum_y, p_high.sum_y)
+
+
+def test_program_is_reusable_and_exposes_the_mathematical_program():
+    scene = _scene(ROBOTS["disc"],
+                   "  - {name: o, pose: [0, 0, 0], geometry: [!Disc {radius: 0.3}]}")
+    rhp = mut.RecedingHorizonProgram(scene)
+    assert rhp.X.shape == (scene.planner.horizon + 1, 3)
+    assert rhp.U.shape == (scene.planner.horizon, 3)
+    # A user constraint: keep every knot at y >= 0.05.
+    rhp.prog.AddBoundingBoxConstraint(0.05, np.inf, rhp.X[1:, 1])
+    x0 = np.array(scene.start, float)
+    rhp.set_initial_state(x0)
+    res = rhp.solve(rhp.cold_guess(x0), "snopt", cold=True)
+    ok, status, _ = rhp.usable(res, "snopt")
+    assert ok, status
+    assert np.all(res.GetSolution(rhp.X)[1:, 1] >= 0.05 - mut.FEASIBILITY_TOL)

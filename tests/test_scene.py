@@ -1,0 +1,530 @@
+"""Tests for ``mdmp_drake.scene``: the schema, the YAML round trip, and every validation rule."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+import mdmp_drake.scene as mut
+
+# A billion-laughs document must be refused in well under this many seconds: the node count stops
+# at MAX_YAML_NODES (about 0.1 s of work), while expanding the document would never finish.
+BOMB_SECONDS = 2.0
+
+# A valid scene using every shape tag and every obstacle mode; each test below breaks one thing.
+BASE = """\
+name: base
+robot:
+  model: dct
+  geometry:
+    - !Disc {radius: 0.2}
+  limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}
+  time_step: 0.1
+start: [-1.5, 0.0, 0.0]
+goal: [1.5, 0.0, 0.0]
+workspace: [-2.0, 2.0, -1.0, 1.0]
+obstacles:
+  - name: crate
+    mode: translate
+    pose: [0.0, 0.5, 0.0]
+    geometry:
+      - !Disc {radius: 0.25}
+    weight: 1.0
+  - name: table
+    mode: rotate
+    pose: [0.0, -0.5, 0.3]
+    geometry:
+      - !Box {size: [0.6, 0.3], offset: [0.05, 0.0, 0.1]}
+  - name: wedge
+    mode: translate
+    pose: [0.8, 0.0, 0.0]
+    geometry:
+      - !Polygon {vertices: [[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]}
+  - name: pillar
+    mode: fixed
+    pose: [-0.8, -0.6, 0.0]
+    geometry:
+      - !Box {size: [0.2, 0.2]}
+"""
+
+
+def edit(old: str, new: str, text: str = BASE) -> str:
+    """``text`` with its single occurrence of ``old`` replaced by ``new``."""
+    assert text.count(old) == 1, old
+    return text.replace(old, new)
+
+
+def load_error(text: str, **kwargs) -> mut.SceneError:
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene_string(text, source="case.yaml", **kwargs)
+    return info.value
+
+
+def billion_laughs(levels: int = 9, width: int = 9) -> str:
+    lines = ["l0: &l0 [" + ", ".join(["lol"] * width) + "]"]
+    for k in range(1, levels + 1):
+        lines.append(f"l{k}: &l{k} [" + ", ".join([f"*l{k - 1}"] * width) + "]")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------------------------
+# Round trip and defaults
+# ------------------------------------------------------------------------------------------------
+
+
+def test_base_loads():
+    scene = mut.load_scene_string(BASE)
+    assert [o.name for o in scene.obstacles] == ["crate", "table", "wedge", "pillar"]
+    assert [o.mode for o in scene.obstacles] == ["translate", "rotate", "translate", "fixed"]
+    assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
+    assert scene.obstacles[1].geometry == [mut.Box(size=[0.6, 0.3], offset=[0.05, 0.0, 0.1])]
+    assert scene.obstacles[2].geometry == [mut.Polygon(vertices=[[0, 0], [0.3, 0], [0, 0.3]])]
+    assert [o.name for o in scene.movable()] == ["crate", "table", "wedge"]
+
+
+ROUND_TRIP_SCENES = {
+    "base": mut.load_scene_string(BASE),
+    "defaults": mut.Scene(robot=mut.Robot(geometry=[mut.Disc(radius=0.1)])),
+    "everything": mut.Scene(
+        name="everything",
+        robot=mut.Robot(model="body_velocity",
+                        geometry=[mut.Box(size=[0.6, 0.2]),
+                                  mut.Box(size=[0.2, 0.4], offset=[0.2, 0.3, 0.0]),
+                                  mut.Disc(radius=0.05, offset=[-0.3, 0.0, 1.0]),
+                                  mut.Polygon(vertices=[[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]],
+                                              offset=[0.0, -0.3, -0.5])],
+                        limits=mut.Limits(lower=[-1.0, -0.5, -2.0], upper=[1.0, 0.5, 2.0]),
+                        time_step=0.05),
+        start=[-2.5, -1.0, 0.5], goal=[2.5, 1.0, -3.0], workspace=[-3.0, 3.0, -2.0, 2.0],
+        obstacles=[
+            mut.Obstacle(name="bar", mode="rotate", pose=[0.0, 0.0, math.pi / 2],
+                         geometry=[mut.Box(size=[0.9, 0.1])], weight=2.5, M=50.0),
+            mut.Obstacle(name="wall", mode="fixed", pose=[1.0, -1.5, 0.1],
+                         geometry=[mut.Box(size=[0.5, 0.2]), mut.Disc(radius=0.1)]),
+            mut.Obstacle(name="hex", pose=[-1.0, 1.0, -0.7], weight=0.1,
+                         geometry=[mut.Polygon(vertices=[[math.cos(a), math.sin(a)] for a in
+                                                         np.linspace(0, 2 * math.pi, 6,
+                                                                     endpoint=False)])]),
+        ],
+        weights=mut.Weights(M_u=[1.0, 2.0, 3.0], M_x=[0.1, 0.0, 0.0], M_i=10.0, M_g=[1, 1, 0]),
+        planner=mut.Planner(horizon=5, max_steps=10, goal_tolerance=0.1, goal_angle_tolerance=4.0,
+                            solver="ipopt"),
+        refinement=mut.Refinement(delta=0.05, samples=4, max_increments=3, seed=11, polish=False),
+    ),
+    "point": mut.Scene(
+        name="point", robot=mut.Robot(model="point", geometry=[mut.Disc(radius=0.1)],
+                                      limits=mut.Limits(lower=[-2.0, -2.0], upper=[2.0, 2.0])),
+        weights=mut.Weights(M_u=[1.0, 1.0]),
+        obstacles=[mut.Obstacle(name="o", pose=[0.5, 0.5, 0.0],
+                                geometry=[mut.Disc(radius=0.2)])]),
+}
+
+
+@pytest.mark.parametrize("name", ROUND_TRIP_SCENES)
+def test_round_trip(name):
+    scene = ROUND_TRIP_SCENES[name]
+    mut.validate_scene(scene)
+    text = scene.to_yaml()
+    back = mut.load_scene_string(text)
+    assert back == scene
+    assert back.to_yaml() == text
+    assert back.content_hash() == scene.content_hash()
+
+
+def test_round_trip_keeps_shape_types():
+    back = mut.load_scene_string(ROUND_TRIP_SCENES["everything"].to_yaml())
+    assert [type(s) for s in back.robot.geometry] == [mut.Box, mut.Box, mut.Disc, mut.Polygon]
+    assert [type(o.geometry[0]) for o in back.obstacles] == [mut.Box, mut.Box, mut.Polygon]
+
+
+def test_content_hash_changes_with_content():
+    a = mut.load_scene_string(BASE)
+    b = mut.load_scene_string(edit("radius: 0.25", "radius: 0.26"))
+    assert a.content_hash() != b.content_hash()
+    assert len(a.content_hash()) == 64
+
+
+def test_defaults_filled():
+    scene = mut.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
+    default = mut.Scene()
+    assert scene.name == "scene"
+    assert scene.robot.model == "dct"
+    assert scene.robot.limits is None
+    assert scene.robot.time_step == 0.1
+    assert scene.robot.geometry == [mut.Disc(radius=0.1, offset=[0.0, 0.0, 0.0])]
+    assert (scene.start, scene.goal, scene.workspace) == (default.start, default.goal,
+                                                          default.workspace)
+    assert scene.obstacles == []
+    assert scene.weights == mut.Weights()
+    assert scene.planner == mut.Planner()
+    assert scene.refinement == mut.Refinement()
+
+
+def test_obstacle_defaults_filled():
+    scene = mut.load_scene_string(edit("    mode: fixed\n", ""))
+    pillar = scene.obstacles[3]
+    assert (pillar.mode, pillar.weight, pillar.M) == ("translate", 1.0, None)
+    scene = mut.load_scene_string(edit("    pose: [0.0, 0.5, 0.0]\n", "").replace(
+        "{radius: 0.25}", "{radius: 0.25, offset: [0.0, 0.5, 0.0]}"))
+    assert scene.obstacles[0].pose == [0.0, 0.0, 0.0]
+
+
+def test_control_limits_and_overlap_weight():
+    scene = mut.load_scene_string(edit("  limits: {lower: [-0.1, -0.05, -0.3], upper: "
+                                       "[0.1, 0.05, 0.3]}\n", ""))
+    lo, hi = scene.control_limits()
+    np.testing.assert_array_equal(lo, mut.DEFAULT_LIMITS["dct"][0])
+    np.testing.assert_array_equal(hi, mut.DEFAULT_LIMITS["dct"][1])
+    scene = mut.load_scene_string(edit("weight: 1.0", "weight: 1.0\n    M: 7.0"))
+    assert scene.overlap_weight(scene.obstacles[0]) == 7.0
+    assert scene.overlap_weight(scene.obstacles[1]) == scene.weights.M_i
+
+
+def test_untagged_mapping_is_a_disc():
+    """As in yaml_load_typed (and in to_yaml's output), an untagged shape mapping is a Disc."""
+    scene = mut.load_scene_string(edit("!Disc {radius: 0.25}", "{radius: 0.25}"))
+    assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
+
+
+def test_collinear_polygon_vertices_accepted():
+    scene = mut.load_scene_string(edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+                                       "[[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [0.0, 0.3]]"))
+    assert len(scene.obstacles[2].geometry[0].vertices) == 4
+
+
+def test_infinite_control_limit_accepted():
+    """Limits may be unbounded (only NaN is refused)."""
+    scene = mut.load_scene_string(edit("upper: [0.1, 0.05, 0.3]", "upper: [.inf, 0.05, 0.3]"))
+    assert scene.robot.limits.upper[0] == math.inf
+
+
+def test_start_in_a_movable_obstacle_accepted():
+    """The robot may start inside a movable obstacle: the planner pushes it away."""
+    mut.load_scene_string(edit("start: [-1.5, 0.0, 0.0]", "start: [0.0, 0.5, 0.0]"))
+
+
+def test_check_geometry_off():
+    text = edit("start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]")  # inside the pillar
+    assert load_error(text).field == "start"
+    mut.load_scene_string(text, check_geometry=False)
+
+
+# ------------------------------------------------------------------------------------------------
+# Validation rules: each case breaks BASE once and names the field
+# ------------------------------------------------------------------------------------------------
+
+SHAPE0 = "obstacles[0].geometry[0]"
+BOX = "obstacles[1].geometry[0]"
+POLY = "obstacles[2].geometry[0]"
+
+CASES = [
+    # Numbers that are not finite.
+    ("nan_radius", "radius: 0.25", "radius: .nan", f"{SHAPE0}.radius"),
+    ("inf_radius", "radius: 0.25", "radius: .inf", f"{SHAPE0}.radius"),
+    ("nan_box_size", "size: [0.6, 0.3]", "size: [.NaN, 0.3]", f"{BOX}.size[0]"),
+    ("inf_offset", "offset: [0.05, 0.0, 0.1]", "offset: [0.05, -.inf, 0.1]", f"{BOX}.offset[1]"),
+    ("nan_vertex", "[0.3, 0.0], [0.0, 0.3]]", "[.nan, 0.0], [0.0, 0.3]]", f"{POLY}.vertices[1][0]"),
+    ("nan_start", "start: [-1.5, 0.0, 0.0]", "start: [-1.5, .nan, 0.0]", "start[1]"),
+    ("inf_goal", "goal: [1.5, 0.0, 0.0]", "goal: [1.5, 0.0, .inf]", "goal[2]"),
+    ("inf_pose", "pose: [0.0, 0.5, 0.0]", "pose: [.inf, 0.5, 0.0]", "obstacles[0].pose[0]"),
+    ("nan_workspace", "workspace: [-2.0, 2.0, -1.0, 1.0]", "workspace: [-2.0, 2.0, .nan, 1.0]",
+     "workspace[2]"),
+    ("nan_limit", "lower: [-0.1, -0.05, -0.3]", "lower: [-0.1, .nan, -0.3]",
+     "robot.limits.lower[1]"),
+    ("nan_time_step", "time_step: 0.1", "time_step: .nan", "robot.time_step"),
+    ("inf_weight", "weight: 1.0", "weight: .inf", "obstacles[0].weight"),
+    # Sizes.
+    ("zero_radius", "radius: 0.25", "radius: 0", f"{SHAPE0}.radius"),
+    ("negative_radius", "radius: 0.25", "radius: -0.25", f"{SHAPE0}.radius"),
+    ("zero_robot_radius", "{radius: 0.2}", "{radius: 0.0}", "robot.geometry[0].radius"),
+    ("zero_box_size", "size: [0.6, 0.3]", "size: [0.0, 0.3]", f"{BOX}.size[0]"),
+    ("negative_box_size", "size: [0.6, 0.3]", "size: [0.6, -0.3]", f"{BOX}.size[1]"),
+    # Polygons.
+    ("clockwise_polygon", "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+     "[[0.0, 0.0], [0.0, 0.3], [0.3, 0.0]]", f"{POLY}.vertices"),
+    ("non_convex_polygon", "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+     "[[0.0, 0.0], [0.3, 0.0], [0.1, 0.1], [0.3, 0.3], [0.0, 0.3]]", f"{POLY}.vertices"),
+    ("two_vertices", "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]", "[[0.0, 0.0], [0.3, 0.0]]",
+     f"{POLY}.vertices"),
+    ("no_vertices", "!Polygon {vertices: [[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]}",
+     "!Polygon {}", f"{POLY}.vertices"),
+    ("collinear_vertices", "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+     "[[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]", f"{POLY}.vertices"),
+    ("repeated_vertex", "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+     "[[0.0, 0.0], [0.3, 0.0], [0.3, 0.0], [0.0, 0.3]]", f"{POLY}.vertices"),
+    ("vertex_with_three_coordinates", "[0.3, 0.0], [0.0, 0.3]]", "[0.3, 0.0, 0.0], [0.0, 0.3]]",
+     f"{POLY}.vertices[1]"),
+    # List lengths.
+    ("start_length", "start: [-1.5, 0.0, 0.0]", "start: [-1.5, 0.0]", "start"),
+    ("goal_length", "goal: [1.5, 0.0, 0.0]", "goal: [1.5, 0.0, 0.0, 0.0]", "goal"),
+    ("pose_length", "pose: [0.0, 0.5, 0.0]", "pose: [0.0, 0.5]", "obstacles[0].pose"),
+    ("offset_length", "offset: [0.05, 0.0, 0.1]", "offset: [0.05, 0.0]", f"{BOX}.offset"),
+    ("box_size_length", "size: [0.6, 0.3]", "size: [0.6, 0.3, 0.2]", f"{BOX}.size"),
+    ("lower_limits_length", "lower: [-0.1, -0.05, -0.3]", "lower: [-0.1, -0.05]",
+     "robot.limits.lower"),
+    ("upper_limits_length", "upper: [0.1, 0.05, 0.3]", "upper: [0.1, 0.05, 0.3, 1.0]",
+     "robot.limits.upper"),
+    ("workspace_length", "workspace: [-2.0, 2.0, -1.0, 1.0]", "workspace: [-2.0, 2.0, -1.0]",
+     "workspace"),
+    ("M_u_length", "time_step: 0.1\n", "time_step: 0.1\nweights: {M_u: [1.0, 1.0]}\n",
+     "weights.M_u"),
+    # Names, models, modes.
+    ("duplicate_obstacle_names", "name: wedge", "name: crate", "obstacles[2].name"),
+    ("empty_obstacle_name", "name: wedge", "name: ''", "obstacles[2].name"),
+    ("empty_scene_name", "name: base", "name: ''", "name"),
+    ("unknown_model", "model: dct", "model: tank", "robot.model"),
+    ("unknown_mode", "mode: rotate", "mode: slide", "obstacles[1].mode"),
+    ("unknown_solver", "time_step: 0.1\n", "time_step: 0.1\nplanner: {solver: cplex}\n",
+     "planner.solver"),
+    # Geometry lists.
+    ("empty_robot_geometry", "  geometry:\n    - !Disc {radius: 0.2}", "  geometry: []",
+     "robot.geometry"),
+    ("empty_obstacle_geometry", "    geometry:\n      - !Disc {radius: 0.25}", "    geometry: []",
+     "obstacles[0].geometry"),
+    ("no_obstacle_geometry", "    geometry:\n      - !Disc {radius: 0.25}\n", "",
+     "obstacles[0].geometry"),
+    # Start and goal.
+    ("start_outside_workspace", "start: [-1.5, 0.0, 0.0]", "start: [-2.5, 0.0, 0.0]", "start"),
+    ("goal_outside_workspace", "goal: [1.5, 0.0, 0.0]", "goal: [1.5, 1.2, 0.0]", "goal"),
+    ("start_across_the_boundary", "start: [-1.5, 0.0, 0.0]", "start: [-1.9, 0.0, 0.0]", "start"),
+    ("start_inside_fixed", "start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]", "start"),
+    ("goal_inside_fixed", "goal: [1.5, 0.0, 0.0]", "goal: [-0.75, -0.4, 0.0]", "goal"),
+    ("inverted_workspace", "workspace: [-2.0, 2.0, -1.0, 1.0]", "workspace: [2.0, -2.0, -1.0, 1.0]",
+     "workspace"),
+    ("obstacle_across_the_boundary", "pose: [0.0, 0.5, 0.0]", "pose: [0.0, 0.9, 0.0]",
+     "obstacles[0].pose"),
+    # Limits and weights.
+    ("lower_above_upper", "lower: [-0.1, -0.05, -0.3]", "lower: [-0.1, 0.06, -0.3]",
+     "robot.limits.lower[1]"),
+    ("zero_time_step", "time_step: 0.1", "time_step: 0.0", "robot.time_step"),
+    ("negative_weight", "weight: 1.0", "weight: -1.0", "obstacles[0].weight"),
+    ("negative_M", "weight: 1.0", "weight: 1.0\n    M: -5.0", "obstacles[0].M"),
+    ("zero_horizon", "time_step: 0.1\n", "time_step: 0.1\nplanner: {horizon: 0}\n",
+     "planner.horizon"),
+    ("negative_delta", "time_step: 0.1\n", "time_step: 0.1\nrefinement: {delta: -0.01}\n",
+     "refinement.delta"),
+    # Unknown keys.
+    ("unknown_top_level_key", "name: base\n", "name: base\ncolour: red\n", "colour"),
+    ("unknown_robot_key", "time_step: 0.1\n", "time_step: 0.1\n  speed: 2.0\n", "robot.speed"),
+    ("unknown_obstacle_key", "mode: rotate\n", "mode: rotate\n    colour: red\n",
+     "obstacles[1].colour"),
+    ("unknown_shape_key", "{radius: 0.25}", "{radius: 0.25, colour: red}", f"{SHAPE0}.colour"),
+    ("box_key_on_disc", "!Disc {radius: 0.25}", "!Disc {size: [0.25, 0.25]}", f"{SHAPE0}.size"),
+    ("unknown_limits_key", "upper: [0.1, 0.05, 0.3]}", "upper: [0.1, 0.05, 0.3], middle: [0]}",
+     "robot.limits.middle"),
+    # Tags.
+    ("unknown_tag", "!Disc {radius: 0.25}", "!Circle {radius: 0.25}", SHAPE0),
+    ("tag_on_a_string", "name: base", "name: !Disc base", "name"),
+    ("tagged_sequence", "!Disc {radius: 0.25}", "!Disc [0.25]", SHAPE0),
+    ("untagged_list_as_shape", "!Disc {radius: 0.25}", "[0.25]", SHAPE0),
+    # Types.
+    ("string_for_number", "radius: 0.25", "radius: big", f"{SHAPE0}.radius"),
+    ("quoted_number", "radius: 0.25", "radius: '0.25'", f"{SHAPE0}.radius"),
+    ("bool_for_number", "radius: 0.25", "radius: true", f"{SHAPE0}.radius"),
+    ("null_for_number", "radius: 0.25", "radius: null", f"{SHAPE0}.radius"),
+    ("number_for_string", "name: base", "name: 42", "name"),
+    ("float_for_integer", "time_step: 0.1\n", "time_step: 0.1\nplanner: {horizon: 2.5}\n",
+     "planner.horizon"),
+    ("string_for_bool", "time_step: 0.1\n", "time_step: 0.1\nrefinement: {polish: maybe}\n",
+     "refinement.polish"),
+    ("list_for_mapping", "limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}",
+     "limits: [[-0.1, -0.05, -0.3], [0.1, 0.05, 0.3]]", "robot.limits"),
+    ("mapping_for_list", "start: [-1.5, 0.0, 0.0]", "start: {x: -1.5, y: 0.0, theta: 0.0}",
+     "start"),
+    ("scalar_for_list", "goal: [1.5, 0.0, 0.0]", "goal: right", "goal"),
+    ("scalar_for_obstacle", "  - name: crate\n    mode: translate\n    pose: [0.0, 0.5, 0.0]\n"
+     "    geometry:\n      - !Disc {radius: 0.25}\n    weight: 1.0\n", "  - crate\n",
+     "obstacles[0]"),
+    ("scalar_for_geometry", "    geometry:\n      - !Disc {radius: 0.25}", "    geometry: 0.25",
+     "obstacles[0].geometry"),
+    ("number_for_key", "name: base\n", "name: base\n1: one\n", "1"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [c[1:] for c in CASES],
+                         ids=[c[0] for c in CASES])
+def test_validation_rule(old, new, field):
+    err = load_error(edit(old, new))
+    assert err.field == field
+    assert str(err).startswith(f"case.yaml: {field}: ")
+    assert err.source == "case.yaml"
+    assert err.reason and err.reason in str(err)
+
+
+def test_case_names_unique():
+    names = [c[0] for c in CASES]
+    assert len(names) == len(set(names))
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    (BASE + "colour: red\n", "colour"),
+    (edit("time_step: 0.1\n", "time_step: 0.1\n  speed: 2.0\n"), "speed"),
+    (edit("{radius: 0.25}", "{radius: 0.25, colour: red}"), "colour"),
+    (BASE + "weights: {M_z: [1, 1, 1]}\n", "M_z"),
+])
+def test_unknown_key_message_names_the_key(text, key):
+    err = load_error(text)
+    assert f"unknown key {key!r}" in err.reason
+    assert "allowed:" in err.reason
+
+
+def test_unknown_tag_message():
+    err = load_error(edit("!Disc {radius: 0.25}", "!Circle {radius: 0.25}"))
+    assert "!Circle" in err.reason
+    for tag in ("!Disc", "!Box", "!Polygon"):
+        assert tag in err.reason
+
+
+def test_validate_scene_directly():
+    scene = mut.load_scene_string(BASE)
+    scene.obstacles[1].geometry[0].size[0] = -1.0
+    with pytest.raises(mut.SceneError) as info:
+        mut.validate_scene(scene, source="direct")
+    assert info.value.field == "obstacles[1].geometry[0].size[0]"
+    assert str(info.value).startswith("direct: ")
+
+
+def test_validate_scene_returns_the_scene():
+    scene = mut.load_scene_string(BASE)
+    assert mut.validate_scene(scene) is scene
+
+
+# ------------------------------------------------------------------------------------------------
+# Text that is not a scene
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("", "empty"),
+    ("# only a comment\n", "empty"),
+    ("\n\n   \n", "empty"),
+    (BASE + "foo: [1, 2\n", "not valid YAML"),
+    ("name: [unclosed\nrobot: {}\n", "not valid YAML"),
+    ("name: a\n\tbad: tab\n", "not valid YAML"),
+    (BASE + "---\nname: second\n", "not valid YAML"),
+    (BASE + "x: !!python/object/apply:os.system ['true']\n", "not valid YAML"),
+    (BASE + "\x00", "NUL"),
+    ("42\n", "expected a mapping for Scene"),
+    ("- a\n- b\n", "expected a mapping for Scene"),
+])
+def test_not_a_scene(text, words):
+    err = load_error(text)
+    assert err.field is None
+    assert words in str(err)
+    assert str(err).startswith("case.yaml: ")
+
+
+def test_syntax_error_names_the_line():
+    err = load_error(BASE + "foo: [1, 2\n")
+    assert "line" in err.reason
+
+
+def test_not_text():
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene_string(BASE.encode())  # bytes, not str
+    assert info.value.field is None
+
+
+def test_too_large():
+    text = BASE + "#" * mut.MAX_SCENE_BYTES + "\n"
+    err = load_error(text)
+    assert "larger than" in err.reason
+
+
+def test_alias_bomb_refused_quickly():
+    t0 = time.perf_counter()
+    err = load_error(billion_laughs())
+    assert time.perf_counter() - t0 < BOMB_SECONDS
+    assert "aliases" in err.reason
+    assert err.field is None
+
+
+def test_small_aliases_allowed():
+    """Anchors and aliases are fine as long as the expanded document stays small."""
+    text = edit("    geometry:\n      - !Disc {radius: 0.25}",
+                "    geometry: &bin\n      - !Disc {radius: 0.25}")
+    text += "  - {name: crate2, pose: [1.0, 0.6, 0.0], geometry: *bin}\n"
+    scene = mut.load_scene_string(text)
+    assert scene.obstacles[4].geometry == scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
+
+
+# ------------------------------------------------------------------------------------------------
+# Files
+# ------------------------------------------------------------------------------------------------
+
+
+def test_load_scene_file(tmp_path):
+    path = tmp_path / "base.yaml"
+    path.write_text(BASE)
+    assert mut.load_scene(path) == mut.load_scene_string(BASE)
+    assert mut.load_scene(str(path)) == mut.load_scene_string(BASE)
+
+
+def test_file_errors_name_the_file(tmp_path):
+    path = tmp_path / "bad radius.yaml"
+    path.write_text(edit("radius: 0.25", "radius: -1"))
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene(path)
+    assert info.value.source == str(path)
+    assert str(info.value).startswith(f"{path}: {SHAPE0}.radius: ")
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "missing.yaml"
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene(path)
+    assert str(path) in str(info.value)
+    assert info.value.field is None
+
+
+def test_directory(tmp_path):
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene(tmp_path)
+    assert str(tmp_path) in str(info.value)
+    assert "not a file" in info.value.reason
+
+
+@pytest.mark.parametrize("data", [
+    bytes(range(256)),                      # invalid UTF-8
+    b"\x89PNG\r\n\x1a\n" + b"\x00" * 64,    # a PNG header
+    b"name: x\n\x00\x00\x00\x00",           # valid UTF-8 with NUL bytes
+    b"\xff\xfe" + "name: x\n".encode("utf-16-le"),
+])
+def test_binary_file(tmp_path, data):
+    path = tmp_path / "scene.bin"
+    path.write_bytes(data)
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene(path)
+    assert str(path) in str(info.value)
+    assert info.value.field is None
+
+
+def test_oversized_file(tmp_path):
+    path = tmp_path / "huge.yaml"
+    with path.open("w") as f:
+        f.write(BASE)
+        f.write(("#" * 999 + "\n") * (mut.MAX_SCENE_BYTES // 1000 + 1))
+    with pytest.raises(mut.SceneError) as info:
+        mut.load_scene(path)
+    assert str(path) in str(info.value)
+    assert "larger than" in info.value.reason
+
+
+# ------------------------------------------------------------------------------------------------
+# Loader edge cases: YAML 1.2 numbers, overflow, tagged documents
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("number", ["5e-1", "0.05e1", "25E-2"])
+def test_exponent_notation_accepted(number):
+    scene = mut.load_scene_string(edit("radius: 0.25", f"radius: {number}"))
+    assert scene.obstacles[0].geometry[0].radius == float(number)
+
+
+def test_huge_integer_names_the_field():
+    assert load_error(edit("radius: 0.25", "radius: " + "9" * 400)).field == f"{SHAPE0}.radius"
+
+
+def test_tagged_document_has_no_field():
+    assert load_error("!Disc {radius: 1.0}\n").field is None

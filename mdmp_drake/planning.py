@@ -47,7 +47,7 @@ from pydrake.solvers import (
 from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
-from mdmp_drake.overlap import OverlapPenalty
+from mdmp_drake.overlap import MIN_LEVER, OverlapPenalty
 from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.systems import RobotParams, discrete_step_expressions, make_robot, step
 from mdmp_drake.world import OBSTACLE, World, geometry_extent
@@ -56,10 +56,13 @@ from mdmp_drake.world import OBSTACLE, World, geometry_extent
 #: touching; this margin absorbs the solver's constraint tolerance and the deviation of the
 #: straight path between two knots from the knots themselves.
 FIXED_MARGIN = 2e-3
-#: SNOPT infos accepted as a usable step: 1 optimal, 3 requested accuracy not reached, 31/32
-#: iteration limits (real-time-iteration style early stop), 41 no further improvement; the
-#: constraint residual is checked separately.
+#: SNOPT infos accepted as a usable step: 1 optimal; 31/32 iteration limits (the real-time-
+#: iteration early stop: the plan keeps improving over the following steps); 3 (requested
+#: accuracy not reached) and 41 (no further improvement) only with the dynamics satisfied.
 SNOPT_ACCEPT = {1, 3, 31, 32, 41}
+SNOPT_NEEDS_FEASIBLE = {3, 41}
+#: Lateral bend of the cold-start guess, in meters (see ``cold_guess``).
+SYMMETRY_BREAK = 1e-3
 #: Largest dynamics / bound residual of an accepted step.
 FEASIBILITY_TOL = 1e-5
 
@@ -84,8 +87,8 @@ class PlanningOptions:
     """
 
     solver: str | None = None
-    major_iterations: int = 20
-    optimality_tolerance: float = 1e-3
+    major_iterations: int = 5
+    optimality_tolerance: float = 1e-2
     stall_window: int = 20
     stall_progress: float = 0.05
     min_overlap_scale: float = 1e-3
@@ -236,6 +239,9 @@ class RecedingHorizonProgram:
 
         # Costs: control effort, goal terms, overlap penalty.
         w = scene.weights
+        if len(w.M_u) != n_u:
+            raise PlanningError(f"weights.M_u has {len(w.M_u)} entries but the robot system "
+                                f"{type(self.system).__name__} has {n_u} inputs")
         Mu = np.diag(np.asarray(w.M_u, float))
         for k in range(L):
             prog.AddQuadraticCost(2.0 * Mu, np.zeros(n_u), U[k], is_convex=True)
@@ -323,7 +329,16 @@ class RecedingHorizonProgram:
         if dist > 0 and self.fixed_constraint is None:
             s = np.minimum(np.arange(L + 1) * reach, dist) / dist
             X[:, :2] = x[:2] + s[:, None] * d
+            # Bend the line slightly to the left: a scene with an obstacle centred exactly on
+            # the straight line is a saddle of the overlap penalty (no lateral gradient), and
+            # the solver would drive through its centre.
+            left = np.array([-d[1], d[0]]) / dist
+            X[:, :2] += SYMMETRY_BREAK * np.sin(np.pi * np.arange(L + 1) / L)[:, None] * left
         return self.guess(X, np.zeros((L, self.n_u)))
+
+    def stay_guess(self, x: np.ndarray) -> np.ndarray:
+        """Every knot at x, zero controls: feasible whenever x is."""
+        return self.guess(np.tile(x, (self.L + 1, 1)), np.zeros((self.L, self.n_u)))
 
     def _reach(self) -> float:
         """Largest distance the robot can cover in one step."""
@@ -350,13 +365,30 @@ class RecedingHorizonProgram:
         sol = result.GetSolution()
         if not np.all(np.isfinite(sol)):
             return False, status + " (non-finite solution)", info
+        if not math.isfinite(result.get_optimal_cost()):
+            return False, status + " (non-finite objective)", info
         if ok and not result.is_success():
-            ok = self.prog.CheckSatisfied(self.dynamics, sol, FEASIBILITY_TOL) and bool(
-                np.all(result.GetSolution(self.U) >= self.u_lower - FEASIBILITY_TOL)
-                and np.all(result.GetSolution(self.U) <= self.u_upper + FEASIBILITY_TOL))
-            if ok and self.fixed_constraint is not None:
-                ok = self.prog.CheckSatisfied(self.fixed_constraint, sol, FEASIBILITY_TOL)
+            # An early stop (iteration limit) still gives a usable first control: the executed
+            # step comes from the system itself, and ``admissible`` guards fixed geometry.
+            feasible = self.prog.CheckSatisfied(self.dynamics, sol, FEASIBILITY_TOL)
+            if not feasible:
+                status += " (constraints not yet satisfied)"
+                if solver == "snopt" and info in SNOPT_NEEDS_FEASIBLE:
+                    ok = False
         return ok, status, info
+
+    def admissible(self, x: np.ndarray) -> bool:
+        """Whether the robot at x is inside the workspace and clear of fixed geometry."""
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        if not (xmin <= x[0] <= xmax and ymin <= x[1] <= ymax):
+            return False
+        if self.fixed_constraint is None:
+            return True
+        self.fixed_world.set_robot_pose(x)
+        return all(c.distance >= 0.0 for c in self.fixed_world.robot_contacts(0.0))
+
+
+_ATTEMPT = {False: "", True: "-cold", "stay": "-stay"}
 
 
 def plan(scene: Scene, *, options: PlanningOptions | None = None,
@@ -399,15 +431,17 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
         t0 = time.perf_counter()
         ev0 = rhp.overlap.evaluations if rhp.overlap else 0
         plan_ok = False
-        for solver_name, cold in ((primary, False), (primary, True), (other, True)):
-            g = guess if not cold else rhp.cold_guess(x)
+        for solver_name, cold in ((primary, False), (primary, True), (primary, "stay"),
+                                  (other, "stay")):
+            g = (guess if not cold else
+                 rhp.stay_guess(x) if cold == "stay" else rhp.cold_guess(x))
             try:
                 res = rhp.solve(g, solver_name, cold=cold)
             except (RuntimeError, ValueError) as e:
-                attempts.append(f"{solver_name}{'-cold' if cold else ''}: error {e}")
+                attempts.append(f"{solver_name}{_ATTEMPT[cold]}: error {e}")
                 continue
             ok, st, info = rhp.usable(res, solver_name)
-            attempts.append(f"{solver_name}{'-cold' if cold else ''}: {st} ({info})")
+            attempts.append(f"{solver_name}{_ATTEMPT[cold]}: {st} ({info})")
             if ok:
                 plan_ok = True
                 break
@@ -433,7 +467,14 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
             prev_plan_U = np.vstack([prev_plan_U[1:], prev_plan_U[-1:]])
             u = np.clip(prev_plan_U[0], rhp.u_lower, rhp.u_upper)
             Xs = Us = None
-        x = np.asarray(step(system, x, u), float)
+        x_next = np.asarray(step(system, x, u), float)
+        if np.all(np.isfinite(x_next)) and not rhp.admissible(x_next):
+            # The plan's first control would hit fixed geometry: stay instead.
+            u = np.clip(np.zeros(rhp.n_u), rhp.u_lower, rhp.u_upper)
+            x_next = np.asarray(step(system, x, u), float)
+            records[-1].attempts.append("first control rejected (fixed geometry): stay")
+            Xs = None
+        x = x_next
         if not np.all(np.isfinite(x)):
             status = "solver_failure"
             message = f"the state became non-finite at step {k}"
@@ -487,8 +528,6 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
 #: Spacing of the overlap samples along the executed path: no point of the robot moves more than
 #: this between two samples, in meters.
 OVERLAP_RESOLUTION = 0.01
-#: Smallest lever arm used to turn an overlap depth into a rotation, in meters.
-MIN_LEVER = 1e-2
 
 
 def path_samples(trajectory: np.ndarray, extent: float, resolution: float):

@@ -313,7 +313,10 @@ def _read_raw(text: str, source: str) -> object:
     try:
         return _SafeLoader(text).get_single_data()
     except yaml.YAMLError as e:
-        raise SceneError(f"not valid YAML: {e}", source=source) from None
+        mark = getattr(e, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise SceneError(f"not valid YAML{where}: {problem}", source=source) from None
 
 
 def _type_name(tp: object) -> str:

@@ -7,7 +7,12 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from mdmp_drake.planning import PlanningOptions, PlanningResult, plan
+from mdmp_drake.planning import (
+    PlanningOptions,
+    PlanningResult,
+    RecedingHorizonProgram,
+    plan,
+)
 from mdmp_drake.refinement import RefinementProgram, magnitude, polish, sample_displacement
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, ObstacleResult, Result
 from mdmp_drake.scene import Scene
@@ -32,7 +37,8 @@ def _weighted_sum(scene: Scene, displacements: dict[int, np.ndarray]) -> float:
 
 def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
-          progress: Callable[[int, np.ndarray], None] | None = None) -> Result:
+          progress: Callable[[int, np.ndarray], None] | None = None,
+          program: RecedingHorizonProgram | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -42,6 +48,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         polish_result: run the optimisation polish (default: the scene's refinement.polish).
         planning_options: solver settings of the planning phase.
         progress: called after every planning step with (k, x_k).
+        program: a prebuilt (possibly customised) receding-horizon program, for example one
+            built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -59,7 +67,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                      "major_iterations": options.major_iterations,
                      "optimality_tolerance": options.optimality_tolerance}
 
-    p: PlanningResult = plan(scene, options=options, progress=progress)
+    p: PlanningResult = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(result, scene, p)
     if not p.reached_goal:
         result.status = FAILED

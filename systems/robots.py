@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import cos, sin
 from pydrake.symbolic import Expression, Variable
 from pydrake.systems.framework import LeafSystem_
@@ -336,17 +337,35 @@ def make_robot(model: str, params: RobotParams | None = None) -> Any:
 
 
 def _template_of(system) -> Any:
-    """Returns the robot template that ``system`` instantiates.
-
-    Raises:
-        TypeError: If ``system`` is not one of this module's robot systems.
-    """
+    """Returns the robot template that ``system`` instantiates, or None for another system."""
     for template in _TEMPLATES.values():
         if template.is_subclass_of_instantiation(type(system)):
             return template
-    raise TypeError(
-        f"expected a DctRobot, BodyVelocityRobot or PointRobot, got {type(system).__name__}"
-    )
+    return None
+
+
+def _check_robot_interface(system) -> None:
+    """A robot system, this module's or a user's, must offer the planner's interface."""
+    if not isinstance(system, LeafSystem_[float] | LeafSystem_[AutoDiffXd]
+                      | LeafSystem_[Expression]):
+        raise TypeError(f"expected a Drake LeafSystem, got {type(system).__name__}")
+    missing = [m for m in ("is_discrete", "time_step", "num_inputs")
+               if not callable(getattr(system, m, None))]
+    if missing:
+        raise TypeError(f"{type(system).__name__} lacks the robot methods {missing} "
+                        "(see mdmp_drake.systems.robots for the interface)")
+
+
+def _num_states(system) -> int:
+    context = system.CreateDefaultContext()
+    if system.is_discrete():
+        return context.get_discrete_state_vector().size()
+    return context.num_continuous_states()
+
+
+def _names(system, attr: str, n: int, prefix: str) -> tuple[str, ...]:
+    names = getattr(system, attr, None)
+    return tuple(names) if names is not None else tuple(f"{prefix}{i}" for i in range(n))
 
 
 def _resolve_time_step(system, time_step: float | None) -> float:
@@ -410,11 +429,15 @@ def discrete_step_expressions(
         TypeError: If ``system`` is not a robot system of this module.
         ValueError: If ``time_step`` is invalid for ``system``.
     """
-    template = _template_of(system)
+    _check_robot_interface(system)
     h = _resolve_time_step(system, time_step)
-    symbolic = system if isinstance(system, template[Expression]) else system.ToSymbolic()
-    x_vars = np.array([Variable(name) for name in symbolic.STATE_NAMES], dtype=object)
-    u_vars = np.array([Variable(name) for name in symbolic.INPUT_NAMES], dtype=object)
+    symbolic = (system if isinstance(system, LeafSystem_[Expression])
+                else system.ToSymbolic())
+    n_x = _num_states(symbolic)
+    x_names = _names(symbolic, "STATE_NAMES", n_x, "x")
+    u_names = _names(symbolic, "INPUT_NAMES", symbolic.get_input_port(0).size(), "u")
+    x_vars = np.array([Variable(name) for name in x_names], dtype=object)
+    u_vars = np.array([Variable(name) for name in u_names], dtype=object)
     x_exprs = np.array([Expression(v) for v in x_vars], dtype=object)
     u_exprs = np.array([Expression(v) for v in u_vars], dtype=object)
     context = symbolic.CreateDefaultContext()
@@ -448,14 +471,18 @@ def step(system, x, u, *, time_step: float | None = None) -> np.ndarray:
         TypeError: If ``system`` is not a robot system of this module.
         ValueError: If ``x`` or ``u`` has the wrong size, or ``time_step`` is invalid.
     """
-    template = _template_of(system)
+    _check_robot_interface(system)
     h = _resolve_time_step(system, time_step)
-    if not isinstance(system, template[float]):
+    if not isinstance(system, LeafSystem_[float]):
+        template = _template_of(system)
+        if template is None:
+            raise TypeError(f"step() needs a float instance of {type(system).__name__}")
         system = template[float](system.params())
     x = np.asarray(x, dtype=float).reshape(-1)
     u = np.asarray(u, dtype=float).reshape(-1)
-    if x.shape != (system.num_states(),):
-        raise ValueError(f"x must have {system.num_states()} entries, got shape {x.shape}")
+    n_x = _num_states(system)
+    if x.shape != (n_x,):
+        raise ValueError(f"x must have {n_x} entries, got shape {x.shape}")
     if u.shape != (system.num_inputs(),):
         raise ValueError(f"u must have {system.num_inputs()} entries, got shape {u.shape}")
     context = system.CreateDefaultContext()

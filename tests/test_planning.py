@@ -147,12 +147,17 @@ def test_unreachable_goal_stalls_with_a_cause():
 
 
 def test_higher_overlap_weight_gives_smaller_sum_y():
-    base = scenes.load("two_side_by_side")
-    low = dc.replace(base, weights=dc.replace(base.weights, M_i=10.0))
-    high = dc.replace(base, weights=dc.replace(base.weights, M_i=1000.0))
+    # The paper's Fig. 1 b vs c on the IAS domain: a low overlap weight gives the shortest
+    # path through the clutter, a high one a path that overlaps less.
+    base = scenes.load("ias")
+    low = dc.replace(base, weights=dc.replace(base.weights, M_i=1.0))
+    high = dc.replace(base, weights=dc.replace(base.weights, M_i=100.0))
     p_low, p_high = mut.plan(low), mut.plan(high)
     assert p_low.reached_goal and p_high.reached_goal
     assert p_high.sum_y < p_low.sum_y, (p_low.sum_y, p_high.sum_y)
+    # The shortest path is shorter.
+    length = [np.sum(np.hypot(*np.diff(p.trajectory[:, :2], axis=0).T)) for p in (p_low, p_high)]
+    assert length[0] < length[1], length
 
 
 def test_program_is_reusable_and_exposes_the_mathematical_program():

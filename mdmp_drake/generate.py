@@ -1,0 +1,74 @@
+"""Generated clutter scenes for benchmarks and tests.
+
+``clutter_scene(n)`` places n disc obstacles (radii 0.15-0.35 m) uniformly at random, without
+overlaps, at the density of 35 discs in the 5 x 2.6 m band of a 7 x 3 m room; the room grows with
+n (keeping that density) and the dct disc robot crosses 6 m from (-3, 0) to (3, 0) through it.
+"""
+
+import math
+
+import numpy as np
+
+from mdmp_drake.scene import Scene, load_scene_string
+
+#: Area per obstacle: 35 discs in a 5 m x 2.6 m band.
+AREA_PER_OBSTACLE = 5.0 * 2.6 / 35
+#: Clear radius kept around the start and the goal, in meters.
+START_GOAL_CLEARANCE = 0.6
+#: Smallest gap between two generated discs, in meters.
+MIN_GAP = 0.02
+
+
+def clutter_scene(n: int = 35, *, seed: int = 0, robot_radius: float = 0.2,
+                  r_min: float = 0.15, r_max: float = 0.35) -> Scene:
+    """A random disc clutter of ``n`` obstacles (see the module docstring).
+
+    Args:
+        n: number of obstacles.
+        seed: random seed (the same seed gives the same scene).
+        robot_radius: radius of the robot's disc, in meters.
+        r_min, r_max: range of the obstacle radii, in meters.
+    """
+    rng = np.random.default_rng(seed)
+    area = AREA_PER_OBSTACLE * n
+    height = 2.6 if n <= 35 else max(2.6, math.sqrt(area / 2.0))
+    width = max(5.0, area / height)
+    hw = max(3.5, width / 2 + 0.5)
+    hh = max(1.5, height / 2 + 0.2)
+    start, goal = np.array([-3.0, 0.0]), np.array([3.0, 0.0])
+    cell = 2 * r_max + MIN_GAP
+    grid: dict[tuple[int, int], list[int]] = {}
+    centres, radii = [], []
+    tries = 0
+    while len(centres) < n and tries < 200 * n + 1000:
+        tries += 1
+        c = rng.uniform([-width / 2, -height / 2], [width / 2, height / 2])
+        r = rng.uniform(r_min, r_max)
+        if min(np.hypot(*(c - start)), np.hypot(*(c - goal))) < START_GOAL_CLEARANCE + r:
+            continue
+        if abs(c[0]) + r > hw - MIN_GAP or abs(c[1]) + r > hh - MIN_GAP:
+            continue
+        gx, gy = int(c[0] // cell), int(c[1] // cell)
+        ok = True
+        for ix in (gx - 1, gx, gx + 1):
+            for iy in (gy - 1, gy, gy + 1):
+                for j in grid.get((ix, iy), []):
+                    if np.hypot(*(c - centres[j])) < r + radii[j] + MIN_GAP:
+                        ok = False
+        if ok:
+            grid.setdefault((gx, gy), []).append(len(centres))
+            centres.append(c)
+            radii.append(r)
+    lines = [
+        f"name: clutter{n}",
+        f"robot: {{model: dct, geometry: [!Disc {{radius: {robot_radius}}}]}}",
+        "start: [-3.0, 0.0, 0.0]",
+        "goal: [3.0, 0.0, 0.0]",
+        f"workspace: [{-hw:.3f}, {hw:.3f}, {-hh:.3f}, {hh:.3f}]",
+        "planner: {goal_angle_tolerance: 3.2}",
+        "obstacles:" if centres else "obstacles: []",
+    ]
+    for i, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        lines.append(f"  - {{name: o{i}, pose: [{c[0]:.4f}, {c[1]:.4f}, 0.0], "
+                     f"geometry: [!Disc {{radius: {r:.4f}}}]}}")
+    return load_scene_string("\n".join(lines) + "\n", source=f"<clutter{n} seed={seed}>")

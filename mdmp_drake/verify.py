@@ -1,0 +1,773 @@
+"""Independent feasibility check of a solution (Definition 1 of the paper).
+
+A solution is a path x: [0, 1] -> C of the robot and a displacement d^i of every obstacle. It is
+feasible when
+
+1. x(0) = x^0 and x(1) = x^g (within the scene's goal tolerances);
+2. the displaced obstacles are clear of each other, of the fixed obstacles, and lie inside the
+   workspace;
+3. the robot is clear of every displaced obstacle, of the fixed obstacles and of the workspace
+   walls for all t in [0, 1].
+
+This module decides "feasible" for the whole project. It reads only the scene and the Drake world
+(``mdmp_drake.scene``, ``mdmp_drake.world``), never the planner's or the refinement's bookkeeping.
+
+The path
+--------
+``trajectory`` is an (N x 3) array of robot states (x, y, theta), N >= 1. The continuous path is
+piecewise linear in (x, y, theta) between consecutive states: segment k is
+x_k + s (x_{k+1} - x_k), s in [0, 1], with theta interpolated as given (not wrapped, so a step
+from 3.1 to -3.1 turns the long way round, through 0). A single state is a path that stands still.
+
+Condition 3 along the continuous path
+-------------------------------------
+A point of the robot at radius r <= R from the robot origin (R = ``geometry_extent`` of the robot
+geometry) moves at most m = |dp| + R |dtheta| along a segment with translation dp and rotation
+dtheta. Each segment is sampled so that consecutive checks are at most ``resolution`` of such
+motion apart. Between two neighbouring checks a and b with motion bound g, the signed distance of
+the robot to any one obstacle is 1-Lipschitz in that motion, so if its clearances phi_a, phi_b at
+the two ends satisfy phi_a + phi_b >= g, the robot stays clear of that obstacle over the whole gap
+(clearances are taken per obstacle, which certifies more gaps than the overall minimum would).
+Gaps that fail this are bisected down to a motion of ``resolution / MIN_GAP_DIVISOR``; a gap still
+not certified there, with both ends clear within PENETRATION_TOL, counts as touching and is
+accepted: an overlap hidden inside it is at most resolution / (2 MIN_GAP_DIVISOR) + PENETRATION_TOL
+deep (39 um at the default resolution). ``Verification.touching_gaps`` counts them.
+
+Which distances come from where
+-------------------------------
+Every distance is the signed distance in the plane. Drake computes sphere-sphere and sphere-box
+pairs in closed form; every other pair (a polygon, or two boxes) goes through FCL's GJK/EPA, whose
+positive distances are upper bounds that can be far too large (0.4 mm near contact for a disc
+against a polygon; 0.1 m and more at 0.1 m for two prisms). An overestimated clearance would
+certify a gap that is not clear, so those pairs are filtered out of the Drake queries and
+evaluated here exactly: convex polygons by separating axes and vertex-edge distances, discs by
+point-polygon distances. Their candidates are chosen by bounding circles, independent of FCL. The
+workspace walls are additionally checked as half-planes, which also catches shapes pushed beyond
+the finite-thickness wall boxes.
+"""
+
+import dataclasses as dc
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+from mdmp_drake.scene import Box, Disc, Scene, Shape
+from mdmp_drake.world import (
+    FIXED,
+    OBSTACLE,
+    ROBOT,
+    WALL,
+    World,
+    displaced_pose,
+    geometry_extent,
+    shape_vertices,
+)
+
+#: Path resolution in meters: no point of the robot moves more than this between two checks. A
+#: fifth of a typical clearance step of the planner (1 cm); the gaps between checks are certified
+#: exactly (see the module docstring), so it sets the cost, not the soundness.
+DEFAULT_RESOLUTION = 0.005
+#: Distances above -PENETRATION_TOL (meters) count as touching, not overlapping. FCL's EPA
+#: penetration depth is accurate to about 1e-6 m (measured up to 9e-7 m for a disc against a
+#: polygon); the closed-form and in-plane distances used here are exact to a few ulps. A
+#: displacement computed to touch an obstacle exactly must not fail on rounding.
+PENETRATION_TOL = 1e-6
+#: Gaps are bisected down to a motion of resolution / MIN_GAP_DIVISOR before they count as
+#: touching.
+MIN_GAP_DIVISOR = 64
+#: Largest number of path samples (before bisection) verify will take; more is reported as bad
+#: input (about 5 km of path at the default resolution, or a state with an absurd heading).
+MAX_CHECKS = 1_000_000
+
+# Violation kinds.
+START = "start"
+GOAL = "goal"
+OBSTACLE_OVERLAP = "obstacle_overlap"
+FIXED_OVERLAP = "fixed_overlap"
+WORKSPACE = "workspace"
+ROBOT_COLLISION = "robot_collision"
+FIXED_MOVED = "fixed_moved"
+BAD_INPUT = "bad_input"
+
+# Key of the workspace boundary among the robot's clearances.
+_WORKSPACE_KEY = (WALL, -1)
+
+
+@dc.dataclass
+class Violation:
+    """One way in which a solution breaks Definition 1.
+
+    Attributes:
+        condition: 1, 2 or 3 of Definition 1 (bad displacements count as 2, a bad trajectory as 3).
+        kind: start, goal, obstacle_overlap, fixed_overlap, workspace, robot_collision,
+            fixed_moved or bad_input.
+        message: what is wrong, naming the obstacles and where.
+        obstacles: names of the obstacles involved (empty for start, goal and the walls).
+        segment: index k of the path segment [x_k, x_{k+1}] (condition 3), else None.
+        fraction: position within that segment in [0, 1] (condition 3), else None.
+        state: robot (x, y, theta) at the violation (conditions 1 and 3), else None.
+        depth: penetration depth in meters at the deepest point of the violation; for start and
+            goal the position (m) or heading (rad) error; 0 for bad input.
+    """
+
+    condition: int
+    kind: str
+    message: str
+    obstacles: list[str] = dc.field(default_factory=list)
+    segment: int | None = None
+    fraction: float | None = None
+    state: list[float] | None = None
+    depth: float = 0.0
+
+    def to_dict(self) -> dict:
+        return dc.asdict(self)
+
+
+@dc.dataclass
+class Verification:
+    """The outcome of ``verify``.
+
+    Attributes:
+        feasible: no violation.
+        violations: what is wrong (at most ``max_violations``).
+        checks: number of robot poses checked along the path (bisection included).
+        min_clearance: smallest robot clearance found along the path (m); only clearances up to
+            the query distance (about ``resolution``) are seen, so inf means nothing was near.
+        touching_gaps: gaps between checks accepted as touching (see the module docstring).
+    """
+
+    feasible: bool
+    violations: list[Violation]
+    checks: int
+    min_clearance: float
+    touching_gaps: int = 0
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict (an infinite ``min_clearance`` becomes None)."""
+        return {
+            "feasible": self.feasible,
+            "violations": [v.to_dict() for v in self.violations],
+            "checks": self.checks,
+            "min_clearance": (self.min_clearance if math.isfinite(self.min_clearance)
+                              else None),
+            "touching_gaps": self.touching_gaps,
+        }
+
+
+# ------------------------------------------------------------------------------------------------
+# Exact in-plane geometry
+# ------------------------------------------------------------------------------------------------
+
+# Shape codes: Drake computes pairs of a sphere with a sphere or a box in closed form.
+_SPHERE, _BOX, _POLYGON = "S", "B", "P"
+
+
+def _code(shape: Shape) -> str:
+    if isinstance(shape, Disc):
+        return _SPHERE
+    return _BOX if isinstance(shape, Box) else _POLYGON
+
+
+def _drake_exact(code_a: str, code_b: str) -> bool:
+    """Whether Drake computes this pair in closed form (else FCL's GJK/EPA)."""
+    return _SPHERE in (code_a, code_b) and _POLYGON not in (code_a, code_b)
+
+
+def _rotation(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+@dc.dataclass
+class _Piece:
+    """One convex shape in the plane: a disc, or a polygon with counter-clockwise vertices."""
+
+    key: tuple[str, int]  # owner: (kind, index)
+    code: str
+    centre: np.ndarray  # disc centre, or centre of the bounding circle
+    radius: float  # disc radius, or radius of the bounding circle
+    vertices: np.ndarray | None = None  # (n, 2)
+    edges: np.ndarray | None = None  # (n, 2): vertices[i + 1] - vertices[i]
+    normals: np.ndarray | None = None  # (n, 2) outward unit normals of the edges
+    offsets: np.ndarray | None = None  # normals[i] . vertices[i]
+
+    @property
+    def disc(self) -> bool:
+        return self.vertices is None
+
+    def placed(self, pose) -> "_Piece":
+        """This piece (given in a body frame) with the body at pose (x, y, theta)."""
+        rot = _rotation(pose[2])
+        p = np.asarray(pose[:2], float)
+        centre = rot @ self.centre + p
+        if self.disc:
+            return _Piece(self.key, self.code, centre, self.radius)
+        normals = self.normals @ rot.T
+        return _Piece(self.key, self.code, centre, self.radius, self.vertices @ rot.T + p,
+                      self.edges @ rot.T, normals, self.offsets + normals @ p)
+
+
+def _local_piece(shape: Shape, key: tuple[str, int]) -> _Piece:
+    """A shape in its owner's body frame (shape offset applied)."""
+    x, y, th = shape.offset
+    if isinstance(shape, Disc):
+        return _Piece(key, _SPHERE, np.array([x, y], float), float(shape.radius))
+    v = shape_vertices(shape) @ _rotation(th).T + [x, y]
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    centre = v.mean(axis=0)
+    radius = float(np.linalg.norm(v - centre, axis=1).max())
+    return _Piece(key, _code(shape), centre, radius, v, edges, normals,
+                  (normals * v).sum(axis=1))
+
+
+def _points_to_boundary(points: np.ndarray, poly: _Piece) -> float:
+    """Smallest distance from any of ``points`` (m x 2) to the boundary of ``poly``."""
+    diff = points[:, None, :] - poly.vertices[None, :, :]
+    t = np.clip((diff * poly.edges).sum(-1) / (poly.edges * poly.edges).sum(-1), 0.0, 1.0)
+    rest = diff - t[..., None] * poly.edges
+    return float(np.sqrt((rest * rest).sum(-1).min()))
+
+
+def _signed_distance(a: _Piece, b: _Piece) -> float:
+    """Exact signed distance in the plane between two convex pieces (negative: penetration)."""
+    if a.disc and b.disc:
+        return float(np.hypot(*(a.centre - b.centre))) - a.radius - b.radius
+    if a.disc or b.disc:
+        disc, poly = (a, b) if a.disc else (b, a)
+        s = float((poly.normals @ disc.centre - poly.offsets).max())
+        if s <= 0.0:  # centre inside: distance to the nearest edge line
+            return s - disc.radius
+        return _points_to_boundary(disc.centre[None, :], poly) - disc.radius
+    # Separating axes: for convex polygons the largest gap along an edge normal is minus the
+    # penetration depth when it is <= 0.
+    gap = max(float(((b.vertices @ a.normals.T).min(axis=0) - a.offsets).max()),
+              float(((a.vertices @ b.normals.T).min(axis=0) - b.offsets).max()))
+    if gap <= 0.0:
+        return gap
+    return min(_points_to_boundary(a.vertices, b), _points_to_boundary(b.vertices, a))
+
+
+def _workspace_clearance(pieces: list[_Piece], workspace) -> float:
+    """Signed distance of placed pieces to the workspace boundary (negative: outside)."""
+    xmin, xmax, ymin, ymax = workspace
+    best = math.inf
+    for p in pieces:
+        pts = p.centre[None, :] if p.disc else p.vertices
+        r = p.radius if p.disc else 0.0
+        best = min(best, float(min((pts[:, 0] - xmin).min(), (xmax - pts[:, 0]).min(),
+                                   (pts[:, 1] - ymin).min(), (ymax - pts[:, 1]).min())) - r)
+    return best
+
+
+def _point_outside(x: float, y: float, workspace) -> float:
+    """How far the point (x, y) lies outside the workspace (<= 0 inside)."""
+    xmin, xmax, ymin, ymax = workspace
+    return max(xmin - x, x - xmax, ymin - y, y - ymax)
+
+
+def _exclude_inexact_pairs(world: World) -> None:
+    """Filter out of the world's queries every pair Drake does not compute in closed form."""
+    scene = world.scene
+    codes: dict[str, list] = {_SPHERE: [], _BOX: [], _POLYGON: []}
+    for gid, owner in world.owners.items():
+        if owner.kind == WALL:
+            codes[_BOX].append(gid)
+        elif owner.kind == ROBOT:
+            codes[_code(scene.robot.geometry[owner.shape])].append(gid)
+        else:
+            codes[_code(scene.obstacles[owner.index].geometry[owner.shape])].append(gid)
+    manager = world.scene_graph.collision_filter_manager(world.sg_context)
+    everything = GeometrySet(list(world.owners))
+    if codes[_POLYGON]:
+        manager.Apply(CollisionFilterDeclaration().ExcludeBetween(
+            GeometrySet(codes[_POLYGON]), everything))
+    if len(codes[_BOX]) > 1:
+        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(codes[_BOX])))
+
+
+def _obstacle_pieces(scene: Scene, displacements: dict[int, np.ndarray]) -> list[_Piece]:
+    """Every shape of every obstacle, placed at its displaced pose."""
+    out = []
+    for i, ob in enumerate(scene.obstacles):
+        kind = FIXED if ob.mode == "fixed" else OBSTACLE
+        d = displacements.get(i, np.zeros(2 if ob.mode == "translate" else 1))
+        pose = displaced_pose(ob, d)
+        out += [_local_piece(s, (kind, i)).placed(pose) for s in ob.geometry]
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Input parsing
+# ------------------------------------------------------------------------------------------------
+
+
+def _parse_trajectory(trajectory) -> tuple[np.ndarray | None, Violation | None]:
+    def bad(why: str) -> tuple[None, Violation]:
+        return None, Violation(3, BAD_INPUT, f"trajectory: {why}")
+
+    if isinstance(trajectory, str | bytes):
+        return bad("expected an (N x 3) array of states, got a string")
+    try:
+        traj = np.array(trajectory, dtype=float)
+    except (TypeError, ValueError, OverflowError) as e:
+        return bad(f"not an (N x 3) array of numbers ({e})")
+    if traj.ndim != 2 or traj.shape[1] != 3 or traj.shape[0] < 1:
+        return bad(f"expected an (N x 3) array of (x, y, theta) with N >= 1, got shape "
+                   f"{traj.shape}")
+    finite = np.isfinite(traj).all(axis=1)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite)[0])
+        return bad(f"state {k} is not finite: {traj[k].tolist()}")
+    return traj, None
+
+
+def _parse_displacements(scene: Scene, displacements
+                         ) -> tuple[dict[int, np.ndarray], list[Violation]]:
+    out: dict[int, np.ndarray] = {}
+    problems: list[Violation] = []
+    if displacements is None:
+        return out, problems
+    if not isinstance(displacements, Mapping):
+        problems.append(Violation(2, BAD_INPUT, "displacements: expected a mapping of obstacle "
+                                  f"name to displacement, got {type(displacements).__name__}"))
+        return out, problems
+    index = {ob.name: i for i, ob in enumerate(scene.obstacles)}
+    for name, value in displacements.items():
+        if not isinstance(name, str) or name not in index:
+            problems.append(Violation(2, BAD_INPUT,
+                                      f"displacements: unknown obstacle name {name!r}",
+                                      [str(name)]))
+            continue
+        i = index[name]
+        ob = scene.obstacles[i]
+
+        def bad(why: str, name=name) -> Violation:
+            return Violation(2, BAD_INPUT, f"displacement of obstacle {name!r}: {why}", [name])
+
+        if isinstance(value, str | bytes | bool | np.bool_):
+            problems.append(bad(f"expected numbers, got {value!r}"))
+            continue
+        try:
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+        except (TypeError, ValueError, OverflowError):
+            problems.append(bad(f"expected numbers, got {value!r}"))
+            continue
+        expected = {"translate": (2,), "rotate": (1,), "fixed": (1, 2)}[ob.mode]
+        if arr.ndim != 1 or len(arr) not in expected:
+            form = {"translate": "[dx, dy]", "rotate": "[dtheta] or a number",
+                    "fixed": "nothing (it is fixed)"}[ob.mode]
+            problems.append(bad(f"a {ob.mode} obstacle takes {form}, got {value!r}"))
+            continue
+        if not np.isfinite(arr).all():
+            problems.append(bad(f"not finite: {arr.tolist()}"))
+            continue
+        if ob.mode == "fixed":
+            if np.any(arr != 0.0):
+                problems.append(Violation(
+                    2, FIXED_MOVED, f"fixed obstacle {name!r} is given the displacement "
+                    f"{arr.tolist()}; fixed obstacles cannot move", [name],
+                    depth=float(np.abs(arr).max())))
+            continue
+        out[i] = arr
+    return out, problems
+
+
+def _check_tolerance(value, default: float, what: str) -> float:
+    v = default if value is None else value
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number >= 0, got {value!r}") from None
+    if not v >= 0.0:
+        raise ValueError(f"{what} must be a number >= 0, got {value!r}")
+    return v
+
+
+# ------------------------------------------------------------------------------------------------
+# Conditions 1 and 2
+# ------------------------------------------------------------------------------------------------
+
+
+def _fmt_state(x) -> str:
+    return f"(x={x[0]:.4f}, y={x[1]:.4f}, theta={x[2]:.4f})"
+
+
+def _check_endpoints(scene: Scene, traj: np.ndarray, tol: float, angle_tol: float
+                     ) -> list[Violation]:
+    out = []
+    for kind, state, target in ((START, traj[0], scene.start), (GOAL, traj[-1], scene.goal)):
+        which = "first" if kind == START else "last"
+        pos = math.hypot(state[0] - target[0], state[1] - target[1])
+        ang = abs(math.remainder(state[2] - target[2], 2.0 * math.pi))
+        if pos > tol:
+            out.append(Violation(
+                1, kind, f"{kind}: the {which} state {_fmt_state(state)} is {pos:.4g} m from the "
+                f"scene {kind} {_fmt_state(target)} (tolerance {tol:.4g} m)",
+                state=state.tolist(), depth=pos))
+        if ang > angle_tol:
+            out.append(Violation(
+                1, kind, f"{kind}: the heading of the {which} state ({state[2]:.4f} rad) is "
+                f"{ang:.4g} rad from the scene {kind}'s ({target[2]:.4f} rad; tolerance "
+                f"{angle_tol:.4g} rad)", state=state.tolist(), depth=ang))
+    return out
+
+
+def _check_obstacles(scene: Scene, disp: dict[int, np.ndarray]) -> list[Violation]:
+    """Condition 2: displaced obstacles clear of each other, of fixed ones, inside the workspace."""
+    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
+    if not movable:
+        return []
+    obstacles = scene.obstacles
+    worst: dict[tuple, float] = {}
+
+    def note(key: tuple, distance: float) -> None:
+        if distance < -PENETRATION_TOL:
+            worst[key] = min(worst.get(key, math.inf), distance)
+
+    world = World(scene, robot_copies=0, obstacle_pairs=True)
+    _exclude_inexact_pairs(world)
+    world.set_displacements({i: disp[i] for i in movable if i in disp})
+    for c in world.signed_distances(0.0):
+        if c.b.kind == WALL:
+            note((WORKSPACE, c.a.index), c.distance)
+        else:
+            note((c.b.kind, c.a.index, c.b.index), c.distance)
+
+    pieces = _obstacle_pieces(scene, disp)
+    # In-plane pairs (those Drake leaves to FCL), candidates by bounding circles.
+    centres = np.array([p.centre for p in pieces])
+    radii = np.array([p.radius for p in pieces])
+    owner = np.array([p.key[1] for p in pieces])
+    fixed = np.array([p.key[0] == FIXED for p in pieces])
+    codes = [p.code for p in pieces]
+    rows = np.flatnonzero(~fixed)
+    for start in range(0, len(rows), 256):
+        chunk = rows[start:start + 256]
+        gap = (np.hypot(*(centres[chunk, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+               - radii[chunk, None] - radii[None, :])
+        # Each movable pair once; movable against every fixed shape.
+        mask = (gap <= 0.0) & (fixed[None, :] | (owner[None, :] > owner[chunk, None]))
+        for r, j in zip(*np.nonzero(mask), strict=True):
+            a = int(chunk[r])
+            if _drake_exact(codes[a], codes[j]):
+                continue
+            kind = FIXED if fixed[j] else OBSTACLE
+            note((kind, int(owner[a]), int(owner[j])), _signed_distance(pieces[a], pieces[j]))
+    # Inside the workspace: every shape (the wall boxes are finite) and the displaced origin.
+    ws = scene.workspace
+    by_owner: dict[int, list[_Piece]] = {}
+    for p in pieces:
+        by_owner.setdefault(p.key[1], []).append(p)
+    origins = {}
+    for i in movable:
+        note((WORKSPACE, i), _workspace_clearance(by_owner[i], ws))
+        x, y, _ = displaced_pose(obstacles[i], disp.get(i, np.zeros(2)))
+        outside = _point_outside(x, y, ws)
+        if outside > PENETRATION_TOL:
+            origins[i] = (x, y)
+            note((WORKSPACE, i), -outside)
+
+    out = []
+    for key, distance in sorted(worst.items(), key=lambda kv: kv[0][1:]):
+        depth = -distance
+        if key[0] == WORKSPACE:
+            ob = obstacles[key[1]]
+            msg = (f"displaced obstacle {ob.name!r} lies up to {depth:.4g} m outside the "
+                   f"workspace {list(scene.workspace)}")
+            if key[1] in origins:
+                x, y = origins[key[1]]
+                msg += f"; its origin is displaced to ({x:.4f}, {y:.4f})"
+            out.append(Violation(2, WORKSPACE, msg, [ob.name], depth=depth))
+        elif key[0] == FIXED:
+            a, b = obstacles[key[1]].name, obstacles[key[2]].name
+            out.append(Violation(2, FIXED_OVERLAP, f"displaced obstacle {a!r} overlaps fixed "
+                                 f"obstacle {b!r} by {depth:.4g} m", [a, b], depth=depth))
+        else:
+            a, b = obstacles[key[1]].name, obstacles[key[2]].name
+            out.append(Violation(2, OBSTACLE_OVERLAP, f"displaced obstacles {a!r} and {b!r} "
+                                 f"overlap by {depth:.4g} m", [a, b], depth=depth))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Condition 3
+# ------------------------------------------------------------------------------------------------
+
+
+class _StopWalk(Exception):
+    """Enough violations were found."""
+
+
+@dc.dataclass
+class _Sample:
+    segment: int
+    fraction: float
+    pose: np.ndarray
+    clear: dict  # key -> clearance (m), only those within the query distance
+
+
+class _PathChecker:
+    """Robot clearances along the path, gap certification and the merging of violations."""
+
+    def __init__(self, scene: Scene, disp: dict[int, np.ndarray], resolution: float,
+                 max_violations: int):
+        self.scene = scene
+        self.resolution = resolution
+        # Query distance: every gap's motion bound is <= resolution (a hair above for rounding).
+        self.reach = resolution * (1.0 + 1e-9)
+        self.min_gap = resolution / MIN_GAP_DIVISOR
+        self.max_violations = max_violations
+        self.world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
+        _exclude_inexact_pairs(self.world)
+        self.world.set_displacements(disp)
+        self.robot_pieces = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
+        # For each robot shape: the obstacle shapes Drake leaves to FCL, evaluated in the plane.
+        static = _obstacle_pieces(scene, disp)
+        self.candidates = []
+        for rp in self.robot_pieces:
+            mine = [p for p in static if not _drake_exact(rp.code, p.code)]
+            if mine:
+                self.candidates.append((rp, mine, np.array([p.centre for p in mine]),
+                                        np.array([p.radius for p in mine])))
+        self.checks = 0
+        self.touching = 0
+        self.min_clearance = math.inf
+        self.open: dict[tuple, dict] = {}
+        self.runs: list[dict] = []
+        self.emitted = 0
+
+    # --------------------------------------------------------------------------------------------
+    def clearances(self, pose: np.ndarray) -> dict:
+        """Clearance of the robot at ``pose`` to each owner within the query distance."""
+        self.checks += 1
+        reach = self.reach
+        out: dict[tuple, float] = {}
+        self.world.set_robot_pose(pose)
+        for c in self.world.signed_distances(reach):
+            key = _WORKSPACE_KEY if c.b.kind == WALL else (c.b.kind, c.b.index)
+            out[key] = min(out.get(key, math.inf), c.distance)
+        for rp, pieces, centres, radii in self.candidates:
+            placed = rp.placed(pose)
+            gap = np.hypot(*(centres - placed.centre).T) - radii - placed.radius
+            for k in np.flatnonzero(gap <= reach):
+                d = _signed_distance(placed, pieces[k])
+                key = pieces[k].key
+                out[key] = min(out.get(key, math.inf), d)
+        ws = self.scene.workspace
+        wall = _workspace_clearance([p.placed(pose) for p in self.robot_pieces], ws)
+        outside = _point_outside(pose[0], pose[1], ws)
+        if outside > PENETRATION_TOL:
+            wall = min(wall, -outside)
+        out[_WORKSPACE_KEY] = min(out.get(_WORKSPACE_KEY, math.inf), wall)
+        out = {k: v for k, v in out.items() if v <= reach}
+        if out:
+            self.min_clearance = min(self.min_clearance, min(out.values()))
+        return out
+
+    def sample(self, traj: np.ndarray, k: int, f: float) -> _Sample:
+        n = len(traj)
+        if n == 1:
+            pose = traj[0]
+        elif f >= 1.0:
+            pose = traj[k + 1]
+        else:
+            pose = traj[k] + f * (traj[k + 1] - traj[k])
+        return _Sample(k, f, pose, self.clearances(pose))
+
+    # --------------------------------------------------------------------------------------------
+    def certify(self, traj, k: int, a: _Sample, b: _Sample, fa: float, fb: float, g: float
+                ) -> None:
+        """Certify the gap between samples a and b (fractions fa, fb of segment k, motion g)."""
+        tol = PENETRATION_TOL
+        reach = self.reach
+        for key in a.clear.keys() | b.clear.keys():
+            ca, cb = a.clear.get(key, reach), b.clear.get(key, reach)
+            if ca < -tol or cb < -tol:
+                continue  # a violation at an end; reported there
+            if ca + cb + 2.0 * tol < g:
+                break
+        else:
+            return
+        if g <= self.min_gap:
+            self.touching += 1
+            return
+        fm = 0.5 * (fa + fb)
+        m = self.sample(traj, k, fm)
+        self.certify(traj, k, a, m, fa, fm, 0.5 * g)
+        self.emit(m)
+        self.certify(traj, k, m, b, fm, fb, 0.5 * g)
+
+    def emit(self, s: _Sample) -> None:
+        """Take the next sample in path order; merge runs of violations per owner."""
+        self.emitted += 1
+        bad = {k: -v for k, v in s.clear.items() if v < -PENETRATION_TOL}
+        for key in [k for k in self.open if k not in bad]:
+            self.runs.append(self.open.pop(key))
+        for key, depth in bad.items():
+            run = self.open.get(key)
+            if run is None:
+                if len(self.runs) + len(self.open) >= self.max_violations:
+                    raise _StopWalk
+                self.open[key] = {"key": key, "depth": depth, "deepest": s, "first": s,
+                                  "last": s, "order": self.emitted}
+            else:
+                run["last"] = s
+                if depth > run["depth"]:
+                    run["depth"], run["deepest"] = depth, s
+
+    def walk(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray) -> None:
+        try:
+            prev = self.sample(traj, 0, 0.0)
+            self.emit(prev)
+            for k in range(len(traj) - 1):
+                n = int(counts[k])
+                g = float(motions[k]) / n
+                for j in range(1, n + 1):
+                    f = 1.0 if j == n else j / n
+                    cur = self.sample(traj, k, f)
+                    self.certify(traj, k, prev, cur, (j - 1) / n, f, g)
+                    if j == n and k + 1 < len(traj) - 1:
+                        cur.segment, cur.fraction = k + 1, 0.0  # knot x_{k+1} starts segment k+1
+                    self.emit(cur)
+                    prev = cur
+        except _StopWalk:
+            pass
+        self.runs += self.open.values()
+        self.open = {}
+
+    def violations(self) -> list[Violation]:
+        obstacles = self.scene.obstacles
+        out = []
+        for run in sorted(self.runs, key=lambda r: r["order"]):
+            s, depth, key = run["deepest"], run["depth"], run["key"]
+            first, last = run["first"], run["last"]
+            where = (f"on segment {s.segment} at fraction {s.fraction:.4g}, robot at "
+                     f"{_fmt_state(s.pose)}")
+            if first is not last:
+                where += (f" (overlapping from segment {first.segment} at {first.fraction:.4g} "
+                          f"to segment {last.segment} at {last.fraction:.4g})")
+            if key == _WORKSPACE_KEY:
+                kind, names = WORKSPACE, []
+                msg = f"the robot leaves the workspace by {depth:.4g} m {where}"
+            else:
+                kind, name = ROBOT_COLLISION, obstacles[key[1]].name
+                names = [name]
+                what = "fixed obstacle" if key[0] == FIXED else "obstacle"
+                msg = f"the robot overlaps {what} {name!r} by {depth:.4g} m {where}"
+            out.append(Violation(3, kind, msg, names, s.segment, float(s.fraction),
+                                 [float(v) for v in s.pose], float(depth)))
+        return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Entry points
+# ------------------------------------------------------------------------------------------------
+
+
+def verify(scene: Scene, trajectory, displacements, *, resolution: float = DEFAULT_RESOLUTION,
+           goal_tolerance: float | None = None, goal_angle_tolerance: float | None = None,
+           max_violations: int = 100) -> Verification:
+    """Check a solution against Definition 1.
+
+    Args:
+        scene: the problem.
+        trajectory: (N x 3) robot states (x, y, theta), N >= 1; the path is piecewise linear
+            between them (see the module docstring).
+        displacements: obstacle name -> [dx, dy] (translate) or [dtheta] / a number (rotate);
+            missing names are not displaced. None means no displacement.
+        resolution: largest motion (m) of any point of the robot between two path checks.
+        goal_tolerance: position tolerance (m) at start and goal; default
+            ``scene.planner.goal_tolerance``.
+        goal_angle_tolerance: heading tolerance (rad, compared modulo 2 pi) at start and goal;
+            default ``scene.planner.goal_angle_tolerance``.
+        max_violations: report at most this many violations; the path walk stops at the first
+            violation beyond them (the runs already open are followed to their deepest point).
+
+    Returns:
+        The verification. Bad input (a malformed or non-finite trajectory, an unknown obstacle
+        name, a displacement of the wrong length or not finite) is reported as a violation, never
+        raised.
+
+    Raises:
+        ValueError: ``resolution``, the tolerances or ``max_violations`` are out of range.
+    """
+    try:
+        res = float(resolution)
+    except (TypeError, ValueError):
+        res = math.nan
+    if isinstance(resolution, bool) or not (math.isfinite(res) and res > 0):
+        raise ValueError(f"resolution must be a finite number > 0, got {resolution!r}")
+    resolution = res
+    if isinstance(max_violations, bool) or not isinstance(max_violations, int) or \
+            max_violations < 1:
+        raise ValueError(f"max_violations must be an integer >= 1, got {max_violations!r}")
+    tol = _check_tolerance(goal_tolerance, scene.planner.goal_tolerance, "goal_tolerance")
+    angle_tol = _check_tolerance(goal_angle_tolerance, scene.planner.goal_angle_tolerance,
+                                 "goal_angle_tolerance")
+
+    violations: list[Violation] = []
+    traj, problem = _parse_trajectory(trajectory)
+    if problem is not None:
+        violations.append(problem)
+    disp, problems = _parse_displacements(scene, displacements)
+    violations += problems
+
+    if traj is not None:
+        violations += _check_endpoints(scene, traj, tol, angle_tol)
+    if len(violations) < max_violations:
+        violations += _check_obstacles(scene, disp)
+
+    checks, min_clearance, touching = 0, math.inf, 0
+    if traj is not None and len(violations) < max_violations:
+        extent = geometry_extent(scene.robot.geometry)
+        with np.errstate(over="ignore", invalid="ignore"):
+            steps = np.diff(traj, axis=0)
+            motions = np.hypot(steps[:, 0], steps[:, 1]) + extent * np.abs(steps[:, 2])
+            counts = np.maximum(1.0, np.ceil(motions / resolution))
+            total = float(counts.sum()) + 1.0
+        if not (math.isfinite(total) and total <= MAX_CHECKS):
+            violations.append(Violation(
+                3, BAD_INPUT, f"trajectory: the path needs {total:.3g} checks at resolution "
+                f"{resolution:g} m (at most {MAX_CHECKS}); a state is far outside the workspace "
+                "or turns through an absurd angle"))
+        else:
+            checker = _PathChecker(scene, disp, resolution, max_violations - len(violations))
+            checker.walk(traj, motions, counts.astype(int))
+            violations += checker.violations()
+            checks, min_clearance, touching = (checker.checks, checker.min_clearance,
+                                               checker.touching)
+    violations = violations[:max_violations]
+    return Verification(not violations, violations, checks, min_clearance, touching)
+
+
+def format_violations(verification: Verification) -> str:
+    """A readable multi-line summary of a verification."""
+    v = verification
+    clearance = (f"{v.min_clearance:.4g} m" if math.isfinite(v.min_clearance)
+                 else "nothing within reach")
+    stats = f"{v.checks} poses checked, min clearance {clearance}"
+    if v.touching_gaps:
+        stats += f", {v.touching_gaps} gaps accepted as touching"
+    if v.feasible:
+        return f"feasible ({stats})"
+    n = len(v.violations)
+    lines = [f"infeasible: {n} violation{'s' if n != 1 else ''} ({stats})"]
+    for i, x in enumerate(v.violations, 1):
+        lines.append(f"  {i}. [condition {x.condition}, {x.kind}] {x.message}")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "DEFAULT_RESOLUTION",
+    "MAX_CHECKS",
+    "MIN_GAP_DIVISOR",
+    "PENETRATION_TOL",
+    "Verification",
+    "Violation",
+    "format_violations",
+    "verify",
+]

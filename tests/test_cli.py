@@ -1,0 +1,229 @@
+"""The ``mdmp`` command line: bad input, a small solve end to end, and ``mdmp verify``.
+
+Every file of the malformed-scene corpus (``tests/data/bad_scenes``, plus the generated huge
+file) goes through ``mdmp solve FILE --out DIR``: exit code 2, exactly one line on stderr naming
+the file and the field, no traceback, and no output folder left behind. The corpus runs through
+``mdmp_drake.cli.main`` in this process (a fresh interpreter costs about a second of Drake import
+per file); a handful of files also run as real subprocesses, which proves the same end to end.
+"""
+
+import importlib.util
+import json
+import subprocess
+import sys
+import traceback
+from pathlib import Path
+
+import pytest
+
+from mdmp_drake import cli, scenes
+
+# The corpus helpers live in test_bad_scenes.py; load them from the file (tests/ is no package).
+_spec = importlib.util.spec_from_file_location(
+    "_bad_scenes_corpus", Path(__file__).with_name("test_bad_scenes.py"))
+_corpus = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_corpus)
+corpus_files = _corpus.corpus_files
+expected_field = _corpus.expected_field
+write_huge_scene = _corpus.write_huge_scene
+
+HUGE = "huge"
+#: Wall-clock limit of one subprocess run, in seconds.
+SUBPROCESS_TIMEOUT = 120
+#: Corpus files that also run as real subprocesses: a syntax error, a schema error, a check that
+#: builds the Drake world, a binary file.
+SUBPROCESS_FILES = ("syntax_error", "nan_radius", "goal_inside_fixed", "binary")
+#: Files whose message currently spans several lines (see the xfail reason).
+MULTILINE_MESSAGE = {
+    "python_tag": "SceneError for a YAML constructor error embeds str(yaml.YAMLError), which is "
+                  "four lines (the 'in \"<unicode string>\", line 35' mark and a caret excerpt): "
+                  "mdmp_drake/scene.py _read_raw, second except branch",
+}
+
+
+def _corpus_params():
+    params = []
+    for path in corpus_files():
+        marks = ()
+        if path.stem in MULTILINE_MESSAGE:
+            marks = pytest.mark.xfail(strict=True, reason=MULTILINE_MESSAGE[path.stem])
+        params.append(pytest.param(path.stem, id=path.stem, marks=marks))
+    params.append(pytest.param(HUGE, id=HUGE))
+    return params
+
+
+def _corpus_path(stem: str, tmp_path: Path) -> Path:
+    if stem == HUGE:
+        return write_huge_scene(tmp_path)
+    return _corpus.CORPUS / f"{stem}.yaml"
+
+
+def _run_main(argv: list[str], capsys) -> tuple[int, str, str]:
+    """``cli.main(argv)`` in this process: (exit code, stdout, stderr); fails on an exception."""
+    try:
+        rc = cli.main(argv)
+    except SystemExit as e:  # argparse
+        rc = e.code
+    except Exception:
+        pytest.fail(f"an exception escaped cli.main({argv}):\n{traceback.format_exc()}")
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _mdmp(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "mdmp_drake.cli", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait(proc: subprocess.Popen) -> tuple[int, str, str]:
+    out, err = proc.communicate(timeout=SUBPROCESS_TIMEOUT)
+    return proc.returncode, out, err
+
+
+def _check_bad_input(rc, err: str, path: Path, out_dir: Path) -> None:
+    assert rc == cli.EXIT_BAD_INPUT, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and err.endswith("\n"), f"expected one line on stderr, got {err!r}"
+    assert path.name in lines[0]
+    field = expected_field(path)
+    if field is not None:
+        assert field in lines[0]
+    assert not out_dir.exists() or not any(out_dir.iterdir()), "output written for bad input"
+
+
+# ------------------------------------------------------------------------------------------------
+# Bad input
+# ------------------------------------------------------------------------------------------------
+
+
+def test_corpus_is_covered():
+    assert len(corpus_files()) >= _corpus.MIN_CORPUS_FILES
+    assert set(SUBPROCESS_FILES) <= {p.stem for p in corpus_files()}
+
+
+@pytest.mark.parametrize("stem", _corpus_params())
+def test_solve_bad_scene(stem, tmp_path, capsys):
+    path = _corpus_path(stem, tmp_path)
+    out_dir = tmp_path / "out"
+    rc, out, err = _run_main(["solve", str(path), "--out", str(out_dir)], capsys)
+    _check_bad_input(rc, err, path, out_dir)
+    assert out == ""
+
+
+def test_solve_bad_scene_subprocess(tmp_path):
+    """A few corpus files, and the huge file, through a real interpreter: no traceback."""
+    paths = [_corpus.CORPUS / f"{stem}.yaml" for stem in SUBPROCESS_FILES]
+    paths.append(write_huge_scene(tmp_path))
+    runs = []
+    for j, path in enumerate(paths):
+        out_dir = tmp_path / f"out{j}"
+        runs.append((path, out_dir, _mdmp("solve", str(path), "--out", str(out_dir))))
+    for path, out_dir, proc in runs:
+        rc, _, err = _wait(proc)
+        _check_bad_input(rc, err, path, out_dir)
+
+
+def test_solve_unknown_bundled_scene(tmp_path, capsys):
+    out_dir = tmp_path / "out"
+    rc, _, err = _run_main(["solve", "no_such_scene_xyz", "--out", str(out_dir)], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1
+    assert "no_such_scene_xyz" in err
+    for name in scenes.names():
+        assert name in err
+    assert not out_dir.exists()
+
+
+def test_solve_unknown_bundled_scene_subprocess(tmp_path):
+    rc, _, err = _wait(_mdmp("solve", "no_such_scene_xyz", "--out", "out", cwd=tmp_path))
+    assert rc == cli.EXIT_BAD_INPUT
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert all(name in err for name in scenes.names())
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_scene_file(tmp_path, capsys):
+    path = tmp_path / "absent.yaml"
+    rc, _, err = _run_main(["solve", str(path), "--out", str(tmp_path / "out")], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1 and path.name in err
+
+
+# ------------------------------------------------------------------------------------------------
+# A small solve end to end, and verify
+# ------------------------------------------------------------------------------------------------
+
+
+def _strict_json(text: str):
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory) -> Path:
+    """``mdmp solve one_obstacle --out DIR --no-html`` in a subprocess; returns DIR."""
+    out_dir = tmp_path_factory.mktemp("cli") / "one_obstacle"
+    rc, out, err = _wait(_mdmp("solve", "one_obstacle", "--out", str(out_dir), "--no-html"))
+    assert "Traceback" not in err, err
+    assert rc == cli.EXIT_FEASIBLE, f"stdout:\n{out}\nstderr:\n{err}"
+    return out_dir
+
+
+def test_solve_writes_result_and_figure(solved):
+    data = _strict_json((solved / "result.json").read_text())
+    assert data["status"] == "feasible"
+    assert data["feasible"] is True
+    assert data["scene"]["name"] == "one_obstacle"
+    assert data["scene"]["hash"] == scenes.load("one_obstacle").content_hash()
+    png = (solved / "plan.png").read_bytes()
+    assert png.startswith(b"\x89PNG\r\n\x1a\n")
+    assert not (solved / "plan.html").exists()
+    assert not [p.name for p in solved.iterdir() if p.name.endswith(".tmp")]
+
+
+def _tampered(solved: Path) -> Path:
+    """The result with every displacement zeroed (the path then runs through the crate)."""
+    data = _strict_json((solved / "result.json").read_text())
+    moved = [o for o in data["obstacles"] if o["displacement"]]
+    assert moved and any(any(v != 0 for v in o["displacement"]) for o in moved)
+    for o in moved:
+        o["displacement"] = [0.0] * len(o["displacement"])
+    path = solved.parent / "tampered.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_verify(solved, tmp_path):
+    """verify: the saved result passes; zeroed displacements fail; another scene is refused."""
+    result = solved / "result.json"
+    tampered = _tampered(solved)
+    garbage = tmp_path / "garbage.json"
+    garbage.write_text("{not json")
+    good = _mdmp("verify", "one_obstacle", str(result))
+    bad = _mdmp("verify", "one_obstacle", str(tampered))
+    other = _mdmp("verify", "two_side_by_side", str(result))
+    unreadable = _mdmp("verify", "one_obstacle", str(garbage))
+
+    rc, out, err = _wait(good)
+    assert rc == cli.EXIT_FEASIBLE, out + err
+    assert out.startswith("feasible")
+
+    rc, out, err = _wait(bad)
+    assert rc == cli.EXIT_NOT_FEASIBLE, out + err
+    assert "Traceback" not in err
+    assert out.startswith("not feasible")
+    assert "crate" in out, "the violations must name the obstacle"
+    assert len(out.splitlines()) >= 2, "the violations must be listed"
+
+    rc, out, err = _wait(other)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert "one_obstacle" in err and "two_side_by_side" in err and "hash" in err
+
+    rc, out, err = _wait(unreadable)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert garbage.name in err

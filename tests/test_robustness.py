@@ -1,0 +1,300 @@
+"""Robustness of ``solve``: random valid scenes, impossible goals, solver trouble, determinism,
+and atomic output.
+
+The property test draws scenes from ``benchmarks/fuzz_scenes.py`` (the generator of the fuzz
+benchmark) through Hypothesis: whatever the scene, ``solve`` returns a Result with a known
+status, says why when it is not feasible, and never calls a plan feasible that the independent
+verifier rejects.
+"""
+
+import dataclasses as dc
+import importlib.util
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, note, settings
+from pydrake.autodiffutils import AutoDiffXd
+
+from mdmp_drake import scenes
+from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
+from mdmp_drake.result import STATUSES, Result, write_atomic
+from mdmp_drake.scene import load_scene_string
+from mdmp_drake.solve import solve
+from mdmp_drake.verify import verify
+
+_spec = importlib.util.spec_from_file_location(
+    "fuzz_scenes", Path(__file__).parents[1] / "benchmarks" / "fuzz_scenes.py")
+fuzz_scenes = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fuzz_scenes)
+
+#: Random scenes per property test; each solve is capped (fuzz_scenes.MAX_STEPS, MAX_INCREMENTS)
+#: to a few seconds.
+MAX_EXAMPLES = 15
+
+
+def check_result(scene, result: Result) -> None:
+    """The contract of ``solve`` on any valid scene."""
+    assert isinstance(result, Result)
+    assert result.status in STATUSES, result.status
+    if result.status != "feasible":
+        assert result.message, f"status {result.status} without a message"
+        assert result.feasible is False
+    else:
+        assert result.feasible is True
+        check = verify(scene, result.trajectory, result.displacements())
+        assert check.feasible, (
+            f"solve said feasible but the verifier rejects it: {check.violations}")
+    # The result serialises to strict JSON and reads back.
+    back = Result.from_dict(json.loads(result.to_json()))
+    assert back.status == result.status
+
+
+# ------------------------------------------------------------------------------------------------
+# Random valid scenes
+# ------------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(fz=fuzz_scenes.scenes())
+def test_generated_scenes(fz):
+    note(fz.text)
+    scene = load_scene_string(fz.text)  # valid by construction: a refusal is a bug
+    check_result(scene, solve(scene, seed=0))
+
+
+BASE = """
+name: special
+robot:
+  model: dct
+  geometry: [!Disc {{radius: 0.2}}]
+start: {start}
+goal: {goal}
+workspace: [-2, 2, -1, 1]
+obstacles: {obstacles}
+planner: {{max_steps: 80}}
+refinement: {{max_increments: 60}}
+"""
+
+SPECIAL = {
+    "no_obstacles": dict(start="[-1.5, 0, 0]", goal="[1.5, 0.3, 0.5]", obstacles="[]"),
+    "start_is_goal": dict(start="[0.3, -0.2, 0.1]", goal="[0.3, -0.2, 0.1]", obstacles="""
+  - {name: a, pose: [1.0, 0, 0], geometry: [!Disc {radius: 0.3}]}"""),
+    "start_is_goal_inside_obstacle": dict(start="[0, 0, 0]", goal="[0, 0, 0]", obstacles="""
+  - {name: a, pose: [0.1, 0, 0], geometry: [!Box {size: [0.4, 0.4]}]}"""),
+    "goal_inside_movable": dict(start="[-1.5, 0, 0]", goal="[1.0, 0, 0]", obstacles="""
+  - {name: a, pose: [1.0, 0.05, 0], geometry: [!Disc {radius: 0.35}]}"""),
+    "goal_inside_rotating": dict(start="[-1.5, 0, 0]", goal="[1.0, 0, 0]", obstacles="""
+  - {name: a, mode: rotate, pose: [1.0, 0.1, 0.3], geometry: [!Box {size: [0.6, 0.2]}]}"""),
+    "overlapping_obstacles": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: a, pose: [0, 0, 0], geometry: [!Disc {radius: 0.3}]}
+  - {name: b, pose: [0.2, 0.1, 0.4], geometry: [!Box {size: [0.4, 0.3]}]}
+  - {name: c, mode: rotate, pose: [-0.1, -0.2, 0],
+     geometry: [!Polygon {vertices: [[-0.2, -0.1], [0.2, -0.1], [0, 0.2]]}]}"""),
+    "rotating_disc_in_the_way": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: a, mode: rotate, pose: [0, 0, 0], geometry: [!Disc {radius: 0.9}]}"""),
+    "fixed_and_movable": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: wall, mode: fixed, pose: [0, 0.6, 0], geometry: [!Box {size: [0.4, 0.8]}]}
+  - {name: a, pose: [0, -0.3, 0], geometry: [!Disc {radius: 0.3}]}"""),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SPECIAL))
+def test_special_scenes(case):
+    scene = load_scene_string(BASE.format(**SPECIAL[case]), source=case)
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    if case.startswith("start_is_goal"):
+        assert result.reached_goal and len(result.trajectory) == 1
+    if case == "no_obstacles":
+        assert result.status == "feasible", result.message
+        assert result.displacements() == {}
+
+
+# ------------------------------------------------------------------------------------------------
+# A goal that no displacement frees
+# ------------------------------------------------------------------------------------------------
+
+WALLED_OFF = """
+name: walled_off
+robot:
+  model: dct
+  geometry: [!Disc {{radius: 0.2}}]
+start: [-1.5, 0, 0]
+goal: [1.5, 0, 0]
+workspace: [-2, 2, -1, 1]
+obstacles:
+  - {{name: wall, mode: fixed, pose: [0.5, 0, 0], geometry: [!Box {{size: [0.2, 1.98]}}]}}
+{extra}
+planner: {{max_steps: 80}}
+refinement: {{max_increments: 60}}
+"""
+
+
+@pytest.mark.parametrize("extra", [
+    "",
+    "  - {name: crate, pose: [0, 0, 0], geometry: [!Disc {radius: 0.3}]}",
+], ids=["wall_only", "wall_and_crate"])
+def test_goal_behind_a_fixed_wall(extra):
+    """A fixed wall across the corridor (gaps of 1 cm, the robot is 0.4 m wide)."""
+    scene = load_scene_string(WALLED_OFF.format(extra=extra))
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    assert result.status in ("failed", "infeasible")
+    assert not result.reached_goal
+    assert "planning phase" in result.message
+    assert max(x for x, _, _ in result.trajectory) < 0.5 - 0.1 - 0.2 + 1e-3, "crossed the wall"
+
+
+# ------------------------------------------------------------------------------------------------
+# Solver trouble
+# ------------------------------------------------------------------------------------------------
+
+
+def test_one_major_iteration():
+    scene = scenes.load("one_obstacle")
+    result = solve(scene, seed=0, planning_options=PlanningOptions(major_iterations=1))
+    check_result(scene, result)
+    assert result.solver["major_iterations"] == 1
+    assert result.steps and isinstance(result.steps, list)
+    for rec in result.steps:
+        assert isinstance(rec, dict)
+        assert isinstance(rec["status"], str) and rec["status"]
+        assert isinstance(rec["attempts"], list) and rec["attempts"]
+
+
+def _nan_cost(z):
+    if z.dtype == object:  # AutoDiffXd
+        return AutoDiffXd(np.nan, np.zeros(z[0].derivatives().size))
+    return float("nan")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "RecedingHorizonProgram.usable (mdmp_drake/planning.py) accepts SNOPT info 41 with a NaN "
+    "objective and unsatisfied dynamics: every step is 'usable', the robot never moves, and "
+    "plan() ends 'step_cap' (or, with more steps, 'stalled' blaming fixed geometry) instead of "
+    "'solver_failure'"))
+def test_nan_cost_is_a_solver_failure():
+    scene = scenes.load("one_obstacle")
+    scene = dc.replace(scene, planner=dc.replace(scene.planner, max_steps=10, horizon=8))
+    rhp = RecedingHorizonProgram(scene)
+    rhp.prog.AddCost(_nan_cost, rhp.X[1])
+    p = plan(scene, program=rhp)  # must not raise
+    assert p.steps, "no step records"
+    assert all(isinstance(r.attempts, list) and r.attempts for r in p.steps)
+    if not p.reached_goal:
+        assert p.status == "solver_failure", (p.status, p.message, p.steps[0])
+        assert "step" in p.message
+        assert any(a.split(":")[0] in p.message for a in p.steps[-1].attempts)
+
+
+# ------------------------------------------------------------------------------------------------
+# Determinism
+# ------------------------------------------------------------------------------------------------
+
+
+def test_same_seed_same_result():
+    fz = next(iter(s for s in fuzz_scenes.random_scenes(50, seed=7)
+                   if s.obstacles >= 4 and "fixed" not in s.modes and s.layout == "across"))
+    for scene in (scenes.load("two_side_by_side"), load_scene_string(fz.text)):
+        a = solve(scene, seed=3)
+        b = solve(scene, seed=3)
+        assert a.status == b.status
+        assert a.trajectory == b.trajectory
+        assert a.displacements() == b.displacements()
+        assert a.sum_d == b.sum_d
+
+
+# ------------------------------------------------------------------------------------------------
+# Atomic output
+# ------------------------------------------------------------------------------------------------
+
+PREVIOUS = '{"previous": true}\n'
+
+
+class Boom(OSError):
+    pass
+
+
+def _boom(*args, **kwargs):
+    raise Boom("injected failure")
+
+
+class _HalfWriter:
+    """A file that writes half of what it is given, then fails."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def write(self, data):
+        self.f.write(data[: len(data) // 2])
+        self.f.flush()
+        raise Boom("disk full")
+
+    def __getattr__(self, name):
+        return getattr(self.f, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.f.close()
+
+
+@pytest.fixture
+def result() -> Result:
+    r = Result(status="failed", message="x" * 10_000, trajectory=[[0.0, 0.0, 0.0]] * 500)
+    r.sum_d = float("inf")  # non-finite values must still give strict JSON
+    return r
+
+
+@pytest.mark.parametrize("where", ["replace", "fsync", "write", "interrupt"])
+@pytest.mark.parametrize("previous", [True, False], ids=["previous", "fresh"])
+def test_atomic_save(tmp_path, monkeypatch, result, where, previous):
+    path = tmp_path / "result.json"
+    if previous:
+        path.write_text(PREVIOUS)
+    expected = Boom
+    if where == "replace":
+        monkeypatch.setattr(os, "replace", _boom)
+    elif where == "fsync":
+        monkeypatch.setattr(os, "fsync", _boom)
+    elif where == "write":
+        real_fdopen = os.fdopen
+        monkeypatch.setattr(os, "fdopen", lambda *a, **k: _HalfWriter(real_fdopen(*a, **k)))
+    else:
+        def interrupt(*args, **kwargs):
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(os, "replace", interrupt)
+        expected = KeyboardInterrupt
+    with pytest.raises(expected):
+        result.save(path)
+    monkeypatch.undo()
+    if previous:
+        assert path.read_text() == PREVIOUS, "the previous result.json was changed"
+    else:
+        assert not path.exists(), "a partial result.json was left"
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["result.json"] if previous else []), (
+        "a temporary file was left behind")
+
+
+def test_atomic_save_succeeds_and_replaces(tmp_path, result):
+    path = tmp_path / "result.json"
+    path.write_text(PREVIOUS)
+    result.save(path)
+    data = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"bad JSON {c}"))
+    assert data["status"] == "failed" and data["sum_d"] is None
+    assert Result.load(path).trajectory == result.trajectory
+    assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_write_atomic_bytes(tmp_path):
+    path = write_atomic(tmp_path / "sub" / "blob.bin", b"\x00\x01" * 1000)
+    assert path.read_bytes() == b"\x00\x01" * 1000

@@ -33,7 +33,7 @@ import math
 import time
 
 import numpy as np
-from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
+from pydrake.multibody.inverse_kinematics import DistanceConstraint
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from pydrake.symbolic import sqrt as sym_sqrt
 
@@ -53,6 +53,15 @@ GHOST_SPACING = 0.004
 #: Clearance kept between obstacles and from fixed geometry and walls, in meters: well above
 #: the verifier's touching tolerance (1e-6 m) so that polished solutions pass it robustly.
 OBSTACLE_MARGIN = 2e-4
+#: Pairs closer than this (m) at the polish's starting point get a distance constraint.
+POLISH_PAIR_DISTANCE = 0.3
+#: Extra clearance (m) asked of the polish's constraints over the required one, well above
+#: SNOPT's feasibility tolerance (1e-7), so the independent clearance check accepts the result.
+POLISH_SLACK = 1e-5
+#: Rounds of the polish: pairs that come within reach join the next round.
+POLISH_ROUNDS = 3
+#: Movable obstacles this close (m) to a displaced one are free in the polish too.
+NEIGHBOUR_DISTANCE = 0.1
 #: Smoothing of |d| in the polish objective (m or rad).
 POLISH_EPS = 1e-3
 
@@ -125,6 +134,34 @@ class RefinementProgram:
                            ghost_capsules=self.exact_sweep)
         self.movable = [i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"]
         self.d = {i: np.zeros(len(self.world.obstacle_q_indices(i))) for i in self.movable}
+        self._index_partners()
+
+    def _index_partners(self) -> None:
+        """Bounding circles of every geometry, so that checking one obstacle queries only the
+        geometries that can reach it (pairwise queries instead of the whole scene)."""
+        world, scene = self.world, self.scene
+        inspector = world.query_object.inspector()
+        ids, centres, radii, owners = [], [], [], []
+        self._extent = {i: geometry_extent(scene.obstacles[i].geometry) for i in self.movable}
+        for gid, owner in world.owners.items():
+            ids.append(gid)
+            owners.append(owner)
+            if owner.kind == OBSTACLE:
+                centres.append(scene.obstacles[owner.index].pose[:2])
+                radii.append(self._extent[owner.index])
+                continue
+            X = world.query_object.GetPoseInWorld(gid)
+            shape = inspector.GetShape(gid)
+            centres.append(X.translation()[:2].copy())
+            radii.append(_shape_radius(shape))
+        self._gid = ids
+        self._owner = owners
+        self._centre = np.array(centres, float).reshape(-1, 2)
+        self._radius = np.array(radii, float)
+        self._is_obstacle = np.array([o.kind == OBSTACLE for o in owners], bool)
+        self._obstacle_of = np.array([o.index if o.kind == OBSTACLE else -1 for o in owners])
+        self._ids_of = {i: [g for g, o in zip(ids, owners, strict=True)
+                            if o.kind == OBSTACLE and o.index == i] for i in self.movable}
 
     # --------------------------------------------------------------------------------------------
     def required(self, other_kind: str) -> float:
@@ -154,7 +191,49 @@ class RefinementProgram:
         return out
 
     def conflicts_of(self, i: int) -> list[tuple[str, int, float]]:
-        return self.conflicts().get(i, [])
+        """The conflicts of obstacle ``i`` alone, by pairwise queries against the geometries
+        whose bounding circles come within reach (same result as ``conflicts()[i]``)."""
+        scene, world = self.scene, self.world
+        centre = world.obstacle_pose(i)[:2]
+        centres = self._centre.copy()
+        moving = self._is_obstacle
+        for j in set(self._obstacle_of[moving].tolist()):
+            centres[self._obstacle_of == j] = world.obstacle_pose(j)[:2]
+        reach = self._extent[i] + self._radius + self.ghost_margin
+        near = np.nonzero(np.hypot(*(centres - centre).T) <= reach)[0]
+        out = []
+        xmin, xmax, ymin, ymax = scene.workspace
+        if not (xmin <= centre[0] <= xmax and ymin <= centre[1] <= ymax):
+            out.append(("workspace", -1, 1.0))
+        qo = world.query_object
+        own = self._ids_of[i]
+        for g in near:
+            owner = self._owner[g]
+            if owner.kind == OBSTACLE and owner.index == i:
+                continue
+            need = self.required(owner.kind)
+            for gid in own:
+                dist = qo.ComputeSignedDistancePairClosestPoints(gid, self._gid[g]).distance
+                if dist < need:
+                    out.append((owner.kind, owner.index, need - dist))
+        return out
+
+
+def _shape_radius(shape) -> float:
+    """Radius of a Drake shape's bounding circle in its own x-y plane."""
+    from pydrake.geometry import Box as DrakeBox
+    from pydrake.geometry import Capsule, Convex, Sphere
+
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Capsule):
+        return shape.length() / 2 + shape.radius()
+    if isinstance(shape, DrakeBox):
+        return math.hypot(shape.width(), shape.depth()) / 2 + 1e-9
+    if isinstance(shape, Convex):
+        v = shape.GetConvexHull().vertices()
+        return float(max(math.hypot(p[0], p[1]) for p in v)) if len(v) else 0.0
+    return math.inf
 
 
 def _candidates(ob, y: float, direction, n: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -259,12 +338,25 @@ def sample_displacement(program: RefinementProgram, overlaps: dict[int, Obstacle
 
 
 def polish(program: RefinementProgram, displacements: dict[int, np.ndarray], *,
-           major_iterations: int = 200) -> PolishResult:
-    """Minimise sum_i c_i |d_i| over the displaced obstacles subject to clearance (see above)."""
+           major_iterations: int = 200, neighbours: bool = False) -> PolishResult:
+    """Minimise sum_i c_i |d_i| subject to clearance (see the module docstring).
+
+    The displaced obstacles are free; with ``neighbours``, so is every movable obstacle within
+    ``NEIGHBOUR_DISTANCE`` of a displaced one, so that a small nudge of a neighbour can replace
+    a long detour of a displaced obstacle.
+    """
     t0 = time.perf_counter()
     scene = program.scene
     world = program.world
-    free = sorted(i for i, d in displacements.items() if magnitude(d) > 0)
+    free = {i for i, d in displacements.items() if magnitude(d) > 0}
+    if neighbours and free:
+        for i in program.movable:
+            program.set(i, displacements.get(i, np.zeros_like(program.d[i])))
+        for a, b, _ in world.pair_distances(NEIGHBOUR_DISTANCE):
+            if a.kind == OBSTACLE and b.kind == OBSTACLE and (a.index in free) != (
+                    b.index in free):
+                free |= {a.index, b.index}
+    free = sorted(free)
     if not free:
         return PolishResult(True, "nothing to polish", dict(displacements), "none",
                             time.perf_counter() - t0)
@@ -287,37 +379,72 @@ def polish(program: RefinementProgram, displacements: dict[int, np.ndarray], *,
         if ob.mode == "translate":  # keep the origin inside the workspace
             prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
                                           [xmax - ob.pose[0], ymax - ob.pose[1]], q[idx])
-    constraint = MinimumDistanceLowerBoundConstraint(
-        world.plant, program.ghost_margin, world.plant_context, None,
-        max(0.05, program.ghost_margin * 4))
-    prog.AddConstraint(constraint, q)
+    # One DistanceConstraint per geometry pair that can become active: an aggregate
+    # minimum-distance constraint smooths the maximum over all its pairs and, with many pairs
+    # near the bound, demands more clearance than needed.
+    free_set = set(free)
+    pairs: set[tuple] = set()
     solver = SnoptSolver()
     opts = SolverOptions()
     opts.SetOption(solver.id(), "Major iterations limit", int(major_iterations))
     opts.SetOption(solver.id(), "Major feasibility tolerance", 1e-7)
     opts.SetOption(solver.id(), "Major optimality tolerance", 1e-5)
-    try:
-        res = solver.Solve(prog, q0, opts)
-    except RuntimeError as e:
-        return PolishResult(False, f"polish solve raised: {e}", dict(displacements), "error",
-                            time.perf_counter() - t0)
-    qs = res.GetSolution(q)
-    status = f"{res.get_solution_result().name} (info {res.get_solver_details().info})"
-    if not np.all(np.isfinite(qs)):
-        return PolishResult(False, "polish returned non-finite values", dict(displacements),
-                            status, time.perf_counter() - t0)
-    out = {}
-    for i in program.movable:
-        d = qs[world.obstacle_q_indices(i)]
-        if i in free:
-            out[i] = d
-        elif i in displacements:
-            out[i] = np.asarray(displacements[i], float)
-    # Leave the program at the polished configuration, check clearance independently.
-    for i in program.movable:
-        program.set(i, out.get(i, np.zeros_like(program.d[i])))
-    left = program.conflicts()
+    guess = q0
+    status, out, left = "none", {}, {}
+    for _ in range(POLISH_ROUNDS):
+        world.set_q(guess)
+        added = 0
+        for gid_a, gid_b, kind_b in _near_pairs(program, free_set, POLISH_PAIR_DISTANCE):
+            if (gid_a, gid_b) in pairs:
+                continue
+            pairs.add((gid_a, gid_b))
+            added += 1
+            c = DistanceConstraint(world.plant, (gid_a, gid_b), world.plant_context,
+                                   program.required(kind_b) + POLISH_SLACK, np.inf)
+            prog.AddConstraint(c, q)
+        if not added and out:
+            break
+        try:
+            res = solver.Solve(prog, guess, opts)
+        except RuntimeError as e:
+            return PolishResult(False, f"polish solve raised: {e}", dict(displacements),
+                                "error", time.perf_counter() - t0)
+        qs = res.GetSolution(q)
+        status = f"{res.get_solution_result().name} (info {res.get_solver_details().info})"
+        if not np.all(np.isfinite(qs)):
+            return PolishResult(False, "polish returned non-finite values",
+                                dict(displacements), status, time.perf_counter() - t0)
+        out = {}
+        for i in program.movable:
+            d = qs[world.obstacle_q_indices(i)]
+            if i in free_set:
+                out[i] = d
+            elif i in displacements:
+                out[i] = np.asarray(displacements[i], float)
+        # Check clearance independently of the constraints; pairs that came within reach
+        # join the next round.
+        for i in program.movable:
+            program.set(i, out.get(i, np.zeros_like(program.d[i])))
+        left = program.conflicts()
+        if not left:
+            break
+        guess = qs
     ok = not left
-    msg = "polished" if ok else ("polish left collisions: "
-                                 + ", ".join(scene.obstacles[i].name for i in sorted(left)))
+    msg = (f"polished ({len(pairs)} pair constraints)" if ok else
+           "polish left collisions: " + ", ".join(scene.obstacles[i].name for i in sorted(left)))
     return PolishResult(ok, msg, out, status, time.perf_counter() - t0)
+
+
+def _near_pairs(program: RefinementProgram, free: set[int], distance: float):
+    """(geometry of a free obstacle, other geometry, other kind) for every pair closer than
+    ``distance`` at the world's current configuration (other obstacles' pairs once)."""
+    world = program.world
+    owners = world.owners
+    for r in world.query_object.ComputeSignedDistancePairwiseClosestPoints(distance):
+        oa, ob = owners[r.id_A], owners[r.id_B]
+        a_free = oa.kind == OBSTACLE and oa.index in free
+        b_free = ob.kind == OBSTACLE and ob.index in free
+        if a_free:
+            yield r.id_A, r.id_B, ob.kind
+        elif b_free:
+            yield r.id_B, r.id_A, oa.kind

@@ -33,23 +33,11 @@ SUBPROCESS_TIMEOUT = 120
 #: Corpus files that also run as real subprocesses: a syntax error, a schema error, a check that
 #: builds the Drake world, a binary file.
 SUBPROCESS_FILES = ("syntax_error", "nan_radius", "goal_inside_fixed", "binary")
-#: Files whose message currently spans several lines (see the xfail reason).
-MULTILINE_MESSAGE = {
-    "python_tag": "SceneError for a YAML constructor error embeds str(yaml.YAMLError), which is "
-                  "four lines (the 'in \"<unicode string>\", line 35' mark and a caret excerpt): "
-                  "mdmp_drake/scene.py _read_raw, second except branch",
-}
 
 
 def _corpus_params():
-    params = []
-    for path in corpus_files():
-        marks = ()
-        if path.stem in MULTILINE_MESSAGE:
-            marks = pytest.mark.xfail(strict=True, reason=MULTILINE_MESSAGE[path.stem])
-        params.append(pytest.param(path.stem, id=path.stem, marks=marks))
-    params.append(pytest.param(HUGE, id=HUGE))
-    return params
+    return [*(pytest.param(p.stem, id=p.stem) for p in corpus_files()),
+            pytest.param(HUGE, id=HUGE)]
 
 
 def _corpus_path(stem: str, tmp_path: Path) -> Path:
@@ -150,6 +138,19 @@ def test_missing_scene_file(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and path.name in err
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "cmd_solve (mdmp_drake/cli.py) solves first, then out.mkdir() raises FileExistsError: a "
+    "traceback and exit 1 instead of a one-line error and exit 2"))
+def test_solve_out_is_a_file(tmp_path, capsys):
+    out = tmp_path / "taken"
+    out.write_text("not a folder\n")
+    rc, _, err = _run_main(["solve", "one_obstacle", "--out", str(out), "--no-png", "--no-html",
+                            "--quiet"], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1 and out.name in err
+    assert out.read_text() == "not a folder\n"
+
+
 # ------------------------------------------------------------------------------------------------
 # A small solve end to end, and verify
 # ------------------------------------------------------------------------------------------------
@@ -227,3 +228,58 @@ def test_verify(solved, tmp_path):
     assert rc == cli.EXIT_BAD_INPUT
     assert "Traceback" not in err and len(err.splitlines()) == 1
     assert garbage.name in err
+
+
+def _edit(data: dict, **changes) -> dict:
+    return dict(data, **changes)
+
+
+#: Result files that are not results at all: exit 2 with one line.
+NOT_A_RESULT = {
+    "list_document": lambda d: [],
+    "scene_not_a_mapping": lambda d: _edit(d, scene="one_obstacle"),
+    "obstacles_not_a_list": lambda d: _edit(d, obstacles=5),
+    "obstacle_not_a_mapping": lambda d: _edit(d, obstacles=[5]),
+    "timings_not_a_mapping": lambda d: _edit(d, timings="fast"),
+    "unknown_field": lambda d: _edit(d, colour="red"),
+}
+#: Results of the right scene whose solution is malformed: exit 1, the verifier lists why.
+MALFORMED_SOLUTION = {
+    "empty_trajectory": lambda d: _edit(d, trajectory=[]),
+    "trajectory_of_pairs": lambda d: _edit(d, trajectory=[r[:2] for r in d["trajectory"]]),
+    "null_state": lambda d: _edit(d, trajectory=[[None, 0.0, 0.0], *d["trajectory"][1:]]),
+    "absurd_heading": lambda d: _edit(d, trajectory=[[0.0, 0.0, 1e300], *d["trajectory"]]),
+    "displacement_too_short": lambda d: _edit(
+        d, obstacles=[_edit(o, displacement=[0.1]) for o in d["obstacles"]]),
+    "displacement_not_numbers": lambda d: _edit(
+        d, obstacles=[_edit(o, displacement="ab") for o in d["obstacles"]]),
+    "unknown_obstacle": lambda d: _edit(
+        d, obstacles=[_edit(o, name="nope") for o in d["obstacles"]]),
+}
+XFAIL_NOT_A_RESULT = {
+    "scene_not_a_mapping": "cmd_verify (mdmp_drake/cli.py) calls result.scene.get('hash') on "
+                           "a str: AttributeError traceback, exit 1",
+}
+
+
+@pytest.mark.parametrize("case", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=XFAIL_NOT_A_RESULT[c])
+                 if c in XFAIL_NOT_A_RESULT else ()) for c in NOT_A_RESULT])
+def test_verify_not_a_result(solved, tmp_path, capsys, case):
+    data = _strict_json((solved / "result.json").read_text())
+    path = tmp_path / f"{case}.json"
+    path.write_text(json.dumps(NOT_A_RESULT[case](data)))
+    rc, out, err = _run_main(["verify", "one_obstacle", str(path)], capsys)
+    assert rc == cli.EXIT_BAD_INPUT, out + err
+    assert len(err.splitlines()) == 1 and path.name in err
+
+
+@pytest.mark.parametrize("case", list(MALFORMED_SOLUTION))
+def test_verify_malformed_solution(solved, tmp_path, capsys, case):
+    data = _strict_json((solved / "result.json").read_text())
+    path = tmp_path / f"{case}.json"
+    path.write_text(json.dumps(MALFORMED_SOLUTION[case](data)))
+    rc, out, err = _run_main(["verify", "one_obstacle", str(path)], capsys)
+    assert rc == cli.EXIT_NOT_FEASIBLE, out + err
+    assert out.startswith("not feasible")
+    assert "bad_input" in out

@@ -15,11 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, note, settings
+from hypothesis import HealthCheck, event, given, note, settings
 from pydrake.autodiffutils import AutoDiffXd
+from pydrake.solvers import SolutionResult
 
 from mdmp_drake import scenes
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
+from mdmp_drake.refinement import RefinementProgram
 from mdmp_drake.result import STATUSES, Result, write_atomic
 from mdmp_drake.scene import load_scene_string
 from mdmp_drake.solve import solve
@@ -63,7 +65,10 @@ def check_result(scene, result: Result) -> None:
 def test_generated_scenes(fz):
     note(fz.text)
     scene = load_scene_string(fz.text)  # valid by construction: a refusal is a bug
-    check_result(scene, solve(scene, seed=0))
+    result = solve(scene, seed=0)
+    event(f"layout {fz.layout}")
+    event(f"status {result.status}")
+    check_result(scene, result)
 
 
 BASE = """
@@ -112,6 +117,98 @@ def test_special_scenes(case):
     if case == "no_obstacles":
         assert result.status == "feasible", result.message
         assert result.displacements() == {}
+
+
+# A robot disc and a fixed pillar of the same radius, the pillar {y} m off the straight line from
+# start to goal, in open space: the robot only has to go round it.
+PILLAR = """
+name: pillar
+robot: {{model: dct, geometry: [!Disc {{radius: {r}}}]}}
+start: [-1, 0, 0]
+goal: [1, 0, 0]
+workspace: [-1.5, 1.5, -1, 1]
+obstacles:
+  - {{name: pillar, mode: fixed, pose: [0, {y}, 0], geometry: [!Disc {{radius: {r}}}]}}
+"""
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the planning phase keeps FIXED_MARGIN = 2 mm from fixed geometry at the knots only; the "
+    "straight segment between two knots (up to 0.11 m long) cuts millimetres into the pillar, "
+    "so solve() reports 'infeasible: the verifier rejected the plan' for an open scene "
+    "(mdmp_drake/planning.py)"))
+def test_small_fixed_pillar_near_the_line():
+    scene = load_scene_string(PILLAR.format(r=0.08, y=0.01))
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    assert result.status == "feasible", result.message
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "every attempt of step 0 fails (snopt, snopt-cold and snopt-stay: kInfeasibleConstraints "
+    "(13); ipopt-stay: kIterationLimit (1)) although the stay guess is feasible, 0.9 m from the "
+    "pillar; plan() ends 'solver_failure' at the start (mdmp_drake/planning.py)"))
+def test_fixed_pillar_on_the_line():
+    scene = load_scene_string(PILLAR.format(r=0.05, y=0))
+    p = plan(scene)
+    assert p.status == "reached", p.message
+
+
+# The robot stands still (start == goal) over one end of a bar that turns about its centre: the
+# bar clears the robot once turned by asin(0.25 / 0.3) = 0.985 rad.
+STAND_IN_BAR = """
+name: stand_in_a_bar
+robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
+start: [0, 0, 0]
+goal: [0, 0, 0]
+workspace: [-1, 1, -1, 1]
+obstacles:
+  - {name: bar, mode: rotate, pose: [0.3, 0, 0], geometry: [!Box {size: [0.6, 0.1]}]}
+refinement: {max_increments: 60}
+"""
+# A door hanging from a pivot 5 cm above the robot's straight path: no rotation frees it.
+HANGING_DOOR = """
+name: hanging_door
+robot:
+  model: dct
+  geometry: [!Disc {radius: 0.1}]
+  limits: {lower: [0, 0, 0], upper: [0.1, 0, 0]}
+start: [-1, 0, 0]
+goal: [1, 0, 0]
+workspace: [-1.5, 1.5, -1, 1]
+obstacles:
+  - {name: door, mode: rotate, pose: [0, 0.05, 0],
+     geometry: [!Box {size: [0.1, 0.6], offset: [0, -0.3, 0]}]}
+refinement: {max_increments: 60}
+"""
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "mdmp_drake/world.py World(ghost_capsules=True) registers one capsule per segment "
+    "(range(len(ghosts) - 1)), so a one-state path (start == goal) has no ghost geometry at all "
+    "and RefinementProgram.conflicts() never sees the robot"))
+def test_refinement_sees_a_one_state_path():
+    scene = load_scene_string(STAND_IN_BAR)
+    program = RefinementProgram(scene, np.array([scene.start], float))
+    assert program.conflicts(), "the robot overlaps the bar at its only state"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "rotations are not bounded by pi: path_overlaps (mdmp_drake/planning.py) starts a rotate "
+    "obstacle at y = depth / max(|lever|, MIN_LEVER), 20 rad for the bar (the refinement, blind "
+    "to the one-state path, keeps it: sum d = 20 rad for a 0.985 rad optimum), and "
+    "sample_displacement (mdmp_drake/refinement.py) grows |d| past pi, where +-y only repeats "
+    "angles already tried (the door ends at 3.6 rad)"))
+@pytest.mark.parametrize("text", [STAND_IN_BAR, HANGING_DOOR], ids=["stand_in_bar", "door"])
+def test_rotations_stay_within_half_a_turn(text):
+    scene = load_scene_string(text)
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    for ob in result.obstacles:
+        if ob.mode == "rotate":
+            assert abs(ob.displacement[0]) <= np.pi, (ob.name, ob.displacement)
+    if scene.name == "stand_in_a_bar":
+        assert result.status == "feasible", result.message
 
 
 # ------------------------------------------------------------------------------------------------
@@ -166,17 +263,29 @@ def test_one_major_iteration():
         assert isinstance(rec["attempts"], list) and rec["attempts"]
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "RecedingHorizonProgram.usable (mdmp_drake/planning.py) accepts IPOPT's early stop as status "
+    "-1 (Ipopt's ApplicationReturnStatus), but IpoptSolverDetails.status is Ipopt::SolverReturn, "
+    "where MAXITER_EXCEEDED is 1: an IPOPT iteration-limit stop is never usable"))
+def test_ipopt_iteration_limit_is_an_early_stop():
+    scene = scenes.load("one_obstacle")
+    rhp = RecedingHorizonProgram(scene, options=PlanningOptions(solver="ipopt",
+                                                                major_iterations=1))
+    x = np.asarray(scene.start, float)
+    rhp.set_initial_state(x)
+    res = rhp.solve(rhp.cold_guess(x), "ipopt")
+    assert res.get_solution_result() == SolutionResult.kIterationLimit
+    assert np.all(np.isfinite(res.GetSolution()))
+    ok, status, info = rhp.usable(res, "ipopt")
+    assert ok, (status, info)
+
+
 def _nan_cost(z):
     if z.dtype == object:  # AutoDiffXd
         return AutoDiffXd(np.nan, np.zeros(z[0].derivatives().size))
     return float("nan")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "RecedingHorizonProgram.usable (mdmp_drake/planning.py) accepts SNOPT info 41 with a NaN "
-    "objective and unsatisfied dynamics: every step is 'usable', the robot never moves, and "
-    "plan() ends 'step_cap' (or, with more steps, 'stalled' blaming fixed geometry) instead of "
-    "'solver_failure'"))
 def test_nan_cost_is_a_solver_failure():
     scene = scenes.load("one_obstacle")
     scene = dc.replace(scene, planner=dc.replace(scene.planner, max_steps=10, horizon=8))
@@ -197,8 +306,9 @@ def test_nan_cost_is_a_solver_failure():
 
 
 def test_same_seed_same_result():
-    fz = next(iter(s for s in fuzz_scenes.random_scenes(50, seed=7)
-                   if s.obstacles >= 4 and "fixed" not in s.modes and s.layout == "across"))
+    # A generated scene with several movable obstacles between start and goal.
+    fz = next(s for s in fuzz_scenes.random_scenes(200, seed=7)
+              if s.obstacles >= 4 and s.layout == "across")
     for scene in (scenes.load("two_side_by_side"), load_scene_string(fz.text)):
         a = solve(scene, seed=3)
         b = solve(scene, seed=3)

@@ -31,12 +31,14 @@ def _summary(result, out_dir: Path | None) -> str:
         ("feasible (verifier)", str(result.feasible)),
         ("sum y (planning)", f"{result.sum_y:.4f}"),
         ("sum d (sampling)", f"{result.sum_d_sampling:.4f}"),
+        ("sum d (polish)", f"{result.sum_d_polish:.4f}"),
         ("sum d (final)", f"{result.sum_d:.4f}"),
         ("obstacles touched / moved", f"{result.touched} / {result.moved}"),
         ("planning steps", f"{t.steps} (median {t.step_median_ms:.1f} ms, "
                            f"max {t.step_max_ms:.1f} ms)"),
-        ("time planning / refine / polish / verify",
-         f"{t.planning_s:.2f} / {t.refinement_s:.2f} / {t.polish_s:.2f} / {t.verify_s:.2f} s"),
+        ("time planning / refine / polish / joint / verify",
+         f"{t.planning_s:.2f} / {t.refinement_s:.2f} / {t.polish_s:.2f} / {t.joint_s:.2f} / "
+         f"{t.verify_s:.2f} s"),
         ("total", f"{t.total_s:.2f} s"),
     ]
     if out_dir is not None:
@@ -62,6 +64,8 @@ def cmd_solve(args) -> int:
     from mdmp_drake.solve import solve
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return _bad_input(f"--out {out}: exists and is not a folder")
     progress = None
     bar = None
     if sys.stderr.isatty() and not args.quiet:
@@ -74,7 +78,8 @@ def cmd_solve(args) -> int:
 
     try:
         result = solve(scene, seed=args.seed, solver=args.solver,
-                       polish_result=False if args.no_polish else None, progress=progress)
+                       polish_result=False if args.no_polish else None,
+                       joint=False if args.no_joint else None, progress=progress)
     finally:
         if bar is not None:
             bar.close()
@@ -162,6 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=None, help="refinement sampling seed")
     s.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
+    s.add_argument("--no-joint", action="store_true",
+                   help="skip the joint polish of path and displacements")
     s.add_argument("--no-html", action="store_true", help="do not write plan.html")
     s.add_argument("--no-png", action="store_true", help="do not write the PNG figures")
     s.add_argument("--host", default="localhost",

@@ -51,6 +51,7 @@ class Timings:
     planning_s: float = 0.0
     refinement_s: float = 0.0
     polish_s: float = 0.0
+    joint_s: float = 0.0
     verify_s: float = 0.0
     total_s: float = 0.0
     steps: int = 0
@@ -60,7 +61,13 @@ class Timings:
 
 @dc.dataclass
 class Result:
-    """Everything one solve produced; saved as ``result.json``."""
+    """Everything one solve produced; saved as ``result.json``.
+
+    ``sum_y`` is the planning phase's total overlap, ``sum_d_sampling`` the total displacement
+    after the paper's Sample-Displacement, ``sum_d_polish`` after the displacement polish, and
+    ``sum_d`` the final one (after the joint polish of path and displacements when it was kept;
+    the trajectory is then the joint polish's). Sums are weighted by the obstacles' c_i.
+    """
 
     status: str = FAILED
     feasible: bool = False
@@ -68,6 +75,7 @@ class Result:
     sum_y: float = 0.0
     sum_d: float = 0.0
     sum_d_sampling: float = 0.0
+    sum_d_polish: float = 0.0
     moved: int = 0
     touched: int = 0
     reached_goal: bool = False
@@ -96,13 +104,31 @@ class Result:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Result":
+        """Build a Result from its JSON form; ValueError names what is malformed."""
+        if not isinstance(data, dict):
+            raise ValueError(f"a result must be a JSON object, got {type(data).__name__}")
         data = dict(data)
         known = {f.name for f in dc.fields(cls)}
         unknown = set(data) - known
         if unknown:
             raise ValueError(f"unknown Result fields: {sorted(unknown)}")
-        data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
-        data["timings"] = Timings(**data.get("timings", {}))
+        for key, kind in (("scene", dict), ("refinement", dict), ("solver", dict),
+                          ("timings", dict), ("obstacles", list), ("trajectory", list),
+                          ("controls", list), ("times", list), ("violations", list),
+                          ("steps", list)):
+            if key in data and not isinstance(data[key], kind):
+                raise ValueError(f"field {key!r} must be a {kind.__name__}, "
+                                 f"got {type(data[key]).__name__}")
+        for k, row in enumerate(data.get("trajectory", [])):
+            if not (isinstance(row, list) and len(row) == 3
+                    and all(isinstance(v, int | float) and not isinstance(v, bool)
+                            for v in row)):
+                raise ValueError(f"trajectory[{k}] must be [x, y, theta] numbers")
+        try:
+            data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
+            data["timings"] = Timings(**data.get("timings", {}))
+        except TypeError as e:
+            raise ValueError(f"malformed obstacles or timings: {e}") from None
         return cls(**data)
 
     def save(self, path: str | Path) -> Path:

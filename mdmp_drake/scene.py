@@ -189,8 +189,10 @@ class Refinement:
     max_increments: int = 400
     # Seed of the sampling.
     seed: int = 0
-    # Run the optimisation polish after the sampling.
+    # Run the optimisation polish of the displacements after the sampling.
     polish: bool = True
+    # Then the joint polish of path and displacements (kept only when verified and better).
+    joint: bool = True
 
 
 @dc.dataclass

@@ -1,4 +1,4 @@
-"""One solve end to end: planning phase, refinement, polish, verification, Result."""
+"""One solve end to end: planning phase, refinement, polishes, verification, Result."""
 
 import dataclasses as dc
 import time
@@ -7,11 +7,13 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
     PlanningOptions,
     PlanningResult,
     RecedingHorizonProgram,
     plan,
+    robot_system,
 )
 from mdmp_drake.refinement import RefinementProgram, magnitude, polish, sample_displacement
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, ObstacleResult, Result
@@ -38,7 +40,7 @@ def _weighted_sum(scene: Scene, displacements: dict[int, np.ndarray]) -> float:
 def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
-          program: RecedingHorizonProgram | None = None) -> Result:
+          program: RecedingHorizonProgram | None = None, joint: bool | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -48,6 +50,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         polish_result: run the optimisation polish (default: the scene's refinement.polish).
         planning_options: solver settings of the planning phase.
         progress: called after every planning step with (k, x_k).
+        joint: run the joint polish of path and displacements (default: the scene's
+            refinement.joint); kept only when the verifier passes and sum d drops.
         program: a prebuilt (possibly customised) receding-horizon program, for example one
             built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
 
@@ -59,6 +63,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     do_polish = scene.refinement.polish if polish_result is None else bool(polish_result)
+    do_joint = scene.refinement.joint if joint is None else bool(joint)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     result = Result(scene={"name": scene.name, "hash": scene.content_hash()}, seed=seed,
@@ -110,6 +115,32 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                 result.refinement["polish"]["kept"] = False
         else:
             messages.append(f"polish: {pr.message}")
+    result.sum_d_polish = _weighted_sum(scene, final)
+    if r.success and do_joint and final:
+        t4 = time.perf_counter()
+        jr = joint_polish(scene, robot_system(scene), p.trajectory, p.controls, final)
+        result.timings.joint_s = time.perf_counter() - t4
+        result.refinement["joint"] = {"success": jr.success, "message": jr.message,
+                                      "solver_status": jr.solver_status}
+        if jr.success:
+            sum_joint = _weighted_sum(scene, jr.displacements)
+            t3 = time.perf_counter()
+            check = verify(scene, jr.trajectory, _by_name(scene, jr.displacements))
+            result.timings.verify_s += time.perf_counter() - t3
+            kept = check.feasible and sum_joint < result.sum_d_polish
+            result.refinement["joint"]["kept"] = kept
+            result.refinement["joint"]["sum_d"] = sum_joint
+            if kept:
+                final = jr.displacements
+                result.trajectory = jr.trajectory.tolist()
+                result.controls = jr.controls.tolist()
+                messages.append(f"joint polish: sum d {result.sum_d_polish:.4f} -> "
+                                f"{sum_joint:.4f}")
+            else:
+                why = "no decrease" if check.feasible else "verifier rejected it"
+                messages.append(f"joint polish not kept ({why})")
+        else:
+            messages.append(f"joint polish: {jr.message}")
     result.message = "; ".join(messages)
     return _finish(result, scene, final, sampled, t0, verify_now=True, refined=r.success)
 

@@ -36,14 +36,15 @@ deep (39 um at the default resolution). ``Verification.touching_gaps`` counts th
 Which distances come from where
 -------------------------------
 Every distance is the signed distance in the plane. Drake computes sphere-sphere and sphere-box
-pairs in closed form; every other pair (a polygon, or two boxes) goes through FCL's GJK/EPA, whose
-positive distances are upper bounds that can be far too large (0.4 mm near contact for a disc
-against a polygon; 0.1 m and more at 0.1 m for two prisms). An overestimated clearance would
-certify a gap that is not clear, so those pairs are filtered out of the Drake queries and
-evaluated here exactly: convex polygons by separating axes and vertex-edge distances, discs by
-point-polygon distances. Their candidates are chosen by bounding circles, independent of FCL. The
-workspace walls are additionally checked as half-planes, which also catches shapes pushed beyond
-the finite-thickness wall boxes.
+pairs in closed form; every other pair (one with a polygon, or two boxes) goes through FCL's
+GJK/EPA, whose positive distances are upper bounds and can be far too large: measured against
+exact values, a disc 4 um from a polygon read 0.14 mm and up to 0.4 mm at 1 to 10 mm, and two
+prisms 0.1 to 0.6 m apart read up to 0.3 m more (the closest points found at different heights).
+An overestimated clearance would certify a gap that is not clear, so those pairs are filtered out
+of the Drake queries and evaluated here exactly: convex polygons by separating axes and
+vertex-edge distances, discs by point-polygon distances, with candidates chosen by bounding
+circles rather than by FCL. The workspace walls are also checked as half-planes, which catches
+shapes pushed beyond the finite-thickness wall boxes.
 """
 
 import dataclasses as dc
@@ -65,14 +66,16 @@ from mdmp_drake.world import (
     shape_vertices,
 )
 
-#: Path resolution in meters: no point of the robot moves more than this between two checks. A
-#: fifth of a typical clearance step of the planner (1 cm); the gaps between checks are certified
-#: exactly (see the module docstring), so it sets the cost, not the soundness.
+#: Path resolution in meters: no point of the robot moves more than this between two checks.
+#: The gaps between checks are certified (see the module docstring), so this trades queries
+#: against bisection, not soundness: at 5 mm a path costs about 200 queries per meter, and every
+#: gap with more than 2.5 mm of clearance at both ends certifies without bisection.
 DEFAULT_RESOLUTION = 0.005
-#: Distances above -PENETRATION_TOL (meters) count as touching, not overlapping. FCL's EPA
-#: penetration depth is accurate to about 1e-6 m (measured up to 9e-7 m for a disc against a
-#: polygon); the closed-form and in-plane distances used here are exact to a few ulps. A
-#: displacement computed to touch an obstacle exactly must not fail on rounding.
+#: Distances above -PENETRATION_TOL (meters) count as touching, not overlapping. The distances
+#: used here are exact to rounding (a few ulps), but displacements are produced by the planner and
+#: the refinement through FCL's EPA, whose penetration depths are accurate to about 1e-6 m
+#: (measured up to 9e-7 m for a disc against a polygon): a displacement that those checks accept
+#: as exactly touching must not fail here.
 PENETRATION_TOL = 1e-6
 #: Gaps are bisected down to a motion of resolution / MIN_GAP_DIVISOR before they count as
 #: touching.

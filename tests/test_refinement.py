@@ -114,8 +114,10 @@ def _smallest_clearing_angle(scene, trajectory) -> float:
 
 
 def test_rotate_bar_gets_the_smallest_clearing_angle():
+    # The refinement (sampling + polish) on the planning phase's path; the joint polish moves
+    # the path too, so it is judged by the verifier and sum d alone (see below).
     scene = scenes.load("rotate_bar")
-    result = solve(scene)
+    result = solve(scene, joint=False)
     assert result.status == "feasible", result.message
     angle = abs(result.obstacles[0].displacement[0])
     smallest = _smallest_clearing_angle(scene, np.asarray(result.trajectory))
@@ -174,3 +176,16 @@ def test_every_bundled_teaching_scene_solves_to_a_verified_plan():
         assert result.status == "feasible", (name, result.message)
         assert verify(scene, result.trajectory, result.displacements()).feasible, name
         assert result.sum_d <= result.sum_d_sampling + 1e-12, name
+
+
+def test_joint_polish_is_kept_only_when_verified_and_better():
+    scene = scenes.load("rotate_bar")
+    result = solve(scene)
+    assert result.status == "feasible", result.message
+    joint = result.refinement.get("joint", {})
+    assert "kept" in joint, result.refinement
+    if joint["kept"]:
+        assert result.sum_d < result.sum_d_polish
+    else:
+        np.testing.assert_allclose(result.sum_d, result.sum_d_polish)
+    assert verify(scene, result.trajectory, result.displacements()).feasible

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, note, settings
+from hypothesis import HealthCheck, Phase, event, given, note, settings
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import SolutionResult
 
@@ -59,7 +59,10 @@ def check_result(scene, result: Result) -> None:
 # ------------------------------------------------------------------------------------------------
 
 
+# No shrinking: a failing example is printed in full (its scene YAML, through note()), and shrinking
+# a failure re-solves hundreds of scenes (minutes).
 @settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, database=None,
+          phases=(Phase.explicit, Phase.generate),
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(fz=fuzz_scenes.scenes())
 def test_generated_scenes(fz):
@@ -101,6 +104,9 @@ SPECIAL = {
      geometry: [!Polygon {vertices: [[-0.2, -0.1], [0.2, -0.1], [0, 0.2]]}]}"""),
     "rotating_disc_in_the_way": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
   - {name: a, mode: rotate, pose: [0, 0, 0], geometry: [!Disc {radius: 0.9}]}"""),
+    "fixed_polygon": dict(start="[0.5, 0, 0]", goal="[0.5, 0, 0]", obstacles="""
+  - {name: wedge, mode: fixed, pose: [0, 0, 0],
+     geometry: [!Polygon {vertices: [[0.25, 0], [0.2388, 0.0739], [0.2063, 0.1412]]}]}"""),
     "fixed_and_movable": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
   - {name: wall, mode: fixed, pose: [0, 0.6, 0], geometry: [!Box {size: [0.4, 0.8]}]}
   - {name: a, pose: [0, -0.3, 0], geometry: [!Disc {radius: 0.3}]}"""),

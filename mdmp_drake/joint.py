@@ -73,8 +73,9 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     """Optimise the path and the displacements together (see the module docstring)."""
     t0 = time.perf_counter()
     X0 = np.asarray(trajectory, float)
-    U0 = np.asarray(controls, float).reshape(len(X0) - 1, -1)
-    T, n_u = U0.shape
+    n_u = system.num_inputs()
+    U0 = np.asarray(controls, float).reshape(len(X0) - 1, n_u)
+    T = len(U0)
     free = sorted(i for i, d in displacements.items() if magnitude(d) > 0)
     if T == 0 or not free:
         return JointResult(False, "nothing to optimise", X0, U0, dict(displacements), "none",

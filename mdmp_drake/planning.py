@@ -61,6 +61,8 @@ FIXED_MARGIN = 2e-3
 #: accuracy not reached) and 41 (no further improvement) only with the dynamics satisfied.
 SNOPT_ACCEPT = {1, 3, 31, 32, 41}
 SNOPT_NEEDS_FEASIBLE = {3, 41}
+#: Ipopt::SolverReturn values accepted as a usable step (see ``usable``).
+IPOPT_ACCEPT = {0, 1, 4}
 #: Lateral bend of the cold-start guess, in meters (see ``cold_guess``).
 SYMMETRY_BREAK = 1e-3
 #: Largest dynamics / bound residual of an accepted step.
@@ -359,8 +361,10 @@ class RecedingHorizonProgram:
             info = int(result.get_solver_details().info)
             ok = info in SNOPT_ACCEPT
         else:
+            # Ipopt::SolverReturn: 0 success, 1 iteration limit (the real-time-style early
+            # stop), 4 stopped at an acceptable point.
             info = int(result.get_solver_details().status)
-            ok = result.is_success() or info in (-1,)  # -1: max iterations (real-time style)
+            ok = result.is_success() or info in IPOPT_ACCEPT
         status = result.get_solution_result().name
         sol = result.GetSolution()
         if not np.all(np.isfinite(sol)):
@@ -573,7 +577,8 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
         if ob.mode == "rotate":
             r = p_b - np.asarray(ob.pose[:2])
             lever = n[1] * r[0] - n[0] * r[1]  # n . (z x r): push along n per unit rotation
-            y = depth / max(abs(lever), MIN_LEVER)
+            # No rotation is larger than half a turn: beyond pi the angles repeat.
+            y = min(depth / max(abs(lever), MIN_LEVER), math.pi)
             direction = [1.0 if lever >= 0 else -1.0]
         else:
             y = depth

@@ -231,8 +231,9 @@ def _shape_radius(shape) -> float:
     if isinstance(shape, DrakeBox):
         return math.hypot(shape.width(), shape.depth()) / 2 + 1e-9
     if isinstance(shape, Convex):
-        v = shape.GetConvexHull().vertices()
-        return float(max(math.hypot(p[0], p[1]) for p in v)) if len(v) else 0.0
+        hull = shape.GetConvexHull()
+        return float(max((math.hypot(*hull.vertex(k)[:2]) for k in range(hull.num_vertices())),
+                         default=0.0))
     return math.inf
 
 
@@ -299,9 +300,10 @@ def sample_displacement(program: RefinementProgram, overlaps: dict[int, Obstacle
             for kind, j, _ in conflicts[i]:
                 if kind == OBSTACLE:
                     blocked_by[(i, j)] = blocked_by.get((i, j), 0) + 1
-            if increments[i] >= max_increments:
-                continue
             ob = obstacles[i]
+            if increments[i] >= max_increments or (ob.mode == "rotate"
+                                                   and y[i] + delta > math.pi):
+                continue  # exhausted: +-y beyond half a turn repeats angles already tried
             y[i] += delta
             increments[i] += 1
             total += 1

@@ -119,11 +119,7 @@ class Result:
             if key in data and not isinstance(data[key], kind):
                 raise ValueError(f"field {key!r} must be a {kind.__name__}, "
                                  f"got {type(data[key]).__name__}")
-        for k, row in enumerate(data.get("trajectory", [])):
-            if not (isinstance(row, list) and len(row) == 3
-                    and all(isinstance(v, int | float) and not isinstance(v, bool)
-                            for v in row)):
-                raise ValueError(f"trajectory[{k}] must be [x, y, theta] numbers")
+        # The trajectory's contents are the verifier's to judge (a "bad_input" violation).
         try:
             data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
             data["timings"] = Timings(**data.get("timings", {}))

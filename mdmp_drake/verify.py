@@ -281,10 +281,10 @@ def _exclude_inexact_pairs(world: World) -> None:
             codes[_BOX].append(gid)
         elif owner.kind == ROBOT:
             codes[_code(scene.robot.geometry[owner.shape])].append(gid)
-        else:
+        elif owner.kind in (OBSTACLE, FIXED):
             codes[_code(scene.obstacles[owner.index].geometry[owner.shape])].append(gid)
     manager = world.scene_graph.collision_filter_manager(world.sg_context)
-    everything = GeometrySet(list(world.owners))
+    everything = GeometrySet([g for ids in codes.values() for g in ids])
     if codes[_POLYGON]:
         manager.Apply(CollisionFilterDeclaration().ExcludeBetween(
             GeometrySet(codes[_POLYGON]), everything))
@@ -435,9 +435,11 @@ def _check_obstacles(scene: Scene, disp: dict[int, np.ndarray]) -> list[Violatio
     _exclude_inexact_pairs(world)
     world.set_displacements({i: disp[i] for i in movable if i in disp})
     for c in world.signed_distances(0.0):
+        if c.a.kind != OBSTACLE:
+            continue
         if c.b.kind == WALL:
             note((WORKSPACE, c.a.index), c.distance)
-        else:
+        elif c.b.kind in (OBSTACLE, FIXED):
             note((c.b.kind, c.a.index, c.b.index), c.distance)
 
     pieces = _obstacle_pieces(scene, disp)
@@ -551,6 +553,8 @@ class _PathChecker:
         out: dict[tuple, float] = {}
         self.world.set_robot_pose(pose)
         for c in self.world.signed_distances(reach):
+            if c.a.kind != ROBOT:
+                continue
             key = _WORKSPACE_KEY if c.b.kind == WALL else (c.b.kind, c.b.index)
             out[key] = min(out.get(key, math.inf), c.distance)
         for rp, pieces, centres, radii in self.candidates:

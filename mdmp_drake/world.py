@@ -16,8 +16,11 @@ Joints make every displacement part of the plant's q:
 - a ``rotate`` obstacle on a revolute joint about z at its pose origin (dtheta);
 - ``fixed`` obstacles and the four workspace walls welded to the world.
 
-All geometry queries of the project (the planner's overlap penalty, the refinement's collision
-checks and the verifier) are SceneGraph signed-distance queries on a World.
+The planner's overlap penalty and the refinement's collision checks are SceneGraph
+signed-distance queries on a World. Penetration depths are exact or accurate to ~1e-6 m for every
+shape pair; positive distances between boxes and polygons come from FCL's generic convex method
+and may be overstated, which never hides an overlap. The verifier therefore computes those pairs
+exactly in the plane (``mdmp_drake.verify``).
 """
 
 import dataclasses as dc
@@ -152,10 +155,11 @@ class GeometryOwner:
 class Contact:
     """One pair of geometries within the query distance.
 
-    ``a`` and ``b`` are ordered so that ``a`` is the robot when one of them is, else the lower
-    obstacle index. ``normal`` is the unit vector (x, y) along which moving ``b`` away from ``a``
-    increases their distance fastest; ``p_a`` and ``p_b`` are the witness points in the world (x,
-    y). ``distance`` is negative for a penetration.
+    ``a`` and ``b`` are ordered by kind (robot, obstacle, fixed, wall, ghost), then by index: the
+    robot is ``a`` when it is in the pair, a movable obstacle is ``a`` against fixed geometry.
+    ``normal`` is the unit vector (x, y) along which moving ``b`` away from ``a`` increases their
+    distance fastest; ``p_a`` and ``p_b`` are the witness points in the world (x, y).
+    ``distance`` is negative for a penetration.
     """
 
     a: GeometryOwner
@@ -381,17 +385,27 @@ class World:
         self.q[self._robot_q] = poses
         self._push()
 
-    def set_displacement(self, index: int, d: Sequence[float] | float) -> None:
-        """Displace obstacle ``index``: (dx, dy) in meters for translate, an angle for rotate."""
+    def _displacement_vector(self, index: int, d) -> tuple[list[int], np.ndarray]:
         idx = self._obstacle_q[index]
-        self.q[idx] = np.atleast_1d(np.asarray(d, float))[: len(idx)]
+        v = np.atleast_1d(np.asarray(d, float)).reshape(-1)
+        if len(v) != len(idx):
+            mode = self.scene.obstacles[index].mode
+            raise ValueError(f"obstacle {self.scene.obstacles[index].name!r} ({mode}) takes a "
+                             f"displacement of {len(idx)} entries, got {len(v)}")
+        return idx, v
+
+    def set_displacement(self, index: int, d: Sequence[float] | float) -> None:
+        """Displace obstacle ``index``: (dx, dy) in meters for translate, (angle,) or an angle
+        in radians for rotate. A wrong length raises ValueError."""
+        idx, v = self._displacement_vector(index, d)
+        self.q[idx] = v
         self._push()
 
     def set_displacements(self, displacements: dict[int, Sequence[float] | float]) -> None:
         """Displace several obstacles at once (missing ones keep their displacement)."""
         for i, d in displacements.items():
-            idx = self._obstacle_q[i]
-            self.q[idx] = np.atleast_1d(np.asarray(d, float))[: len(idx)]
+            idx, v = self._displacement_vector(i, d)
+            self.q[idx] = v
         self._push()
 
     def reset_displacements(self) -> None:

@@ -41,6 +41,7 @@ def check_result(scene, result: Result) -> None:
     """The contract of ``solve`` on any valid scene."""
     assert isinstance(result, Result)
     assert result.status in STATUSES, result.status
+    assert result.scene["hash"] == scene.content_hash()
     if result.status != "feasible":
         assert result.message, f"status {result.status} without a message"
         assert result.feasible is False
@@ -104,8 +105,8 @@ SPECIAL = {
      geometry: [!Polygon {vertices: [[-0.2, -0.1], [0.2, -0.1], [0, 0.2]]}]}"""),
     "rotating_disc_in_the_way": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
   - {name: a, mode: rotate, pose: [0, 0, 0], geometry: [!Disc {radius: 0.9}]}"""),
-    "fixed_polygon": dict(start="[0.5, 0, 0]", goal="[0.5, 0, 0]", obstacles="""
-  - {name: wedge, mode: fixed, pose: [0, 0, 0],
+    "fixed_polygon_beside_the_path": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: wedge, mode: fixed, pose: [0, 0.5, 0],
      geometry: [!Polygon {vertices: [[0.25, 0], [0.2388, 0.0739], [0.2063, 0.1412]]}]}"""),
     "fixed_and_movable": dict(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
   - {name: wall, mode: fixed, pose: [0, 0.6, 0], geometry: [!Box {size: [0.4, 0.8]}]}

@@ -23,7 +23,7 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
-from mdmp_drake.scene import Scene
+from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.world import OBSTACLE, ROBOT, World, shape_pose
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
@@ -52,7 +52,7 @@ class OverlapPenalty:
         # Per robot geometry: its copy, and its pose in the robot body frame.
         self._robot_index: dict = {}
         self._obstacle_index: dict = {}
-        copies, rotations, offsets = [], [], []
+        copies, rotations, offsets, discs = [], [], [], []
         for gid, owner in world.owners.items():
             if owner.kind == ROBOT:
                 X_BG = shape_pose(scene.robot.geometry[owner.shape])
@@ -60,11 +60,13 @@ class OverlapPenalty:
                 copies.append(owner.index)
                 rotations.append(X_BG.rotation().matrix()[:2, :2])
                 offsets.append(X_BG.translation()[:2])
+                discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
             elif owner.kind == OBSTACLE:
                 self._obstacle_index[gid] = owner.index
         self._geo_copy = np.array(copies, int)
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
+        self._geo_disc = np.array(discs, bool)
         if self._robot_index and self._obstacle_index and (
                 max(g.get_value() for g in self._robot_index)
                 > min(g.get_value() for g in self._obstacle_index)):
@@ -106,6 +108,11 @@ class OverlapPenalty:
         r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         n = n / np.where(norm > 0, norm, 1.0)
+        # The point about which the robot's contact turns: a disc's centre (its contact point is
+        # not fixed to the body), else the witness point itself (a vertex).
+        po = self._geo_p[geo]
+        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
+        self._arm = np.where(self._geo_disc[geo][:, None], centre, r)
         return copies, obstacles, phis, n, r
 
     def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
@@ -134,7 +141,8 @@ class OverlapPenalty:
             lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
             t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
             t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
-            g_lever = np.stack([t[:, 0], t[:, 1], t[:, 1] * r[:, 0] - t[:, 0] * r[:, 1]],
+            arm_r = self._arm
+            g_lever = np.stack([t[:, 0], t[:, 1], t[:, 1] * arm_r[:, 0] - t[:, 0] * arm_r[:, 1]],
                                axis=1)
             g_rot = (2.0 * m * phi / lever**2)[:, None] * g_phi - (
                 2.0 * m * phi * phi / lever**3)[:, None] * g_lever

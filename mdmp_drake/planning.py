@@ -301,6 +301,7 @@ class RecedingHorizonProgram:
             opts.SetOption(sid, "Major feasibility tolerance", FEASIBILITY_TOL * 0.1)
             opts.SetOption(sid, "Major iterations limit",
                            int(o.major_iterations * (5 if cold else 1)))
+            opts.SetOption(sid, "Verify level", -1)  # the gradients are tested, not re-checked
         else:
             sid = self._ipopt.id()
             opts.SetOption(sid, "tol", float(o.optimality_tolerance))

@@ -138,9 +138,6 @@ def test_missing_scene_file(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and path.name in err
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cmd_solve (mdmp_drake/cli.py) solves first, then out.mkdir() raises FileExistsError: a "
-    "traceback and exit 1 instead of a one-line error and exit 2"))
 def test_solve_out_is_a_file(tmp_path, capsys):
     out = tmp_path / "taken"
     out.write_text("not a folder\n")
@@ -256,15 +253,9 @@ MALFORMED_SOLUTION = {
     "unknown_obstacle": lambda d: _edit(
         d, obstacles=[_edit(o, name="nope") for o in d["obstacles"]]),
 }
-XFAIL_NOT_A_RESULT = {
-    "scene_not_a_mapping": "cmd_verify (mdmp_drake/cli.py) calls result.scene.get('hash') on "
-                           "a str: AttributeError traceback, exit 1",
-}
 
 
-@pytest.mark.parametrize("case", [
-    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=XFAIL_NOT_A_RESULT[c])
-                 if c in XFAIL_NOT_A_RESULT else ()) for c in NOT_A_RESULT])
+@pytest.mark.parametrize("case", list(NOT_A_RESULT))
 def test_verify_not_a_result(solved, tmp_path, capsys, case):
     data = _strict_json((solved / "result.json").read_text())
     path = tmp_path / f"{case}.json"

@@ -174,3 +174,31 @@ def test_program_is_reusable_and_exposes_the_mathematical_program():
     ok, status, _ = rhp.usable(res, "snopt")
     assert ok, status
     assert np.all(res.GetSolution(rhp.X)[1:, 1] >= 0.05 - mut.FEASIBILITY_TOL)
+
+
+def test_rotate_obstacle_penalty_gradient_on_a_face_contact():
+    # A disc robot pressing on the long face of a bar that can only rotate: the witness point on
+    # the bar slides along the face with the robot, which is where the lever's gradient is exact.
+    scene = _scene(ROBOTS["disc"],
+                   "  - {name: bar, mode: rotate, pose: [0.0, 0.0, 0.0], "
+                   "geometry: [!Box {size: [1.0, 0.1]}]}")
+    world = World(scene, robot_copies=2, obstacle_pairs=False, robot_fixed_pairs=False)
+    penalty = OverlapPenalty(scene, world)
+    poses = np.array([[0.25, 0.2, 0.0], [-0.3, -0.22, 0.4]])
+    value, grad = penalty.value_and_gradient(poses)
+    assert value > 0
+    z = poses.reshape(-1)
+    fd = np.zeros_like(z)
+    for j in range(len(z)):
+        e = np.zeros_like(z)
+        e[j] = FD_STEP
+        fd[j] = (penalty.value_and_gradient((z + e).reshape(-1, 3))[0]
+                 - penalty.value_and_gradient((z - e).reshape(-1, 3))[0]) / (2 * FD_STEP)
+    np.testing.assert_allclose(grad, fd, rtol=FD_RTOL, atol=FD_ATOL * abs(fd).max())
+    # Measured as a rotation: depth / lever, the lever being the witness point's distance
+    # from the pivot along the face.
+    depth, lever = 0.2 + 0.05 - 0.2, 0.25
+    np.testing.assert_allclose(
+        OverlapPenalty(scene, World(scene, robot_copies=1, obstacle_pairs=False,
+                                    robot_fixed_pairs=False)).value_and_gradient(
+            poses[:1])[0], scene.weights.M_i * (depth / lever) ** 2, rtol=1e-6)

@@ -151,10 +151,6 @@ def test_small_fixed_pillar_near_the_line():
     assert result.status == "feasible", result.message
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "every attempt of step 0 fails (snopt, snopt-cold and snopt-stay: kInfeasibleConstraints "
-    "(13); ipopt-stay: kIterationLimit (1)) although the stay guess is feasible, 0.9 m from the "
-    "pillar; plan() ends 'solver_failure' at the start (mdmp_drake/planning.py)"))
 def test_fixed_pillar_on_the_line():
     scene = load_scene_string(PILLAR.format(r=0.05, y=0))
     p = plan(scene)
@@ -200,13 +196,14 @@ def test_refinement_sees_a_one_state_path():
     assert program.conflicts(), "the robot overlaps the bar at its only state"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "rotations are not bounded by pi: path_overlaps (mdmp_drake/planning.py) starts a rotate "
-    "obstacle at y = depth / max(|lever|, MIN_LEVER), 20 rad for the bar (the refinement, blind "
-    "to the one-state path, keeps it: sum d = 20 rad for a 0.985 rad optimum), and "
-    "sample_displacement (mdmp_drake/refinement.py) grows |d| past pi, where +-y only repeats "
-    "angles already tried (the door ends at 3.6 rad)"))
-@pytest.mark.parametrize("text", [STAND_IN_BAR, HANGING_DOOR], ids=["stand_in_bar", "door"])
+@pytest.mark.parametrize("text", [
+    pytest.param(STAND_IN_BAR, id="stand_in_bar", marks=pytest.mark.xfail(strict=True, reason=(
+        "the refinement is blind to a one-state path (see test_refinement_sees_a_one_state_path): "
+        "it reports 'collision free after 0 increments' for the planning phase's first-order "
+        "rotation, the verifier rejects it, and a scene with a 0.985 rad solution ends "
+        "infeasible"))),
+    pytest.param(HANGING_DOOR, id="door"),
+])
 def test_rotations_stay_within_half_a_turn(text):
     scene = load_scene_string(text)
     result = solve(scene, seed=0)
@@ -270,10 +267,6 @@ def test_one_major_iteration():
         assert isinstance(rec["attempts"], list) and rec["attempts"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "RecedingHorizonProgram.usable (mdmp_drake/planning.py) accepts IPOPT's early stop as status "
-    "-1 (Ipopt's ApplicationReturnStatus), but IpoptSolverDetails.status is Ipopt::SolverReturn, "
-    "where MAXITER_EXCEEDED is 1: an IPOPT iteration-limit stop is never usable"))
 def test_ipopt_iteration_limit_is_an_early_stop():
     scene = scenes.load("one_obstacle")
     rhp = RecedingHorizonProgram(scene, options=PlanningOptions(solver="ipopt",

@@ -1,0 +1,428 @@
+"""Reproduce the examples of the paper and write REPRODUCTION.md with its figures.
+
+Solves every example of the paper's "Examples and Applications" section (bundled as scenes of
+``mdmp_drake.scenes``), plus the default IAS scene and the rotate_bar turnstile, and writes
+
+- ``REPRODUCTION.md`` at the repository root: per example, the paper's numbers beside ours (sum y,
+  sum d, obstacles moved, planning steps, times), whether the independent verifier passed, the
+  plan figure, and a sentence on why ours differ;
+- ``docs/reproduction/<example>_plan.png`` (and ``<example>_discs_plan.png``): the plan views;
+- ``benchmarks/out/reproduce.json``: every number of every solve.
+
+Each example is solved four ways, sequentially:
+
+- ``paper``: the paper's two phases alone, ``solve(scene, polish_result=False, joint=False)``
+  (planning phase, then Sample-Displacement);
+- ``full``: the whole pipeline, ``solve(scene)``: Sample-Displacement, then the optimisation polish
+  of the displacements and the joint polish of path and displacements, each kept only when the
+  verifier passes and sum d drops (a scene may switch them off in its ``refinement`` settings);
+- ``discs paper`` and ``discs full``: the same on ``scene_with_disc_covers(scene)``, every box and
+  polygon of a movable obstacle replaced by bounding discs (the paper's spheres). The covers
+  contain the shapes, so a plan that clears the discs clears the shapes too: it is also checked
+  against the exact scene.
+
+    python benchmarks/reproduce.py                      # everything (about half an hour)
+    python benchmarks/reproduce.py --examples sofa ias  # some examples only
+    python benchmarks/reproduce.py --no-discs           # exact shapes only
+"""
+
+import argparse
+import dataclasses as dc
+import datetime
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from mdmp_drake import scenes
+from mdmp_drake.discs import DEFAULT_MAX_ERROR, scene_with_disc_covers
+from mdmp_drake.result import write_atomic
+from mdmp_drake.scene import Disc, Scene
+from mdmp_drake.solve import package_version, solve
+from mdmp_drake.verify import verify
+from mdmp_drake.visualization.figures import plot_plan, save_figure
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dc.dataclass
+class Example:
+    """One example of the paper and the bundled scene that models it."""
+
+    scene: str
+    title: str
+    figure: str
+    # The paper's numbers (None where the paper gives none).
+    sum_y: float | None = None
+    sum_d: float | None = None
+    moved: int | None = None
+    unit: str = "m"
+    # Why our numbers differ from the paper's.
+    differ: str = ""
+
+
+EXAMPLES = [
+    Example("ias_lshape_short", "L-shaped robot, shortest path", "Fig. 1(b)", 13.08, 18.52, 13,
+            differ=(
+                "The paper does not publish the IAS layout, the obstacle sizes or the L's "
+                "dimensions; its sums are several times ours, so its obstacles and overlaps are "
+                "larger. Ours is the bundled IAS layout (35 obstacles of 0.15-0.35 m radius) "
+                "with a 0.6 m x 0.4 m L, and a low overlap weight M_i for the shortest-path "
+                "setting.")),
+    Example("ias_lshape_heavy", "L-shaped robot, displacements heavily penalised", "Fig. 1(c)",
+            7.53, 12.12, 10,
+            differ=(
+                "Same layout and robot as the shortest-path run, with a high overlap weight "
+                "M_i; the paper's weights and geometry are not published, so only the trend "
+                "(less displacement than the shortest path) is comparable.")),
+    Example("ias_dct_few", "IAS, dct robot: fewer obstacles moved", "Fig. C(a)", 1.19, 1.32, 7,
+            differ=(
+                "Our IAS clutter is denser than the paper's (no path exists even for a robot of "
+                "radius 0.15 m): every crossing pushes two obstacles per column of the grid, "
+                "and pushes propagate to neighbours, so more obstacles move and the sums are "
+                "larger. The weights were tuned by hand, as in the paper.")),
+    Example("ias_dct_less", "IAS, dct robot: less displacement, more obstacles", "Fig. C(b)",
+            1.01, 1.05, 10,
+            differ=(
+                "As for the fewer-obstacles run: a denser layout than the paper's and our own "
+                "weights.")),
+    Example("rotation_discs", "Pure rotation, bounding spheres", "Fig. rot(b, c)", 1.01, 1.01, 2,
+            unit="rad",
+            differ=(
+                "The block sizes are not published; ours are 0.96 m x 0.1 m blocks in a 1 m "
+                "band, each covered by four discs. The sum y of a rotation is the planner's "
+                "first-order estimate (overlap depth over lever arm), so it need not equal the "
+                "final rotation as it does in the paper.")),
+    Example("rotation_exact", "Pure rotation, exact rectangles", "Fig. rot(d)", None, 0.98, 2,
+            unit="rad",
+            differ=(
+                "Same band and blocks as the sphere run, the overlap measured on the rectangles. "
+                "The paper's 0.98 rad against 1.01 rad with spheres is the comparison to look "
+                "at: the exact shapes need no more rotation than their covers.")),
+    Example("sofa", "Sofa domain", "Fig. world(c)", None, None, 4,
+            differ=(
+                "The paper gives only the number of sofas moved (4) and a picture; ours is a "
+                "6 m x 4 m room with two rows of sofas, each row blocking the room with gaps "
+                "narrower than the robot.")),
+    Example("ias", "IAS domain, dct disc robot, default weights", "(project default)",
+            differ="Not a figure of the paper: the bundled default scene, for reference."),
+    Example("rotate_bar", "Turnstile (one rotating bar)", "(project scene)", unit="rad",
+            differ="Not a figure of the paper: the project's single-rotation scene."),
+]
+
+#: The variants solved per example: (key, on disc covers, polish and joint polish).
+VARIANTS = [("paper", False, False), ("full", False, True), ("discs paper", True, False),
+            ("discs full", True, True)]
+
+
+# ------------------------------------------------------------------------------------------------
+# Solving
+# ------------------------------------------------------------------------------------------------
+
+
+def has_non_disc_obstacle(scene: Scene) -> bool:
+    return any(not isinstance(s, Disc) for o in scene.movable() for s in o.geometry)
+
+
+def disc_count(scene: Scene) -> int:
+    return sum(len(o.geometry) for o in scene.movable())
+
+
+def summarise(scene: Scene, result, wall_s: float) -> dict:
+    t = result.timings
+    moved_sampling = sum(1 for o in result.obstacles if getattr(o, "d_sampling", 0.0) > 0)
+    return {
+        "status": result.status, "feasible": bool(result.feasible),
+        "message": result.message,
+        "sum_y": result.sum_y, "sum_d": result.sum_d,
+        "sum_d_sampling": result.sum_d_sampling,
+        "sum_d_polish": getattr(result, "sum_d_polish", None),
+        "moved": result.moved, "moved_sampling": moved_sampling, "touched": result.touched,
+        "steps": t.steps, "planning_s": t.planning_s, "refinement_s": t.refinement_s,
+        "polish_s": t.polish_s, "joint_s": getattr(t, "joint_s", 0.0), "verify_s": t.verify_s,
+        "total_s": t.total_s, "wall_s": wall_s,
+        "violations": len(result.violations),
+        "displacements": {o.name: o.displacement for o in result.obstacles if o.d > 0},
+    }
+
+
+def run_example(ex: Example, *, discs: bool, fig_dir: Path, log) -> dict:
+    scene = scenes.load(ex.scene)
+    covered = scene_with_disc_covers(scene) if discs and has_non_disc_obstacle(scene) else None
+    out = {"example": dc.asdict(ex), "weights": dc.asdict(scene.weights),
+           "planner": dc.asdict(scene.planner), "refinement": dc.asdict(scene.refinement),
+           "robot": {"model": scene.robot.model, "shapes": len(scene.robot.geometry)},
+           "obstacles": len(scene.obstacles), "variants": {}, "figures": {}}
+    if covered is not None:
+        out["discs"] = {"max_error": DEFAULT_MAX_ERROR, "shapes": disc_count(scene),
+                        "discs": disc_count(covered)}
+    for key, on_discs, polished in VARIANTS:
+        if on_discs and covered is None:
+            continue
+        sc = covered if on_discs else scene
+        kwargs = {} if polished else {"polish_result": False, "joint": False}
+        log(f"  {ex.scene:<18} {key:<12} ...")
+        t0 = time.perf_counter()
+        result = solve(sc, **kwargs)
+        wall = time.perf_counter() - t0
+        row = summarise(sc, result, wall)
+        if on_discs and result.reached_goal:
+            # The covers contain the shapes: the plan must also be feasible for the exact scene.
+            check = verify(scene, result.trajectory, result.displacements())
+            row["feasible_exact"] = bool(check.feasible)
+        out["variants"][key] = row
+        log(f"  {ex.scene:<18} {key:<12} {row['status']:<10} sum y {row['sum_y']:.3f}  "
+            f"sum d {row['sum_d']:.3f}  moved {row['moved']}  {wall:.1f} s")
+        if polished:
+            name = f"{ex.scene}_discs_plan.png" if on_discs else f"{ex.scene}_plan.png"
+            title = (f"{ex.scene}{' (bounding discs)' if on_discs else ''} — "
+                     f"Σy = {result.sum_y:.3f}, Σd = {result.sum_d:.3f} {ex.unit}, "
+                     f"moved = {result.moved}"
+                     + ("" if result.feasible else f" ({result.status})"))
+            fig = plot_plan(sc, result, title=title)
+            save_figure(fig, fig_dir / name)
+            out["figures"][key] = f"{fig_dir.relative_to(ROOT).as_posix()}/{name}"
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# The report
+# ------------------------------------------------------------------------------------------------
+
+
+def _json_safe(value):
+    """A copy with non-finite floats as None, so that the file stays strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _num(v, digits: int = 3) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return "—"
+    return f"{v:.{digits}f}"
+
+
+def _secs(v) -> str:
+    return "—" if v is None else f"{v:.1f}"
+
+
+def _weights_line(w: dict) -> str:
+    return (f"M_u = {w['M_u']}, M_x = {w['M_x']}, M_i = {w['M_i']:g}, M_g = {w['M_g']}, "
+            f"huber_delta = {w['huber_delta']:g}")
+
+
+def _variant_table(entry: dict) -> list[str]:
+    ex = entry["example"]
+    unit = ex["unit"]
+    lines = [
+        f"| run | Σy ({unit}) | Σd ({unit}) | moved | touched | steps | planning s | "
+        "refinement s | polish s | joint s | verify s | total s | verified |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")):
+        lines.append(f"| paper ({ex['figure']}) | {_num(ex['sum_y'], 2)} | {_num(ex['sum_d'], 2)}"
+                     f" | {_num(ex['moved'])} | — | — | — | — | — | — | — | — | — |")
+    labels = {"paper": "ours: paper's refinement only", "full": "ours: + polish + joint polish",
+              "discs paper": "ours, bounding discs: refinement only",
+              "discs full": "ours, bounding discs: + polish + joint polish"}
+    for key, row in entry["variants"].items():
+        verified = "yes" if row["feasible"] else f"**no** ({row['status']})"
+        if "feasible_exact" in row:
+            verified += " (exact: " + ("yes" if row["feasible_exact"] else "**no**") + ")"
+        lines.append(
+            f"| {labels[key]} | {_num(row['sum_y'])} | {_num(row['sum_d'])} | {row['moved']} | "
+            f"{row['touched']} | {row['steps']} | {_secs(row['planning_s'])} | "
+            f"{_secs(row['refinement_s'])} | {_secs(row['polish_s'])} | "
+            f"{_secs(row['joint_s'])} | {_secs(row['verify_s'])} | {_secs(row['total_s'])} | "
+            f"{verified} |")
+    return lines
+
+
+def _get(entries: dict, scene: str, variant: str = "full") -> dict | None:
+    e = entries.get(scene)
+    return None if e is None else e["variants"].get(variant)
+
+
+def _findings(entries: dict) -> list[str]:
+    """Sentences on the comparisons the paper draws, from our numbers (whatever they show)."""
+    out: list[str] = []
+    for variant, what in (("paper", "the paper's refinement alone"),
+                          ("full", "the full pipeline")):
+        s, h = _get(entries, "ias_lshape_short", variant), _get(entries, "ias_lshape_heavy",
+                                                                 variant)
+        if s and h:
+            holds = h["sum_d"] < s["sum_d"]
+            out.append(
+                f"- **Shortest path vs heavy penalty (L-shaped robot, {what}).** Heavy penalty: "
+                f"Σd = {h['sum_d']:.3f} m, {h['moved']} moved; shortest path: Σd = "
+                f"{s['sum_d']:.3f} m, {s['moved']} moved. "
+                + ("As in the paper, penalising displacement lowers the total displacement."
+                   if holds else
+                   "Unlike the paper, the heavy-penalty run does not displace less here."))
+    for variant, what in (("paper", "the paper's refinement alone"),
+                          ("full", "the full pipeline")):
+        f, le = _get(entries, "ias_dct_few", variant), _get(entries, "ias_dct_less", variant)
+        if f and le:
+            shows = f["moved"] < le["moved"] and f["sum_d"] > le["sum_d"]
+            out.append(
+                f"- **Fewer obstacles vs less displacement (dct robot, {what}).** "
+                f"ias_dct_few: {f['moved']} moved, Σd = {f['sum_d']:.3f} m; ias_dct_less: "
+                f"{le['moved']} moved, Σd = {le['sum_d']:.3f} m. "
+                + ("This shows the paper's point: the smaller total displacement moves more "
+                   "obstacles, so minimum displacement does not imply the minimum number moved."
+                   if shows else
+                   "This pair does not show the paper's point (the run that moves more "
+                   "obstacles does not displace less in total)."))
+    for variant, what in (("paper", "the paper's refinement alone"),
+                          ("full", "the full pipeline")):
+        d, e = _get(entries, "rotation_discs", variant), _get(entries, "rotation_exact", variant)
+        if d and e:
+            holds = e["sum_d"] <= d["sum_d"] + 1e-9
+            out.append(
+                f"- **Bounding spheres vs exact rectangles (rotation, {what}).** Exact: "
+                f"{e['sum_d']:.3f} rad, discs: {d['sum_d']:.3f} rad (paper: 0.98 and 1.01). "
+                + ("As in the paper, the exact shapes need no more rotation than the spheres, and "
+                   "the spheres are a close approximation."
+                   if holds else "Here the exact shapes needed more rotation than the spheres."))
+    so = _get(entries, "sofa")
+    if so:
+        out.append(f"- **Sofa domain.** {so['moved']} pieces moved (paper: 4), Σd = "
+                   f"{so['sum_d']:.3f} m.")
+    return out
+
+
+def write_report(entries: dict, meta: dict, path: Path) -> None:
+    lines = [
+        "# Reproduction of the paper's examples",
+        "",
+        "Thomas & Mastrogiovanni, *Minimum Displacement Motion Planning for Movable Obstacles*: "
+        "every example of the section \"Examples and Applications\", solved with this package. "
+        f"Generated by `python benchmarks/reproduce.py` on {meta['date']} "
+        f"(mdmp_drake {meta['version']}, Drake {meta['drake']}, Python {meta['python']}, "
+        f"{meta['cpus']} CPUs, {meta['machine']}); the raw numbers are in "
+        "`benchmarks/out/reproduce.json`.",
+        "",
+        "Σy is the planning phase's total overlap (for a rotation, the first-order rotation that "
+        "clears it), Σd the total displacement of the final plan (weights c_i = 1), *moved* the "
+        "obstacles with a non-zero displacement and *touched* those the planned path overlaps. "
+        "*steps* counts receding-horizon steps; times are wall-clock seconds, sequential, one "
+        "solve at a time. *verified* is the independent verifier (`mdmp_drake.verify`, "
+        "Definition 1 of the paper on the continuous path); for the bounding-disc runs it is "
+        "also applied to the plan against the exact shapes.",
+        "",
+        "Runs per example: *paper's refinement only* is the paper's method, the planning phase "
+        "then Sample-Displacement (`solve(scene, polish_result=False, joint=False)`); *+ polish + "
+        "joint polish* adds the optimisation of the displacements and then of path and "
+        "displacements together, each kept only when verified and better (`solve(scene)`); the "
+        "*bounding discs* runs solve `scene_with_disc_covers(scene)`, every box and polygon "
+        f"replaced by discs that contain it (at most {DEFAULT_MAX_ERROR} m of excess), the "
+        "paper's sphere approximation.",
+        "",
+        "The paper publishes neither its scene geometry nor its weights (they were tuned by "
+        "trial and error, as ours were), so our scenes are reconstructions from the figures and "
+        "the text, and the absolute numbers are not expected to match: the comparisons within "
+        "an example pair (shortest path vs heavy penalty, fewer vs less, spheres vs exact) are "
+        "the reproducible part.",
+        "",
+        "## Summary",
+        "",
+        "| example | paper | paper Σy → Σd, moved | ours: refinement only Σy → Σd, moved | "
+        "ours: full Σd, moved | verified |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, e in entries.items():
+        ex = e["example"]
+        paper = (f"{_num(ex['sum_y'], 2)} → {_num(ex['sum_d'], 2)}, {_num(ex['moved'])}"
+                 if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")) else "—")
+        p, f = e["variants"].get("paper"), e["variants"].get("full")
+        ours_p = (f"{p['sum_y']:.3f} → {p['sum_d']:.3f}, {p['moved']}" if p else "—")
+        ours_f = (f"{f['sum_d']:.3f}, {f['moved']}" if f else "—")
+        ok = all(v["feasible"] for v in e["variants"].values())
+        lines.append(f"| [{name}](#{name.replace('_', '-')}) | {ex['figure']} | {paper} | "
+                     f"{ours_p} | {ours_f} | {'all' if ok else '**not all**'} |")
+    findings = _findings(entries)
+    if findings:
+        lines += ["", "## What the comparisons show", "", *findings]
+    for name, e in entries.items():
+        ex = e["example"]
+        lines += ["", f"## {name}", "", f"**{ex['title']}** — paper {ex['figure']}. "
+                  f"Scene `mdmp_drake/scenes/{name}.yaml`: {e['robot']['model']} robot "
+                  f"({e['robot']['shapes']} shape{'s' if e['robot']['shapes'] > 1 else ''}), "
+                  f"{e['obstacles']} obstacles. Weights: {_weights_line(e['weights'])}; "
+                  f"horizon {e['planner']['horizon']}, Delta {e['refinement']['delta']:g}.", ""]
+        if "discs" in e:
+            lines += [f"Bounding discs: {e['discs']['shapes']} obstacle shapes become "
+                      f"{e['discs']['discs']} discs.", ""]
+        lines += _variant_table(e)
+        lines += ["", f"Why ours differ: {ex['differ']}", ""]
+        for key, label in (("full", "plan"), ("discs full", "plan on bounding discs")):
+            fig = e["figures"].get(key)
+            if fig:
+                lines += [f"![{name} {label}]({fig})", ""]
+        bad = [k for k, v in e["variants"].items() if not v["feasible"]]
+        for k in bad:
+            lines += [f"Run *{k}* not verified: {e['variants'][k]['message']}", ""]
+    write_atomic(path, "\n".join(lines).rstrip() + "\n")
+
+
+# ------------------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--examples", nargs="*", default=None,
+                    help="examples to run (default: all): " + ", ".join(e.scene for e in EXAMPLES))
+    ap.add_argument("--no-discs", action="store_true", help="skip the bounding-disc runs")
+    ap.add_argument("--report", default=str(ROOT / "REPRODUCTION.md"))
+    ap.add_argument("--figures", default=str(ROOT / "docs" / "reproduction"))
+    ap.add_argument("--json", default=str(ROOT / "benchmarks" / "out" / "reproduce.json"))
+    args = ap.parse_args(argv)
+    chosen = EXAMPLES
+    if args.examples is not None:
+        known = {e.scene for e in EXAMPLES}
+        unknown = sorted(set(args.examples) - known)
+        if unknown:
+            ap.error(f"unknown examples {unknown} (known: {', '.join(sorted(known))})")
+        chosen = [e for e in EXAMPLES if e.scene in args.examples]
+    fig_dir = Path(args.figures).resolve()
+    fig_dir.mkdir(parents=True, exist_ok=True)
+
+    def log(msg: str) -> None:
+        print(msg, flush=True)
+
+    import pydrake
+
+    meta = {"date": datetime.date.today().isoformat(), "version": package_version(),
+            "drake": getattr(pydrake, "__version__", "?"), "python": platform.python_version(),
+            "machine": platform.machine(), "cpus": os.cpu_count(), "argv": sys.argv[1:]}
+    entries: dict[str, dict] = {}
+    t0 = time.perf_counter()
+    for ex in chosen:
+        entries[ex.scene] = run_example(ex, discs=not args.no_discs, fig_dir=fig_dir, log=log)
+        # Write as we go, so that an interrupted run leaves what it had.
+        meta["wall_s"] = time.perf_counter() - t0
+        write_atomic(Path(args.json), json.dumps(_json_safe({"meta": meta, "examples": entries}),
+                                                 indent=1, allow_nan=False) + "\n")
+    write_report(entries, meta, Path(args.report))
+    log(f"wrote {args.report}, {args.json} and figures in {fig_dir} "
+        f"({time.perf_counter() - t0:.0f} s)")
+    return 0 if all(v["feasible"] for e in entries.values() for v in e["variants"].values()) \
+        else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

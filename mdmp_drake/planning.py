@@ -84,7 +84,7 @@ class PlanningOptions:
         optimality_tolerance: SNOPT major optimality tolerance (IPOPT: tol).
         stall_window: steps over which progress towards the goal is measured.
         stall_progress: least progress (m) over the window before the overlap weights are halved.
-        min_overlap_scale: below this overlap-weight scale a stalled robot is a failure.
+        min_overlap_scale: below this overlap-weight scale the penalty is dropped altogether.
         max_failed_steps: consecutive failed solves before giving up.
     """
 
@@ -168,6 +168,29 @@ def robot_system(scene: Scene):
         return make_robot(scene.robot.model, params)
     except ValueError as e:
         raise PlanningError(str(e)) from None
+
+
+#: Cap (m) on the clearance kept from fixed geometry by a robot that is not a centred disc; the
+#: exact bound there (half the largest motion of a robot point between samples) would close
+#: doorways. Between the samples such a robot may graze a wall by up to this much, which the
+#: verifier then reports.
+NON_DISC_GAP_CAP = 5e-3
+
+
+def fixed_clearance(scene: Scene, reach: float) -> float:
+    """Clearance from fixed geometry at the planner's samples (knots and step midpoints, at most
+    reach / 2 apart). For a robot that is one centred disc of radius r, the straight path between
+    two samples c apart stays within the sagitta r - sqrt(r^2 - (c/2)^2) of the samples' discs;
+    otherwise the gap is capped at NON_DISC_GAP_CAP."""
+    from mdmp_drake.world import centred_disc_radius
+
+    c = reach / 2
+    r = centred_disc_radius(scene.robot.geometry)
+    if r is not None:
+        gap = r - math.sqrt(max(r * r - (c / 2) ** 2, 0.0)) if c / 2 < r else c / 2
+    else:
+        gap = NON_DISC_GAP_CAP
+    return FIXED_MARGIN + gap
 
 
 def _pseudo_huber(sq, delta: float, m: float):
@@ -276,17 +299,26 @@ class RecedingHorizonProgram:
             # One constraint per knot on a one-robot plant: the constraint aggregates its pairs
             # with a smooth maximum, which over many knots' copies would overestimate the
             # deepest penetration and reject poses that are clear.
+            # The robot is checked at every knot and at the midpoint of every step (an
+            # auxiliary pose tied linearly to its two knots), with a clearance that covers the
+            # straight path between those samples (see ``fixed_clearance``).
             self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
             influence = max(0.3, 0.25 * geometry_extent(geo))
+            self.fixed_margin = fixed_clearance(scene, self._reach())
             c = MinimumDistanceLowerBoundConstraint(
-                self.fixed_world.plant, FIXED_MARGIN, self.fixed_world.plant_context,
+                self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
                 None, influence)
             qidx = self.fixed_world.robot_q_indices()[0]
             self.fixed_constraint = []
-            for k in range(1, L + 1):
-                qvars = np.empty(3, dtype=object)
-                qvars[qidx] = X[k]
-                self.fixed_constraint.append(prog.AddConstraint(c, qvars))
+            self.midpoints = prog.NewContinuousVariables(L, 3, "mid")
+            A = np.hstack([np.eye(3), -0.5 * np.eye(3), -0.5 * np.eye(3)])
+            for k in range(L):
+                prog.AddLinearEqualityConstraint(
+                    A, np.zeros(3), np.concatenate([self.midpoints[k], X[k], X[k + 1]]))
+                for pose in (X[k + 1], self.midpoints[k]):
+                    qvars = np.empty(3, dtype=object)
+                    qvars[qidx] = pose
+                    self.fixed_constraint.append(prog.AddConstraint(c, qvars))
 
         self._snopt = SnoptSolver()
         self._ipopt = IpoptSolver()
@@ -318,6 +350,8 @@ class RecedingHorizonProgram:
         g = np.zeros(self.prog.num_vars())
         self.prog.SetDecisionVariableValueInVector(self.X, X, g)
         self.prog.SetDecisionVariableValueInVector(self.U, U, g)
+        if self.fixed_constraint is not None:
+            self.prog.SetDecisionVariableValueInVector(self.midpoints, (X[:-1] + X[1:]) / 2, g)
         return g
 
     def cold_guess(self, x: np.ndarray) -> np.ndarray:
@@ -347,9 +381,8 @@ class RecedingHorizonProgram:
         """Largest distance the robot can cover in one step."""
         bound = np.maximum(np.abs(self.u_lower), np.abs(self.u_upper))
         bound = np.where(np.isfinite(bound), bound, 1.0)
-        if self.system.is_discrete():
-            return float(np.hypot(bound[0], bound[1]))
-        return float(np.hypot(bound[0], bound[1]) * self.scene.robot.time_step)
+        planar = float(np.linalg.norm(bound[:2]))
+        return planar if self.system.is_discrete() else planar * self.scene.robot.time_step
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
@@ -495,22 +528,24 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
         else:
             guess = rhp.cold_guess(x)
 
-        # Stall detection: too little progress towards the goal over the window.
+        # Stall detection: too little progress towards the goal over the window. The overlap
+        # penalty is a preference, not a constraint: halve it, and at last drop it; only when
+        # the robot stalls with no penalty at all (fixed geometry, control limits) is it a
+        # failure.
         w = options.stall_window
-        if len(traj) > w and rhp.overlap is not None:
+        if len(traj) > w and all(r.overlap_scale == scale for r in records[-w:]):
             before = np.hypot(*(traj[-1 - w][:2] - goal[:2]))
             now = np.hypot(*(x[:2] - goal[:2]))
-            recent = records[-w:]
-            if before - now < options.stall_progress and all(r.overlap_scale == scale
-                                                               for r in recent):
-                if scale * 0.5 < options.min_overlap_scale:
+            if before - now < options.stall_progress:
+                if rhp.overlap is None or scale == 0.0:
                     status = "stalled"
                     message = (f"no progress towards the goal for {w} steps at "
-                               f"{np.round(x, 3).tolist()} even with the overlap weights scaled "
-                               f"by {scale:.2g}; the goal may be unreachable (fixed geometry or "
-                               "control limits)")
+                               f"{np.round(x, 3).tolist()}, "
+                               f"{now:.3f} m from the goal, with no overlap penalty left; the "
+                               "goal is unreachable (fixed geometry or control limits)")
                     break
-                rhp.overlap.scale = scale * 0.5
+                half = scale * 0.5
+                rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
     else:
         if goal_reached(scene, x):
             status = "reached"
@@ -578,8 +613,10 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
         if ob.mode == "rotate":
             r = p_b - np.asarray(ob.pose[:2])
             lever = n[1] * r[0] - n[0] * r[1]  # n . (z x r): push along n per unit rotation
-            # No rotation is larger than half a turn: beyond pi the angles repeat.
-            y = min(depth / max(abs(lever), MIN_LEVER), math.pi)
+            # A push through the pivot (lever ~ 0) has no first-order rotation: start from a
+            # quarter turn (the refinement grows it up to half a turn, beyond which angles
+            # repeat, and the polish shrinks it).
+            y = min(depth / max(abs(lever), MIN_LEVER), math.pi / 2)
             direction = [1.0 if lever >= 0 else -1.0]
         else:
             y = depth

@@ -272,8 +272,10 @@ class World:
         self.num_ghosts = len(ghosts)
         radius = centred_disc_radius(scene.robot.geometry)
         if ghost_capsules and radius is not None:
-            for g in range(len(ghosts) - 1):
-                self._register_capsule(world_body, ghosts[g, :2], ghosts[g + 1, :2], radius, g)
+            for g in range(max(len(ghosts) - 1, 1 if len(ghosts) else 0)):
+                # A one-state path is a single disc (a zero-length capsule).
+                end = ghosts[min(g + 1, len(ghosts) - 1), :2]
+                self._register_capsule(world_body, ghosts[g, :2], end, radius, g)
         else:
             for g, pose in enumerate(ghosts):
                 X_WR = RigidTransform(RotationMatrix.MakeZRotation(pose[2]),

@@ -139,11 +139,6 @@ obstacles:
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the planning phase keeps FIXED_MARGIN = 2 mm from fixed geometry at the knots only; the "
-    "straight segment between two knots (up to 0.11 m long) cuts millimetres into the pillar, "
-    "so solve() reports 'infeasible: the verifier rejected the plan' for an open scene "
-    "(mdmp_drake/planning.py)"))
 def test_small_fixed_pillar_near_the_line():
     scene = load_scene_string(PILLAR.format(r=0.08, y=0.01))
     result = solve(scene, seed=0)
@@ -155,6 +150,26 @@ def test_fixed_pillar_on_the_line():
     scene = load_scene_string(PILLAR.format(r=0.05, y=0))
     p = plan(scene)
     assert p.status == "reached", p.message
+
+
+# The goal lies inside a movable disc: the disc must be pushed off the goal (0.47 m at most).
+GOAL_IN_DISC = """
+name: goal_in_disc
+robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
+start: [-1.5, 0, 0]
+goal: [1.0, 0, 0]
+workspace: [-2, 2, -1, 1]
+obstacles:
+  - {name: bin, pose: [1.0, 0.05, 0], geometry: [!Disc {radius: 0.35}]}
+"""
+
+
+def test_goal_inside_a_movable_disc():
+    scene = load_scene_string(GOAL_IN_DISC)
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    assert result.reached_goal, result.message
+    assert result.status == "feasible", result.message
 
 
 # The robot stands still (start == goal) over one end of a bar that turns about its centre: the
@@ -186,10 +201,6 @@ refinement: {max_increments: 60}
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "mdmp_drake/world.py World(ghost_capsules=True) registers one capsule per segment "
-    "(range(len(ghosts) - 1)), so a one-state path (start == goal) has no ghost geometry at all "
-    "and RefinementProgram.conflicts() never sees the robot"))
 def test_refinement_sees_a_one_state_path():
     scene = load_scene_string(STAND_IN_BAR)
     program = RefinementProgram(scene, np.array([scene.start], float))
@@ -197,11 +208,7 @@ def test_refinement_sees_a_one_state_path():
 
 
 @pytest.mark.parametrize("text", [
-    pytest.param(STAND_IN_BAR, id="stand_in_bar", marks=pytest.mark.xfail(strict=True, reason=(
-        "the refinement is blind to a one-state path (see test_refinement_sees_a_one_state_path): "
-        "it reports 'collision free after 0 increments' for the planning phase's first-order "
-        "rotation, the verifier rejects it, and a scene with a 0.985 rad solution ends "
-        "infeasible"))),
+    pytest.param(STAND_IN_BAR, id="stand_in_bar"),
     pytest.param(HANGING_DOOR, id="door"),
 ])
 def test_rotations_stay_within_half_a_turn(text):

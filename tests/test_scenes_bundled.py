@@ -117,7 +117,9 @@ def reachable_cells(scene: Scene, radius: float, step: float):
 
 
 def test_names():
-    assert mut.names() == EXPECTED_NAMES
+    # The teaching scenes and the default; the paper's domains are tested in test_paper_scenes.
+    assert set(EXPECTED_NAMES) <= set(mut.names())
+    assert mut.names() == sorted(mut.names())
     assert mut.DEFAULT in mut.names()
 
 

@@ -29,6 +29,7 @@ Each example is solved four ways, sequentially:
 import argparse
 import dataclasses as dc
 import datetime
+import importlib.metadata
 import json
 import math
 import os
@@ -62,6 +63,8 @@ class Example:
     unit: str = "m"
     # Why our numbers differ from the paper's.
     differ: str = ""
+    # Said when a run is not verified (the known cause).
+    on_failure: str = ""
 
 
 EXAMPLES = [
@@ -110,8 +113,18 @@ EXAMPLES = [
     Example("ias", "IAS domain, dct disc robot, default weights", "(project default)",
             differ="Not a figure of the paper: the bundled default scene, for reference."),
     Example("rotate_bar", "Turnstile (one rotating bar)", "(project scene)", unit="rad",
-            differ="Not a figure of the paper: the project's single-rotation scene."),
+            differ="Not a figure of the paper: the project's single-rotation scene.",
+            on_failure=(
+                "The runs on bounding discs fail when the planning phase, stalled against "
+                "the row of discs, pushes through the middle of the bar near its pivot: no "
+                "rotation clears a path there, so the refinement reaches its cap and the "
+                "verifier rejects the plan.")),
 ]
+
+#: Displacements (m or rad) above which an obstacle counts in the "moved > 1 mm" column: the
+#: polishes minimise a smoothed |d| and can leave obstacles displaced by a fraction of a millimetre,
+#: which ``Result.moved`` counts as moved.
+MOVED_TOL = 1e-3
 
 #: The variants solved per example: (key, on disc covers, polish and joint polish).
 VARIANTS = [("paper", False, False), ("full", False, True), ("discs paper", True, False),
@@ -140,7 +153,8 @@ def summarise(scene: Scene, result, wall_s: float) -> dict:
         "sum_y": result.sum_y, "sum_d": result.sum_d,
         "sum_d_sampling": result.sum_d_sampling,
         "sum_d_polish": getattr(result, "sum_d_polish", None),
-        "moved": result.moved, "moved_sampling": moved_sampling, "touched": result.touched,
+        "moved": result.moved, "moved_1mm": sum(1 for o in result.obstacles if o.d > MOVED_TOL),
+        "moved_sampling": moved_sampling, "touched": result.touched,
         "steps": t.steps, "planning_s": t.planning_s, "refinement_s": t.refinement_s,
         "polish_s": t.polish_s, "joint_s": getattr(t, "joint_s", 0.0), "verify_s": t.verify_s,
         "total_s": t.total_s, "wall_s": wall_s,
@@ -149,7 +163,7 @@ def summarise(scene: Scene, result, wall_s: float) -> dict:
     }
 
 
-def run_example(ex: Example, *, discs: bool, fig_dir: Path, log) -> dict:
+def run_example(ex: Example, *, discs: bool, fig_dir: Path, report_dir: Path, log) -> dict:
     scene = scenes.load(ex.scene)
     covered = scene_with_disc_covers(scene) if discs and has_non_disc_obstacle(scene) else None
     out = {"example": dc.asdict(ex), "weights": dc.asdict(scene.weights),
@@ -184,7 +198,7 @@ def run_example(ex: Example, *, discs: bool, fig_dir: Path, log) -> dict:
                      + ("" if result.feasible else f" ({result.status})"))
             fig = plot_plan(sc, result, title=title)
             save_figure(fig, fig_dir / name)
-            out["figures"][key] = f"{fig_dir.relative_to(ROOT).as_posix()}/{name}"
+            out["figures"][key] = Path(os.path.relpath(fig_dir / name, report_dir)).as_posix()
     return out
 
 
@@ -229,13 +243,13 @@ def _variant_table(entry: dict) -> list[str]:
     ex = entry["example"]
     unit = ex["unit"]
     lines = [
-        f"| run | Σy ({unit}) | Σd ({unit}) | moved | touched | steps | planning s | "
-        "refinement s | polish s | joint s | verify s | total s | verified |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| run | Σy ({unit}) | Σd ({unit}) | moved | moved > 1 mm | touched | steps | "
+        "planning s | refinement s | polish s | joint s | verify s | total s | verified |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")):
         lines.append(f"| paper ({ex['figure']}) | {_num(ex['sum_y'], 2)} | {_num(ex['sum_d'], 2)}"
-                     f" | {_num(ex['moved'])} | — | — | — | — | — | — | — | — | — |")
+                     f" | {_num(ex['moved'])} | — | — | — | — | — | — | — | — | — | — |")
     labels = {"paper": "ours: paper's refinement only", "full": "ours: + polish + joint polish",
               "discs paper": "ours, bounding discs: refinement only",
               "discs full": "ours, bounding discs: + polish + joint polish"}
@@ -245,7 +259,8 @@ def _variant_table(entry: dict) -> list[str]:
             verified += " (exact: " + ("yes" if row["feasible_exact"] else "**no**") + ")"
         lines.append(
             f"| {labels[key]} | {_num(row['sum_y'])} | {_num(row['sum_d'])} | {row['moved']} | "
-            f"{row['touched']} | {row['steps']} | {_secs(row['planning_s'])} | "
+            f"{row['moved_1mm']} | {row['touched']} | {row['steps']} | "
+            f"{_secs(row['planning_s'])} | "
             f"{_secs(row['refinement_s'])} | {_secs(row['polish_s'])} | "
             f"{_secs(row['joint_s'])} | {_secs(row['verify_s'])} | {_secs(row['total_s'])} | "
             f"{verified} |")
@@ -278,12 +293,16 @@ def _findings(entries: dict) -> list[str]:
         f, le = _get(entries, "ias_dct_few", variant), _get(entries, "ias_dct_less", variant)
         if f and le:
             shows = f["moved"] < le["moved"] and f["sum_d"] > le["sum_d"]
+            shows_1mm = f["moved_1mm"] < le["moved_1mm"]
             out.append(
                 f"- **Fewer obstacles vs less displacement (dct robot, {what}).** "
-                f"ias_dct_few: {f['moved']} moved, Σd = {f['sum_d']:.3f} m; ias_dct_less: "
-                f"{le['moved']} moved, Σd = {le['sum_d']:.3f} m. "
+                f"ias_dct_few: {f['moved']} moved ({f['moved_1mm']} by more than 1 mm), Σd = "
+                f"{f['sum_d']:.3f} m; ias_dct_less: {le['moved']} moved ({le['moved_1mm']} by "
+                f"more than 1 mm), Σd = {le['sum_d']:.3f} m. "
                 + ("This shows the paper's point: the smaller total displacement moves more "
-                   "obstacles, so minimum displacement does not imply the minimum number moved."
+                   "obstacles, so minimum displacement does not imply the minimum number moved"
+                   + ("." if shows_1mm else
+                      " (counting only displacements above 1 mm, it does not).")
                    if shows else
                    "This pair does not show the paper's point (the run that moves more "
                    "obstacles does not displace less in total)."))
@@ -318,7 +337,9 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         "",
         "Σy is the planning phase's total overlap (for a rotation, the first-order rotation that "
         "clears it), Σd the total displacement of the final plan (weights c_i = 1), *moved* the "
-        "obstacles with a non-zero displacement and *touched* those the planned path overlaps. "
+        "obstacles with a non-zero displacement (`Result.moved`), *moved > 1 mm* those displaced "
+        "by more than 1 mm (the polishes can leave sub-millimetre displacements that "
+        "`Result.moved` counts), and *touched* those the planned path overlaps. "
         "*steps* counts receding-horizon steps; times are wall-clock seconds, sequential, one "
         "solve at a time. *verified* is the independent verifier (`mdmp_drake.verify`, "
         "Definition 1 of the paper on the continuous path); for the bounding-disc runs it is "
@@ -340,6 +361,8 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         "",
         "## Summary",
         "",
+        "Moved counts in parentheses: obstacles displaced by more than 1 mm.",
+        "",
         "| example | paper | paper Σy → Σd, moved | ours: refinement only Σy → Σd, moved | "
         "ours: full Σd, moved | verified |",
         "|---|---|---|---|---|---|",
@@ -349,8 +372,9 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         paper = (f"{_num(ex['sum_y'], 2)} → {_num(ex['sum_d'], 2)}, {_num(ex['moved'])}"
                  if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")) else "—")
         p, f = e["variants"].get("paper"), e["variants"].get("full")
-        ours_p = (f"{p['sum_y']:.3f} → {p['sum_d']:.3f}, {p['moved']}" if p else "—")
-        ours_f = (f"{f['sum_d']:.3f}, {f['moved']}" if f else "—")
+        ours_p = (f"{p['sum_y']:.3f} → {p['sum_d']:.3f}, {p['moved']} ({p['moved_1mm']})"
+                  if p else "—")
+        ours_f = (f"{f['sum_d']:.3f}, {f['moved']} ({f['moved_1mm']})" if f else "—")
         ok = all(v["feasible"] for v in e["variants"].values())
         lines.append(f"| [{name}](#{name.replace('_', '-')}) | {ex['figure']} | {paper} | "
                      f"{ours_p} | {ours_f} | {'all' if ok else '**not all**'} |")
@@ -359,14 +383,18 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         lines += ["", "## What the comparisons show", "", *findings]
     for name, e in entries.items():
         ex = e["example"]
-        lines += ["", f"## {name}", "", f"**{ex['title']}** — paper {ex['figure']}. "
+        where = ("not in the paper" if ex["figure"].startswith("(") else f"paper {ex['figure']}")
+        n_shapes, n_obst = e["robot"]["shapes"], e["obstacles"]
+        lines += ["", f"## {name}", "", f"**{ex['title']}** — {where}. "
                   f"Scene `mdmp_drake/scenes/{name}.yaml`: {e['robot']['model']} robot "
-                  f"({e['robot']['shapes']} shape{'s' if e['robot']['shapes'] > 1 else ''}), "
-                  f"{e['obstacles']} obstacles. Weights: {_weights_line(e['weights'])}; "
+                  f"({n_shapes} shape{'s' if n_shapes != 1 else ''}), "
+                  f"{n_obst} obstacle{'s' if n_obst != 1 else ''}. "
+                  f"Weights: {_weights_line(e['weights'])}; "
                   f"horizon {e['planner']['horizon']}, Delta {e['refinement']['delta']:g}.", ""]
         if "discs" in e:
-            lines += [f"Bounding discs: {e['discs']['shapes']} obstacle shapes become "
-                      f"{e['discs']['discs']} discs.", ""]
+            k = e["discs"]["shapes"]
+            lines += [f"Bounding discs: {k} obstacle shape{'s' if k != 1 else ''} "
+                      f"become{'s' if k == 1 else ''} {e['discs']['discs']} discs.", ""]
         lines += _variant_table(e)
         lines += ["", f"Why ours differ: {ex['differ']}", ""]
         for key, label in (("full", "plan"), ("discs full", "plan on bounding discs")):
@@ -376,6 +404,8 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         bad = [k for k, v in e["variants"].items() if not v["feasible"]]
         for k in bad:
             lines += [f"Run *{k}* not verified: {e['variants'][k]['message']}", ""]
+        if bad and ex["on_failure"]:
+            lines += [ex["on_failure"], ""]
     write_atomic(path, "\n".join(lines).rstrip() + "\n")
 
 
@@ -404,15 +434,18 @@ def main(argv: list[str] | None = None) -> int:
     def log(msg: str) -> None:
         print(msg, flush=True)
 
-    import pydrake
-
+    try:
+        drake_version = importlib.metadata.version("drake")
+    except importlib.metadata.PackageNotFoundError:
+        drake_version = "?"
     meta = {"date": datetime.date.today().isoformat(), "version": package_version(),
-            "drake": getattr(pydrake, "__version__", "?"), "python": platform.python_version(),
+            "drake": drake_version, "python": platform.python_version(),
             "machine": platform.machine(), "cpus": os.cpu_count(), "argv": sys.argv[1:]}
     entries: dict[str, dict] = {}
     t0 = time.perf_counter()
     for ex in chosen:
-        entries[ex.scene] = run_example(ex, discs=not args.no_discs, fig_dir=fig_dir, log=log)
+        entries[ex.scene] = run_example(ex, discs=not args.no_discs, fig_dir=fig_dir,
+                                        report_dir=Path(args.report).resolve().parent, log=log)
         # Write as we go, so that an interrupted run leaves what it had.
         meta["wall_s"] = time.perf_counter() - t0
         write_atomic(Path(args.json), json.dumps(_json_safe({"meta": meta, "examples": entries}),

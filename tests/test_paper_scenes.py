@@ -5,6 +5,8 @@ Beyond feasibility, the comparisons the paper draws are checked on our reconstru
 
 - the L-shaped robot displaces less in total when displacements are heavily penalised than when
   it takes the shortest path (paper Fig. 1 (b), (c));
+- with the dct robot, the solution that moves fewer obstacles displaces more in total (paper
+  Fig. C): minimum displacement does not imply the minimum number moved;
 - the exact rectangles need no more rotation than their bounding discs (paper Fig. "rot").
 
 Solves are shared through module-scoped fixtures and run one at a time. The L-shaped robot's
@@ -184,6 +186,14 @@ def test_heavy_penalty_displaces_less_than_the_shortest_path():
     short, heavy = solved("ias_lshape_short"), solved("ias_lshape_heavy")
     assert heavy.feasible and short.feasible
     assert heavy.sum_d < short.sum_d
+
+
+def test_minimum_displacement_is_not_the_minimum_number_moved():
+    """Paper Fig. C: 7 obstacles moved for sum d 1.32 against 10 for sum d 1.05."""
+    few, less = solved("ias_dct_few"), solved("ias_dct_less")
+    assert few.feasible and less.feasible
+    assert few.moved < less.moved
+    assert few.sum_d > less.sum_d
 
 
 def test_exact_rectangles_need_no_more_rotation_than_bounding_discs():

@@ -1,11 +1,11 @@
 # The IAS domain with the paper's L-shaped robot, displacements heavily penalised (paper Fig. 1
 # (c)). The problem of ias_lshape_short.yaml (the 35 obstacles of ias.yaml, an L of a 0.6 m x
 # 0.15 m bar and a 0.15 m x 0.4 m leg with body-velocity dynamics, from (-3, 0) to (3, 0)), with
-# the overlap weight raised 300-fold to M_i = 3000: the planning phase winds through the gaps,
-# turning the L to fit, and overlaps the obstacles less, so the refinement displaces less in
-# total than on the shortest path. Paper: sum y 7.53 -> sum d 12.12, 10 obstacles moved (their
-# layout and L are not published, so our numbers differ; the comparison with the shortest path
-# is the claim).
+# the overlap weight raised 3000-fold to M_i = 3000: the planning phase winds through the gaps
+# (in about 230 steps instead of 60) and overlaps the obstacles less, so the refinement displaces
+# less in total than on the shortest path. Paper: sum y 7.53 -> sum d 12.12, 10 obstacles
+# moved (their layout and L are not published, so our numbers differ; the comparison with the
+# shortest path is the claim).
 name: ias_lshape_heavy
 robot:
   model: body_velocity

@@ -3,12 +3,12 @@
 # tables and crates with no collision-free way through); the robot is an L of two boxes, a bar of
 # 0.6 m x 0.15 m and a leg of 0.15 m x 0.4 m on its rear end, with the paper's body-velocity
 # dynamics (u, v, omega: x' = u cos(theta) - v sin(theta), y' = u sin(theta) + v cos(theta),
-# theta' = omega), crossing from (-3, 0) to (3, 0). A low overlap weight M_i = 10 makes the
-# planning phase take the shortest path, straight through the clutter, and leave the obstacles
-# to the refinement. M_u is small because these controls are speeds of order 1 m/s (the dct
-# robot's are steps of order 0.1 m). ias_lshape_heavy.yaml is the same problem with the
-# displacements heavily penalised. Paper: sum y 13.08 -> sum d 18.52, 13 obstacles moved (their
-# layout and L are not published, so our numbers differ).
+# theta' = omega), crossing from (-3, 0) to (3, 0). A low overlap weight M_i = 1 makes the
+# planning phase take the shortest path, straight through the clutter (in 60 steps of 0.1 m),
+# and leave the obstacles to the refinement. M_u is small because these controls are speeds of
+# order 1 m/s (the dct robot's are steps of order 0.1 m). ias_lshape_heavy.yaml is the same
+# problem with the displacements heavily penalised. Paper: sum y 13.08 -> sum d 18.52, 13
+# obstacles moved (their layout and L are not published, so our numbers differ).
 name: ias_lshape_short
 robot:
   model: body_velocity
@@ -26,7 +26,7 @@ workspace: [-3.5, 3.5, -1.5, 1.5]
 weights:
   M_u: [0.01, 0.01, 0.01]
   M_x: [1.0, 1.0, 0.0]
-  M_i: 10.0
+  M_i: 1.0
   M_g: [100.0, 100.0, 1.0]
   huber_delta: 0.5
 planner:

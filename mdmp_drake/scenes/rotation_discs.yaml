@@ -14,8 +14,8 @@ robot:
     - !Disc {radius: 0.02}
   limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}
   time_step: 0.1
-start: [-1.7, 0.0, 0.0]
-goal: [1.7, 0.0, 0.0]
+start: [-1.7, 0.4, 0.0]
+goal: [1.7, 0.4, 0.0]
 workspace: [-2.0, 2.0, -0.5, 0.5]
 obstacles:
   - name: block_west

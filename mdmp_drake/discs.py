@@ -244,12 +244,9 @@ def _as_discs(cells: list[tuple[np.ndarray, float]]) -> list[Disc]:
     return [Disc(radius=float(r), offset=[float(c[0]), float(c[1]), 0.0]) for c, r in cells]
 
 
-def _grids(limit: int) -> Iterable[tuple[int, int]]:
-    """Grid sizes (kx, ky) with kx * ky <= limit, ordered by the number of cells."""
-    for n in range(1, limit + 1):
-        for ky in range(1, n + 1):
-            if n % ky == 0:
-                yield n // ky, ky
+def _grids(count: int) -> list[tuple[int, int]]:
+    """Grid sizes (kx, ky) with kx * ky = count, the strips (count, 1) first."""
+    return [(count // ky, ky) for ky in range(1, count + 1) if count % ky == 0]
 
 
 def _square_grids(size: np.ndarray, limit: int) -> list[tuple[int, int]]:
@@ -271,8 +268,11 @@ def cover_with_discs(shape: Shape, *, count: int | None = None,
     """Bounding discs whose union contains ``shape`` (the paper's bounding spheres).
 
     The shape is cut along a kx x ky grid aligned with its minimum-area bounding rectangle (kx
-    cells along the long side) and each piece gets its minimum enclosing circle. Among the grids
-    considered, the one with the smallest error (see ``cover_error``) is returned.
+    cells along the long side) and each piece gets its minimum enclosing circle. With ``count``,
+    the grid of that many cells with the smallest error (see ``cover_error``) is returned; with
+    ``max_error``, the coarsest grid of nearly square cells that meets it. More discs do not
+    always fit tighter: two discs over the halves of a square bulge further than its one
+    circumcircle.
 
     Args:
         shape: a Box or convex Polygon (its offset respected). A Disc is returned as it is.
@@ -304,8 +304,6 @@ def cover_with_discs(shape: Shape, *, count: int | None = None,
         count = int(count)
         best, best_err = None, math.inf
         for kx, ky in _grids(count):
-            if kx * ky != count:
-                continue
             cells = _grid_cover(poly, R, lo, hi, kx, ky)
             if cells is None:
                 continue
@@ -313,7 +311,8 @@ def cover_with_discs(shape: Shape, *, count: int | None = None,
             err = cover_error(shape, discs)
             if err < best_err - 1e-12:
                 best, best_err = discs, err
-        assert best is not None  # the strips (count x 1) always qualify
+        if best is None:  # the strips (count x 1) hold part of any convex shape of positive area
+            raise ValueError(f"cannot cut the shape into {count} pieces of positive area")
         return best
     if not (math.isfinite(max_error) and max_error > 0):
         raise ValueError(f"max_error must be a finite number > 0 (m), got {max_error!r}")

@@ -102,17 +102,15 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         result.refinement["polish"] = {"success": pr.success, "message": pr.message,
                                        "solver_status": pr.solver_status}
         if pr.success:
-            sum_polish = _weighted_sum(scene, pr.displacements)
-            t3 = time.perf_counter()
-            check = verify(scene, p.trajectory, _by_name(scene, pr.displacements))
-            result.timings.verify_s += time.perf_counter() - t3
-            if check.feasible and sum_polish < result.sum_d_sampling:
-                final = {i: d for i, d in pr.displacements.items() if magnitude(d) > 1e-9}
-                messages.append(f"polish: sum d {result.sum_d_sampling:.4f} -> {sum_polish:.4f}")
+            candidate = {i: d for i, d in pr.displacements.items() if magnitude(d) > 1e-9}
+            kept, total, why = _better(scene, result, p.trajectory, candidate,
+                                       result.sum_d_sampling)
+            result.refinement["polish"].update(kept=kept, sum_d=total)
+            if kept:
+                final = candidate
+                messages.append(f"polish: sum d {result.sum_d_sampling:.4f} -> {total:.4f}")
             else:
-                why = "no decrease" if check.feasible else "verifier rejected it"
                 messages.append(f"polish kept the sampling result ({why})")
-                result.refinement["polish"]["kept"] = False
         else:
             messages.append(f"polish: {pr.message}")
     result.sum_d_polish = _weighted_sum(scene, final)
@@ -123,26 +121,35 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         result.refinement["joint"] = {"success": jr.success, "message": jr.message,
                                       "solver_status": jr.solver_status}
         if jr.success:
-            sum_joint = _weighted_sum(scene, jr.displacements)
-            t3 = time.perf_counter()
-            check = verify(scene, jr.trajectory, _by_name(scene, jr.displacements))
-            result.timings.verify_s += time.perf_counter() - t3
-            kept = check.feasible and sum_joint < result.sum_d_polish
-            result.refinement["joint"]["kept"] = kept
-            result.refinement["joint"]["sum_d"] = sum_joint
+            kept, total, why = _better(scene, result, jr.trajectory, jr.displacements,
+                                       result.sum_d_polish)
+            result.refinement["joint"].update(kept=kept, sum_d=total)
             if kept:
                 final = jr.displacements
                 result.trajectory = jr.trajectory.tolist()
                 result.controls = jr.controls.tolist()
-                messages.append(f"joint polish: sum d {result.sum_d_polish:.4f} -> "
-                                f"{sum_joint:.4f}")
+                messages.append(f"joint polish: sum d {result.sum_d_polish:.4f} -> {total:.4f}")
             else:
-                why = "no decrease" if check.feasible else "verifier rejected it"
                 messages.append(f"joint polish not kept ({why})")
         else:
             messages.append(f"joint polish: {jr.message}")
     result.message = "; ".join(messages)
     return _finish(result, scene, final, sampled, t0, verify_now=True, refined=r.success)
+
+
+def _better(scene: Scene, result: Result, trajectory, candidate: dict, incumbent: float
+            ) -> tuple[bool, float, str]:
+    """Whether a polished candidate replaces the incumbent: the independent verifier accepts it
+    on ``trajectory`` and its sum d is lower. Returns (kept, its sum d, why not)."""
+    total = _weighted_sum(scene, candidate)
+    t = time.perf_counter()
+    check = verify(scene, trajectory, _by_name(scene, candidate))
+    result.timings.verify_s += time.perf_counter() - t
+    if not check.feasible:
+        return False, total, "verifier rejected it"
+    if not total < incumbent:
+        return False, total, "no decrease"
+    return True, total, ""
 
 
 def _fill_planning(result: Result, scene: Scene, p: PlanningResult) -> None:

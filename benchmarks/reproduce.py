@@ -24,6 +24,7 @@ Each example is solved four ways, sequentially:
     python benchmarks/reproduce.py                      # everything (about half an hour)
     python benchmarks/reproduce.py --examples sofa ias  # some examples only
     python benchmarks/reproduce.py --no-discs           # exact shapes only
+    python benchmarks/reproduce.py --report-only        # rewrite the report from the JSON
 """
 
 import argparse
@@ -71,10 +72,15 @@ EXAMPLES = [
     Example("ias_lshape_short", "L-shaped robot, shortest path", "Fig. 1(b)", 13.08, 18.52, 13,
             differ=(
                 "The paper does not publish the IAS layout, the obstacle sizes or the L's "
-                "dimensions; its sums are several times ours, so its obstacles and overlaps are "
-                "larger. Ours is the bundled IAS layout (35 obstacles of 0.15-0.35 m radius) "
-                "with a 0.6 m x 0.4 m L, and a low overlap weight M_i for the shortest-path "
-                "setting.")),
+                "dimensions; its sums are several times ours, which suggests larger obstacles "
+                "or deeper overlaps. Ours is the bundled IAS layout (35 bins, chairs, tables "
+                "and crates, 0.3-0.7 m across) with a 0.6 m x 0.4 m L, and a low overlap "
+                "weight M_i = 1 for the shortest-path setting."),
+            on_failure=(
+                "On bounding discs the straight path overlaps more of the (fatter) covers, "
+                "pushes propagate through the clutter, and Sample-Displacement stops at its "
+                "wall-clock limit (`sample_displacement(time_limit_s=120)`) with obstacles still "
+                "in collision; where it stops depends on the machine's speed and load.")),
     Example("ias_lshape_heavy", "L-shaped robot, displacements heavily penalised", "Fig. 1(c)",
             7.53, 12.12, 10,
             differ=(
@@ -103,8 +109,9 @@ EXAMPLES = [
             unit="rad",
             differ=(
                 "Same band and blocks as the sphere run, the overlap measured on the rectangles. "
-                "The paper's 0.98 rad against 1.01 rad with spheres is the comparison to look "
-                "at: the exact shapes need no more rotation than their covers.")),
+                "The paper's 0.98 rad against 1.01 rad with spheres is the comparison to make "
+                "(see the comparisons above); the bounding-disc runs here use the finer "
+                "default covers (six discs per block), not rotation_discs' four.")),
     Example("sofa", "Sofa domain", "Fig. world(c)", None, None, 4,
             differ=(
                 "The paper gives only the number of sofas moved (4) and a picture; ours is a "
@@ -311,12 +318,20 @@ def _findings(entries: dict) -> list[str]:
         d, e = _get(entries, "rotation_discs", variant), _get(entries, "rotation_exact", variant)
         if d and e:
             holds = e["sum_d"] <= d["sum_d"] + 1e-9
+            why = ""
+            if not holds and abs(e["sum_d"] - e["sum_y"]) < 1e-9:
+                why = (" The exact run's rotation is the planning phase's first-order estimate "
+                       "itself (overlap depth over the contact's lever arm about the pivot), "
+                       "which was already clear, so Sample-Displacement kept it: for a contact "
+                       "near a block's end the lever arm is short and the estimate overshoots, "
+                       "and the sampling only ever grows a displacement.")
             out.append(
                 f"- **Bounding spheres vs exact rectangles (rotation, {what}).** Exact: "
                 f"{e['sum_d']:.3f} rad, discs: {d['sum_d']:.3f} rad (paper: 0.98 and 1.01). "
                 + ("As in the paper, the exact shapes need no more rotation than the spheres, and "
                    "the spheres are a close approximation."
-                   if holds else "Here the exact shapes needed more rotation than the spheres."))
+                   if holds else "Here the exact shapes needed more rotation than the spheres."
+                   + why))
     so = _get(entries, "sofa")
     if so:
         out.append(f"- **Sofa domain.** {so['moved']} pieces moved (paper: 4), Σd = "
@@ -420,7 +435,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", default=str(ROOT / "REPRODUCTION.md"))
     ap.add_argument("--figures", default=str(ROOT / "docs" / "reproduction"))
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "out" / "reproduce.json"))
+    ap.add_argument("--report-only", action="store_true",
+                    help="solve nothing: rewrite the report from the JSON of an earlier run")
     args = ap.parse_args(argv)
+    if args.report_only:
+        data = json.loads(Path(args.json).read_text())
+        texts = {e.scene: dc.asdict(e) for e in EXAMPLES}
+        for name, entry in data["examples"].items():
+            entry["example"] = texts.get(name, entry["example"])
+        write_report(data["examples"], data["meta"], Path(args.report))
+        print(f"wrote {args.report} from {args.json}")
+        return 0
     chosen = EXAMPLES
     if args.examples is not None:
         known = {e.scene for e in EXAMPLES}

@@ -1,6 +1,8 @@
 # Pure rotation, the paper's Fig. "rot" (d), exact shapes: a point-like robot (a disc of radius
 # 2 cm, dct model) crosses a band 1 m high (the workspace, y in [-0.5, 0.5]; the paper's magenta
-# lines) from left to right. Two blocks (0.96 m x 0.1 m boxes) stand upright across the band at
+# lines) from left to right, from (-1.7, 0.4) to (1.7, 0.4), near the band's upper edge, so that
+# it meets the blocks near their ends rather than at their pivots (a path through a pivot cannot
+# be cleared by any rotation). Two blocks (0.96 m x 0.1 m boxes) stand upright across the band at
 # x = -0.7 and x = 0.7, free to rotate about their centres but not to translate. Upright, each
 # leaves 2 cm at both of its ends, less than the robot's 4 cm diameter, so each must be turned:
 # by about 0.41 rad for the robot to slip past one end (a block of half-length 0.48 m and

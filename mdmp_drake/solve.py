@@ -21,6 +21,10 @@ from mdmp_drake.scene import Scene
 from mdmp_drake.verify import verify
 from mdmp_drake.world import displaced_pose
 
+#: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
+#: verified without them.
+SNAP_TOL = 1e-3
+
 
 def package_version() -> str:
     try:
@@ -133,6 +137,16 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                 messages.append(f"joint polish not kept ({why})")
         else:
             messages.append(f"joint polish: {jr.message}")
+    # The polishes' smooth |d| leaves sub-millimetre displacements on obstacles that need none:
+    # drop them when the verifier agrees.
+    tiny = [i for i, d in final.items() if 0 < magnitude(d) < SNAP_TOL]
+    if tiny and r.success:
+        snapped = {i: d for i, d in final.items() if i not in tiny}
+        t5 = time.perf_counter()
+        if verify(scene, np.asarray(result.trajectory), _by_name(scene, snapped)).feasible:
+            final = snapped
+            messages.append(f"{len(tiny)} displacement(s) under {SNAP_TOL * 1e3:g} mm dropped")
+        result.timings.verify_s += time.perf_counter() - t5
     result.message = "; ".join(messages)
     return _finish(result, scene, final, sampled, t0, verify_now=True, refined=r.success)
 

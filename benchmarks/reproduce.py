@@ -41,7 +41,7 @@ from pathlib import Path
 
 from mdmp_drake import scenes
 from mdmp_drake.discs import DEFAULT_MAX_ERROR, scene_with_disc_covers
-from mdmp_drake.result import write_atomic
+from mdmp_drake.result import json_safe, write_atomic
 from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.solve import package_version, solve
 from mdmp_drake.verify import verify
@@ -212,17 +212,6 @@ def run_example(ex: Example, *, discs: bool, fig_dir: Path, report_dir: Path, lo
 # ------------------------------------------------------------------------------------------------
 # The report
 # ------------------------------------------------------------------------------------------------
-
-
-def _json_safe(value):
-    """A copy with non-finite floats as None, so that the file stays strict JSON."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _num(v, digits: int = 3) -> str:
@@ -473,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
                                         report_dir=Path(args.report).resolve().parent, log=log)
         # Write as we go, so that an interrupted run leaves what it had.
         meta["wall_s"] = time.perf_counter() - t0
-        write_atomic(Path(args.json), json.dumps(_json_safe({"meta": meta, "examples": entries}),
+        write_atomic(Path(args.json), json.dumps(json_safe({"meta": meta, "examples": entries}),
                                                  indent=1, allow_nan=False) + "\n")
     write_report(entries, meta, Path(args.report))
     log(f"wrote {args.report}, {args.json} and figures in {fig_dir} "

@@ -97,7 +97,7 @@ class Result:
         return {o.name: list(o.displacement) for o in self.obstacles if o.displacement}
 
     def to_dict(self) -> dict[str, Any]:
-        return _clean(dc.asdict(self))
+        return json_safe(dc.asdict(self))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, allow_nan=False)
@@ -137,16 +137,16 @@ class Result:
             return cls.from_dict(json.load(f))
 
 
-def _clean(value):
+def json_safe(value):
     """JSON-safe copy: non-finite floats become None (inf) so that the file stays strict JSON."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     if hasattr(value, "item") and callable(value.item):  # numpy scalars
-        return _clean(value.item())
+        return json_safe(value.item())
     return value
 
 

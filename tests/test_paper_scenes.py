@@ -64,15 +64,6 @@ def test_file_starts_with_a_description_naming_the_figure(name):
 
 
 @pytest.mark.parametrize("name", PAPER_SCENES)
-def test_start_and_goal_clear(name):
-    scene = mut.load(name)
-    world = World(scene, robot_copies=1)
-    for pose in (scene.start, scene.goal):
-        world.set_robot_pose(pose)
-        assert [c for c in world.robot_contacts(0.0) if c.distance < 0] == []
-
-
-@pytest.mark.parametrize("name", PAPER_SCENES)
 def test_obstacles_start_apart(name):
     world = World(mut.load(name), robot_copies=0)
     assert [c for c in world.obstacle_contacts(0.0) if c.distance < 0] == []

@@ -156,7 +156,7 @@ def test_unknown_name_lists_available(name):
         assert available in str(info.value)
 
 
-@pytest.mark.parametrize("name", EXPECTED_NAMES)
+@pytest.mark.parametrize("name", mut.names())
 def test_start_and_goal_clear(name):
     """The robot touches no obstacle (movable included) at the start and at the goal."""
     scene = mut.load(name)

@@ -53,6 +53,7 @@ from collections.abc import Mapping
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.trajectories import PiecewisePolynomial
 
 from mdmp_drake.scene import Box, Disc, Scene, Shape
 from mdmp_drake.world import (
@@ -63,7 +64,9 @@ from mdmp_drake.world import (
     World,
     displaced_pose,
     geometry_extent,
+    rotation2,
     shape_vertices,
+    zero_displacement,
 )
 
 #: Path resolution in meters: no point of the robot moves more than this between two checks.
@@ -80,6 +83,9 @@ PENETRATION_TOL = 1e-6
 #: Gaps are bisected down to a motion of resolution / MIN_GAP_DIVISOR before they count as
 #: touching.
 MIN_GAP_DIVISOR = 64
+#: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
+#: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.
+PRUNE_MARGIN = 1e-3
 #: Largest number of path samples (before bisection) verify will take; more is reported as bad
 #: input (about 5 km of path at the default resolution, or a state with an absurd heading).
 MAX_CHECKS = 1_000_000
@@ -178,11 +184,6 @@ def _drake_exact(code_a: str, code_b: str) -> bool:
     return _SPHERE in (code_a, code_b) and _POLYGON not in (code_a, code_b)
 
 
-def _rotation(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
 @dc.dataclass
 class _Piece:
     """One convex shape in the plane: a disc, or a polygon with counter-clockwise vertices."""
@@ -202,7 +203,7 @@ class _Piece:
 
     def placed(self, pose) -> "_Piece":
         """This piece (given in a body frame) with the body at pose (x, y, theta)."""
-        rot = _rotation(pose[2])
+        rot = rotation2(pose[2])
         p = np.asarray(pose[:2], float)
         centre = rot @ self.centre + p
         if self.disc:
@@ -217,7 +218,7 @@ def _local_piece(shape: Shape, key: tuple[str, int]) -> _Piece:
     x, y, th = shape.offset
     if isinstance(shape, Disc):
         return _Piece(key, _SPHERE, np.array([x, y], float), float(shape.radius))
-    v = shape_vertices(shape) @ _rotation(th).T + [x, y]
+    v = shape_vertices(shape) @ rotation2(th).T + [x, y]
     edges = np.roll(v, -1, axis=0) - v
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -290,17 +291,6 @@ def _exclude_inexact_pairs(world: World) -> None:
             GeometrySet(codes[_POLYGON]), everything))
     if len(codes[_BOX]) > 1:
         manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(codes[_BOX])))
-
-
-def _obstacle_pieces(scene: Scene, displacements: dict[int, np.ndarray]) -> list[_Piece]:
-    """Every shape of every obstacle, placed at its displaced pose."""
-    out = []
-    for i, ob in enumerate(scene.obstacles):
-        kind = FIXED if ob.mode == "fixed" else OBSTACLE
-        d = displacements.get(i, np.zeros(2 if ob.mode == "translate" else 1))
-        pose = displaced_pose(ob, d)
-        out += [_local_piece(s, (kind, i)).placed(pose) for s in ob.geometry]
-    return out
 
 
 # ------------------------------------------------------------------------------------------------
@@ -419,63 +409,48 @@ def _check_endpoints(scene: Scene, traj: np.ndarray, tol: float, angle_tol: floa
     return out
 
 
-def _check_obstacles(scene: Scene, disp: dict[int, np.ndarray]) -> list[Violation]:
-    """Condition 2: displaced obstacles clear of each other, of fixed ones, inside the workspace."""
-    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
-    if not movable:
-        return []
-    obstacles = scene.obstacles
-    worst: dict[tuple, float] = {}
-
-    def note(key: tuple, distance: float) -> None:
-        if distance < -PENETRATION_TOL:
-            worst[key] = min(worst.get(key, math.inf), distance)
-
-    world = World(scene, robot_copies=0, obstacle_pairs=True)
-    _exclude_inexact_pairs(world)
-    world.set_displacements({i: disp[i] for i in movable if i in disp})
-    for c in world.signed_distances(0.0):
-        if c.a.kind != OBSTACLE:
-            continue
-        if c.b.kind == WALL:
-            note((WORKSPACE, c.a.index), c.distance)
-        elif c.b.kind in (OBSTACLE, FIXED):
-            note((c.b.kind, c.a.index, c.b.index), c.distance)
-
-    pieces = _obstacle_pieces(scene, disp)
-    # In-plane pairs (those Drake leaves to FCL), candidates by bounding circles.
-    centres = np.array([p.centre for p in pieces])
+def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray) -> dict:
+    """Overlapping pairs of the pieces ``rows`` (movable shapes) with any other piece, by exact
+    in-plane distances on the candidates whose bounding circles meet: (OBSTACLE, i, j) with
+    i < j or (FIXED, movable i, fixed j) -> signed distance, for distances below
+    -PENETRATION_TOL. A pair of two pieces marked ``once`` is taken in one order only."""
+    centres = np.array([p.centre for p in pieces]).reshape(-1, 2)
     radii = np.array([p.radius for p in pieces])
-    owner = np.array([p.key[1] for p in pieces])
-    fixed = np.array([p.key[0] == FIXED for p in pieces])
-    codes = [p.code for p in pieces]
-    rows = np.flatnonzero(~fixed)
+    owner = np.array([p.key[1] for p in pieces], int)
+    fixed = np.array([p.key[0] == FIXED for p in pieces], bool)
+    worst: dict[tuple, float] = {}
     for start in range(0, len(rows), 256):
         chunk = rows[start:start + 256]
         gap = (np.hypot(*(centres[chunk, None, :] - centres[None, :, :]).transpose(2, 0, 1))
                - radii[chunk, None] - radii[None, :])
-        # Each movable pair once; movable against every fixed shape.
-        mask = (gap <= 0.0) & (fixed[None, :] | (owner[None, :] > owner[chunk, None]))
+        later = owner[None, :] > owner[chunk, None]
+        mask = ((gap <= 0.0) & (owner[None, :] != owner[chunk, None])
+                & (~once[None, :] | ~once[chunk, None] | later))
         for r, j in zip(*np.nonzero(mask), strict=True):
             a = int(chunk[r])
-            if _drake_exact(codes[a], codes[j]):
+            distance = _signed_distance(pieces[a], pieces[j])
+            if distance >= -PENETRATION_TOL:
                 continue
-            kind = FIXED if fixed[j] else OBSTACLE
-            note((kind, int(owner[a]), int(owner[j])), _signed_distance(pieces[a], pieces[j]))
-    # Inside the workspace: every shape (the wall boxes are finite) and the displaced origin.
-    ws = scene.workspace
-    by_owner: dict[int, list[_Piece]] = {}
-    for p in pieces:
-        by_owner.setdefault(p.key[1], []).append(p)
-    origins = {}
-    for i in movable:
-        note((WORKSPACE, i), _workspace_clearance(by_owner[i], ws))
-        x, y, _ = displaced_pose(obstacles[i], disp.get(i, np.zeros(2)))
-        outside = _point_outside(x, y, ws)
-        if outside > PENETRATION_TOL:
-            origins[i] = (x, y)
-            note((WORKSPACE, i), -outside)
+            i, k = int(owner[a]), int(owner[j])
+            key = (FIXED, i, k) if fixed[j] else (OBSTACLE, min(i, k), max(i, k))
+            worst[key] = min(worst.get(key, math.inf), distance)
+    return worst
 
+
+def _outside_workspace(scene: Scene, i: int, pieces: list[_Piece], d) -> tuple[float, tuple]:
+    """(signed clearance of obstacle i's placed pieces to the workspace boundary, and its
+    displaced origin when that lies outside, else ())."""
+    ws = scene.workspace
+    clearance = _workspace_clearance(pieces, ws)
+    x, y, _ = displaced_pose(scene.obstacles[i], d)
+    outside = _point_outside(x, y, ws)
+    if outside > PENETRATION_TOL:
+        return min(clearance, -outside), (x, y)
+    return clearance, ()
+
+
+def _obstacle_violations(scene: Scene, worst: dict, origins: dict) -> list[Violation]:
+    obstacles = scene.obstacles
     out = []
     for key, distance in sorted(worst.items(), key=lambda kv: kv[0][1:]):
         depth = -distance
@@ -483,7 +458,7 @@ def _check_obstacles(scene: Scene, disp: dict[int, np.ndarray]) -> list[Violatio
             ob = obstacles[key[1]]
             msg = (f"displaced obstacle {ob.name!r} lies up to {depth:.4g} m outside the "
                    f"workspace {list(scene.workspace)}")
-            if key[1] in origins:
+            if origins.get(key[1]):
                 x, y = origins[key[1]]
                 msg += f"; its origin is displaced to ({x:.4f}, {y:.4f})"
             out.append(Violation(2, WORKSPACE, msg, [ob.name], depth=depth))
@@ -518,7 +493,7 @@ class _Sample:
 class _PathChecker:
     """Robot clearances along the path, gap certification and the merging of violations."""
 
-    def __init__(self, scene: Scene, disp: dict[int, np.ndarray], resolution: float,
+    def __init__(self, scene: Scene, world: World, pieces: list[_Piece], resolution: float,
                  max_violations: int):
         self.scene = scene
         self.resolution = resolution
@@ -526,18 +501,16 @@ class _PathChecker:
         self.reach = resolution * (1.0 + 1e-9)
         self.min_gap = resolution / MIN_GAP_DIVISOR
         self.max_violations = max_violations
-        self.world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
-        _exclude_inexact_pairs(self.world)
-        self.world.set_displacements(disp)
+        self.world = world
         self.robot_pieces = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
         # For each robot shape: the obstacle shapes Drake leaves to FCL, evaluated in the plane.
-        static = _obstacle_pieces(scene, disp)
         self.candidates = []
         for rp in self.robot_pieces:
-            mine = [p for p in static if not _drake_exact(rp.code, p.code)]
+            mine = [p for p in pieces if not _drake_exact(rp.code, p.code)]
             if mine:
                 self.candidates.append((rp, mine, np.array([p.centre for p in mine]),
                                         np.array([p.radius for p in mine])))
+        self.path: PiecewisePolynomial | None = None
         self.checks = 0
         self.touching = 0
         self.min_clearance = math.inf
@@ -576,13 +549,17 @@ class _PathChecker:
         return out
 
     def sample(self, traj: np.ndarray, k: int, f: float) -> _Sample:
-        n = len(traj)
-        if n == 1:
+        if len(traj) == 1:
             pose = traj[0]
         elif f >= 1.0:
             pose = traj[k + 1]
+        elif f <= 0.0:
+            pose = traj[k]
         else:
-            pose = traj[k] + f * (traj[k + 1] - traj[k])
+            if self.path is None:
+                self.path = PiecewisePolynomial.FirstOrderHold(np.arange(len(traj), dtype=float),
+                                                               traj.T)
+            pose = self.path.value(k + f)[:, 0]
         return _Sample(k, f, pose, self.clearances(pose))
 
     # --------------------------------------------------------------------------------------------
@@ -626,25 +603,40 @@ class _PathChecker:
                 if depth > run["depth"]:
                     run["depth"], run["deepest"] = depth, s
 
-    def walk(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray) -> None:
+    def walk(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray,
+             far: np.ndarray) -> None:
+        """Check the path in order. A segment marked ``far`` has nothing within the query
+        distance anywhere along it (``Verifier.within_reach`` proves it from bounding circles):
+        its end is checked, and sampled densely only if the check contradicts that."""
         try:
             prev = self.sample(traj, 0, 0.0)
             self.emit(prev)
             for k in range(len(traj) - 1):
+                if far[k]:
+                    cur = self.sample(traj, k, 1.0)
+                    if not (prev.clear or cur.clear):
+                        prev = self._knot(traj, k, cur)
+                        continue
                 n = int(counts[k])
                 g = float(motions[k]) / n
                 for j in range(1, n + 1):
                     f = 1.0 if j == n else j / n
                     cur = self.sample(traj, k, f)
                     self.certify(traj, k, prev, cur, (j - 1) / n, f, g)
-                    if j == n and k + 1 < len(traj) - 1:
-                        cur.segment, cur.fraction = k + 1, 0.0  # knot x_{k+1} starts segment k+1
-                    self.emit(cur)
-                    prev = cur
+                    prev = self._knot(traj, k, cur) if j == n else self._next(cur)
         except _StopWalk:
             pass
         self.runs += self.open.values()
         self.open = {}
+
+    def _knot(self, traj: np.ndarray, k: int, cur: _Sample) -> _Sample:
+        if k + 1 < len(traj) - 1:
+            cur.segment, cur.fraction = k + 1, 0.0  # knot x_{k+1} starts segment k+1
+        return self._next(cur)
+
+    def _next(self, cur: _Sample) -> _Sample:
+        self.emit(cur)
+        return cur
 
     def violations(self) -> list[Violation]:
         obstacles = self.scene.obstacles
@@ -675,6 +667,203 @@ class _PathChecker:
 # ------------------------------------------------------------------------------------------------
 
 
+def _check_resolution(resolution) -> float:
+    try:
+        res = float(resolution)
+    except (TypeError, ValueError):
+        res = math.nan
+    if isinstance(resolution, bool) or not (math.isfinite(res) and res > 0):
+        raise ValueError(f"resolution must be a finite number > 0, got {resolution!r}")
+    return res
+
+
+class Verifier:
+    """Checks solutions of one scene against Definition 1, keeping between checks what does not
+    depend on the solution: the obstacles' shapes in the plane at their original poses, the
+    condition-2 overlaps among obstacles left in place, and the Drake world of the path check,
+    whose displacements are set for each check (it is rebuilt, holding more obstacles, only when
+    a path comes within reach of one it does not hold). ``verify`` is the one-call form.
+
+    Only what can come within the query distance of the robot is loaded and sampled (see
+    ``within_reach``): the verdict, the violations and ``min_clearance`` are those of the full
+    scene; ``checks`` counts only the poses actually checked.
+
+    Args:
+        scene: the problem (not changed while this verifier is in use).
+        resolution: largest motion (m) of any point of the robot between two path checks.
+
+    Raises:
+        ValueError: ``resolution`` is not a finite number > 0.
+    """
+
+    def __init__(self, scene: Scene, *, resolution: float = DEFAULT_RESOLUTION):
+        self.scene = scene
+        self.resolution = _check_resolution(resolution)
+        self.reach = self.resolution * (1.0 + 1e-9)
+        self.extent = geometry_extent(scene.robot.geometry) if scene.robot.geometry else 0.0
+        obs = scene.obstacles
+        self._local = [[_local_piece(sh, (FIXED if ob.mode == "fixed" else OBSTACLE, i))
+                        for sh in ob.geometry] for i, ob in enumerate(obs)]
+        self._home = [[p.placed(ob.pose) for p in ps]
+                      for ob, ps in zip(obs, self._local, strict=True)]
+        self._static: tuple[dict, dict] | None = None
+        self._world: World | None = None
+        self._held: set[int] = set()
+        #: Drake worlds built so far (one per scene unless paths reach new obstacles).
+        self.worlds_built = 0
+
+    def placed(self, disp: Mapping[int, np.ndarray]) -> list[_Piece]:
+        """Every obstacle shape in the plane at its displaced pose."""
+        out: list[_Piece] = []
+        for i, home in enumerate(self._home):
+            d = disp.get(i)
+            if d is not None and np.any(d != 0):
+                pose = displaced_pose(self.scene.obstacles[i], d)
+                out += [p.placed(pose) for p in self._local[i]]
+            else:
+                out += home
+        return out
+
+    def verify(self, trajectory, displacements, *, goal_tolerance: float | None = None,
+               goal_angle_tolerance: float | None = None, max_violations: int = 100
+               ) -> Verification:
+        """Check a solution; arguments and result as ``verify`` (module function)."""
+        scene = self.scene
+        if isinstance(max_violations, bool) or not isinstance(max_violations, int) or \
+                max_violations < 1:
+            raise ValueError(f"max_violations must be an integer >= 1, got {max_violations!r}")
+        tol = _check_tolerance(goal_tolerance, scene.planner.goal_tolerance, "goal_tolerance")
+        angle_tol = _check_tolerance(goal_angle_tolerance, scene.planner.goal_angle_tolerance,
+                                     "goal_angle_tolerance")
+        violations: list[Violation] = []
+        traj, problem = _parse_trajectory(trajectory)
+        if problem is not None:
+            violations.append(problem)
+        disp, problems = _parse_displacements(scene, displacements)
+        violations += problems
+        if traj is not None:
+            violations += _check_endpoints(scene, traj, tol, angle_tol)
+        if len(violations) < max_violations:
+            violations += self.check_obstacles(disp)
+        checker = None
+        if traj is not None and len(violations) < max_violations:
+            found, checker = self.check_path(traj, disp, max_violations - len(violations))
+            violations += found
+        violations = violations[:max_violations]
+        if checker is None:
+            return Verification(not violations, violations, 0, math.inf, 0)
+        return Verification(not violations, violations, checker.checks, checker.min_clearance,
+                            checker.touching)
+
+    # --------------------------------------------------------------------------------------------
+    def check_obstacles(self, disp: Mapping[int, np.ndarray]) -> list[Violation]:
+        """Condition 2: displaced obstacles clear of each other, of fixed ones, inside the
+        workspace. Pairs of obstacles left in place are evaluated once per verifier."""
+        scene = self.scene
+        if self._static is None:
+            home = [p for ps in self._home for p in ps]
+            movable = np.array([p.key[0] != FIXED for p in home], bool)
+            worst = _pair_overlaps(home, np.flatnonzero(movable), movable)
+            origins = {}
+            for i, ps in enumerate(self._home):
+                if scene.obstacles[i].mode != "fixed":
+                    worst, origins = self._note_workspace(worst, origins, i, ps, None)
+            self._static = (worst, origins)
+        moved = {i for i, d in disp.items() if np.any(d != 0)}
+        static, static_origins = self._static
+        worst = {k: v for k, v in static.items() if not (moved & set(k[1:]) if k[0] != WORKSPACE
+                                                          else k[1] in moved)}
+        origins = {i: xy for i, xy in static_origins.items() if i not in moved}
+        if moved:
+            pieces = self.placed(disp)
+            mine = np.array([p.key[1] in moved for p in pieces], bool)
+            for key, distance in _pair_overlaps(pieces, np.flatnonzero(mine), mine).items():
+                worst[key] = min(worst.get(key, math.inf), distance)
+            for i in moved:
+                own = [p for p, m in zip(pieces, mine, strict=True) if m and p.key[1] == i]
+                worst, origins = self._note_workspace(worst, origins, i, own, disp[i])
+        return _obstacle_violations(scene, worst, origins)
+
+    def _note_workspace(self, worst: dict, origins: dict, i: int, pieces, d
+                        ) -> tuple[dict, dict]:
+        ob = self.scene.obstacles[i]
+        clearance, origin = _outside_workspace(self.scene, i, pieces,
+                                               zero_displacement(ob) if d is None else d)
+        if clearance < -PENETRATION_TOL:
+            worst[(WORKSPACE, i)] = clearance
+            origins[i] = origin
+        return worst, origins
+
+    # --------------------------------------------------------------------------------------------
+    def within_reach(self, traj: np.ndarray, pieces: list[_Piece]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(piece mask, segment mask): the obstacle pieces and the path segments (or the single
+        state) where the robot can come within the query distance of something.
+
+        Proof: every robot point lies within ``extent`` R of the robot origin, which moves along
+        the straight chord of each segment in (x, y); a piece lies in its bounding circle (c,
+        r). So a piece whose circle centre is farther than R + r + reach from a segment's chord
+        is beyond the query distance of the robot all along that segment; and the robot stays
+        farther than reach from the workspace boundary along a segment whose two ends keep
+        their R-disc that far inside (the distance to the boundary of a rectangle, from inside
+        it, is concave along a chord). ``PRUNE_MARGIN`` is added to every bound for rounding.
+        """
+        a = traj[:-1, :2] if len(traj) > 1 else traj[:, :2]
+        b = traj[1:, :2] if len(traj) > 1 else traj[:, :2]
+        centres = np.array([p.centre for p in pieces]).reshape(-1, 2)
+        thr = self.extent + np.array([p.radius for p in pieces]) + self.reach + PRUNE_MARGIN
+        near_piece = np.zeros(len(pieces), bool)
+        near_seg = np.zeros(len(a), bool)
+        for s in range(0, len(a), 64):
+            sa, ab = a[s:s + 64], b[s:s + 64] - a[s:s + 64]
+            rel = centres[None, :, :] - sa[:, None, :]
+            den = np.maximum((ab * ab).sum(-1), 1e-300)[:, None]
+            t = np.clip((rel * ab[:, None, :]).sum(-1) / den, 0.0, 1.0)
+            dist = np.hypot(*(rel - t[..., None] * ab[:, None, :]).transpose(2, 0, 1))
+            hit = dist <= thr[None, :]
+            near_piece |= hit.any(axis=0)
+            near_seg[s:s + 64] = hit.any(axis=1)
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        inside = np.minimum.reduce([traj[:, 0] - xmin, xmax - traj[:, 0], traj[:, 1] - ymin,
+                                    ymax - traj[:, 1]])
+        wall = inside - self.extent <= self.reach + PRUNE_MARGIN
+        near_seg |= wall[:-1] | wall[1:] if len(traj) > 1 else wall
+        return near_piece, near_seg
+
+    def _path_world(self, needed: set[int], disp: Mapping[int, np.ndarray]) -> World:
+        if self._world is None or not needed <= self._held:
+            self._held |= needed
+            self._world = World(self.scene, robot_copies=1, obstacle_pairs=False,
+                                robot_fixed_pairs=True, obstacles=self._held)
+            _exclude_inexact_pairs(self._world)
+            self.worlds_built += 1
+        world = self._world
+        world.reset_displacements()
+        world.set_displacements({i: d for i, d in disp.items() if i in self._held})
+        return world
+
+    def check_path(self, traj: np.ndarray, disp: Mapping[int, np.ndarray], max_violations: int
+                   ) -> tuple[list[Violation], "_PathChecker | None"]:
+        """Condition 3 along the continuous path (see the module docstring)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            steps = np.diff(traj, axis=0)
+            motions = np.hypot(steps[:, 0], steps[:, 1]) + self.extent * np.abs(steps[:, 2])
+            counts = np.maximum(1.0, np.ceil(motions / self.resolution))
+            total = float(counts.sum()) + 1.0
+        if not (math.isfinite(total) and total <= MAX_CHECKS):
+            return [Violation(
+                3, BAD_INPUT, f"trajectory: the path needs {total:.3g} checks at resolution "
+                f"{self.resolution:g} m (at most {MAX_CHECKS}); a state is far outside the "
+                "workspace or turns through an absurd angle")], None
+        pieces = self.placed(disp)
+        near_piece, near_seg = self.within_reach(traj, pieces)
+        near = [p for p, m in zip(pieces, near_piece, strict=True) if m]
+        world = self._path_world({p.key[1] for p in near}, disp)
+        checker = _PathChecker(self.scene, world, near, self.resolution, max_violations)
+        checker.walk(traj, motions, counts.astype(int), ~near_seg)
+        return checker.violations(), checker
+
+
 def verify(scene: Scene, trajectory, displacements, *, resolution: float = DEFAULT_RESOLUTION,
            goal_tolerance: float | None = None, goal_angle_tolerance: float | None = None,
            max_violations: int = 100) -> Verification:
@@ -697,58 +886,14 @@ def verify(scene: Scene, trajectory, displacements, *, resolution: float = DEFAU
     Returns:
         The verification. Bad input (a malformed or non-finite trajectory, an unknown obstacle
         name, a displacement of the wrong length or not finite) is reported as a violation, never
-        raised.
+        raised. Several checks of one scene are cheaper through one ``Verifier``.
 
     Raises:
         ValueError: ``resolution``, the tolerances or ``max_violations`` are out of range.
     """
-    try:
-        res = float(resolution)
-    except (TypeError, ValueError):
-        res = math.nan
-    if isinstance(resolution, bool) or not (math.isfinite(res) and res > 0):
-        raise ValueError(f"resolution must be a finite number > 0, got {resolution!r}")
-    resolution = res
-    if isinstance(max_violations, bool) or not isinstance(max_violations, int) or \
-            max_violations < 1:
-        raise ValueError(f"max_violations must be an integer >= 1, got {max_violations!r}")
-    tol = _check_tolerance(goal_tolerance, scene.planner.goal_tolerance, "goal_tolerance")
-    angle_tol = _check_tolerance(goal_angle_tolerance, scene.planner.goal_angle_tolerance,
-                                 "goal_angle_tolerance")
-
-    violations: list[Violation] = []
-    traj, problem = _parse_trajectory(trajectory)
-    if problem is not None:
-        violations.append(problem)
-    disp, problems = _parse_displacements(scene, displacements)
-    violations += problems
-
-    if traj is not None:
-        violations += _check_endpoints(scene, traj, tol, angle_tol)
-    if len(violations) < max_violations:
-        violations += _check_obstacles(scene, disp)
-
-    checks, min_clearance, touching = 0, math.inf, 0
-    if traj is not None and len(violations) < max_violations:
-        extent = geometry_extent(scene.robot.geometry)
-        with np.errstate(over="ignore", invalid="ignore"):
-            steps = np.diff(traj, axis=0)
-            motions = np.hypot(steps[:, 0], steps[:, 1]) + extent * np.abs(steps[:, 2])
-            counts = np.maximum(1.0, np.ceil(motions / resolution))
-            total = float(counts.sum()) + 1.0
-        if not (math.isfinite(total) and total <= MAX_CHECKS):
-            violations.append(Violation(
-                3, BAD_INPUT, f"trajectory: the path needs {total:.3g} checks at resolution "
-                f"{resolution:g} m (at most {MAX_CHECKS}); a state is far outside the workspace "
-                "or turns through an absurd angle"))
-        else:
-            checker = _PathChecker(scene, disp, resolution, max_violations - len(violations))
-            checker.walk(traj, motions, counts.astype(int))
-            violations += checker.violations()
-            checks, min_clearance, touching = (checker.checks, checker.min_clearance,
-                                               checker.touching)
-    violations = violations[:max_violations]
-    return Verification(not violations, violations, checks, min_clearance, touching)
+    return Verifier(scene, resolution=resolution).verify(
+        trajectory, displacements, goal_tolerance=goal_tolerance,
+        goal_angle_tolerance=goal_angle_tolerance, max_violations=max_violations)
 
 
 def format_violations(verification: Verification) -> str:
@@ -773,7 +918,9 @@ __all__ = [
     "MAX_CHECKS",
     "MIN_GAP_DIVISOR",
     "PENETRATION_TOL",
+    "PRUNE_MARGIN",
     "Verification",
+    "Verifier",
     "Violation",
     "format_violations",
     "verify",

@@ -24,8 +24,9 @@ exactly in the plane (``mdmp_drake.verify``).
 """
 
 import dataclasses as dc
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from pydrake.geometry import (
@@ -46,7 +47,7 @@ from pydrake.geometry import (
     Cylinder as DrakeCylinder,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import (
     PlanarJoint,
     PrismaticJoint,
@@ -67,6 +68,13 @@ ILLUSTRATION_HEIGHT = 0.05
 #: touching convex shapes is accurate to about 1e-9 m; a robot placed exactly against a wall counts
 #: as clear.
 CONTACT_TOL = 1e-7
+#: Largest robot turn (rad) one swept hull covers: a segment turning more is split into equal
+#: parts, which keeps the rotation bound of ``swept_hulls`` (extent * turn^2 / 8) below
+#: 0.32 mm per meter of robot extent.
+HULL_MAX_TURN = 0.05
+#: Sides of the polygon that stands in for the rotation bound's disc at each hull vertex (it
+#: circumscribes the disc).
+HULL_ROUND_SIDES = 8
 
 ROBOT_RGBA = Rgba(0.95, 0.55, 0.1, 1.0)
 MOVABLE_RGBA = Rgba(0.6, 0.6, 0.6, 0.8)
@@ -83,8 +91,18 @@ GHOST = "ghost"
 
 def shape_pose(shape: Shape) -> RigidTransform:
     """Pose of a shape in its body frame (from the shape's offset x, y, theta)."""
-    x, y, th = shape.offset
-    return RigidTransform(RotationMatrix.MakeZRotation(th), [x, y, 0.0])
+    return planar_transform(shape.offset)
+
+
+def planar_transform(pose: Sequence[float]) -> RigidTransform:
+    """The 3-D pose of a planar pose (x, y, theta): a turn about z and a shift in the plane."""
+    return RigidTransform(RotationMatrix.MakeZRotation(float(pose[2])),
+                          [float(pose[0]), float(pose[1]), 0.0])
+
+
+def rotation2(theta: float) -> np.ndarray:
+    """The 2 x 2 rotation matrix of a turn by ``theta`` (rad) in the plane."""
+    return RotationMatrix.MakeZRotation(float(theta)).matrix()[:2, :2]
 
 
 def shape_vertices(shape: Shape) -> np.ndarray:
@@ -111,8 +129,7 @@ def shape_extent(shape: Shape) -> float:
     x, y, th = shape.offset
     if isinstance(shape, Disc):
         return math.hypot(x, y) + shape.radius
-    c, s = math.cos(th), math.sin(th)
-    v = shape_vertices(shape) @ np.array([[c, s], [-s, c]]) + [x, y]
+    v = shape_vertices(shape) @ rotation2(th).T + [x, y]
     return float(np.sqrt((v**2).sum(1)).max())
 
 
@@ -187,54 +204,89 @@ class World:
             GHOST geometry (the refinement's fixed copy of the executed path).
         ghost_capsules: when the robot is a single centred disc, weld one capsule per segment
             between consecutive ghost poses instead (the exact swept area of the disc).
+        ghost_hulls: weld, per segment between consecutive ghost poses and per robot shape, a
+            convex shape that contains everything the shape sweeps over that segment (see
+            ``swept_hulls``); the poses are then the path's states, not dense samples.
+        obstacles: indices into ``scene.obstacles`` of the obstacles this world holds (default:
+            all); owners keep the scene's indices.
+        anchored: movable obstacles welded at their original pose instead of being put on joints
+            (True: all of them, or a collection of indices), for programs in which nothing moves
+            them; they have no entries in q, and pairs among welded geometry are never reported.
         builder: add the plant to this builder instead of building a Diagram here (the caller
             then builds it and calls ``attach_context``).
     """
 
     def __init__(self, scene: Scene, *, robot_copies: int = 1, obstacle_pairs: bool = True,
                  robot_fixed_pairs: bool = True, ghosts: np.ndarray | None = None,
-                 ghost_capsules: bool = False, builder: DiagramBuilder | None = None):
+                 ghost_capsules: bool = False, ghost_hulls: bool = False,
+                 obstacles: Iterable[int] | None = None, anchored: bool | Iterable[int] = False,
+                 builder: DiagramBuilder | None = None):
         self.scene = scene
         own_builder = builder is None
         self.builder = builder if builder is not None else DiagramBuilder()
         self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(self.builder, time_step=0.0)
-        plant: MultibodyPlant = self.plant
-        self.source_id = plant.get_source_id()
+        self.source_id = self.plant.get_source_id()
         self.owners: dict[GeometryId, GeometryOwner] = {}
         self._ids: dict[tuple[str, int], list[GeometryId]] = {}
-        inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
-        world_body = plant.world_body()
-
+        self._inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
+        n = len(scene.obstacles)
+        self.obstacle_indices = list(range(n)) if obstacles is None else sorted(set(obstacles))
+        if any(not 0 <= i < n for i in self.obstacle_indices):
+            raise ValueError(f"obstacle indices must lie in [0, {n}), got "
+                             f"{self.obstacle_indices}")
+        welded = set(self.obstacle_indices) if anchored is True else set(anchored or ())
         diameters = [shape_diameter(s) for s in scene.robot.geometry]
         for ob in scene.obstacles:
             diameters += [shape_diameter(s) for s in ob.geometry]
         self.max_diameter = max(diameters) if diameters else 1.0
 
-        # Robot copies on planar joints.
-        self.robot_copies = robot_copies
+        self._add_robots(robot_copies)
+        self._add_obstacles(welded)
+        self._add_walls()
+        self._add_ghosts(ghosts, capsules=ghost_capsules, hulls=ghost_hulls)
+        self.plant.Finalize()
+        self._filter_pairs(obstacle_pairs=obstacle_pairs, robot_fixed_pairs=robot_fixed_pairs)
+        self._robot_q = np.array([[j.position_start() + m for m in range(3)]
+                                  for j in self._robot_joints], dtype=int).reshape(-1, 3)
+        self._obstacle_q = {i: [j.position_start() for j in js]
+                            for i, js in self._obstacle_joints.items()}
+        self.nq = self.plant.num_positions()
+        self.q = np.zeros(self.nq)
+        self.diagram: Diagram | None = None
+        if own_builder:
+            diagram = self.builder.Build()
+            self.attach_context(diagram, diagram.CreateDefaultContext())
+
+    def _add_robots(self, copies: int) -> None:
+        """Robot copies on planar joints."""
+        plant, world_body = self.plant, self.plant.world_body()
+        self.robot_copies = copies
         self._robot_joints: list[PlanarJoint] = []
-        for k in range(robot_copies):
-            body = plant.AddRigidBody(f"robot_{k}", inertia)
+        for k in range(copies):
+            body = plant.AddRigidBody(f"robot_{k}", self._inertia)
             joint = plant.AddJoint(PlanarJoint(f"robot_{k}_planar", world_body.body_frame(),
                                                body.body_frame()))
             self._robot_joints.append(joint)
-            self._register(body, scene.robot.geometry, ROBOT, k, ROBOT_RGBA,
+            self._register(body, self.scene.robot.geometry, ROBOT, k, ROBOT_RGBA,
                            illustrate=(k == 0))
 
-        # Obstacles.
+    def _add_obstacles(self, welded: set[int]) -> None:
+        """Obstacles: fixed (and ``welded``) ones welded to the world, movable ones on joints."""
+        plant, world_body = self.plant, self.plant.world_body()
         self._obstacle_joints: dict[int, list] = {}
         self._obstacle_bodies: dict[int, object] = {}
-        for i, ob in enumerate(scene.obstacles):
-            X_WO = RigidTransform(RotationMatrix.MakeZRotation(ob.pose[2]),
-                                  [ob.pose[0], ob.pose[1], 0.0])
-            if ob.mode == "fixed":
-                self._register(world_body, ob.geometry, FIXED, i, FIXED_RGBA, X_BO=X_WO,
-                               name=ob.name)
+        for i in self.obstacle_indices:
+            ob = self.scene.obstacles[i]
+            X_WO = planar_transform(ob.pose)
+            if ob.mode == "fixed" or i in welded:
+                kind, rgba = (FIXED, FIXED_RGBA) if ob.mode == "fixed" else (OBSTACLE,
+                                                                              MOVABLE_RGBA)
+                self._register(world_body, ob.geometry, kind, i, rgba, X_BO=X_WO, name=ob.name)
                 continue
-            body = plant.AddRigidBody(f"obstacle_{ob.name}", inertia)
+            body = plant.AddRigidBody(f"obstacle_{ob.name}", self._inertia)
             frame = plant.AddFrame(_fixed_offset_frame(f"origin_{ob.name}", world_body, X_WO))
             if ob.mode == "translate":
-                mid = plant.AddRigidBody(f"obstacle_{ob.name}_x", inertia)
+                mid = plant.AddRigidBody(f"obstacle_{ob.name}_x", self._inertia)
                 # Displacements are world-frame translations: the axes are the world x and y
                 # axes expressed in the obstacle's (possibly rotated) original frame.
                 jx = plant.AddJoint(PrismaticJoint(f"{ob.name}_dx", frame, mid.body_frame(),
@@ -249,55 +301,44 @@ class World:
             self._obstacle_bodies[i] = body
             self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
 
-        # Workspace walls.
-        xmin, xmax, ymin, ymax = scene.workspace
+    def _add_walls(self) -> None:
+        """The four workspace walls, boxes welded outside the workspace."""
+        xmin, xmax, ymin, ymax = self.scene.workspace
         t = WALL_THICKNESS_FACTOR * max(self.max_diameter, 0.1)
         w, h = xmax - xmin, ymax - ymin
-        walls = [  # centre x, centre y, size x, size y
+        self.walls = [  # centre x, centre y, size x, size y
             (xmin - t / 2, (ymin + ymax) / 2, t, h + 2 * t),
             (xmax + t / 2, (ymin + ymax) / 2, t, h + 2 * t),
             ((xmin + xmax) / 2, ymin - t / 2, w + 2 * t, t),
             ((xmin + xmax) / 2, ymax + t / 2, w + 2 * t, t),
         ]
-        self.walls = walls
-        for j, (cx, cy, sx, sy) in enumerate(walls):
+        for j, (cx, cy, sx, sy) in enumerate(self.walls):
             shape = Box(size=[sx, sy], offset=[cx, cy, 0.0])
-            self._register(world_body, [shape], WALL, j, WALL_RGBA,
+            self._register(self.plant.world_body(), [shape], WALL, j, WALL_RGBA,
                            height=PRISM_HEIGHT_FACTOR * 2 * max(self.max_diameter, t))
 
-        # Ghosts: the robot's shapes welded along a path, or, for a robot that is one disc
-        # centred at its origin, the exact swept shape of each straight segment (a capsule
-        # lying in the plane).
+    def _add_ghosts(self, ghosts, *, capsules: bool, hulls: bool) -> None:
+        """Ghosts: the robot's shapes welded along a path; for a robot that is one disc centred
+        at its origin, the exact swept shape of each straight segment (a capsule lying in the
+        plane); or per segment and shape a convex shape holding its swept area."""
+        world_body = self.plant.world_body()
         ghosts = np.zeros((0, 3)) if ghosts is None else np.asarray(ghosts, float)
         self.num_ghosts = len(ghosts)
-        radius = centred_disc_radius(scene.robot.geometry)
-        if ghost_capsules and radius is not None:
+        geometry = self.scene.robot.geometry
+        radius = centred_disc_radius(geometry)
+        if (capsules and radius is not None) or (hulls and len(ghosts)):
+            if hulls and radius is None:
+                for piece in swept_hulls(geometry, ghosts):
+                    self._register_swept(world_body, piece)
+                return
             for g in range(max(len(ghosts) - 1, 1 if len(ghosts) else 0)):
                 # A one-state path is a single disc (a zero-length capsule).
                 end = ghosts[min(g + 1, len(ghosts) - 1), :2]
                 self._register_capsule(world_body, ghosts[g, :2], end, radius, g)
-        else:
-            for g, pose in enumerate(ghosts):
-                X_WR = RigidTransform(RotationMatrix.MakeZRotation(pose[2]),
-                                      [pose[0], pose[1], 0.0])
-                self._register(world_body, scene.robot.geometry, GHOST, g, ROBOT_RGBA,
-                               X_BO=X_WR, illustrate=False)
-
-        plant.Finalize()
-        self._filter_pairs(obstacle_pairs=obstacle_pairs, robot_fixed_pairs=robot_fixed_pairs)
-
-        # Index maps into q.
-        self._robot_q = np.array([[j.position_start() + m for m in range(3)]
-                                  for j in self._robot_joints], dtype=int).reshape(-1, 3)
-        self._obstacle_q = {i: [j.position_start() for j in js]
-                            for i, js in self._obstacle_joints.items()}
-        self.nq = plant.num_positions()
-        self.q = np.zeros(self.nq)
-
-        self.diagram: Diagram | None = None
-        if own_builder:
-            diagram = self.builder.Build()
-            self.attach_context(diagram, diagram.CreateDefaultContext())
+            return
+        for g, pose in enumerate(ghosts):
+            self._register(world_body, geometry, GHOST, g, ROBOT_RGBA,
+                           X_BO=planar_transform(pose), illustrate=False)
 
     def attach_context(self, diagram: Diagram, context) -> None:
         """Use ``context`` (a root context of ``diagram``, which holds this world's plant) for
@@ -330,11 +371,12 @@ class World:
                 self.plant.RegisterVisualGeometry(body, X_BG, vis, label + "_vis",
                                                  np.array([rgba.r(), rgba.g(), rgba.b(), rgba.a()]))
 
-    def _register_capsule(self, body, p0, p1, radius: float, index: int) -> None:
+    def _register_capsule(self, body, p0, p1, radius: float, index: int, *,
+                          shape: int = 0) -> None:
         d = np.asarray(p1) - np.asarray(p0)
         length = float(np.hypot(d[0], d[1]))
         mid = [(p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2, 0.0]
-        label = f"ghost_{index}"
+        label = f"ghost_{index}_{shape}_{len(self.owners)}"
         if length < 1e-9:
             shape, X = Sphere(radius), RigidTransform(mid)
         else:
@@ -343,8 +385,27 @@ class World:
             R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeYRotation(math.pi / 2)
             shape, X = Capsule(radius, length), RigidTransform(R, mid)
         gid = self.plant.RegisterCollisionGeometry(body, X, shape, label, ProximityProperties())
-        self.owners[gid] = GeometryOwner(GHOST, index, 0)
+        self.owners[gid] = GeometryOwner(GHOST, index, shape)
         self._ids.setdefault((GHOST, index), []).append(gid)
+
+    def _register_swept(self, body, piece: "SweptPiece") -> None:
+        """Weld one ``swept_hulls`` piece to ``body`` (the world) as GHOST geometry."""
+        if piece.points is None:
+            self._register_capsule(body, piece.p0, piece.p1, piece.radius, piece.segment,
+                                   shape=piece.shape)
+            return
+        centre = piece.points.mean(axis=0)
+        v = piece.points - centre
+        diff = v[:, None, :] - v[None, :, :]
+        h = PRISM_HEIGHT_FACTOR * float(np.sqrt((diff**2).sum(-1)).max())
+        pts = np.vstack([np.hstack([v, np.full((len(v), 1), -h / 2)]),
+                         np.hstack([v, np.full((len(v), 1), h / 2)])]).T
+        label = f"ghost_{piece.segment}_{piece.shape}_{len(self.owners)}"
+        gid = self.plant.RegisterCollisionGeometry(
+            body, RigidTransform([centre[0], centre[1], 0.0]), Convex(pts, label), label,
+            ProximityProperties())
+        self.owners[gid] = GeometryOwner(GHOST, piece.segment, piece.shape)
+        self._ids.setdefault((GHOST, piece.segment), []).append(gid)
 
     def _filter_pairs(self, *, obstacle_pairs: bool, robot_fixed_pairs: bool) -> None:
         manager = self.scene_graph.collision_filter_manager()
@@ -488,6 +549,74 @@ def centred_disc_radius(shapes: Sequence[Shape]) -> float | None:
     return None
 
 
+@dc.dataclass(frozen=True)
+class SweptPiece:
+    """A convex region of the plane (world frame) holding what one robot shape sweeps over part
+    of one path segment: a capsule (disc shapes: axis ``p0``-``p1``, ``radius``) or the convex
+    hull of ``points`` (m x 2; box and polygon shapes)."""
+
+    segment: int
+    shape: int
+    p0: np.ndarray | None = None
+    p1: np.ndarray | None = None
+    radius: float = 0.0
+    points: np.ndarray | None = None
+
+
+def _local_outline(shape: Shape) -> tuple[np.ndarray, float]:
+    """(vertices in the body frame, 0) of a box or polygon; (centre, radius) of a disc."""
+    x, y, th = shape.offset
+    if isinstance(shape, Disc):
+        return np.array([[x, y]], float), float(shape.radius)
+    return shape_vertices(shape) @ rotation2(th).T + [x, y], 0.0
+
+
+def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
+    """Convex regions that together hold everything the robot's ``shapes`` sweep along the path
+    through ``poses`` (n x 3), piecewise linear in (x, y, theta) as in ``mdmp_drake.verify``.
+
+    Per segment (split so that no part turns more than ``HULL_MAX_TURN``) and per shape: the
+    convex hull of the shape at both ends of the part, grown by the rotation bound
+    delta = rho * dtheta^2 / 8, rho the largest distance of a shape point from the robot origin.
+    Proof: a shape point v moves as p(s) = c(s) + R(theta(s)) v with c and theta linear in s, so
+    e(s) = p(s) - ((1 - s) p(0) + s p(1)) has e(0) = e(1) = 0 and |e''| = dtheta^2 |v|, hence
+    |e(s)| <= dtheta^2 |v| s (1 - s) / 2 <= delta; and (1 - s) p(0) + s p(1) lies in the hull of
+    the two end shapes. A disc grows its capsule's radius by delta; a polygon's hull takes, at
+    every vertex, the corners of a ``HULL_ROUND_SIDES``-gon circumscribing the disc of radius
+    delta. A one-state path gives the shapes at that state.
+    """
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    outlines = [_local_outline(sh) for sh in shapes]
+    m = HULL_ROUND_SIDES
+    ring = np.array([[math.cos(a), math.sin(a)] for a in np.arange(m) * 2 * math.pi / m])
+    ring /= math.cos(math.pi / m)
+    ends = list(itertools.pairwise(poses)) or [(poses[0], poses[0])]
+    out = []
+    for k, (a, b) in enumerate(ends):
+        parts = max(1, math.ceil(abs(b[2] - a[2]) / HULL_MAX_TURN))
+        for t in range(parts):
+            x0, x1 = a + (b - a) * (t / parts), a + (b - a) * ((t + 1) / parts)
+            turn = abs(x1[2] - x0[2])
+            ends_w = [pts @ rotation2(x[2]).T + x[:2] for x in (x0, x1) for pts, _ in outlines]
+            for j, (pts, r) in enumerate(outlines):
+                w0, w1 = ends_w[j], ends_w[len(outlines) + j]
+                delta = float(np.hypot(*pts.T).max()) * turn**2 / 8.0
+                if r > 0.0:
+                    out.append(SweptPiece(k, j, w0[0], w1[0], r + delta))
+                    continue
+                both = np.vstack([w0, w1])
+                if delta > 0.0:
+                    both = (both[:, None, :] + delta * ring[None, :, :]).reshape(-1, 2)
+                out.append(SweptPiece(k, j, points=both))
+    return out
+
+
+def zero_displacement(ob: Obstacle) -> np.ndarray:
+    """The displacement that leaves an obstacle in place: (0, 0) for translate, (0,) for rotate,
+    () for fixed."""
+    return np.zeros({"translate": 2, "rotate": 1}.get(ob.mode, 0))
+
+
 def displaced_pose(ob: Obstacle, d) -> np.ndarray:
     """World pose (x, y, theta) of an obstacle displaced by ``d`` ((dx, dy) or dtheta)."""
     d = np.atleast_1d(np.asarray(d, float))
@@ -554,11 +683,16 @@ __all__ = [
     "Contact",
     "GeometryOwner",
     "SceneGraph",
+    "SweptPiece",
     "World",
     "check_scene_geometry",
     "displaced_pose",
     "drake_shape",
     "geometry_extent",
+    "planar_transform",
+    "rotation2",
     "shape_diameter",
     "shape_vertices",
+    "swept_hulls",
+    "zero_displacement",
 ]

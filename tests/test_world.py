@@ -503,3 +503,114 @@ def test_check_scene_geometry_obstacle_far_outside():
                        workspace=[-2.0, 2.0, -1.0, 1.0])
     with pytest.raises(SceneError):
         mut.check_scene_geometry(scene)
+
+
+# ------------------------------------------------------------------------------------------------
+# Subsets, welded obstacles, swept hulls
+# ------------------------------------------------------------------------------------------------
+
+
+def _hull_halfplanes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(outward normals, offsets) of the edges of the convex hull of ``points`` (monotone
+    chain): p is in the hull when normals @ p <= offsets."""
+    pts = sorted(map(tuple, np.round(points, 15)))
+
+    def chain(seq):
+        out = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(q)
+        return out
+
+    hull = np.array(chain(pts)[:-1] + chain(pts[::-1])[:-1])
+    e = np.roll(hull, -1, axis=0) - hull
+    n = np.c_[e[:, 1], -e[:, 0]] / np.hypot(e[:, 0], e[:, 1])[:, None]
+    return n, (n * hull).sum(1)
+
+
+# Containment is exact up to rounding of the ~1 m coordinates.
+HULL_ATOL = 1e-12
+
+
+@pytest.mark.parametrize("turn", [0.0, 0.04, 0.3, 1.0])
+def test_swept_hulls_hold_everything_the_robot_sweeps(turn):
+    shapes = [Box(size=[0.6, 0.05], offset=[0.3, 0.0, 0.0]),
+              Disc(radius=0.1, offset=[0.0, 0.2, 0.0]),
+              Polygon(vertices=[[0.0, 0.0], [0.2, 0.0], [0.1, 0.15]], offset=[-0.2, 0.0, 0.5])]
+    poses = np.array([[0.0, 0.0, 0.0], [0.3, 0.1, turn], [0.3, 0.4, -turn]])
+    pieces = mut.swept_hulls(shapes, poses)
+    planes = {id(q): _hull_halfplanes(q.points) for q in pieces if q.points is not None}
+    a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    for k in range(len(poses) - 1):
+        for j, shape in enumerate(shapes):
+            if isinstance(shape, Disc):  # points on the disc's circle
+                local = np.c_[np.cos(a), np.sin(a)] * shape.radius + shape.offset[:2]
+            else:
+                local = (mut.shape_vertices(shape) @ mut.rotation2(shape.offset[2]).T
+                         + shape.offset[:2])
+            mine = [q for q in pieces if q.segment == k and q.shape == j]
+            for s in np.linspace(0.0, 1.0, 101):
+                x = poses[k] + s * (poses[k + 1] - poses[k])
+                pts = local @ mut.rotation2(x[2]).T + x[:2]
+                inside = np.zeros(len(pts), bool)
+                for q in mine:
+                    if q.points is None:
+                        ab = q.p1 - q.p0
+                        t = np.clip((pts - q.p0) @ ab / max(ab @ ab, 1e-300), 0, 1)
+                        gap = np.hypot(*(pts - q.p0 - t[:, None] * ab).T) - q.radius
+                    else:
+                        n, off = planes[id(q)]
+                        gap = (pts @ n.T - off).max(axis=1)
+                    inside |= gap <= HULL_ATOL
+                assert inside.all(), (turn, k, s, j, pts[~inside])
+
+
+def test_swept_hulls_split_long_turns():
+    shapes = [Box(size=[0.6, 0.05], offset=[0.3, 0.0, 0.0])]
+    pieces = mut.swept_hulls(shapes, np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+    assert len(pieces) == math.ceil(1.0 / mut.HULL_MAX_TURN)
+    one = mut.swept_hulls(shapes, np.array([[0.5, 0.5, 0.2]]))
+    assert len(one) == 1 and one[0].segment == 0
+
+
+def test_ghost_hull_world_has_one_geometry_per_segment_and_shape():
+    robot = Robot(geometry=[Box(size=[0.6, 0.05], offset=[0.3, 0.0, 0.0]),
+                            Box(size=[0.05, 0.3], offset=[0.0, 0.15, 0.0])])
+    scene = make_scene([Obstacle(name="a", mode="translate", pose=[1.0, 1.0, 0.0],
+                                 geometry=[Disc(radius=0.2)])], robot=robot)
+    path = np.linspace([-1.0, 0.0, 0.0], [1.0, 0.0, 0.02], 11)
+    world = mut.World(scene, robot_copies=0, ghosts=path, ghost_hulls=True)
+    ghosts = [o for o in world.owners.values() if o.kind == mut.GHOST]
+    assert len(ghosts) == 10 * 2
+    # The disc obstacle 1 m above the path: its distance to the swept area of the vertical bar
+    # (top at y = 0.3) is 1.0 - 0.3 - 0.2 = 0.5 m, to within the rotation bound (~1e-5 m).
+    d = min(c.distance for c in world.signed_distances(1.0) if c.b.kind == mut.GHOST)
+    assert d == pytest.approx(0.5, abs=1e-3)
+
+
+def test_world_over_a_subset_keeps_scene_indices():
+    obstacles = [Obstacle(name=f"o{i}", mode="translate", pose=[i * 1.0, 0.0, 0.0],
+                          geometry=[Disc(radius=0.2)]) for i in range(5)]
+    scene = make_scene(obstacles)
+    world = mut.World(scene, robot_copies=1, obstacles=[1, 3])
+    assert {o.index for o in world.owners.values() if o.kind == mut.OBSTACLE} == {1, 3}
+    assert world.nq == 3 + 4
+    world.set_displacement(3, [0.5, 0.0])
+    np.testing.assert_allclose(world.obstacle_pose(3), [3.5, 0.0, 0.0], atol=EXACT_ATOL)
+    with pytest.raises(ValueError, match="obstacle indices"):
+        mut.World(scene, obstacles=[7])
+
+
+def test_welded_obstacles_have_no_joints_and_still_collide():
+    obstacles = [Obstacle(name=f"o{i}", mode="translate", pose=[i * 1.0, 0.0, 0.0],
+                          geometry=[Disc(radius=0.2)]) for i in range(3)]
+    scene = make_scene(obstacles)
+    world = mut.World(scene, robot_copies=1, anchored=True)
+    assert world.nq == 3
+    world.set_robot_pose([1.0, 0.3, 0.0])
+    c = pair(world, mut.ROBOT, mut.OBSTACLE, 0.5)
+    assert c.b.index == 1 and c.distance == pytest.approx(-0.1, abs=EXACT_ATOL)
+    some = mut.World(scene, robot_copies=0, anchored=[0, 2])
+    assert some.nq == 2 and some.obstacle_q_indices(1) == [0, 1]

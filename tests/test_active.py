@@ -1,0 +1,113 @@
+"""Tests for ``mdmp_drake.active``: an obstacle outside the active set is never within the
+clearance of the path's ghosts, of a member at its displacement, or of anything else."""
+
+import numpy as np
+import pytest
+
+import mdmp_drake.active as mut
+from mdmp_drake.generate import clutter_scene
+from mdmp_drake.scene import load_scene_string
+from mdmp_drake.world import GHOST, OBSTACLE, World
+
+#: The refinement's largest required clearance: ghost spacing / 2 + obstacle margin (m).
+CLEARANCE = 0.0022
+
+
+def mixed_scene(n: int, seed: int):
+    """Random boxes, polygons and discs (translate, rotate, fixed) and an L-shaped robot."""
+    rng = np.random.default_rng(seed)
+    shapes = ["!Disc {radius: 0.15}", "!Box {size: [0.4, 0.15], offset: [0.1, 0, 0.3]}",
+              "!Polygon {vertices: [[-0.2, -0.1], [0.2, -0.1], [0.0, 0.2]]}"]
+    modes = ["translate", "translate", "rotate", "fixed"]
+    lines = ["name: mixed",
+             "robot: {model: body_velocity, geometry: [!Box {size: [0.6, 0.05], "
+             "offset: [0.3, 0, 0]}, !Box {size: [0.05, 0.3], offset: [0, 0.15, 0]}]}",
+             "start: [-3.5, 0, 0]", "goal: [3.5, 0, 0]", "workspace: [-4, 4, -3, 3]",
+             "obstacles:"]
+    for i in range(n):
+        x, y = rng.uniform(-3.7, 3.7), rng.uniform(-2.7, 2.7)
+        lines.append(f"  - {{name: o{i}, mode: {modes[int(rng.integers(4))]}, pose: [{x:.3f}, "
+                     f"{y:.3f}, {rng.uniform(-3, 3):.3f}], "
+                     f"geometry: [{shapes[int(rng.integers(3))]}]}}")
+    return load_scene_string("\n".join(lines) + "\n", check_geometry=False)
+
+
+def outside_contacts(scene, traj, active, disp, *, capsules):
+    """Pairs closer than CLEARANCE in the full program world that involve an outside
+    obstacle."""
+    world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=traj,
+                  ghost_capsules=capsules, ghost_hulls=not capsules)
+    world.set_displacements(disp)
+    members = active.members
+    bad = []
+    for c in world.signed_distances(CLEARANCE):
+        owners = [o for o in (c.a, c.b) if o.kind in (OBSTACLE, "fixed")]
+        if any(o.index not in members for o in owners) and c.distance < CLEARANCE:
+            bad.append((c.a, c.b, c.distance))
+    return bad
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_outside_obstacles_never_become_conflicts(seed):
+    # Random walks of the members' displacements, the set re-grown after each: no pair with an
+    # outside obstacle ever comes within the clearance, in the program's own Drake world.
+    scene = mixed_scene(60, seed)
+    rng = np.random.default_rng(seed)
+    traj = np.c_[np.linspace(-3.5, 3.5, 30), 0.4 * np.sin(np.linspace(0, 6, 30)),
+                 np.linspace(0, 1.5, 30)]
+    active = mut.ActiveSet(scene, traj, clearance=CLEARANCE, margin=0.05)
+    assert 0 < len(active.members) < len(scene.obstacles)
+    disp: dict[int, np.ndarray] = {}
+    grew = 0
+    for _ in range(4):
+        movable = [i for i in sorted(active.members) if scene.obstacles[i].mode != "fixed"]
+        for i in rng.choice(movable, size=min(5, len(movable)), replace=False):
+            ob = scene.obstacles[i]
+            step = rng.normal(0, 0.3, 2) if ob.mode == "translate" else rng.normal(0, 1.0, 1)
+            disp[int(i)] = disp.get(int(i), np.zeros(len(step))) + step
+        grew += len(active.grow(disp))
+        assert all(active.covers(i, d) for i, d in disp.items())
+        assert outside_contacts(scene, traj, active, disp, capsules=False) == []
+    assert grew > 0
+
+
+def test_grow_around_covers_every_candidate():
+    scene = clutter_scene(100, seed=2)
+    traj = np.linspace(scene.start, scene.goal, 40)
+    active = mut.ActiveSet(scene, traj, clearance=CLEARANCE)
+    i = min(active.members)
+    active.grow_around(i, 0.8)
+    for a in np.linspace(0, 2 * np.pi, 32, endpoint=False):
+        assert active.covers(i, [0.8 * np.cos(a), 0.8 * np.sin(a)])
+
+
+def test_disc_clutter_set_is_local():
+    # A 6 m crossing of a 300-disc room holds only the discs near the corridor.
+    scene = clutter_scene(300, seed=0)
+    traj = np.linspace(scene.start, scene.goal, 60)
+    active = mut.ActiveSet(scene, traj, clearance=CLEARANCE)
+    members = active.members
+    assert len(members) < 60
+    # Every disc whose circle reaches the robot's corridor is held.
+    world = World(scene, robot_copies=0, obstacle_pairs=False, ghosts=traj, ghost_capsules=True)
+    near = {c.a.index for c in world.signed_distances(CLEARANCE)
+            if c.a.kind == OBSTACLE and c.b.kind == GHOST}
+    assert near and near <= members
+
+
+def test_crowded_obstacles_join():
+    text = """
+name: crowded
+robot: {model: body_velocity, geometry: [!Disc {radius: 0.1}]}
+start: [-2, 0, 0]
+goal: [2, 0, 0]
+workspace: [-3, 3, -3, 3]
+obstacles:
+  - {name: a, pose: [0, 2.0, 0], geometry: [!Disc {radius: 0.3}]}
+  - {name: b, pose: [0.59, 2.0, 0], geometry: [!Disc {radius: 0.3}]}
+  - {name: c, pose: [-2.0, 2.0, 0], geometry: [!Disc {radius: 0.3}]}
+  - {name: edge, pose: [2.7, -2.0, 0], geometry: [!Disc {radius: 0.3}]}
+"""
+    scene = load_scene_string(text, check_geometry=False)
+    active = mut.ActiveSet(scene, np.array([scene.start, scene.goal]), clearance=CLEARANCE)
+    assert active.members == {0, 1, 3}

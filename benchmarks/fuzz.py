@@ -2,13 +2,13 @@
 
     python benchmarks/fuzz.py --count 300 --seed 0 --out benchmarks/out/fuzz.json
 
-Every scene comes from ``fuzz_scenes.random_scenes`` (the generator the robustness tests use
-through Hypothesis). For each one: load it, ``solve`` it, and check the outcome independently:
-``solve`` must not raise, the status must be feasible, infeasible or failed, a plan that is not
-feasible must say why, and a feasible plan must pass ``verify`` on its own. The table counts the
-statuses, the exceptions and the feasible plans the verifier rejects (both must be 0), and gives
-the median and largest solve time. The JSON holds the summary and one row per scene (with the
-scene text of every problem case, so that it can be replayed).
+Every scene comes from ``mdmp_drake.fuzz_scenes.random_scenes`` (the generator the robustness
+tests use through Hypothesis). For each one: load it, ``solve`` it, and check the outcome
+independently: ``solve`` must not raise, the status must be feasible, infeasible or failed, a
+plan that is not feasible must say why, and a feasible plan must pass ``verify`` on its own. The
+table counts the statuses, the exceptions and the feasible plans the verifier rejects (both must
+be 0), and gives the median and largest solve time. The JSON holds the summary and one row per
+scene (with the scene text of every problem case, so that it can be replayed).
 
 Exit code: 0 when there was no exception and no rejected "feasible", 1 otherwise.
 """
@@ -22,11 +22,10 @@ import time
 import traceback
 from pathlib import Path
 
-from fuzz_scenes import random_scenes
-
+from mdmp_drake.fuzz_scenes import random_scenes
+from mdmp_drake.pipeline import solve
 from mdmp_drake.result import STATUSES, write_atomic
 from mdmp_drake.scene import SceneError, load_scene_string
-from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 
 DEFAULT_OUT = Path(__file__).parent / "out" / "fuzz.json"
@@ -58,7 +57,7 @@ def run_one(index: int, fz, seed: int) -> dict:
     row["solve_s"] = time.perf_counter() - t0
     row["status"] = result.status
     row["message"] = result.message
-    row["planning"] = result.steps[-1]["status"] if result.steps else None
+    row["planning"] = result.steps[-1].status if result.steps else None
     row["sum_d"] = result.sum_d
     row["moved"] = result.moved
     if result.status not in STATUSES:

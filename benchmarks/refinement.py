@@ -16,8 +16,8 @@ from pathlib import Path
 
 from mdmp_drake import scenes
 from mdmp_drake.generate import clutter_scene
+from mdmp_drake.pipeline import solve
 from mdmp_drake.result import write_atomic
-from mdmp_drake.solve import solve
 
 
 def main() -> None:

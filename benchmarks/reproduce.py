@@ -41,9 +41,9 @@ from pathlib import Path
 
 from mdmp_drake import scenes
 from mdmp_drake.discs import DEFAULT_MAX_ERROR, scene_with_disc_covers
+from mdmp_drake.pipeline import package_version, solve
 from mdmp_drake.result import json_safe, write_atomic
 from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.solve import package_version, solve
 from mdmp_drake.verify import verify
 from mdmp_drake.visualization.figures import plot_plan, save_figure
 

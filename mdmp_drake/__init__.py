@@ -6,10 +6,16 @@ The small public API:
     scene = load_scene("my_scene.yaml")        # or mdmp_drake.scenes.load("ias")
     result = solve(scene)                      # planning, refinement, polish, verification
     result.save("out/result.json")
+
+``mdmp_drake.solve`` and ``mdmp_drake.verify`` are functions, whatever has been imported before:
+the pipeline lives in ``mdmp_drake.pipeline``, and the verifier module is imported here once so
+that a later ``import mdmp_drake.verify`` cannot rebind the package attribute to the module (use
+``from mdmp_drake.verify import ...`` for its other names).
 """
 
 from mdmp_drake.result import Result
 from mdmp_drake.scene import Scene, SceneError, load_scene, load_scene_string
+from mdmp_drake.verify import verify
 
 __all__ = [
     "Result",
@@ -23,14 +29,7 @@ __all__ = [
 
 
 def solve(scene, **kwargs):
-    """Solve a scene end to end; see ``mdmp_drake.solve.solve``."""
-    from mdmp_drake.solve import solve as _solve
+    """Solve a scene end to end; see ``mdmp_drake.pipeline.solve``."""
+    from mdmp_drake.pipeline import solve as _solve
 
     return _solve(scene, **kwargs)
-
-
-def verify(scene, trajectory, displacements, **kwargs):
-    """Check Definition 1; see ``mdmp_drake.verify.verify``."""
-    from mdmp_drake.verify import verify as _verify
-
-    return _verify(scene, trajectory, displacements, **kwargs)

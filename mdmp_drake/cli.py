@@ -61,7 +61,7 @@ def cmd_solve(args) -> int:
         scene = _load_scene(args.scene)
     except SceneError as e:
         return _bad_input(str(e))
-    from mdmp_drake.solve import solve
+    from mdmp_drake.pipeline import solve
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -72,3 +72,39 @@ def clutter_scene(n: int = 35, *, seed: int = 0, robot_radius: float = 0.2,
         lines.append(f"  - {{name: o{i}, pose: [{c[0]:.4f}, {c[1]:.4f}, 0.0], "
                      f"geometry: [!Disc {{radius: {r:.4f}}}]}}")
     return load_scene_string("\n".join(lines) + "\n", source=f"<clutter{n} seed={seed}>")
+
+
+#: Obstacles of ``weave_case``: 35 in 5 rows of 7 across 6 m.
+WEAVE_ROWS = (-1.6, -0.8, 0.3, 0.8, 1.6)
+WEAVE_SHAPES = ("!Disc {radius: 0.15}", "!Box {size: [0.3, 0.2]}",
+                "!Polygon {vertices: [[-0.15, -0.1], [0.15, -0.1], [0.0, 0.15]]}")
+
+
+def weave_case(lift: float = 0.151) -> tuple[Scene, np.ndarray, dict[str, list[float]]]:
+    """A 6.4 m path of a 0.2 m disc weaving along y = 0 through 35 obstacles (discs, boxes,
+    triangles in 5 rows); its crests pass under the columns of the row at y = 0.3, which is
+    displaced up by ``lift`` (m): 0.151 leaves 1 to 2 mm of clearance, 0.149 grazes o18.
+
+    Returns:
+        (scene, path (121 x 3), displacements by obstacle name) for the verifier.
+    """
+    obstacles = []
+    for i in range(35):
+        x = -3.0 + 6.0 * (i % 7) / 6
+        y = WEAVE_ROWS[i // 7]
+        obstacles.append(f"  - {{name: o{i}, mode: translate, pose: [{x}, {y}, 0], "
+                         f"geometry: [{WEAVE_SHAPES[i % 3]}]}}")
+    lines = [
+        "name: weave",
+        "robot: {model: body_velocity, geometry: [!Disc {radius: 0.2}]}",
+        "start: [-3.2, 0.0, 0.0]",
+        "goal: [3.2, 0.0, 0.0]",
+        "workspace: [-3.5, 3.5, -2.5, 2.5]",
+        "planner: {goal_tolerance: 0.05, goal_angle_tolerance: 0.2}",
+        "obstacles:",
+        *obstacles,
+    ]
+    scene = load_scene_string("\n".join(lines), check_geometry=False)
+    x = np.linspace(-3.2, 3.2, 121)
+    path = np.c_[x, 0.1 * np.cos(2 * np.pi * (x + 3.0)), np.zeros_like(x)]
+    return scene, path, {f"o{i}": [0.0, lift] for i in range(14, 21)}

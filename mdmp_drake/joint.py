@@ -24,17 +24,28 @@ import math
 import time
 
 import numpy as np
-from pydrake.multibody.inverse_kinematics import (
-    DistanceConstraint,
-    MinimumDistanceLowerBoundConstraint,
-)
-from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
-from pydrake.symbolic import sqrt as sym_sqrt
+from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
+from pydrake.solvers import MathematicalProgram
 
-from mdmp_drake.refinement import OBSTACLE_MARGIN, POLISH_EPS, POLISH_SLACK, magnitude
+from mdmp_drake.geometry import wrap_angle
+from mdmp_drake.polish_program import (
+    OBSTACLE_MARGIN,
+    add_displacement_cost,
+    add_pair_constraint,
+    magnitude,
+    snopt,
+    solution_status,
+)
 from mdmp_drake.scene import Scene
-from mdmp_drake.systems import discrete_step_expressions, step
-from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
+from mdmp_drake.systems import step
+from mdmp_drake.transcription import (
+    add_dynamics,
+    add_interpolated_pose,
+    sample_gap,
+    step_reach,
+    step_turn,
+)
+from mdmp_drake.world import OBSTACLE, World, geometry_extent
 
 #: Robot poses checked per step of the path.
 SAMPLES_PER_STEP = 2
@@ -44,69 +55,110 @@ CONTROL_WEIGHT = 1e-4
 PAIR_DISTANCE = 0.3
 #: Influence distance of the robot clearance constraint, in meters.
 INFLUENCE = 0.1
+#: SNOPT major optimality tolerance of the joint polish.
+OPTIMALITY_TOL = 1e-4
 
 
 @dc.dataclass
 class JointResult:
+    """Outcome of the joint polish (displacements keyed by obstacle name)."""
+
     success: bool
     message: str
     trajectory: np.ndarray
     controls: np.ndarray
-    displacements: dict[int, np.ndarray]
+    displacements: dict[str, np.ndarray]
     solver_status: str
     wall_s: float
 
 
 def _sample_margin(scene: Scene, reach: float, turn: float) -> float:
     """Clearance covering the gaps between robot samples (see the module docstring)."""
-    s = reach / SAMPLES_PER_STEP
-    r = centred_disc_radius(scene.robot.geometry)
-    if r is not None:
-        return r - math.sqrt(max(r * r - (s / 2) ** 2, 0.0)) + OBSTACLE_MARGIN
     motion = (reach + geometry_extent(scene.robot.geometry) * turn) / SAMPLES_PER_STEP
-    return motion / 2 + OBSTACLE_MARGIN
+    return sample_gap(scene.robot.geometry, reach / SAMPLES_PER_STEP,
+                      other=motion / 2) + OBSTACLE_MARGIN
+
+
+@dc.dataclass
+class _JointProgram:
+    """The joint program's variables and its two plants (robot clearance, obstacle pairs)."""
+
+    prog: MathematicalProgram
+    X: np.ndarray
+    U: np.ndarray
+    #: obstacle index -> displacement variables (free obstacles only).
+    D: dict[int, np.ndarray]
+    robot_world: World
+    obstacle_world: World
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
-                 displacements: dict[int, np.ndarray], *, major_iterations: int = 80
+                 displacements: dict[str, np.ndarray], *, major_iterations: int = 80
                  ) -> JointResult:
-    """Optimise the path and the displacements together (see the module docstring)."""
+    """Optimise the path and the displacements together (see the module docstring);
+    ``displacements`` by obstacle name."""
     t0 = time.perf_counter()
     X0 = np.asarray(trajectory, float)
     n_u = system.num_inputs()
     U0 = np.asarray(controls, float).reshape(len(X0) - 1, n_u)
-    T = len(U0)
-    free = sorted(i for i, d in displacements.items() if magnitude(d) > 0)
-    if T == 0 or not free:
+    index = {o.name: i for i, o in enumerate(scene.obstacles)}
+    start_d = {index[n]: np.asarray(d, float) for n, d in displacements.items()}
+    free = sorted(i for i, d in start_d.items() if magnitude(d) > 0)
+    if len(U0) == 0 or not free:
         return JointResult(False, "nothing to optimise", X0, U0, dict(displacements), "none",
                            time.perf_counter() - t0)
-    lo_u, hi_u = system.control_lower(), system.control_upper()
-    bound = np.where(np.isfinite(np.maximum(abs(lo_u), abs(hi_u))),
-                     np.maximum(abs(lo_u), abs(hi_u)), 1.0)
-    h = 1.0 if system.is_discrete() else scene.robot.time_step
-    reach = float(np.hypot(bound[0], bound[1 % n_u] if n_u > 1 else 0.0)) * h
-    turn = float(bound[2]) * h if n_u > 2 else 0.0
-    margin = _sample_margin(scene, reach, turn)
+    margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
+                            step_turn(system, scene.robot.time_step))
+    jp = _new_program(scene, n_u, len(U0), free)
+    _add_path(jp, scene, system, X0)
+    for i in free:
+        add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
+    seed_d = {i: start_d[i] for i in free}
+    _add_robot_clearance(jp, margin, X0, U0, seed_d)
+    count = _add_obstacle_pairs(jp, seed_d)
+    solver, opts = snopt(major_iterations, OPTIMALITY_TOL)
+    try:
+        res = solver.Solve(jp.prog, jp.prog.initial_guess(), opts)
+    except RuntimeError as e:
+        return JointResult(False, f"joint solve raised: {e}", X0, U0, dict(displacements),
+                           "error", time.perf_counter() - t0)
+    status = solution_status(res)
+    Us = res.GetSolution(jp.U)
+    if not np.all(np.isfinite(Us)):
+        return JointResult(False, "joint solve returned non-finite values", X0, U0,
+                           dict(displacements), status, time.perf_counter() - t0)
+    Us = np.clip(Us, system.control_lower(), system.control_upper())
+    Xs = [np.asarray(scene.start, float)]
+    for k in range(len(Us)):
+        Xs.append(np.asarray(step(system, Xs[-1], Us[k]), float))
+    out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
+    out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
+    return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
+                       np.array(Xs), Us, out, status, time.perf_counter() - t0)
 
-    # Obstacles that stay put are welded in this program's plants: the constraints' gradients
-    # then cover only the path and the free obstacles.
+
+def _new_program(scene: Scene, n_u: int, T: int, free: list[int]) -> _JointProgram:
+    """Variables over T steps, and the plants. Obstacles that stay put are welded in this
+    program's plants: the constraints' gradients then cover only the path and the free
+    obstacles."""
     free_set = set(free)
     sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
     robot_world = World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
     obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True)
-    movable = free
-
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
     U = prog.NewContinuousVariables(T, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
-         for i in movable}
-    seed_d = {i: np.asarray(displacements.get(i, np.zeros(len(D[i]))), float)
-              for i in movable}
+         for i in free}
+    return _JointProgram(prog, X, U, D, robot_world, obstacle_world)
 
-    # Endpoints and dynamics.
+
+def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
+    """x_0 = x^0, x_T within the goal tolerance, the dynamics, u in U and the control effort."""
+    prog, X, U = jp.prog, jp.X, jp.U
+    T, n_u = U.shape
     start, goal = np.asarray(scene.start, float), np.asarray(scene.goal, float)
     prog.AddBoundingBoxConstraint(start, start, X[0])
     tol = scene.planner.goal_tolerance / math.sqrt(2) * 0.9
@@ -114,95 +166,61 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     g_lo = np.array([goal[0] - tol, goal[1] - tol, -np.inf if ang >= math.pi else X0[-1, 2]])
     g_hi = np.array([goal[0] + tol, goal[1] + tol, np.inf if ang >= math.pi else X0[-1, 2]])
     if ang < math.pi:  # keep the heading within the tolerance of the goal's, near the seed's
-        wrap = goal[2] + round((X0[-1, 2] - goal[2]) / (2 * math.pi)) * 2 * math.pi
-        g_lo[2], g_hi[2] = wrap - 0.9 * ang, wrap + 0.9 * ang
+        near = X0[-1, 2] - wrap_angle(X0[-1, 2] - goal[2])
+        g_lo[2], g_hi[2] = near - 0.9 * ang, near + 0.9 * ang
     prog.AddBoundingBoxConstraint(g_lo, g_hi, X[T])
-    xs, us, f = discrete_step_expressions(system)
-    for k in range(T):
-        sub = {xs[a]: X[k, a] for a in range(3)} | {us[b]: U[k, b] for b in range(n_u)}
-        prog.AddConstraint(np.array([X[k + 1, a] - f[a].Substitute(sub) == 0
-                                     for a in range(3)]))
+    add_dynamics(prog, system, X, U)
+    lo_u, hi_u = system.control_lower(), system.control_upper()
     prog.AddBoundingBoxConstraint(np.tile(lo_u, T), np.tile(hi_u, T), U.reshape(-1))
     for k in range(T):
         prog.AddQuadraticCost(2 * CONTROL_WEIGHT * np.eye(n_u), np.zeros(n_u), U[k])
 
-    # Displacement cost and workspace bounds on the obstacles' origins.
-    xmin, xmax, ymin, ymax = scene.workspace
-    for i in free:
-        ob = scene.obstacles[i]
-        prog.AddCost(ob.weight * sym_sqrt(sum(v * v for v in D[i]) + POLISH_EPS**2))
-        if ob.mode == "translate":
-            prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
-                                          [xmax - ob.pose[0], ymax - ob.pose[1]], D[i])
 
-    # Robot clearance at SAMPLES_PER_STEP poses per step.
-    robot_c = MinimumDistanceLowerBoundConstraint(
-        robot_world.plant, margin, robot_world.plant_context, None, INFLUENCE)
-    rq = robot_world.robot_q_indices()[0]
+def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: np.ndarray,
+                         seed_d: dict[int, np.ndarray]) -> None:
+    """The robot clear of everything at SAMPLES_PER_STEP poses per step (each knot and the
+    poses between knots), and the initial guess (the seed)."""
+    prog, X, rw = jp.prog, jp.X, jp.robot_world
+    robot_c = MinimumDistanceLowerBoundConstraint(rw.plant, margin, rw.plant_context, None,
+                                                  INFLUENCE)
+    rq = rw.robot_q_indices()[0]
 
     def robot_vars(pose_vars):
-        v = np.empty(robot_world.nq, dtype=object)
+        v = np.empty(rw.nq, dtype=object)
         v[rq] = pose_vars
-        for i in movable:
-            v[robot_world.obstacle_q_indices(i)] = D[i]
+        for i, d in jp.D.items():
+            v[rw.obstacle_q_indices(i)] = d
         return v
 
     prog.SetInitialGuess(X, X0)
-    prog.SetInitialGuess(U, U0)
-    for i in movable:
-        prog.SetInitialGuess(D[i], seed_d[i])
-    for k in range(T):
+    prog.SetInitialGuess(jp.U, U0)
+    for i, d in jp.D.items():
+        prog.SetInitialGuess(d, seed_d[i])
+    for k in range(len(U0)):
         prog.AddConstraint(robot_c, robot_vars(X[k + 1]))
         for j in range(1, SAMPLES_PER_STEP):
             a = j / SAMPLES_PER_STEP
             P = prog.NewContinuousVariables(3, f"p{k}_{j}")
-            prog.AddLinearEqualityConstraint(
-                np.hstack([np.eye(3), -(1 - a) * np.eye(3), -a * np.eye(3)]), np.zeros(3),
-                np.concatenate([P, X[k], X[k + 1]]))
+            add_interpolated_pose(prog, P, X[k], X[k + 1], a)
             prog.AddConstraint(robot_c, robot_vars(P))
             prog.SetInitialGuess(P, (1 - a) * X0[k] + a * X0[k + 1])
 
-    # Obstacle clearance, per pair within reach of a free obstacle at the seed.
-    for i in movable:
-        obstacle_world.set_displacement(i, seed_d[i])
-    owners = obstacle_world.owners
-    oq = {i: obstacle_world.obstacle_q_indices(i) for i in movable}
-    ovars = np.empty(obstacle_world.nq, dtype=object)
-    for i in movable:
-        ovars[oq[i]] = D[i]
-    count = 0
-    for r in obstacle_world.query_object.ComputeSignedDistancePairwiseClosestPoints(
-            PAIR_DISTANCE):
-        oa, ob = owners[r.id_A], owners[r.id_B]
-        if not ((oa.kind == OBSTACLE and oa.index in free_set)
-                or (ob.kind == OBSTACLE and ob.index in free_set)):
-            continue
-        c = DistanceConstraint(obstacle_world.plant, (r.id_A, r.id_B),
-                               obstacle_world.plant_context, OBSTACLE_MARGIN + POLISH_SLACK,
-                               np.inf)
-        prog.AddConstraint(c, ovars)
-        count += 1
 
-    solver = SnoptSolver()
-    opts = SolverOptions()
-    opts.SetOption(solver.id(), "Major iterations limit", int(major_iterations))
-    opts.SetOption(solver.id(), "Major feasibility tolerance", 1e-7)
-    opts.SetOption(solver.id(), "Major optimality tolerance", 1e-4)
-    try:
-        res = solver.Solve(prog, prog.initial_guess(), opts)
-    except RuntimeError as e:
-        return JointResult(False, f"joint solve raised: {e}", X0, U0, dict(displacements),
-                           "error", time.perf_counter() - t0)
-    status = f"{res.get_solution_result().name} (info {res.get_solver_details().info})"
-    Us = res.GetSolution(U)
-    if not np.all(np.isfinite(Us)):
-        return JointResult(False, "joint solve returned non-finite values", X0, U0,
-                           dict(displacements), status, time.perf_counter() - t0)
-    Us = np.clip(Us, lo_u, hi_u)
-    Xs = [start]
-    for k in range(T):
-        Xs.append(np.asarray(step(system, Xs[-1], Us[k]), float))
-    out = {i: np.asarray(res.GetSolution(D[i]), float) for i in free}
-    out = {i: d for i, d in out.items() if magnitude(d) > 1e-9}
-    return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
-                       np.array(Xs), Us, out, status, time.perf_counter() - t0)
+def _add_obstacle_pairs(jp: _JointProgram, seed_d: dict[int, np.ndarray]) -> int:
+    """Obstacle clearance, one constraint per pair within reach of a free obstacle at the seed;
+    returns the number of pairs."""
+    ow = jp.obstacle_world
+    for i in jp.D:
+        ow.set_displacement(i, seed_d[i])
+    ovars = np.empty(ow.nq, dtype=object)
+    for i, d in jp.D.items():
+        ovars[ow.obstacle_q_indices(i)] = d
+    count = 0
+    for r in ow.query_object.ComputeSignedDistancePairwiseClosestPoints(PAIR_DISTANCE):
+        oa, ob = ow.owners[r.id_A], ow.owners[r.id_B]
+        if not ((oa.kind == OBSTACLE and oa.index in jp.D)
+                or (ob.kind == OBSTACLE and ob.index in jp.D)):
+            continue
+        add_pair_constraint(jp.prog, ow, (r.id_A, r.id_B), OBSTACLE_MARGIN, ovars)
+        count += 1
+    return count

@@ -31,9 +31,11 @@ progress it halves the overlap weights (a continuation) so that it can push thro
 """
 
 import dataclasses as dc
+import enum
 import math
 import time
 from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
@@ -47,10 +49,19 @@ from pydrake.solvers import (
 from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
-from mdmp_drake.overlap import MIN_LEVER, OverlapPenalty
-from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.systems import RobotParams, discrete_step_expressions, make_robot, step
-from mdmp_drake.world import OBSTACLE, World, geometry_extent
+from mdmp_drake.geometry import wrap_angle
+from mdmp_drake.overlap import OverlapPenalty
+from mdmp_drake.path import ObstacleOverlap, path_overlaps
+from mdmp_drake.result import StepRecord
+from mdmp_drake.scene import Scene
+from mdmp_drake.systems import RobotParams, make_robot, step
+from mdmp_drake.transcription import (
+    add_dynamics,
+    add_interpolated_pose,
+    sample_gap,
+    step_reach,
+)
+from mdmp_drake.world import World, centred_disc_radius, geometry_extent
 
 #: Clearance the planner keeps from fixed geometry and the walls, in meters. The verifier accepts
 #: touching; this margin absorbs the solver's constraint tolerance and the deviation of the
@@ -97,41 +108,9 @@ class PlanningOptions:
     max_failed_steps: int = 10
 
 
-@dc.dataclass
-class StepRecord:
-    """Solver statistics of one receding-horizon step."""
-
-    k: int
-    solver: str
-    status: str
-    info: int
-    wall_ms: float
-    evaluations: int
-    attempts: list[str]
-    overlap_scale: float
-
-
-@dc.dataclass
-class ObstacleOverlap:
-    """Overlaps of one obstacle along the executed path.
-
-    Attributes:
-        index: index into scene.obstacles.
-        y: max |md| (m); for a rotate obstacle, the rotation (rad) clearing it to first order.
-        depth: max |md| in meters (for every mode).
-        direction: unit push direction (x, y) at the deepest overlap; for rotate, [sign].
-        state: robot state at the deepest overlap.
-        s: path parameter (fractional state index) of the deepest overlap.
-        profile: [(s, md)] at every sample where the robot touches the obstacle.
-    """
-
-    index: int
-    y: float
-    depth: float
-    direction: list[float]
-    state: list[float]
-    s: float
-    profile: list[tuple[float, float]]
+#: How the planning phase ended: the goal reached, the step cap hit, no progress with no overlap
+#: penalty left, or the step solves failing.
+PlanningStatus = Literal["reached", "step_cap", "stalled", "solver_failure"]
 
 
 @dc.dataclass
@@ -142,10 +121,11 @@ class PlanningResult:
     controls: np.ndarray
     times: np.ndarray
     reached_goal: bool
-    status: str  # "reached" | "step_cap" | "stalled" | "solver_failure"
+    status: PlanningStatus
     message: str
     steps: list[StepRecord]
-    overlaps: dict[int, ObstacleOverlap]
+    #: obstacle name -> its overlaps along the executed path (touched obstacles only).
+    overlaps: dict[str, ObstacleOverlap]
     wall_s: float
 
     @property
@@ -179,18 +159,13 @@ NON_DISC_GAP_CAP = 5e-3
 
 def fixed_clearance(scene: Scene, reach: float) -> float:
     """Clearance from fixed geometry at the planner's samples (knots and step midpoints, at most
-    reach / 2 apart). For a robot that is one centred disc of radius r, the straight path between
-    two samples c apart stays within the sagitta r - sqrt(r^2 - (c/2)^2) of the samples' discs;
-    otherwise the gap is capped at NON_DISC_GAP_CAP."""
-    from mdmp_drake.world import centred_disc_radius
+    reach / 2 apart): for a robot that is one centred disc, the sagitta of that chord (see
+    ``mdmp_drake.geometry.sagitta``); otherwise the gap is capped at NON_DISC_GAP_CAP."""
+    return FIXED_MARGIN + sample_gap(scene.robot.geometry, reach / 2, other=NON_DISC_GAP_CAP)
 
-    c = reach / 2
-    r = centred_disc_radius(scene.robot.geometry)
-    if r is not None:
-        gap = r - math.sqrt(max(r * r - (c / 2) ** 2, 0.0)) if c / 2 < r else c / 2
-    else:
-        gap = NON_DISC_GAP_CAP
-    return FIXED_MARGIN + gap
+
+def _fixed_obstacles(scene: Scene) -> list:
+    return [o for o in scene.obstacles if o.mode == "fixed"]
 
 
 def _pseudo_huber(sq, delta: float, m: float):
@@ -201,16 +176,14 @@ def _pseudo_huber(sq, delta: float, m: float):
     return 2.0 * c * (sym_sqrt(1.0 + sq / c) - 1.0)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def goal_reached(scene: Scene, x: np.ndarray) -> bool:
     g = scene.goal
     p = scene.planner
     if math.hypot(x[0] - g[0], x[1] - g[1]) > p.goal_tolerance:
         return False
-    return p.goal_angle_tolerance >= math.pi or abs(_wrap(x[2] - g[2])) <= p.goal_angle_tolerance
+    if p.goal_angle_tolerance >= math.pi:
+        return True
+    return abs(wrap_angle(x[2] - g[2])) <= p.goal_angle_tolerance
 
 
 class RecedingHorizonProgram:
@@ -227,101 +200,94 @@ class RecedingHorizonProgram:
         self.scene = scene
         self.options = options or PlanningOptions()
         self.system = system if system is not None else robot_system(scene)
-        L = scene.planner.horizon
-        self.L = L
-        n_u = self.system.num_inputs()
-        self.n_u = n_u
-        prog = MathematicalProgram()
-        self.prog = prog
+        self.L = L = scene.planner.horizon
+        self.n_u = n_u = self.system.num_inputs()
+        self.prog = prog = MathematicalProgram()
         self.X = prog.NewContinuousVariables(L + 1, 3, "x")
         self.U = prog.NewContinuousVariables(L, n_u, "u")
-        X, U = self.X, self.U
-
         # Dynamics from the LeafSystem's symbolic form, one 3-row constraint per sample.
-        xs, us, f = discrete_step_expressions(self.system)
-        self.dynamics = []
-        for k in range(L):
-            sub = {xs[i]: X[k, i] for i in range(3)} | {us[j]: U[k, j] for j in range(n_u)}
-            formulas = np.array([X[k + 1, i] - f[i].Substitute(sub) == 0 for i in range(3)])
-            self.dynamics.append(prog.AddConstraint(formulas))
-        self.initial_state = prog.AddBoundingBoxConstraint(np.zeros(3), np.zeros(3), X[0])
+        self.dynamics = add_dynamics(prog, self.system, self.X, self.U)
+        self.initial_state = prog.AddBoundingBoxConstraint(np.zeros(3), np.zeros(3), self.X[0])
+        self.u_lower, self.u_upper = self.system.control_lower(), self.system.control_upper()
+        prog.AddBoundingBoxConstraint(np.tile(self.u_lower, L), np.tile(self.u_upper, L),
+                                      self.U.reshape(-1))
+        disc_radius = centred_disc_radius(scene.robot.geometry)
+        self._add_workspace_bounds(disc_radius)
+        self._add_costs()
+        self._add_overlap_penalty()
+        # Fixed geometry and walls: a hard minimum-distance constraint, unless the workspace
+        # bounds above are already exact.
+        self.fixed_constraint = None
+        if _fixed_obstacles(scene) or disc_radius is None:
+            self._add_fixed_constraint()
+        self._snopt = SnoptSolver()
+        self._ipopt = IpoptSolver()
 
-        lo, hi = self.system.control_lower(), self.system.control_upper()
-        self.u_lower, self.u_upper = lo, hi
-        prog.AddBoundingBoxConstraint(np.tile(lo, L), np.tile(hi, L), U.reshape(-1))
-
-        # Workspace: bounds on the robot origin; exact for a single centred disc, and a
-        # necessary condition otherwise (the fixed-geometry constraint below does the rest).
-        xmin, xmax, ymin, ymax = scene.workspace
-        geo = scene.robot.geometry
-        disc_robot = (len(geo) == 1 and isinstance(geo[0], Disc)
-                      and geo[0].offset[0] == 0 and geo[0].offset[1] == 0)
-        shrink = geo[0].radius + FIXED_MARGIN if disc_robot else 0.0
+    def _add_workspace_bounds(self, disc_radius: float | None) -> None:
+        """Bounds on the robot origin; exact for a centred disc robot, and a necessary condition
+        otherwise (the fixed-geometry constraint does the rest)."""
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        shrink = disc_radius + FIXED_MARGIN if disc_radius is not None else 0.0
         lo_x = np.array([xmin + shrink, ymin + shrink, -np.inf])
         hi_x = np.array([xmax - shrink, ymax - shrink, np.inf])
         if np.all(lo_x[:2] < hi_x[:2]):
-            prog.AddBoundingBoxConstraint(np.tile(lo_x, L), np.tile(hi_x, L), X[1:].reshape(-1))
+            self.prog.AddBoundingBoxConstraint(np.tile(lo_x, self.L), np.tile(hi_x, self.L),
+                                               self.X[1:].reshape(-1))
 
-        # Costs: control effort, goal terms, overlap penalty.
-        w = scene.weights
+    def _add_costs(self) -> None:
+        """Control effort and the goal terms of J_k (see the module docstring)."""
+        prog, X, U, L, n_u = self.prog, self.X, self.U, self.L, self.n_u
+        w = self.scene.weights
         if len(w.M_u) != n_u:
             raise PlanningError(f"weights.M_u has {len(w.M_u)} entries but the robot system "
                                 f"{type(self.system).__name__} has {n_u} inputs")
         Mu = np.diag(np.asarray(w.M_u, float))
         for k in range(L):
             prog.AddQuadraticCost(2.0 * Mu, np.zeros(n_u), U[k], is_convex=True)
-        goal = np.asarray(scene.goal, float)
-        self.goal = goal
-        delta = w.huber_delta
+        self.goal = goal = np.asarray(self.scene.goal, float)
         for k in range(1, L + 1):
             M = np.asarray(w.M_g if k == L else w.M_x, float)
             if M[0] > 0 or M[1] > 0:
                 sq = M[0] * (X[k, 0] - goal[0]) ** 2 + M[1] * (X[k, 1] - goal[1]) ** 2
-                prog.AddCost(_pseudo_huber(sq, delta, max(M[0], M[1])))
+                prog.AddCost(_pseudo_huber(sq, w.huber_delta, max(M[0], M[1])))
             if M[2] > 0:
                 prog.AddCost(2.0 * M[2] * (1.0 - sym_cos(X[k, 2] - goal[2])))
 
-        movable = [o for o in scene.obstacles if o.mode != "fixed"]
+    def _add_overlap_penalty(self) -> None:
+        """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
-        if movable:
-            self.overlap_world = World(scene, robot_copies=L, obstacle_pairs=False,
+        if self.scene.movable():
+            self.overlap_world = World(self.scene, robot_copies=self.L, obstacle_pairs=False,
                                        robot_fixed_pairs=False)
-            self.overlap = OverlapPenalty(scene, self.overlap_world)
-            self.overlap_cost = prog.AddCost(self.overlap, X[1:].reshape(-1))
+            self.overlap = OverlapPenalty(self.scene, self.overlap_world)
+            self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 
-        # Fixed geometry and walls: a hard minimum-distance constraint, unless the workspace
-        # bounds above are already exact.
-        has_fixed = any(o.mode == "fixed" for o in scene.obstacles)
-        self.fixed_constraint = None
-        if has_fixed or not disc_robot:
-            fixed_scene = dc.replace(scene, obstacles=[o for o in scene.obstacles
-                                                       if o.mode == "fixed"])
-            # One constraint per knot on a one-robot plant: the constraint aggregates its pairs
-            # with a smooth maximum, which over many knots' copies would overestimate the
-            # deepest penetration and reject poses that are clear.
-            # The robot is checked at every knot and at the midpoint of every step (an
-            # auxiliary pose tied linearly to its two knots), with a clearance that covers the
-            # straight path between those samples (see ``fixed_clearance``).
-            self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
-            influence = max(0.3, 0.25 * geometry_extent(geo))
-            self.fixed_margin = fixed_clearance(scene, self._reach())
-            c = MinimumDistanceLowerBoundConstraint(
-                self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
-                None, influence)
-            qidx = self.fixed_world.robot_q_indices()[0]
-            self.fixed_constraint = []
-            self.midpoints = prog.NewContinuousVariables(L, 3, "mid")
-            A = np.hstack([np.eye(3), -0.5 * np.eye(3), -0.5 * np.eye(3)])
-            for k in range(L):
-                prog.AddLinearEqualityConstraint(
-                    A, np.zeros(3), np.concatenate([self.midpoints[k], X[k], X[k + 1]]))
-                for pose in (X[k + 1], self.midpoints[k]):
-                    qvars = np.empty(3, dtype=object)
-                    qvars[qidx] = pose
-                    self.fixed_constraint.append(prog.AddConstraint(c, qvars))
+    def _add_fixed_constraint(self) -> None:
+        """Clearance from fixed geometry and walls at every knot and step midpoint.
 
-        self._snopt = SnoptSolver()
-        self._ipopt = IpoptSolver()
+        One constraint per sample on a one-robot plant: the constraint aggregates its pairs with
+        a smooth maximum, which over many knots' copies would overestimate the deepest
+        penetration and reject poses that are clear. The midpoint is an auxiliary pose tied
+        linearly to its two knots, and the clearance covers the straight path between those
+        samples (see ``fixed_clearance``).
+        """
+        scene, prog, X = self.scene, self.prog, self.X
+        fixed_scene = dc.replace(scene, obstacles=_fixed_obstacles(scene))
+        self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
+        influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
+        self.fixed_margin = fixed_clearance(scene, self._reach())
+        c = MinimumDistanceLowerBoundConstraint(
+            self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
+            None, influence)
+        qidx = self.fixed_world.robot_q_indices()[0]
+        self.fixed_constraint = []
+        self.midpoints = prog.NewContinuousVariables(self.L, 3, "mid")
+        for k in range(self.L):
+            add_interpolated_pose(prog, self.midpoints[k], X[k], X[k + 1], 0.5)
+            for pose in (X[k + 1], self.midpoints[k]):
+                qvars = np.empty(3, dtype=object)
+                qvars[qidx] = pose
+                self.fixed_constraint.append(prog.AddConstraint(c, qvars))
 
     # --------------------------------------------------------------------------------------------
     def solver_options(self, name: str, *, cold: bool = False) -> SolverOptions:
@@ -379,10 +345,7 @@ class RecedingHorizonProgram:
 
     def _reach(self) -> float:
         """Largest distance the robot can cover in one step."""
-        bound = np.maximum(np.abs(self.u_lower), np.abs(self.u_upper))
-        bound = np.where(np.isfinite(bound), bound, 1.0)
-        planar = float(np.linalg.norm(bound[:2]))
-        return planar if self.system.is_discrete() else planar * self.scene.robot.time_step
+        return step_reach(self.system, self.scene.robot.time_step)
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
@@ -426,13 +389,104 @@ class RecedingHorizonProgram:
         return all(c.distance >= 0.0 for c in self.fixed_world.robot_contacts(0.0))
 
 
-_ATTEMPT = {False: "", True: "-cold", "stay": "-stay"}
+class Start(enum.Enum):
+    """Where a step solve starts from (its suffix in the step record's attempts)."""
+
+    #: the previous plan shifted by one sample.
+    WARM = ""
+    #: the straight line towards the goal (``cold_guess``), with a larger iteration limit.
+    COLD = "-cold"
+    #: every knot at the current state (``stay_guess``), with a larger iteration limit.
+    STAY = "-stay"
+
+
+@dc.dataclass(frozen=True)
+class Attempt:
+    """One rung of the attempt ladder: a solver and a starting point."""
+
+    solver: str
+    start: Start
+
+    def label(self) -> str:
+        return f"{self.solver}{self.start.value}"
+
+
+def attempt_ladder(primary: str) -> tuple[Attempt, ...]:
+    """The solves tried at one step, in order, until one is usable: warm, cold and staying
+    starts with the primary solver, then a staying start with the other one."""
+    other = "ipopt" if primary == "snopt" else "snopt"
+    return (Attempt(primary, Start.WARM), Attempt(primary, Start.COLD),
+            Attempt(primary, Start.STAY), Attempt(other, Start.STAY))
+
+
+@dc.dataclass
+class StepSolve:
+    """The outcome of one step's attempt ladder: the record, and the plan when one was usable
+    (X: (L+1) x 3 states, U: L x n_u controls)."""
+
+    record: StepRecord
+    X: np.ndarray | None = None
+    U: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.U is not None
+
+
+def solve_step(rhp: RecedingHorizonProgram, k: int, x: np.ndarray, guess: np.ndarray,
+               ladder: tuple[Attempt, ...]) -> StepSolve:
+    """Solve the step at state x: the attempts of ``ladder`` in order until one is usable."""
+    rhp.set_initial_state(x)
+    attempts: list[str] = []
+    t0 = time.perf_counter()
+    ev0 = rhp.overlap.evaluations if rhp.overlap else 0
+    found = None
+    for attempt in ladder:
+        start = attempt.start
+        g = (guess if start is Start.WARM else
+             rhp.stay_guess(x) if start is Start.STAY else rhp.cold_guess(x))
+        try:
+            res = rhp.solve(g, attempt.solver, cold=start is not Start.WARM)
+        except (RuntimeError, ValueError) as e:
+            attempts.append(f"{attempt.label()}: error {e}")
+            continue
+        ok, st, info = rhp.usable(res, attempt.solver)
+        attempts.append(f"{attempt.label()}: {st} ({info})")
+        if ok:
+            found = (attempt.solver, st, info, res)
+            break
+    wall_ms = (time.perf_counter() - t0) * 1e3
+    evals = (rhp.overlap.evaluations - ev0) if rhp.overlap else 0
+    scale = rhp.overlap.scale if rhp.overlap else 1.0
+    if found is None:
+        return StepSolve(StepRecord(k, "none", "failed", -1, wall_ms, evals, attempts, scale))
+    solver, st, info, res = found
+    return StepSolve(StepRecord(k, solver, st, info, wall_ms, evals, attempts, scale),
+                     X=res.GetSolution(rhp.X), U=res.GetSolution(rhp.U))
+
+
+@dc.dataclass
+class _Loop:
+    """State of the planning loop between steps."""
+
+    x: np.ndarray
+    guess: np.ndarray
+    traj: list[np.ndarray] = dc.field(default_factory=list)
+    controls: list[np.ndarray] = dc.field(default_factory=list)
+    records: list[StepRecord] = dc.field(default_factory=list)
+    failed_in_row: int = 0
+    #: the last usable plan's controls, shifted by one at every failed step.
+    plan_U: np.ndarray | None = None
+    status: PlanningStatus = "step_cap"
+    message: str = ""
 
 
 def plan(scene: Scene, *, options: PlanningOptions | None = None,
          progress: Callable[[int, np.ndarray], None] | None = None,
          program: RecedingHorizonProgram | None = None) -> PlanningResult:
-    """Run the planning phase on ``scene``.
+    """Run the planning phase on ``scene``: at every step, solve the receding-horizon program
+    (``solve_step``), apply the first control through the system (``_apply``), and check for a
+    stall (``_check_stall``).
 
     Args:
         scene: a validated scene.
@@ -442,186 +496,112 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
 
     Returns:
         the executed trajectory with controls, times, per-step solver records and, for every
-        touched obstacle, its overlaps along the continuous path.
+        touched obstacle (by name), its overlaps along the continuous path.
     """
     t_start = time.perf_counter()
     options = options or PlanningOptions()
     rhp = program if program is not None else RecedingHorizonProgram(scene, options=options)
-    system = rhp.system
-    primary = options.solver or scene.planner.solver
-    other = "ipopt" if primary == "snopt" else "snopt"
-    x = np.asarray(scene.start, float)
-    traj = [x.copy()]
-    controls: list[np.ndarray] = []
-    records: list[StepRecord] = []
-    guess = rhp.cold_guess(x)
-    status, message = "step_cap", ""
-    failed_in_row = 0
-    prev_plan_U = None
-    goal = np.asarray(scene.goal, float)
-
+    ladder = attempt_ladder(options.solver or scene.planner.solver)
+    x0 = np.asarray(scene.start, float)
+    loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()])
     for k in range(scene.planner.max_steps):
-        if goal_reached(scene, x):
-            status = "reached"
+        if goal_reached(scene, loop.x):
+            loop.status = "reached"
             break
-        rhp.set_initial_state(x)
-        attempts = []
-        t0 = time.perf_counter()
-        ev0 = rhp.overlap.evaluations if rhp.overlap else 0
-        plan_ok = False
-        for solver_name, cold in ((primary, False), (primary, True), (primary, "stay"),
-                                  (other, "stay")):
-            g = (guess if not cold else
-                 rhp.stay_guess(x) if cold == "stay" else rhp.cold_guess(x))
-            try:
-                res = rhp.solve(g, solver_name, cold=cold)
-            except (RuntimeError, ValueError) as e:
-                attempts.append(f"{solver_name}{_ATTEMPT[cold]}: error {e}")
-                continue
-            ok, st, info = rhp.usable(res, solver_name)
-            attempts.append(f"{solver_name}{_ATTEMPT[cold]}: {st} ({info})")
-            if ok:
-                plan_ok = True
-                break
-        wall_ms = (time.perf_counter() - t0) * 1e3
-        evals = (rhp.overlap.evaluations - ev0) if rhp.overlap else 0
-        scale = rhp.overlap.scale if rhp.overlap else 1.0
-        if plan_ok:
-            Xs = res.GetSolution(rhp.X)
-            Us = res.GetSolution(rhp.U)
-            u = np.clip(Us[0], rhp.u_lower, rhp.u_upper)
-            failed_in_row = 0
-            prev_plan_U = Us
-            records.append(StepRecord(k, solver_name, st, info, wall_ms, evals, attempts, scale))
-        else:
-            failed_in_row += 1
-            records.append(StepRecord(k, "none", "failed", -1, wall_ms, evals, attempts, scale))
-            if failed_in_row > options.max_failed_steps or prev_plan_U is None:
-                status = "solver_failure"
-                message = (f"the step solve failed {failed_in_row} times in a row at step {k} "
-                           f"(state {np.round(x, 3).tolist()}): {'; '.join(attempts)}")
-                break
-            # Fall back to the previous plan's next control.
-            prev_plan_U = np.vstack([prev_plan_U[1:], prev_plan_U[-1:]])
-            u = np.clip(prev_plan_U[0], rhp.u_lower, rhp.u_upper)
-            Xs = Us = None
-        x_next = np.asarray(step(system, x, u), float)
-        if np.all(np.isfinite(x_next)) and not rhp.admissible(x_next):
-            # The plan's first control would hit fixed geometry: stay instead.
-            u = np.clip(np.zeros(rhp.n_u), rhp.u_lower, rhp.u_upper)
-            x_next = np.asarray(step(system, x, u), float)
-            records[-1].attempts.append("first control rejected (fixed geometry): stay")
-            Xs = None
-        x = x_next
-        if not np.all(np.isfinite(x)):
-            status = "solver_failure"
-            message = f"the state became non-finite at step {k}"
+        sol = solve_step(rhp, k, loop.x, loop.guess, ladder)
+        loop.records.append(sol.record)
+        if not _apply(rhp, loop, sol, options):
             break
-        traj.append(x.copy())
-        controls.append(u)
         if progress is not None:
-            progress(k, x)
-        if Xs is not None:
-            Xn = np.vstack([Xs[1:], Xs[-1:]])
-            Xn[0] = x
-            guess = rhp.guess(Xn, np.vstack([Us[1:], Us[-1:]]))
-        else:
-            guess = rhp.cold_guess(x)
-
-        # Stall detection: too little progress towards the goal over the window. The overlap
-        # penalty is a preference, not a constraint: halve it, and at last drop it; only when
-        # the robot stalls with no penalty at all (fixed geometry, control limits) is it a
-        # failure.
-        w = options.stall_window
-        if len(traj) > w and all(r.overlap_scale == scale for r in records[-w:]):
-            before = np.hypot(*(traj[-1 - w][:2] - goal[:2]))
-            now = np.hypot(*(x[:2] - goal[:2]))
-            if before - now < options.stall_progress:
-                if rhp.overlap is None or scale == 0.0:
-                    status = "stalled"
-                    message = (f"no progress towards the goal for {w} steps at "
-                               f"{np.round(x, 3).tolist()}, "
-                               f"{now:.3f} m from the goal, with no overlap penalty left; the "
-                               "goal is unreachable (fixed geometry or control limits)")
-                    break
-                half = scale * 0.5
-                rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
+            progress(k, loop.x)
+        if _check_stall(rhp, loop, options, sol.record.overlap_scale):
+            break
     else:
-        if goal_reached(scene, x):
-            status = "reached"
-
-    if status == "step_cap":
-        message = (f"the step cap planner.max_steps={scene.planner.max_steps} was reached at "
-                   f"{np.round(x, 3).tolist()}, "
-                   f"{np.hypot(*(x[:2] - goal[:2])):.3f} m from the goal")
-    elif status == "reached":
-        message = f"reached the goal in {len(controls)} steps"
-    T = np.array(traj)
-    U = np.array(controls).reshape(-1, rhp.n_u)
-    overlaps = path_overlaps(scene, T)
+        if goal_reached(scene, loop.x):
+            loop.status = "reached"
+    _final_message(scene, loop)
+    T = np.array(loop.traj)
     return PlanningResult(
-        trajectory=T, controls=U, times=np.arange(len(T)) * scene.robot.time_step,
-        reached_goal=status == "reached", status=status, message=message, steps=records,
-        overlaps=overlaps, wall_s=time.perf_counter() - t_start)
+        trajectory=T, controls=np.array(loop.controls).reshape(-1, rhp.n_u),
+        times=np.arange(len(T)) * scene.robot.time_step, reached_goal=loop.status == "reached",
+        status=loop.status, message=loop.message, steps=loop.records,
+        overlaps=path_overlaps(scene, T), wall_s=time.perf_counter() - t_start)
 
 
-#: Spacing of the overlap samples along the executed path: no point of the robot moves more than
-#: this between two samples, in meters.
-OVERLAP_RESOLUTION = 0.01
+def _apply(rhp: RecedingHorizonProgram, loop: _Loop, sol: StepSolve,
+           options: PlanningOptions) -> bool:
+    """Apply the step's first control (or, after a failed solve, the previous plan's next one)
+    through the system's own step, and set the next guess. False when planning must stop."""
+    x, k = loop.x, sol.record.k
+    Xs, Us = sol.X, sol.U
+    if sol.ok:
+        loop.failed_in_row = 0
+        loop.plan_U = Us
+        u = np.clip(Us[0], rhp.u_lower, rhp.u_upper)
+    else:
+        loop.failed_in_row += 1
+        if loop.failed_in_row > options.max_failed_steps or loop.plan_U is None:
+            loop.status = "solver_failure"
+            loop.message = (f"the step solve failed {loop.failed_in_row} times in a row at step "
+                            f"{k} (state {np.round(x, 3).tolist()}): "
+                            f"{'; '.join(sol.record.attempts)}")
+            return False
+        loop.plan_U = np.vstack([loop.plan_U[1:], loop.plan_U[-1:]])
+        u = np.clip(loop.plan_U[0], rhp.u_lower, rhp.u_upper)
+    x_next = np.asarray(step(rhp.system, x, u), float)
+    if np.all(np.isfinite(x_next)) and not rhp.admissible(x_next):
+        # The plan's first control would hit fixed geometry: stay instead.
+        u = np.clip(np.zeros(rhp.n_u), rhp.u_lower, rhp.u_upper)
+        x_next = np.asarray(step(rhp.system, x, u), float)
+        sol.record.attempts.append("first control rejected (fixed geometry): stay")
+        Xs = None
+    loop.x = x_next
+    if not np.all(np.isfinite(x_next)):
+        loop.status = "solver_failure"
+        loop.message = f"the state became non-finite at step {k}"
+        return False
+    loop.traj.append(x_next.copy())
+    loop.controls.append(u)
+    if Xs is not None:
+        Xn = np.vstack([Xs[1:], Xs[-1:]])
+        Xn[0] = x_next
+        loop.guess = rhp.guess(Xn, np.vstack([Us[1:], Us[-1:]]))
+    else:
+        loop.guess = rhp.cold_guess(x_next)
+    return True
 
 
-def path_samples(trajectory: np.ndarray, extent: float, resolution: float):
-    """Samples (s, pose) along the piecewise-linear path so that no robot point moves more than
-    ``resolution`` between two samples (``extent``: the robot's radius about its origin)."""
-    T = np.asarray(trajectory, float)
-    out_s = [0.0]
-    out_p = [T[0]]
-    for k in range(len(T) - 1):
-        d = T[k + 1] - T[k]
-        m = math.hypot(d[0], d[1]) + extent * abs(d[2])
-        n = max(1, math.ceil(m / resolution))
-        for j in range(1, n + 1):
-            f = j / n
-            out_s.append(k + f)
-            out_p.append(T[k] + f * d)
-    return np.array(out_s), np.array(out_p)
+def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOptions,
+                 scale: float) -> bool:
+    """Stall detection: too little progress towards the goal over the window. The overlap
+    penalty is a preference, not a constraint: halve it, and at last drop it; only when the
+    robot stalls with no penalty at all (fixed geometry, control limits) is it a failure (True).
+    """
+    w = options.stall_window
+    if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
+        return False
+    goal = rhp.goal
+    before = np.hypot(*(loop.traj[-1 - w][:2] - goal[:2]))
+    now = np.hypot(*(loop.x[:2] - goal[:2]))
+    if before - now >= options.stall_progress:
+        return False
+    if rhp.overlap is None or scale == 0.0:
+        loop.status = "stalled"
+        loop.message = (f"no progress towards the goal for {w} steps at "
+                        f"{np.round(loop.x, 3).tolist()}, {now:.3f} m from the goal, with no "
+                        "overlap penalty left; the goal is unreachable (fixed geometry or "
+                        "control limits)")
+        return True
+    half = scale * 0.5
+    rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
+    return False
 
 
-def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
-                  resolution: float = OVERLAP_RESOLUTION) -> dict[int, ObstacleOverlap]:
-    """The paper's {md_ij} for every obstacle along the continuous executed path, and y_i."""
-    if not any(o.mode != "fixed" for o in scene.obstacles):
-        return {}
-    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False)
-    S, P = path_samples(trajectory, geometry_extent(scene.robot.geometry), resolution)
-    out: dict[int, ObstacleOverlap] = {}
-    best: dict[int, tuple] = {}
-    profiles: dict[int, dict[float, float]] = {}
-    for s, pose in zip(S, P, strict=True):
-        world.set_robot_pose(pose)
-        for c in world.robot_contacts(0.0):
-            if c.b.kind != OBSTACLE or c.distance >= 0:
-                continue
-            i = c.b.index
-            prof = profiles.setdefault(i, {})
-            prof[float(s)] = min(prof.get(float(s), 0.0), c.distance)
-            if i not in best or c.distance < best[i][0]:
-                best[i] = (c.distance, c.normal.copy(), c.p_b.copy(), pose.copy(), float(s))
-    for i, (phi, n, p_b, pose, s) in best.items():
-        ob = scene.obstacles[i]
-        depth = -phi
-        if ob.mode == "rotate":
-            r = p_b - np.asarray(ob.pose[:2])
-            lever = n[1] * r[0] - n[0] * r[1]  # n . (z x r): push along n per unit rotation
-            # A push through the pivot (lever ~ 0) has no first-order rotation: start from a
-            # quarter turn (the refinement grows it up to half a turn, beyond which angles
-            # repeat, and the polish shrinks it).
-            y = min(depth / max(abs(lever), MIN_LEVER), math.pi / 2)
-            direction = [1.0 if lever >= 0 else -1.0]
-        else:
-            y = depth
-            direction = [float(n[0]), float(n[1])]
-        out[i] = ObstacleOverlap(index=i, y=float(y), depth=float(depth), direction=direction,
-                                 state=pose.tolist(), s=s,
-                                 profile=sorted(profiles[i].items()))
-    return out
+def _final_message(scene: Scene, loop: _Loop) -> None:
+    goal = np.asarray(scene.goal, float)
+    if loop.status == "step_cap":
+        loop.message = (f"the step cap planner.max_steps={scene.planner.max_steps} was reached "
+                        f"at {np.round(loop.x, 3).tolist()}, "
+                        f"{np.hypot(*(loop.x[:2] - goal[:2])):.3f} m from the goal")
+    elif loop.status == "reached":
+        loop.message = f"reached the goal in {len(loop.controls)} steps"

@@ -22,10 +22,15 @@ obstacle joins the displaced set (y = 0) and is sampled the same way, so a push 
 through a row of obstacles. The loop ends when nothing collides, or when an obstacle reaches
 ``max_increments`` (an explicit failure that names the obstacles left in collision).
 
-Polish (beyond the paper). A MathematicalProgram over the displaced obstacles' joint positions:
-minimise sum_i c_i sqrt(|d_i|^2 + eps^2) subject to MinimumDistanceLowerBoundConstraint over the
-program's geometry (ghosts, obstacles, fixed, walls) with bound ``ghost_margin``, seeded with the
-sampling result. The caller keeps it only when the verifier passes and sum d drops.
+Polish (beyond the paper). A MathematicalProgram over the displaced obstacles' joint positions
+(``mdmp_drake.polish_program``): minimise sum_i c_i sqrt(|d_i|^2 + eps^2) subject to one
+``DistanceConstraint`` per geometry pair within reach of a free obstacle (ghosts, obstacles,
+fixed, walls; bound ``ghost_margin`` from ghosts, ``OBSTACLE_MARGIN`` otherwise), seeded with the
+sampling result; pairs that come within reach join the next round. The caller keeps it only when
+the verifier passes and sum d drops.
+
+Every hand-off is keyed by obstacle name (the overlaps in, the displacements out); indices into
+``scene.obstacles`` are used only inside this module.
 """
 
 import dataclasses as dc
@@ -33,80 +38,66 @@ import math
 import time
 
 import numpy as np
-from pydrake.multibody.inverse_kinematics import DistanceConstraint
-from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
-from pydrake.symbolic import sqrt as sym_sqrt
+from pydrake.solvers import MathematicalProgram
 
-from mdmp_drake.planning import ObstacleOverlap, path_samples
-from mdmp_drake.scene import Scene
-from mdmp_drake.world import (
-    GHOST,
-    OBSTACLE,
-    World,
-    centred_disc_radius,
-    displaced_pose,
-    geometry_extent,
+from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
+from mdmp_drake.polish_program import (
+    OBSTACLE_MARGIN,
+    add_displacement_cost,
+    add_pair_constraint,
+    magnitude,
+    snopt,
+    solution_status,
 )
+from mdmp_drake.scene import Scene
+from mdmp_drake.world import GHOST, OBSTACLE, World, displaced_pose, geometry_extent
 
-#: Default ghost spacing, in meters (see the module docstring).
-GHOST_SPACING = 0.004
-#: Clearance kept between obstacles and from fixed geometry and walls, in meters: well above
-#: the verifier's touching tolerance (1e-6 m) so that polished solutions pass it robustly.
-OBSTACLE_MARGIN = 2e-4
 #: Pairs closer than this (m) at the polish's starting point get a distance constraint.
 POLISH_PAIR_DISTANCE = 0.3
-#: Extra clearance (m) asked of the polish's constraints over the required one, well above
-#: SNOPT's feasibility tolerance (1e-7), so the independent clearance check accepts the result.
-POLISH_SLACK = 1e-5
 #: Rounds of the polish: pairs that come within reach join the next round.
 POLISH_ROUNDS = 3
 #: Movable obstacles this close (m) to a displaced one are free in the polish too.
 NEIGHBOUR_DISTANCE = 0.1
-#: Smoothing of |d| in the polish objective (m or rad).
-POLISH_EPS = 1e-3
 
-
-class RefinementError(RuntimeError):
-    """The refinement could not run."""
+#: Displacements by obstacle name: (dx, dy) in meters for translation, (dtheta,) in radians for
+#: rotation.
+Displacements = dict[str, np.ndarray]
 
 
 @dc.dataclass
 class RefinementResult:
-    """Outcome of the refinement.
+    """Outcome of the refinement (every mapping keyed by obstacle name).
 
     Attributes:
         success: no collision left.
         message: what happened (names the obstacles left in collision on failure).
-        displacements: obstacle index -> displacement ((dx, dy) or (dtheta,)).
-        y: obstacle index -> final sampled magnitude.
+        displacements: obstacle name -> displacement ((dx, dy) or (dtheta,)).
+        y: obstacle name -> final sampled magnitude.
         increments: total Delta increments made.
-        samples: obstacle index -> candidate poses tried, rows (x, y, theta, accepted).
-        chained: indices of untouched obstacles that joined through a chain.
+        samples: obstacle name -> candidate poses tried, rows (x, y, theta, accepted).
+        chained: names of untouched obstacles that joined through a chain.
         wall_s: wall time.
     """
 
     success: bool
     message: str
-    displacements: dict[int, np.ndarray]
-    y: dict[int, float]
+    displacements: Displacements
+    y: dict[str, float]
     increments: int
-    samples: dict[int, list[list[float]]]
-    chained: list[int]
+    samples: dict[str, list[list[float]]]
+    chained: list[str]
     wall_s: float
 
 
 @dc.dataclass
 class PolishResult:
+    """Outcome of the displacement polish (displacements keyed by obstacle name)."""
+
     success: bool
     message: str
-    displacements: dict[int, np.ndarray]
+    displacements: Displacements
     solver_status: str
     wall_s: float
-
-
-def magnitude(d) -> float:
-    """|d|: the norm of a translation or the absolute angle of a rotation."""
-    return float(np.linalg.norm(np.atleast_1d(np.asarray(d, float))))
 
 
 class RefinementProgram:
@@ -121,18 +112,14 @@ class RefinementProgram:
     def __init__(self, scene: Scene, trajectory: np.ndarray, *,
                  ghost_spacing: float = GHOST_SPACING):
         self.scene = scene
-        extent = geometry_extent(scene.robot.geometry)
-        _, ghosts = path_samples(np.asarray(trajectory, float), extent, ghost_spacing)
-        self.exact_sweep = centred_disc_radius(scene.robot.geometry) is not None
-        if self.exact_sweep:  # capsules between the path's states are the exact swept area
-            ghosts = np.asarray(trajectory, float)
-            self.ghost_margin = OBSTACLE_MARGIN
-        else:
-            self.ghost_margin = ghost_spacing / 2 + OBSTACLE_MARGIN
-        self.ghost_poses = ghosts
-        self.world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts,
-                           ghost_capsules=self.exact_sweep)
+        ghosts = path_ghosts(scene, trajectory, spacing=ghost_spacing, clearance=OBSTACLE_MARGIN)
+        self.exact_sweep = ghosts.capsules
+        self.ghost_margin = ghosts.margin
+        self.ghost_poses = ghosts.poses
+        self.world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
+                           ghost_capsules=ghosts.capsules)
         self.movable = [i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"]
+        self.index = {o.name: i for i, o in enumerate(scene.obstacles)}
         self.d = {i: np.zeros(len(self.world.obstacle_q_indices(i))) for i in self.movable}
         self._index_partners()
 
@@ -164,6 +151,25 @@ class RefinementProgram:
                             if o.kind == OBSTACLE and o.index == i] for i in self.movable}
 
     # --------------------------------------------------------------------------------------------
+    def name_of(self, i: int) -> str:
+        return self.scene.obstacles[i].name
+
+    def by_index(self, displacements: Displacements) -> dict[int, np.ndarray]:
+        """Displacements by obstacle index (raises ValueError for an unknown name)."""
+        unknown = sorted(set(displacements) - set(self.index))
+        if unknown:
+            raise ValueError(f"unknown obstacle(s): {', '.join(unknown)}")
+        return {self.index[n]: np.asarray(d, float) for n, d in displacements.items()}
+
+    def by_name(self, displacements: dict[int, np.ndarray]) -> Displacements:
+        return {self.name_of(i): d for i, d in displacements.items()}
+
+    def set_all(self, displacements: dict[int, np.ndarray]) -> None:
+        """Every movable obstacle at its displacement in ``displacements`` (by index), or at
+        its original pose."""
+        for i in self.movable:
+            self.set(i, displacements.get(i, np.zeros_like(self.d[i])))
+
     def required(self, other_kind: str) -> float:
         return self.ghost_margin if other_kind == GHOST else OBSTACLE_MARGIN
 
@@ -254,92 +260,120 @@ def _candidates(ob, y: float, direction, n: int, rng: np.random.Generator) -> li
     return [np.array([y * math.cos(a), y * math.sin(a)]) for a in angles]
 
 
-def sample_displacement(program: RefinementProgram, overlaps: dict[int, ObstacleOverlap], *,
+@dc.dataclass
+class _Sampling:
+    """State of Sample-Displacement, indexed by obstacle index (local to this module)."""
+
+    y: dict[int, float]
+    direction: dict[int, list[float]]
+    active: set[int]
+    increments: dict[int, int]
+    blocked_by: dict[tuple[int, int], int] = dc.field(default_factory=dict)
+    tried: dict[int, list[list[float]]] = dc.field(default_factory=dict)
+    chained: list[int] = dc.field(default_factory=list)
+    total: int = 0
+
+
+def sample_displacement(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap], *,
                         delta: float, samples: int, max_increments: int, seed: int,
                         chain_after: int = 10, time_limit_s: float = 120.0
                         ) -> RefinementResult:
-    """The paper's refinement phase (see the module docstring)."""
+    """The paper's refinement phase (see the module docstring); ``overlaps`` by obstacle name."""
     t0 = time.perf_counter()
-    scene = program.scene
     rng = np.random.default_rng(seed)
-    obstacles = scene.obstacles
-    y: dict[int, float] = {}
-    direction: dict[int, list[float]] = {}
-    for i, ov in overlaps.items():
-        y[i] = float(ov.y)
-        direction[i] = list(ov.direction)
-        ob = obstacles[i]
-        if ob.mode == "rotate":
-            program.set(i, [direction[i][0] * y[i]])
-        else:
-            program.set(i, np.asarray(direction[i]) * y[i])
-    active = set(y)
-    increments = {i: 0 for i in program.movable}
-    blocked_by: dict[tuple[int, int], int] = {}
-    tried: dict[int, list[list[float]]] = {}
-    chained: list[int] = []
-    total = 0
+    st = _Sampling(y={}, direction={}, active=set(),
+                   increments={i: 0 for i in program.movable})
+    for name, ov in overlaps.items():
+        i = program.index[name]
+        st.y[i] = float(ov.y)
+        st.direction[i] = list(ov.direction)
+        program.set(i, np.asarray(st.direction[i]) * st.y[i])
+    st.active = set(st.y)
     while True:
         conflicts = program.conflicts()
         if not conflicts:
             break
         progressed = False
         for i in sorted(conflicts):
-            if i not in active:
-                # An untouched obstacle hit by a displaced one: it waits for chain_after
-                # increments of the displaced partner before joining.
-                partners = [j for kind, j, _ in conflicts[i] if kind == OBSTACLE and j in active]
-                others = [k for k in conflicts[i] if k[0] != OBSTACLE]
-                due = any(blocked_by.get((j, i), 0) >= chain_after for j in partners)
-                if not (due or others or not partners):
-                    continue
-                active.add(i)
-                chained.append(i)
-                y[i] = 0.0
-                direction[i] = []
-            for kind, j, _ in conflicts[i]:
-                if kind == OBSTACLE:
-                    blocked_by[(i, j)] = blocked_by.get((i, j), 0) + 1
-            ob = obstacles[i]
-            if increments[i] >= max_increments or (ob.mode == "rotate"
-                                                   and y[i] + delta > math.pi):
-                continue  # exhausted: +-y beyond half a turn repeats angles already tried
-            y[i] += delta
-            increments[i] += 1
-            total += 1
-            progressed = True
-            best, best_short = None, math.inf
-            for cand in _candidates(ob, y[i], direction[i], samples, rng):
-                program.set(i, cand)
-                left = program.conflicts_of(i)
-                pose = displaced_pose(ob, cand).tolist()
-                short = sum(s for _, _, s in left)
-                tried.setdefault(i, []).append([*pose, 0.0 if left else 1.0])
-                if not left:
-                    best, best_short = cand, 0.0
-                    break
-                if short < best_short:
-                    best, best_short = cand, short
-            program.set(i, best)
+            if _joins(st, i, conflicts[i], chain_after):
+                progressed |= _increment(program, st, i, delta=delta, samples=samples,
+                                         max_increments=max_increments, rng=rng)
         if time.perf_counter() - t0 > time_limit_s:
             progressed = False
         if not progressed:
             left = sorted(program.conflicts())
-            names = ", ".join(obstacles[i].name for i in left)
+            names = ", ".join(program.scene.obstacles[i].name for i in left)
             why = ("the time limit was reached" if time.perf_counter() - t0 > time_limit_s
                    else f"refinement.max_increments={max_increments} was reached")
-            return RefinementResult(
-                success=False, message=f"{why} with obstacles still in collision: {names}",
-                displacements={i: program.d[i].copy() for i in active}, y=y,
-                increments=total, samples=tried, chained=chained,
-                wall_s=time.perf_counter() - t0)
+            return _sampling_result(program, st, False,
+                                    f"{why} with obstacles still in collision: {names}",
+                                    st.active, t0)
+    moved = [i for i in st.active if magnitude(program.d[i]) > 0]
+    return _sampling_result(program, st, True,
+                            f"collision free after {st.total} increments of Delta={delta}",
+                            moved, t0)
+
+
+def _joins(st: _Sampling, i: int, conflicts: list[tuple[str, int, float]],
+           chain_after: int) -> bool:
+    """Whether colliding obstacle ``i`` is sampled this round. An untouched obstacle hit by a
+    displaced one waits for ``chain_after`` increments of the displaced partner before joining
+    (y = 0); one that hits anything else joins at once. Counts the blocked pairs."""
+    if i not in st.active:
+        partners = [j for kind, j, _ in conflicts if kind == OBSTACLE and j in st.active]
+        others = [k for k in conflicts if k[0] != OBSTACLE]
+        due = any(st.blocked_by.get((j, i), 0) >= chain_after for j in partners)
+        if not (due or others or not partners):
+            return False
+        st.active.add(i)
+        st.chained.append(i)
+        st.y[i] = 0.0
+        st.direction[i] = []
+    for kind, j, _ in conflicts:
+        if kind == OBSTACLE:
+            st.blocked_by[(i, j)] = st.blocked_by.get((i, j), 0) + 1
+    return True
+
+
+def _increment(program: RefinementProgram, st: _Sampling, i: int, *, delta: float,
+               samples: int, max_increments: int, rng: np.random.Generator) -> bool:
+    """Grow y_i by Delta and keep the first collision-free candidate (else the one with the
+    least total shortfall). False when obstacle ``i`` is exhausted."""
+    ob = program.scene.obstacles[i]
+    if st.increments[i] >= max_increments or (ob.mode == "rotate"
+                                              and st.y[i] + delta > math.pi):
+        return False  # exhausted: +-y beyond half a turn repeats angles already tried
+    st.y[i] += delta
+    st.increments[i] += 1
+    st.total += 1
+    best, best_short = None, math.inf
+    for cand in _candidates(ob, st.y[i], st.direction[i], samples, rng):
+        program.set(i, cand)
+        left = program.conflicts_of(i)
+        pose = displaced_pose(ob, cand).tolist()
+        short = sum(s for _, _, s in left)
+        st.tried.setdefault(i, []).append([*pose, 0.0 if left else 1.0])
+        if not left:
+            best, best_short = cand, 0.0
+            break
+        if short < best_short:
+            best, best_short = cand, short
+    program.set(i, best)
+    return True
+
+
+def _sampling_result(program: RefinementProgram, st: _Sampling, success: bool, message: str,
+                     kept, t0: float) -> RefinementResult:
+    name = program.name_of
     return RefinementResult(
-        success=True, message=f"collision free after {total} increments of Delta={delta}",
-        displacements={i: program.d[i].copy() for i in active if magnitude(program.d[i]) > 0},
-        y=y, increments=total, samples=tried, chained=chained, wall_s=time.perf_counter() - t0)
+        success=success, message=message,
+        displacements={name(i): program.d[i].copy() for i in kept},
+        y={name(i): v for i, v in st.y.items()}, increments=st.total,
+        samples={name(i): rows for i, rows in st.tried.items()},
+        chained=[name(i) for i in st.chained], wall_s=time.perf_counter() - t0)
 
 
-def polish(program: RefinementProgram, displacements: dict[int, np.ndarray], *,
+def polish(program: RefinementProgram, displacements: Displacements, *,
            major_iterations: int = 200, neighbours: bool = False) -> PolishResult:
     """Minimise sum_i c_i |d_i| subject to clearance (see the module docstring).
 
@@ -348,22 +382,13 @@ def polish(program: RefinementProgram, displacements: dict[int, np.ndarray], *,
     a long detour of a displaced obstacle.
     """
     t0 = time.perf_counter()
-    scene = program.scene
-    world = program.world
-    free = {i for i, d in displacements.items() if magnitude(d) > 0}
-    if neighbours and free:
-        for i in program.movable:
-            program.set(i, displacements.get(i, np.zeros_like(program.d[i])))
-        for a, b, _ in world.pair_distances(NEIGHBOUR_DISTANCE):
-            if a.kind == OBSTACLE and b.kind == OBSTACLE and (a.index in free) != (
-                    b.index in free):
-                free |= {a.index, b.index}
-    free = sorted(free)
+    start = program.by_index(displacements)
+    free = _free_obstacles(program, start, neighbours)
     if not free:
         return PolishResult(True, "nothing to polish", dict(displacements), "none",
                             time.perf_counter() - t0)
-    for i in program.movable:
-        program.set(i, displacements.get(i, np.zeros_like(program.d[i])))
+    program.set_all(start)
+    world = program.world
     q0 = world.q.copy()
     prog = MathematicalProgram()
     q = prog.NewContinuousVariables(world.nq, "q")
@@ -371,70 +396,81 @@ def polish(program: RefinementProgram, displacements: dict[int, np.ndarray], *,
     fixed_idx = [k for k in range(world.nq) if k not in set(free_idx)]
     if fixed_idx:
         prog.AddBoundingBoxConstraint(q0[fixed_idx], q0[fixed_idx], q[fixed_idx])
-    xmin, xmax, ymin, ymax = scene.workspace
     for i in free:
-        ob = scene.obstacles[i]
-        idx = world.obstacle_q_indices(i)
-        c = float(ob.weight)
-        sq = sum(q[k] * q[k] for k in idx)
-        prog.AddCost(c * sym_sqrt(sq + POLISH_EPS**2))
-        if ob.mode == "translate":  # keep the origin inside the workspace
-            prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
-                                          [xmax - ob.pose[0], ymax - ob.pose[1]], q[idx])
-    # One DistanceConstraint per geometry pair that can become active: an aggregate
-    # minimum-distance constraint smooths the maximum over all its pairs and, with many pairs
-    # near the bound, demands more clearance than needed.
-    free_set = set(free)
+        add_displacement_cost(prog, program.scene, program.scene.obstacles[i],
+                              q[world.obstacle_q_indices(i)])
+    r = _polish_rounds(program, prog, q, q0, set(free), start, major_iterations)
+    if r.error:
+        return PolishResult(False, r.error, dict(displacements), r.status,
+                            time.perf_counter() - t0)
+    ok = not r.left
+    msg = (f"polished ({r.pairs} pair constraints)" if ok else "polish left collisions: "
+           + ", ".join(program.name_of(i) for i in sorted(r.left)))
+    return PolishResult(ok, msg, program.by_name(r.out), r.status, time.perf_counter() - t0)
+
+
+def _free_obstacles(program: RefinementProgram, start: dict[int, np.ndarray],
+                    neighbours: bool) -> list[int]:
+    """The displaced obstacles, and with ``neighbours`` the movable ones near them."""
+    free = {i for i, d in start.items() if magnitude(d) > 0}
+    if neighbours and free:
+        program.set_all(start)
+        for a, b, _ in program.world.pair_distances(NEIGHBOUR_DISTANCE):
+            if a.kind == OBSTACLE and b.kind == OBSTACLE and (a.index in free) != (
+                    b.index in free):
+                free |= {a.index, b.index}
+    return sorted(free)
+
+
+@dc.dataclass
+class _Rounds:
+    """What the polish rounds left: displacements by index, the conflicts left, the solver
+    status, the number of pair constraints, and an error message when a solve broke."""
+
+    out: dict[int, np.ndarray]
+    left: dict
+    status: str
+    pairs: int
+    error: str = ""
+
+
+def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, q, q0: np.ndarray,
+                   free: set[int], start: dict[int, np.ndarray], major_iterations: int
+                   ) -> _Rounds:
+    """Up to POLISH_ROUNDS solves, each after adding the pairs now within reach; the clearance
+    is checked independently of the constraints after each."""
+    world = program.world
     pairs: set[tuple] = set()
-    solver = SnoptSolver()
-    opts = SolverOptions()
-    opts.SetOption(solver.id(), "Major iterations limit", int(major_iterations))
-    opts.SetOption(solver.id(), "Major feasibility tolerance", 1e-7)
-    opts.SetOption(solver.id(), "Major optimality tolerance", 1e-5)
+    solver, opts = snopt(major_iterations, 1e-5)
     guess = q0
     status, out, left = "none", {}, {}
     for _ in range(POLISH_ROUNDS):
         world.set_q(guess)
         added = 0
-        for gid_a, gid_b, kind_b in _near_pairs(program, free_set, POLISH_PAIR_DISTANCE):
+        for gid_a, gid_b, kind_b in _near_pairs(program, free, POLISH_PAIR_DISTANCE):
             if (gid_a, gid_b) in pairs:
                 continue
             pairs.add((gid_a, gid_b))
             added += 1
-            c = DistanceConstraint(world.plant, (gid_a, gid_b), world.plant_context,
-                                   program.required(kind_b) + POLISH_SLACK, np.inf)
-            prog.AddConstraint(c, q)
+            add_pair_constraint(prog, world, (gid_a, gid_b), program.required(kind_b), q)
         if not added and out:
             break
         try:
             res = solver.Solve(prog, guess, opts)
         except RuntimeError as e:
-            return PolishResult(False, f"polish solve raised: {e}", dict(displacements),
-                                "error", time.perf_counter() - t0)
+            return _Rounds({}, {}, "error", len(pairs), f"polish solve raised: {e}")
         qs = res.GetSolution(q)
-        status = f"{res.get_solution_result().name} (info {res.get_solver_details().info})"
+        status = solution_status(res)
         if not np.all(np.isfinite(qs)):
-            return PolishResult(False, "polish returned non-finite values",
-                                dict(displacements), status, time.perf_counter() - t0)
-        out = {}
-        for i in program.movable:
-            d = qs[world.obstacle_q_indices(i)]
-            if i in free_set:
-                out[i] = d
-            elif i in displacements:
-                out[i] = np.asarray(displacements[i], float)
-        # Check clearance independently of the constraints; pairs that came within reach
-        # join the next round.
-        for i in program.movable:
-            program.set(i, out.get(i, np.zeros_like(program.d[i])))
+            return _Rounds({}, {}, status, len(pairs), "polish returned non-finite values")
+        out = {i: qs[world.obstacle_q_indices(i)] if i in free else np.asarray(start[i], float)
+               for i in program.movable if i in free or i in start}
+        program.set_all(out)
         left = program.conflicts()
         if not left:
             break
         guess = qs
-    ok = not left
-    msg = (f"polished ({len(pairs)} pair constraints)" if ok else
-           "polish left collisions: " + ", ".join(scene.obstacles[i].name for i in sorted(left)))
-    return PolishResult(ok, msg, out, status, time.perf_counter() - t0)
+    return _Rounds(out, left, status, len(pairs))
 
 
 def _near_pairs(program: RefinementProgram, free: set[int], distance: float):

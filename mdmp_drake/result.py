@@ -6,13 +6,116 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-#: Statuses of a Result.
-FEASIBLE = "feasible"
-INFEASIBLE = "infeasible"
-FAILED = "failed"
+#: Status of a Result: "feasible" only when the independent verifier accepts the plan,
+#: "infeasible" when the planner finished but no verified plan came out, "failed" when the
+#: planning phase did not reach the goal.
+ResultStatus = Literal["feasible", "infeasible", "failed"]
+FEASIBLE: ResultStatus = "feasible"
+INFEASIBLE: ResultStatus = "infeasible"
+FAILED: ResultStatus = "failed"
 STATUSES = (FEASIBLE, INFEASIBLE, FAILED)
+
+
+@dc.dataclass
+class StepRecord:
+    """Solver statistics of one receding-horizon step.
+
+    Attributes:
+        k: the step.
+        solver: the solver whose solve was used ("none" when every attempt failed).
+        status: its solution result ("failed" when every attempt failed).
+        info: the solver's own code (SNOPT info, Ipopt SolverReturn; -1 when failed).
+        wall_ms: wall time of the step's attempts (ms).
+        evaluations: overlap-penalty evaluations during the step.
+        attempts: one line per attempt ("<solver><start>: <status> (<code>)").
+        overlap_scale: the overlap weights' continuation scale during the step.
+    """
+
+    k: int
+    solver: str
+    status: str
+    info: int
+    wall_ms: float
+    evaluations: int
+    attempts: list[str]
+    overlap_scale: float
+
+
+@dc.dataclass
+class SolverRecord:
+    """Settings of the planning phase's solver.
+
+    Attributes:
+        planning: "snopt" or "ipopt".
+        major_iterations: iteration limit per step.
+        optimality_tolerance: the solver's optimality tolerance.
+    """
+
+    planning: str = ""
+    major_iterations: int = 0
+    optimality_tolerance: float = 0.0
+
+
+@dc.dataclass
+class PolishRecord:
+    """Outcome of a polish (the displacement polish or the joint polish).
+
+    Attributes:
+        success: the polish ran and left no collision (by its own check).
+        message: what happened.
+        solver_status: the solver's result and code.
+        kept: whether it replaced the incumbent (None when it did not succeed).
+        sum_d: its weighted sum of |d_i| (None when it did not succeed).
+    """
+
+    success: bool = False
+    message: str = ""
+    solver_status: str = ""
+    kept: bool | None = None
+    sum_d: float | None = None
+
+
+@dc.dataclass
+class RefinementRecord:
+    """Outcome of the refinement phase.
+
+    Attributes:
+        success: Sample-Displacement left no collision.
+        message: what happened.
+        increments: Delta increments made.
+        chained: names of untouched obstacles that joined through a chain.
+        ghosts: number of ghost poses of the executed path.
+        ghost_margin: clearance kept from the ghosts (m).
+        samples: obstacle name -> candidate poses tried, rows (x, y, theta, accepted).
+        polish: the displacement polish, when it ran.
+        joint: the joint polish, when it ran.
+    """
+
+    success: bool = False
+    message: str = ""
+    increments: int = 0
+    chained: list[str] = dc.field(default_factory=list)
+    ghosts: int = 0
+    ghost_margin: float = 0.0
+    samples: dict[str, list[list[float]]] = dc.field(default_factory=dict)
+    polish: PolishRecord | None = None
+    joint: PolishRecord | None = None
+
+    def __post_init__(self):
+        for key in ("polish", "joint"):
+            value = getattr(self, key)
+            if isinstance(value, dict):
+                setattr(self, key, _record(PolishRecord, value, f"refinement.{key}"))
+
+
+def _record(cls, value: dict, where: str):
+    """A typed record from its JSON form; ValueError names what is malformed."""
+    try:
+        return cls(**value)
+    except TypeError as e:
+        raise ValueError(f"malformed {where}: {e}") from None
 
 
 @dc.dataclass
@@ -69,7 +172,7 @@ class Result:
     the trajectory is then the joint polish's). Sums are weighted by the obstacles' c_i.
     """
 
-    status: str = FAILED
+    status: ResultStatus = FAILED
     feasible: bool = False
     message: str = ""
     sum_y: float = 0.0
@@ -85,19 +188,33 @@ class Result:
     obstacles: list[ObstacleResult] = dc.field(default_factory=list)
     violations: list[dict] = dc.field(default_factory=list)
     timings: Timings = dc.field(default_factory=Timings)
-    solver: dict = dc.field(default_factory=dict)
-    steps: list[dict] = dc.field(default_factory=list)
-    refinement: dict = dc.field(default_factory=dict)
+    solver: SolverRecord = dc.field(default_factory=SolverRecord)
+    steps: list[StepRecord] = dc.field(default_factory=list)
+    #: None when the planning phase did not reach the goal (no refinement ran).
+    refinement: RefinementRecord | None = None
     scene: dict = dc.field(default_factory=dict)
     seed: int = 0
     version: str = ""
+
+    def __post_init__(self):
+        # The JSON form holds the sub-records as objects (an empty one for "none").
+        if isinstance(self.solver, dict):
+            self.solver = _record(SolverRecord, self.solver, "solver")
+        if isinstance(self.refinement, dict):
+            self.refinement = (_record(RefinementRecord, self.refinement, "refinement")
+                               if self.refinement else None)
+        self.steps = [_record(StepRecord, s, f"steps[{k}]") if isinstance(s, dict) else s
+                      for k, s in enumerate(self.steps)]
 
     def displacements(self) -> dict[str, list[float]]:
         """Obstacle name -> displacement, as the verifier takes them."""
         return {o.name: list(o.displacement) for o in self.obstacles if o.displacement}
 
     def to_dict(self) -> dict[str, Any]:
-        return json_safe(dc.asdict(self))
+        data = dc.asdict(self)
+        if data["refinement"] is None:
+            data["refinement"] = {}
+        return json_safe(data)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, allow_nan=False)

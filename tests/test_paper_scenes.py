@@ -22,8 +22,8 @@ import pytest
 
 import mdmp_drake.scenes as mut
 from mdmp_drake.discs import scene_with_disc_covers, shape_polygon
+from mdmp_drake.pipeline import solve
 from mdmp_drake.scene import Box, Disc, load_scene_string
-from mdmp_drake.solve import solve
 from mdmp_drake.world import World
 
 PAPER_SCENES = ["ias_dct_few", "ias_dct_less", "ias_lshape_heavy", "ias_lshape_short",

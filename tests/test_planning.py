@@ -106,11 +106,11 @@ def test_straight_pass_overlap_is_r_plus_R_minus_offset(e):
         limits="limits: {lower: [0, 0, 0], upper: [0.1, 0, 0]}")
     p = mut.plan(scene)
     assert p.reached_goal, p.message
-    assert set(p.overlaps) == {0}
-    np.testing.assert_allclose(p.overlaps[0].y, r + R - abs(e), atol=OVERLAP_ATOL)
+    assert set(p.overlaps) == {"o"}
+    np.testing.assert_allclose(p.overlaps["o"].y, r + R - abs(e), atol=OVERLAP_ATOL)
     # The push direction is perpendicular to the line, away from it.
     if e != 0:
-        np.testing.assert_allclose(p.overlaps[0].direction, [0, np.sign(e)], atol=1e-3)
+        np.testing.assert_allclose(p.overlaps["o"].direction, [0, np.sign(e)], atol=1e-3)
 
 
 def test_body_velocity_l_shaped_robot_reaches_goal():
@@ -142,8 +142,9 @@ def test_unreachable_goal_stalls_with_a_cause():
         extra="planner: {max_steps: 300}")
     p = mut.plan(scene, options=mut.PlanningOptions(stall_window=10))
     assert not p.reached_goal
-    assert p.status in ("stalled", "step_cap")
-    assert p.message
+    assert p.status == "stalled", p.message
+    assert "no progress towards the goal for 10 steps" in p.message, p.message
+    assert "the goal is unreachable (fixed geometry or control limits)" in p.message, p.message
 
 
 def test_higher_overlap_weight_gives_smaller_sum_y():

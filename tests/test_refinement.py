@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 import mdmp_drake.refinement as mut
-from mdmp_drake import scenes
+from mdmp_drake import pipeline, scenes
+from mdmp_drake.joint import JointResult
+from mdmp_drake.pipeline import solve
 from mdmp_drake.planning import plan
 from mdmp_drake.result import Result
 from mdmp_drake.scene import load_scene_string
-from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 
 #: The polish stops at a clearance of OBSTACLE_MARGIN (2e-4 m) from the path and SNOPT's
@@ -178,14 +179,39 @@ def test_every_bundled_teaching_scene_solves_to_a_verified_plan():
         assert result.sum_d <= result.sum_d_sampling + 1e-12, name
 
 
-def test_joint_polish_is_kept_only_when_verified_and_better():
+def test_joint_polish_is_kept_when_verified_and_better():
+    # On rotate_bar the joint polish moves the path around the bar's end and turns the bar by
+    # less than the fixed-path polish can (0.65 rad against 1.02 rad).
     scene = scenes.load("rotate_bar")
     result = solve(scene)
     assert result.status == "feasible", result.message
-    joint = result.refinement.get("joint", {})
-    assert "kept" in joint, result.refinement
-    if joint["kept"]:
-        assert result.sum_d < result.sum_d_polish
-    else:
-        np.testing.assert_allclose(result.sum_d, result.sum_d_polish)
+    joint = result.refinement.joint
+    assert joint is not None and joint.success, result.refinement
+    assert joint.kept is True, result.message
+    assert result.sum_d < result.sum_d_polish
+    assert result.sum_d == joint.sum_d
     assert verify(scene, result.trajectory, result.displacements()).feasible
+
+
+@pytest.mark.parametrize("change, why", [
+    # The polish's own rotation again: verified (the polish's result was), but no decrease.
+    (1.0, "no decrease"),
+    # No rotation at all: a lower sum d, but the path runs through the bar.
+    (0.0, "verifier rejected it"),
+])
+def test_joint_polish_is_not_kept_when_rejected_or_worse(monkeypatch, change, why):
+    scene = scenes.load("rotate_bar")
+
+    def fake_joint(scene, system, trajectory, controls, displacements, **kwargs):
+        return JointResult(True, "fake", np.asarray(trajectory), np.asarray(controls),
+                           {n: change * np.asarray(d) for n, d in displacements.items()},
+                           "fake", 0.0)
+
+    monkeypatch.setattr(pipeline, "joint_polish", fake_joint)
+    result = solve(scene)
+    joint = result.refinement.joint
+    assert joint.kept is False
+    assert f"joint polish not kept ({why})" in result.message
+    np.testing.assert_allclose(joint.sum_d, change * result.sum_d_polish, rtol=1e-12)
+    assert result.sum_d == result.sum_d_polish
+    assert result.status == "feasible", result.message

@@ -1,17 +1,15 @@
 """Robustness of ``solve``: random valid scenes, impossible goals, solver trouble, determinism,
 and atomic output.
 
-The property test draws scenes from ``benchmarks/fuzz_scenes.py`` (the generator of the fuzz
+The property test draws scenes from ``mdmp_drake.fuzz_scenes`` (the generator of the fuzz
 benchmark) through Hypothesis: whatever the scene, ``solve`` returns a Result with a known
 status, says why when it is not feasible, and never calls a plan feasible that the independent
 verifier rejects.
 """
 
 import dataclasses as dc
-import importlib.util
 import json
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,18 +17,13 @@ from hypothesis import HealthCheck, Phase, event, given, note, settings
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import SolutionResult
 
-from mdmp_drake import scenes
+from mdmp_drake import fuzz_scenes, scenes
+from mdmp_drake.pipeline import solve
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.refinement import RefinementProgram
-from mdmp_drake.result import STATUSES, Result, write_atomic
+from mdmp_drake.result import STATUSES, Result, StepRecord, write_atomic
 from mdmp_drake.scene import load_scene_string
-from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
-
-_spec = importlib.util.spec_from_file_location(
-    "fuzz_scenes", Path(__file__).parents[1] / "benchmarks" / "fuzz_scenes.py")
-fuzz_scenes = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fuzz_scenes)
 
 #: Random scenes per property test; each solve is capped (fuzz_scenes.MAX_STEPS, MAX_INCREMENTS)
 #: to a few seconds.
@@ -266,12 +259,12 @@ def test_one_major_iteration():
     scene = scenes.load("one_obstacle")
     result = solve(scene, seed=0, planning_options=PlanningOptions(major_iterations=1))
     check_result(scene, result)
-    assert result.solver["major_iterations"] == 1
+    assert result.solver.major_iterations == 1
     assert result.steps and isinstance(result.steps, list)
     for rec in result.steps:
-        assert isinstance(rec, dict)
-        assert isinstance(rec["status"], str) and rec["status"]
-        assert isinstance(rec["attempts"], list) and rec["attempts"]
+        assert isinstance(rec, StepRecord)
+        assert isinstance(rec.status, str) and rec.status
+        assert isinstance(rec.attempts, list) and rec.attempts
 
 
 def test_ipopt_iteration_limit_is_an_early_stop():

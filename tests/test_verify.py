@@ -1,14 +1,17 @@
 """Tests for the independent feasibility check of Definition 1 in ``mdmp_drake.verify``."""
 
+import importlib
 import json
 import math
-import time
 
 import numpy as np
 import pytest
 
-import mdmp_drake.verify as mut
+from mdmp_drake.generate import weave_case
 from mdmp_drake.scene import load_scene_string
+
+# The module, not the package's ``mdmp_drake.verify`` function of the same name.
+mut = importlib.import_module("mdmp_drake.verify")
 
 # Closed-form distances (disc-disc, disc-box in Drake; polygons in the plane) are exact to a few
 # ulps of the ~1 m coordinates; depths compared against an analytic value at a sampled pose.
@@ -20,8 +23,6 @@ ATOL_SAMPLED = mut.DEFAULT_RESOLUTION / 2
 # Offset from the feasibility boundary in the property tests: well above PENETRATION_TOL and the
 # touching slack of the certificate (resolution / 128), well below the resolution.
 BOUNDARY_STEP = 2e-3
-# The brief: a 6 m path of a 0.2 m disc through 35 obstacles verifies in well under 1 s.
-TIME_BUDGET_S = 1.0
 
 DISC_ROBOT = "!Disc {radius: 0.2}"
 L_ROBOT = ("!Box {size: [0.6, 0.05], offset: [0.3, 0, 0]}, "
@@ -461,30 +462,14 @@ def test_exact_planar_distances():
         -(1 + math.sqrt(2)), abs=ATOL_EXACT)
 
 
-def test_speed_six_meter_path_through_35_obstacles():
-    # 35 obstacles in 5 rows; a path weaving along y = 0 whose crests pass under the columns of
-    # the row at y = 0.3, which is pushed up to leave 1 to 2 mm of clearance.
-    shapes = ["!Disc {radius: 0.15}", "!Box {size: [0.3, 0.2]}",
-              "!Polygon {vertices: [[-0.15, -0.1], [0.15, -0.1], [0.0, 0.15]]}"]
-    obstacles = []
-    for i in range(35):
-        x = -3.0 + 6.0 * (i % 7) / 6
-        y = [-1.6, -0.8, 0.3, 0.8, 1.6][i // 7]
-        obstacles.append(f"{{name: o{i}, mode: translate, pose: [{x}, {y}, 0], "
-                         f"geometry: [{shapes[i % 3]}]}}")
-    scene = make_scene(obstacles, start=(-3.2, 0.0, 0.0), goal=(3.2, 0.0, 0.0),
-                       workspace=(-3.5, 3.5, -2.5, 2.5))
-    x = np.linspace(-3.2, 3.2, 121)
-    path = np.c_[x, 0.1 * np.cos(2 * np.pi * (x + 3.0)), np.zeros_like(x)]
-    best = math.inf
-    for _ in range(2):
-        tic = time.perf_counter()
-        result = mut.verify(scene, path, {f"o{i}": [0.0, 0.151] for i in range(14, 21)})
-        best = min(best, time.perf_counter() - tic)
+def test_six_meter_path_through_35_obstacles():
+    # The verifier's speed on this case is measured by benchmarks/verify_speed.py.
+    scene, path, displacements = weave_case(0.151)
+    result = mut.verify(scene, path, displacements)
     assert result.feasible, mut.format_violations(result)
     assert result.checks >= 6.4 / mut.DEFAULT_RESOLUTION
     assert 0.0 < result.min_clearance < 0.002
-    assert best < TIME_BUDGET_S
     # Two millimetres less and the crest under o18 grazes it.
-    result = mut.verify(scene, path, {f"o{i}": [0.0, 0.149] for i in range(14, 21)})
+    scene, path, displacements = weave_case(0.149)
+    result = mut.verify(scene, path, displacements)
     assert [v.obstacles for v in result.violations] == [["o18"]]

@@ -16,6 +16,7 @@ a disc that rotates about its own centre (a rotation that frees nothing).
 The caps keep each solve short: ``planner.max_steps`` 80 and ``refinement.max_increments`` 60.
 
     >>> import random
+    >>> from mdmp_drake.fuzz_scenes import RandomSource, generate
     >>> s = generate(RandomSource(random.Random(0)))
     >>> from mdmp_drake.scene import load_scene_string
     >>> scene = load_scene_string(s.text)
@@ -158,9 +159,20 @@ def _shape(src, size: float, *, offset: bool) -> _Shape:
     return _Shape(f"!Polygon {{vertices: [{rows}]{off}}}", extent, kind)
 
 
-def generate(src) -> FuzzScene:
-    """A random valid scene drawn from ``src`` (a RandomSource or a HypothesisSource)."""
-    features: list[str] = []
+@dc.dataclass
+class _Room:
+    """The drawn workspace, robot radius, layout, start and goal."""
+
+    ws: list[float]
+    width: float
+    height: float
+    radius: float
+    layout: str
+    start: list[float]
+    goal: list[float]
+
+
+def _room(src) -> _Room:
     width = _between(src, 1.5, 5.0)
     height = _between(src, 1.0, 3.0)
     cx = _between(src, -1.0, 1.0)
@@ -181,48 +193,60 @@ def generate(src) -> FuzzScene:
     else:
         goal = [_between(src, lo_x, hi_x), _between(src, lo_y, hi_y),
                 _between(src, -math.pi, math.pi)]
+    return _Room(ws, width, height, radius, layout, start, goal)
+
+
+def _obstacle(src, i: int, room: _Room, features: list[str]) -> tuple[str, str, list[_Shape]]:
+    """Obstacle ``o{i}``: its YAML line, its mode and its shapes."""
+    ws, start, goal = room.ws, room.start, room.goal
+    size = _between(src, 0.05, min(0.5, 0.3 * min(room.width, room.height)))
+    parts = [_shape(src, size, offset=False)]
+    if src.integer(0, 4) == 0:
+        parts.append(_shape(src, size / 2, offset=True))
+        features.append("two_shapes")
+    extent = max(p.extent for p in parts)
+    mode = src.choice(MODES)
+    if room.layout == "goal_in_movable" and i == 0:
+        mode = src.choice(("translate", "rotate"))
+        x0, y0 = goal[0], goal[1]
+        features.append("goal_in_movable")
+    else:
+        x0 = src.real(ws[0], ws[1])
+        y0 = src.real(ws[2], ws[3])
+    # Keep the bounding circle inside the workspace (clamping towards the middle).
+    x = _r(min(max(x0, ws[0] + extent + MARGIN), ws[1] - extent - MARGIN))
+    y = _r(min(max(y0, ws[2] + extent + MARGIN), ws[3] - extent - MARGIN))
+    theta = _between(src, -math.pi, math.pi)
+    if mode == "fixed":
+        clear = extent + room.radius + MARGIN
+        if (math.hypot(x - start[0], y - start[1]) < clear
+                or math.hypot(x - goal[0], y - goal[1]) < clear):
+            mode = "translate"
+            features.append("fixed_made_movable")
+    if mode == "rotate" and len(parts) == 1 and parts[0].kind == "disc":
+        features.append("rotating_disc")
+    weight = _between(src, 0.1, 10.0)
+    geometry = ", ".join(p.yaml for p in parts)
+    line = (f"  - {{name: o{i}, mode: {mode}, pose: {_list([x, y, theta])}, "
+            f"weight: {_num(weight)}, geometry: [{geometry}]}}")
+    return line, mode, parts
+
+
+def generate(src) -> FuzzScene:
+    """A random valid scene drawn from ``src`` (a RandomSource or a HypothesisSource)."""
+    features: list[str] = []
+    room = _room(src)
     count = src.integer(0, MAX_OBSTACLES)
-    if layout == "goal_in_movable" and count == 0:
+    if room.layout == "goal_in_movable" and count == 0:
         count = 1
     if count == 0:
         features.append("no_obstacles")
-    if layout == "start_is_goal":
+    if room.layout == "start_is_goal":
         features.append("start_is_goal")
-    largest = min(0.5, 0.3 * min(width, height))
-    obstacles = []
-    modes: list[str] = []
-    shapes: list[str] = []
+    obstacles, modes, shapes = [], [], []
     for i in range(count):
-        size = _between(src, 0.05, largest)
-        parts = [_shape(src, size, offset=False)]
-        if src.integer(0, 4) == 0:
-            parts.append(_shape(src, size / 2, offset=True))
-            features.append("two_shapes")
-        extent = max(p.extent for p in parts)
-        mode = src.choice(MODES)
-        if layout == "goal_in_movable" and i == 0:
-            mode = src.choice(("translate", "rotate"))
-            x0, y0 = goal[0], goal[1]
-            features.append("goal_in_movable")
-        else:
-            x0 = src.real(ws[0], ws[1])
-            y0 = src.real(ws[2], ws[3])
-        # Keep the bounding circle inside the workspace (clamping towards the middle).
-        x = _r(min(max(x0, ws[0] + extent + MARGIN), ws[1] - extent - MARGIN))
-        y = _r(min(max(y0, ws[2] + extent + MARGIN), ws[3] - extent - MARGIN))
-        theta = _between(src, -math.pi, math.pi)
-        if mode == "fixed":
-            clear = extent + radius + MARGIN
-            if (math.hypot(x - start[0], y - start[1]) < clear
-                    or math.hypot(x - goal[0], y - goal[1]) < clear):
-                mode = "translate"
-                features.append("fixed_made_movable")
-        if mode == "rotate" and len(parts) == 1 and parts[0].kind == "disc":
-            features.append("rotating_disc")
-        weight = _between(src, 0.1, 10.0)
-        geometry = ", ".join(p.yaml for p in parts)
-        obstacles.append(f"  - {{name: o{i}, mode: {mode}, pose: {_list([x, y, theta])}, "
-                         f"weight: {_num(weight)}, geometry: [{geometry}]}}")
+        line, mode, parts = _obstacle(src, i, room, features)
+        obstacles.append(line)
         modes.append(mode)
         shapes.extend(p.kind for p in parts)
     horizon = src.choice((8, 12, 21))
@@ -230,17 +254,17 @@ def generate(src) -> FuzzScene:
         "name: fuzz",
         "robot:",
         "  model: dct",
-        f"  geometry: [!Disc {{radius: {_num(radius)}}}]",
-        f"start: {_list(start)}",
-        f"goal: {_list(goal)}",
-        f"workspace: {_list(ws)}",
+        f"  geometry: [!Disc {{radius: {_num(room.radius)}}}]",
+        f"start: {_list(room.start)}",
+        f"goal: {_list(room.goal)}",
+        f"workspace: {_list(room.ws)}",
         "obstacles:" if obstacles else "obstacles: []",
         *obstacles,
         f"planner: {{max_steps: {MAX_STEPS}, horizon: {horizon}}}",
         f"refinement: {{max_increments: {MAX_INCREMENTS}, samples: {REFINEMENT_SAMPLES}}}",
         "",
     ]
-    return FuzzScene(text="\n".join(lines), layout=layout, obstacles=count, modes=modes,
+    return FuzzScene(text="\n".join(lines), layout=room.layout, obstacles=count, modes=modes,
                      shapes=shapes, features=sorted(set(features)))
 
 

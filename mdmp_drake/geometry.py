@@ -1,0 +1,27 @@
+"""Planar geometry helpers shared by the planner, the refinement and the disc covers."""
+
+import math
+
+import numpy as np
+from pydrake.math import RotationMatrix, wrap_to
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` (rad) wrapped into [-pi, pi)."""
+    return float(wrap_to(float(angle), -math.pi, math.pi))
+
+
+def rotation_2d(theta: float) -> np.ndarray:
+    """The 2 x 2 rotation by ``theta`` (rad) about z."""
+    return RotationMatrix.MakeZRotation(float(theta)).matrix()[:2, :2]
+
+
+def sagitta(radius: float, chord: float) -> float:
+    """Largest distance between a chord of length ``chord`` of a disc of ``radius`` and the
+    disc's boundary arc: r - sqrt(r^2 - (c/2)^2); when the chord is longer than the diameter,
+    c / 2 (the discs at the chord's ends do not overlap, and the midpoint is that far from
+    both). Meters."""
+    half = chord / 2
+    if half >= radius:
+        return half
+    return radius - math.sqrt(max(radius * radius - half * half, 0.0))

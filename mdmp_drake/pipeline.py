@@ -1,0 +1,285 @@
+"""One solve end to end: planning phase, refinement, polishes, verification, Result.
+
+``solve`` reads as the pipeline: ``plan`` (the receding-horizon planning phase), ``refine``
+(Sample-Displacement), ``polish`` (the displacement polish), ``polish_jointly`` (path and
+displacements together), ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
+independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
+controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
+only when the verifier accepts it and its weighted sum of |d_i| is lower.
+"""
+
+import dataclasses as dc
+import time
+from collections.abc import Callable
+from importlib.metadata import PackageNotFoundError, version
+
+import numpy as np
+
+from mdmp_drake.joint import joint_polish
+from mdmp_drake.planning import (
+    PlanningOptions,
+    PlanningResult,
+    RecedingHorizonProgram,
+    plan,
+    robot_system,
+)
+from mdmp_drake.polish_program import magnitude
+from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
+from mdmp_drake.result import (
+    FAILED,
+    FEASIBLE,
+    INFEASIBLE,
+    ObstacleResult,
+    PolishRecord,
+    RefinementRecord,
+    Result,
+    SolverRecord,
+)
+from mdmp_drake.scene import Scene
+from mdmp_drake.verify import verify
+from mdmp_drake.world import displaced_pose
+
+#: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
+#: verified without them.
+SNAP_TOL = 1e-3
+#: Displacements below this (m or rad) in a polish's output are taken as none.
+ZERO_TOL = 1e-9
+
+
+def package_version() -> str:
+    try:
+        return version("mdmp_drake")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+@dc.dataclass
+class Plan:
+    """The hand-off between the phases after planning: the path (N x 3), its controls
+    (N-1 x n_u) and the displacements by obstacle name."""
+
+    trajectory: np.ndarray
+    controls: np.ndarray
+    displacements: dict[str, np.ndarray]
+
+
+@dc.dataclass
+class _Run:
+    """What one solve carries between its steps."""
+
+    scene: Scene
+    result: Result
+    messages: list[str] = dc.field(default_factory=list)
+
+
+def weighted_sum(scene: Scene, displacements: dict[str, np.ndarray]) -> float:
+    """sum_i c_i |d_i| over ``displacements`` (by obstacle name)."""
+    weight = {o.name: o.weight for o in scene.obstacles}
+    return float(sum(weight[n] * magnitude(d) for n, d in displacements.items()))
+
+
+def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
+    return {n: [float(v) for v in d] for n, d in displacements.items()}
+
+
+def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
+          polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
+          progress: Callable[[int, np.ndarray], None] | None = None,
+          program: RecedingHorizonProgram | None = None, joint: bool | None = None) -> Result:
+    """Solve a minimum displacement motion planning problem.
+
+    Args:
+        scene: a validated scene.
+        seed: refinement sampling seed (default: the scene's refinement.seed).
+        solver: "snopt" or "ipopt" for the planning phase (default: the scene's).
+        polish_result: run the optimisation polish (default: the scene's refinement.polish).
+        planning_options: solver settings of the planning phase.
+        progress: called after every planning step with (k, x_k).
+        joint: run the joint polish of path and displacements (default: the scene's
+            refinement.joint); kept only when the verifier passes and sum d drops.
+        program: a prebuilt (possibly customised) receding-horizon program, for example one
+            built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
+
+    Returns:
+        a Result; ``status`` is "feasible" only when the independent verifier accepts the path
+        and displacements, "infeasible" when the planner finished but no verified plan came out,
+        "failed" when the planning phase did not reach the goal.
+    """
+    t0 = time.perf_counter()
+    seed = scene.refinement.seed if seed is None else int(seed)
+    options = dc.replace(planning_options or PlanningOptions(),
+                         **({"solver": solver} if solver else {}))
+    run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
+                             seed=seed, version=package_version()))
+    run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
+                                     major_iterations=options.major_iterations,
+                                     optimality_tolerance=options.optimality_tolerance)
+    p = plan(scene, options=options, progress=progress, program=program)
+    _fill_planning(run.result, scene, p)
+    if not p.reached_goal:
+        run.result.status = FAILED
+        run.result.message = f"planning phase: {p.status}: {p.message}"
+        return _finish(run, Plan(p.trajectory, p.controls, {}), {}, t0, verify_now=False)
+    refinement, sampled = refine(run, p, seed)
+    current = Plan(p.trajectory, p.controls, sampled)
+    refined = run.result.refinement.success
+    if refined and sampled and _flag(polish_result, scene.refinement.polish):
+        current = polish_displacements(run, refinement, current)
+    run.result.sum_d_polish = weighted_sum(scene, current.displacements)
+    if refined and current.displacements and _flag(joint, scene.refinement.joint):
+        current = polish_jointly(run, current)
+    if refined:
+        current = snap(run, current)
+    run.result.message = "; ".join(run.messages)
+    return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _flag(value: bool | None, default: bool) -> bool:
+    return default if value is None else bool(value)
+
+
+def refine(run: _Run, p: PlanningResult, seed: int
+           ) -> tuple[RefinementProgram, dict[str, np.ndarray]]:
+    """Sample-Displacement on the planned path; returns its program and displacements."""
+    scene, result = run.scene, run.result
+    t1 = time.perf_counter()
+    program = RefinementProgram(scene, p.trajectory)
+    r = sample_displacement(program, p.overlaps, delta=scene.refinement.delta,
+                            samples=scene.refinement.samples,
+                            max_increments=scene.refinement.max_increments, seed=seed)
+    result.timings.refinement_s = time.perf_counter() - t1
+    result.refinement = RefinementRecord(
+        success=r.success, message=r.message, increments=r.increments, chained=r.chained,
+        ghosts=len(program.ghost_poses), ghost_margin=program.ghost_margin, samples=r.samples)
+    result.sum_d_sampling = weighted_sum(scene, r.displacements)
+    run.messages.append(f"refinement: {r.message}")
+    return program, r.displacements
+
+
+def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -> Plan:
+    """The displacement polish on the fixed path; kept when verified and better."""
+    t2 = time.perf_counter()
+    pr = polish(program, current.displacements)
+    run.result.timings.polish_s = time.perf_counter() - t2
+    record = PolishRecord(pr.success, pr.message, pr.solver_status)
+    run.result.refinement.polish = record
+    if not pr.success:
+        run.messages.append(f"polish: {pr.message}")
+        return current
+    candidate = Plan(current.trajectory, current.controls,
+                     {n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+    incumbent = run.result.sum_d_sampling
+    record.kept, record.sum_d, why = _better(run, candidate, incumbent)
+    if not record.kept:
+        run.messages.append(f"polish kept the sampling result ({why})")
+        return current
+    run.messages.append(f"polish: sum d {incumbent:.4f} -> {record.sum_d:.4f}")
+    return candidate
+
+
+def polish_jointly(run: _Run, current: Plan) -> Plan:
+    """The joint polish of path and displacements; kept when verified and better."""
+    scene, result = run.scene, run.result
+    t4 = time.perf_counter()
+    jr = joint_polish(scene, robot_system(scene), current.trajectory, current.controls,
+                      current.displacements)
+    result.timings.joint_s = time.perf_counter() - t4
+    record = PolishRecord(jr.success, jr.message, jr.solver_status)
+    result.refinement.joint = record
+    if not jr.success:
+        run.messages.append(f"joint polish: {jr.message}")
+        return current
+    candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
+    record.kept, record.sum_d, why = _better(run, candidate, result.sum_d_polish)
+    if not record.kept:
+        run.messages.append(f"joint polish not kept ({why})")
+        return current
+    run.messages.append(f"joint polish: sum d {result.sum_d_polish:.4f} -> {record.sum_d:.4f}")
+    return candidate
+
+
+def snap(run: _Run, current: Plan) -> Plan:
+    """The polishes' smooth |d| leaves sub-millimetre displacements on obstacles that need
+    none: drop them when the verifier agrees."""
+    tiny = [n for n, d in current.displacements.items() if 0 < magnitude(d) < SNAP_TOL]
+    if not tiny:
+        return current
+    snapped = dc.replace(current, displacements={n: d for n, d in current.displacements.items()
+                                                 if n not in tiny})
+    t5 = time.perf_counter()
+    ok = verify(run.scene, snapped.trajectory, _as_lists(snapped.displacements)).feasible
+    run.result.timings.verify_s += time.perf_counter() - t5
+    if not ok:
+        return current
+    run.messages.append(f"{len(tiny)} displacement(s) under {SNAP_TOL * 1e3:g} mm dropped")
+    return snapped
+
+
+def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:
+    """Whether a polished candidate replaces the incumbent: the independent verifier accepts it
+    and its sum d is lower. Returns (kept, its sum d, why not)."""
+    total = weighted_sum(run.scene, candidate.displacements)
+    t = time.perf_counter()
+    check = verify(run.scene, candidate.trajectory, _as_lists(candidate.displacements))
+    run.result.timings.verify_s += time.perf_counter() - t
+    if not check.feasible:
+        return False, total, "verifier rejected it"
+    if not total < incumbent:
+        return False, total, "no decrease"
+    return True, total, ""
+
+
+def _fill_planning(result: Result, scene: Scene, p: PlanningResult) -> None:
+    result.times = p.times.tolist()
+    result.reached_goal = p.reached_goal
+    result.sum_y = p.sum_y
+    result.touched = p.touched
+    st = p.step_times_ms()
+    result.timings.planning_s = p.wall_s
+    result.timings.steps = len(p.steps)
+    result.timings.step_median_ms = float(np.median(st)) if len(st) else 0.0
+    result.timings.step_max_ms = float(np.max(st)) if len(st) else 0.0
+    result.steps = list(p.steps)
+    result.obstacles = []
+    for ob in scene.obstacles:
+        ov = p.overlaps.get(ob.name)
+        result.obstacles.append(ObstacleResult(
+            name=ob.name, mode=ob.mode, y=ov.y if ov else 0.0,
+            direction=list(ov.direction) if ov else [],
+            profile=[[s, md] for s, md in ov.profile] if ov else [],
+            pose=list(map(float, ob.pose)),
+            displacement=[] if ob.mode == "fixed" else
+            ([0.0, 0.0] if ob.mode == "translate" else [0.0])))
+
+
+def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *,
+            verify_now: bool, refined: bool = False) -> Result:
+    """The final plan into the Result, and the independent verifier's verdict on it."""
+    scene, result = run.scene, run.result
+    result.trajectory = np.asarray(final.trajectory).tolist()
+    result.controls = np.asarray(final.controls).tolist()
+    for ob, ob_res in zip(scene.obstacles, result.obstacles, strict=True):
+        if ob.mode == "fixed":
+            continue
+        d = np.asarray(final.displacements.get(
+            ob.name, np.zeros(2 if ob.mode == "translate" else 1)), float)
+        ob_res.displacement = [float(v) for v in d]
+        ob_res.d = magnitude(d)
+        ob_res.d_sampling = magnitude(sampled[ob.name]) if ob.name in sampled else 0.0
+        ob_res.pose = [float(v) for v in displaced_pose(ob, d)]
+    result.sum_d = weighted_sum(scene, final.displacements)
+    result.moved = sum(1 for o in result.obstacles if o.d > 0)
+    result.feasible = False
+    if verify_now:
+        t = time.perf_counter()
+        check = verify(scene, np.asarray(result.trajectory), result.displacements())
+        result.timings.verify_s += time.perf_counter() - t
+        result.violations = [v.to_dict() for v in check.violations]
+        result.feasible = bool(check.feasible)
+        result.status = FEASIBLE if check.feasible else INFEASIBLE
+        if not check.feasible:
+            what = "refinement failed" if not refined else "the verifier rejected the plan"
+            result.message = (f"{what}: {len(check.violations)} violation(s); "
+                              + result.message)
+    result.timings.total_s = time.perf_counter() - t0
+    return result

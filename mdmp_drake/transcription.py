@@ -1,0 +1,61 @@
+"""Direct transcription of a robot system over N knots.
+
+Used by the planning program (one receding-horizon step over L knots) and by the joint polish
+(the whole path): the dynamics x_{k+1} = f(x_k, u_k) from the robot LeafSystem's own symbolic
+step (``mdmp_drake.systems.discrete_step_expressions``), interpolated poses between knots, the
+largest step length, and the clearance that covers the straight path between samples.
+"""
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from mdmp_drake.geometry import sagitta
+from mdmp_drake.systems import discrete_step_expressions
+from mdmp_drake.world import centred_disc_radius
+
+
+def add_dynamics(prog: MathematicalProgram, system, X: np.ndarray, U: np.ndarray) -> list:
+    """One 3-row constraint x_{k+1} - f(x_k, u_k) = 0 per step; returns the bindings."""
+    xs, us, f = discrete_step_expressions(system)
+    n_u = U.shape[1]
+    out = []
+    for k in range(len(U)):
+        sub = {xs[i]: X[k, i] for i in range(3)} | {us[j]: U[k, j] for j in range(n_u)}
+        formulas = np.array([X[k + 1, i] - f[i].Substitute(sub) == 0 for i in range(3)])
+        out.append(prog.AddConstraint(formulas))
+    return out
+
+
+def add_interpolated_pose(prog: MathematicalProgram, P, Xa, Xb, a: float) -> None:
+    """Ties the pose variables P to (1 - a) Xa + a Xb (a linear equality)."""
+    prog.AddLinearEqualityConstraint(np.hstack([np.eye(3), -(1 - a) * np.eye(3), -a * np.eye(3)]),
+                                     np.zeros(3), np.concatenate([P, Xa, Xb]))
+
+
+def control_bound(system) -> np.ndarray:
+    """max(|lower|, |upper|) per input, with unbounded inputs taken as 1."""
+    lo, hi = system.control_lower(), system.control_upper()
+    bound = np.maximum(np.abs(lo), np.abs(hi))
+    return np.where(np.isfinite(bound), bound, 1.0)
+
+
+def step_reach(system, time_step: float) -> float:
+    """Largest planar distance (m) the robot covers in one step (the first two inputs are the
+    planar velocity, or displacement for a discrete system)."""
+    planar = float(np.linalg.norm(control_bound(system)[:2]))
+    return planar if system.is_discrete() else planar * time_step
+
+
+def step_turn(system, time_step: float) -> float:
+    """Largest rotation (rad) in one step (0 for a robot with fewer than three inputs)."""
+    if system.num_inputs() <= 2:
+        return 0.0
+    h = 1.0 if system.is_discrete() else time_step
+    return float(control_bound(system)[2]) * h
+
+
+def sample_gap(geometry, spacing: float, *, other: float) -> float:
+    """How far the straight path between two robot samples ``spacing`` apart strays from the
+    samples' shapes: for one centred disc, the sagitta of that chord; otherwise ``other``."""
+    r = centred_disc_radius(geometry)
+    return sagitta(r, spacing) if r is not None else other

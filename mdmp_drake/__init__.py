@@ -13,6 +13,7 @@ that a later ``import mdmp_drake.verify`` cannot rebind the package attribute to
 ``from mdmp_drake.verify import ...`` for its other names).
 """
 
+from mdmp_drake import scenes
 from mdmp_drake.result import Result
 from mdmp_drake.scene import Scene, SceneError, load_scene, load_scene_string
 from mdmp_drake.verify import verify
@@ -23,6 +24,7 @@ __all__ = [
     "SceneError",
     "load_scene",
     "load_scene_string",
+    "scenes",
     "solve",
     "verify",
 ]

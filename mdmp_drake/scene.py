@@ -23,10 +23,10 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-#: Robot dynamics models known to the planner (see ``mdmp_drake.systems``).
-ROBOT_MODELS = ("dct", "body_velocity", "point")
-#: Number of control inputs of each model.
-MODEL_INPUTS = {"dct": 3, "body_velocity": 3, "point": 2}
+from mdmp_drake.systems import DEFAULT_LIMITS, MODEL_INPUTS, MODEL_NAMES
+
+#: Robot dynamics models known to the planner, and their input counts (``mdmp_drake.systems``).
+ROBOT_MODELS = MODEL_NAMES
 #: Displacement modes of an obstacle.
 OBSTACLE_MODES = ("translate", "rotate", "fixed")
 #: Largest scene file accepted, in bytes (a scene of 10,000 obstacles is about 1.5 MB).
@@ -114,12 +114,6 @@ class Robot:
     time_step: float = 0.1
 
 
-#: Default control bounds per model, used when a scene gives none.
-DEFAULT_LIMITS = {
-    "dct": ([-0.1, -0.05, -0.3], [0.1, 0.05, 0.3]),
-    "body_velocity": ([-1.0, -0.5, -1.5], [1.0, 0.5, 1.5]),
-    "point": ([-1.0, -1.0], [1.0, 1.0]),
-}
 
 
 @dc.dataclass

@@ -1,6 +1,8 @@
 """Robot dynamics models as scalar-convertible Drake LeafSystems."""
 
 from .robots import (
+    DEFAULT_LIMITS,
+    MODEL_INPUTS,
     MODEL_NAMES,
     BodyVelocityRobot,
     BodyVelocityRobot_,
@@ -15,6 +17,8 @@ from .robots import (
 )
 
 __all__ = [
+    "DEFAULT_LIMITS",
+    "MODEL_INPUTS",
     "MODEL_NAMES",
     "BodyVelocityRobot",
     "BodyVelocityRobot_",

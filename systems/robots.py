@@ -33,6 +33,8 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 __all__ = [
+    "DEFAULT_LIMITS",
+    "MODEL_INPUTS",
     "MODEL_NAMES",
     "BodyVelocityRobot",
     "BodyVelocityRobot_",
@@ -166,6 +168,20 @@ class _RobotMixin:
         return np.asarray(self._params.upper, dtype=float).copy()
 
 
+def _init_robot(system, T, params: RobotParams | None, converter) -> None:
+    """The construction shared by the robot templates: the LeafSystem, the validated
+    parameters and the input port ``"u"``."""
+    LeafSystem_[T].__init__(system, converter=converter)
+    system._params = _validate_params(params if params is not None else RobotParams(),
+                                      num_inputs=len(system.INPUT_NAMES))
+    system.DeclareVectorInputPort("u", len(system.INPUT_NAMES))
+
+
+def _construct_copy(self, other, converter=None):
+    """The scalar-conversion copy of any robot template: the same parameters."""
+    type(self)._construct(self, other.params(), converter=converter)
+
+
 def _dct_next_state(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """One step of the down-range / cross-range / turn model, for any scalar type.
 
@@ -206,19 +222,14 @@ def DctRobot_(T):
         DISCRETE = True
 
         def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            if params is None:
-                params = RobotParams()
-            self._params = _validate_params(params, num_inputs=len(self.INPUT_NAMES))
-            self.DeclareVectorInputPort("u", len(self.INPUT_NAMES))
+            _init_robot(self, T, params, converter)
             state_index = self.DeclareDiscreteState(len(self.STATE_NAMES))
             self.DeclarePeriodicDiscreteUpdateEvent(
                 period_sec=self.time_step(), offset_sec=0.0, update=self._update
             )
             self.DeclareStateOutputPort("x", state_index)
 
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params(), converter=converter)
+        _construct_copy = _construct_copy
 
         def _update(self, context, discrete_state):
             x = context.get_discrete_state_vector().CopyToVector()
@@ -244,16 +255,11 @@ def BodyVelocityRobot_(T):
         DISCRETE = False
 
         def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            if params is None:
-                params = RobotParams()
-            self._params = _validate_params(params, num_inputs=len(self.INPUT_NAMES))
-            self.DeclareVectorInputPort("u", len(self.INPUT_NAMES))
+            _init_robot(self, T, params, converter)
             state_index = self.DeclareContinuousState(len(self.STATE_NAMES))
             self.DeclareStateOutputPort("x", state_index)
 
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params(), converter=converter)
+        _construct_copy = _construct_copy
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
@@ -280,16 +286,11 @@ def PointRobot_(T):
         DISCRETE = False
 
         def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            if params is None:
-                params = RobotParams()
-            self._params = _validate_params(params, num_inputs=len(self.INPUT_NAMES))
-            self.DeclareVectorInputPort("u", len(self.INPUT_NAMES))
+            _init_robot(self, T, params, converter)
             state_index = self.DeclareContinuousState(len(self.STATE_NAMES))
             self.DeclareStateOutputPort("x", state_index)
 
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params(), converter=converter)
+        _construct_copy = _construct_copy
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             u = self.get_input_port(0).Eval(context)
@@ -311,6 +312,15 @@ _TEMPLATES = {
 
 #: Model names accepted by :func:`make_robot`.
 MODEL_NAMES: tuple[str, ...] = tuple(_TEMPLATES)
+#: Number of control inputs of each model.
+MODEL_INPUTS: dict[str, int] = {name: len(t[float].INPUT_NAMES) for name, t in _TEMPLATES.items()}
+#: Default control bounds (lower, upper) per model, in the model's input units, used when a
+#: scene gives none.
+DEFAULT_LIMITS: dict[str, tuple[list[float], list[float]]] = {
+    "dct": ([-0.1, -0.05, -0.3], [0.1, 0.05, 0.3]),
+    "body_velocity": ([-1.0, -0.5, -1.5], [1.0, 0.5, 1.5]),
+    "point": ([-1.0, -1.0], [1.0, 1.0]),
+}
 
 
 def make_robot(model: str, params: RobotParams | None = None) -> Any:

@@ -5,7 +5,8 @@ the default scene.
 
     >>> from mdmp_drake import scenes
     >>> scenes.names()
-    ['doorway', 'ias', 'one_obstacle', 'rotate_bar', 'two_side_by_side']
+    ['doorway', 'ias', 'ias_dct_few', 'ias_dct_less', 'ias_lshape_heavy', 'ias_lshape_short',
+     'one_obstacle', 'rotate_bar', 'rotation_discs', 'rotation_exact', 'sofa', 'two_side_by_side']
     >>> scene = scenes.load("ias")
 """
 

@@ -4,8 +4,8 @@ The paper represents every obstacle by "minimum volume spheres" that tightly enc
 measures the robot-obstacle overlap on those spheres. ``cover_with_discs`` builds such a cover for
 a ``Box`` or convex ``Polygon``: the shape is cut along a grid of cells aligned with its minimum-
 area bounding rectangle, and each non-empty piece (a convex polygon) gets its minimum enclosing
-circle. Every piece lies in its disc, so the union of the discs CONTAINS the shape; the price is
-the discs' excess, measured by
+circle (shapely clips, measures and encloses). Every piece lies in its disc, so the union of the
+discs CONTAINS the shape; the price is the discs' excess, measured by
 
     error = max over points p of the union of the distance from p to the shape   (meters),
 
@@ -23,7 +23,9 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+import shapely
 
+from mdmp_drake.geometry import polygon_distance, rotation_2d
 from mdmp_drake.scene import Box, Disc, Polygon, Scene, SceneError, Shape, validate_scene
 
 #: Default largest excess of a cover over its shape, in meters (see the module docstring).
@@ -38,13 +40,8 @@ ERROR_SAMPLES = 720
 
 
 # ------------------------------------------------------------------------------------------------
-# Planar geometry helpers
+# Planar geometry helpers (shapely)
 # ------------------------------------------------------------------------------------------------
-
-
-def _rot(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
 
 
 def shape_polygon(shape: Box | Polygon) -> np.ndarray:
@@ -58,86 +55,22 @@ def shape_polygon(shape: Box | Polygon) -> np.ndarray:
     else:
         raise TypeError(f"expected a Box or Polygon, got {type(shape).__name__}")
     x, y, th = (float(t) for t in shape.offset)
-    return v @ _rot(th).T + [x, y]
-
-
-def _clip(poly: np.ndarray, normal: np.ndarray, limit: float) -> np.ndarray:
-    """The part of a convex polygon where normal . p <= limit (Sutherland-Hodgman, one plane)."""
-    if len(poly) == 0:
-        return poly
-    out = []
-    n = len(poly)
-    for k in range(n):
-        p, q = poly[k], poly[(k + 1) % n]
-        fp, fq = float(normal @ p) - limit, float(normal @ q) - limit
-        if fp <= 0:
-            out.append(p)
-        if (fp < 0 < fq) or (fq < 0 < fp):
-            t = fp / (fp - fq)
-            out.append(p + t * (q - p))
-    return np.array(out).reshape(-1, 2)
-
-
-def _area(poly: np.ndarray) -> float:
-    if len(poly) < 3:
-        return 0.0
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
-
-
-def _circle_two(a, b):
-    c = (a + b) / 2.0
-    return c, float(np.linalg.norm(a - c))
-
-
-def _circle_three(a, b, c):
-    """Circumcircle of a triangle, or None when the points are collinear."""
-    ax, ay = a
-    bx, by = b
-    cx, cy = c
-    d = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
-    if abs(d) < 1e-18:
-        return None
-    ux = ((ax * ax + ay * ay) * (by - cy) + (bx * bx + by * by) * (cy - ay)
-          + (cx * cx + cy * cy) * (ay - by)) / d
-    uy = ((ax * ax + ay * ay) * (cx - bx) + (bx * bx + by * by) * (ax - cx)
-          + (cx * cx + cy * cy) * (bx - ax)) / d
-    centre = np.array([ux, uy])
-    return centre, float(max(np.linalg.norm(a - centre), np.linalg.norm(b - centre),
-                             np.linalg.norm(c - centre)))
-
-
-def _inside(c, r, p) -> bool:
-    return float(np.linalg.norm(p - c)) <= r * (1.0 + 1e-12) + 1e-15
+    return v @ rotation_2d(th).T + [x, y]
 
 
 def minimum_enclosing_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """The smallest circle (centre (x, y), radius) holding every point (m): the incremental
-    algorithm of Welzl, exact for the few points of a polygon piece."""
+    """The smallest circle (centre (x, y), radius) holding every point (m), by shapely (GEOS's
+    minimum bounding circle)."""
     pts = np.asarray(points, float).reshape(-1, 2)
     if len(pts) == 0:
         raise ValueError("no points")
-    c, r = pts[0].copy(), 0.0
-    for i in range(1, len(pts)):
-        if _inside(c, r, pts[i]):
-            continue
-        c, r = pts[i].copy(), 0.0
-        for j in range(i):
-            if _inside(c, r, pts[j]):
-                continue
-            c, r = _circle_two(pts[i], pts[j])
-            for k in range(j):
-                if _inside(c, r, pts[k]):
-                    continue
-                three = _circle_three(pts[i], pts[j], pts[k])
-                if three is None:  # collinear: the two farthest apart span the circle
-                    trio = [pts[i], pts[j], pts[k]]
-                    pairs = [(p, q) for a, p in enumerate(trio) for q in trio[a + 1:]]
-                    p, q = max(pairs, key=lambda pq: float(np.linalg.norm(pq[0] - pq[1])))
-                    c, r = _circle_two(p, q)
-                else:
-                    c, r = three
-    return c, r
+    geom = shapely.MultiPoint(pts)
+    radius = float(shapely.minimum_bounding_radius(geom))
+    if radius == 0.0:
+        return pts[0].copy(), 0.0
+    # The circle comes as a regular polygon about its centre: its centroid is the centre.
+    centre = shapely.minimum_bounding_circle(geom).centroid
+    return np.array([centre.x, centre.y]), radius
 
 
 def _min_area_frame(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -167,27 +100,6 @@ def _min_area_frame(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return R, lo, hi
 
 
-def _distance_to_polygon(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Distance (m) from each point to a convex counter-clockwise polygon, 0 inside."""
-    px, py = pts[:, 0], pts[:, 1]
-    dist = np.full(len(pts), np.inf)
-    inside = np.ones(len(pts), bool)
-    n = len(poly)
-    for k in range(n):
-        (ax, ay), (bx, by) = poly[k], poly[(k + 1) % n]
-        ex, ey, wx, wy = bx - ax, by - ay, px - ax, py - ay
-        t = np.clip((wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-        dist = np.minimum(dist, np.hypot(wx - t * ex, wy - t * ey))
-        inside &= ex * wy - ey * wx >= 0
-    return np.where(inside, 0.0, dist)
-
-
-def _ccw(poly: np.ndarray) -> np.ndarray:
-    x, y = poly[:, 0], poly[:, 1]
-    area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-    return poly if area2 >= 0 else poly[::-1]
-
-
 # ------------------------------------------------------------------------------------------------
 # Covers
 # ------------------------------------------------------------------------------------------------
@@ -196,23 +108,22 @@ def _ccw(poly: np.ndarray) -> np.ndarray:
 def _grid_cover(poly: np.ndarray, R: np.ndarray, lo: np.ndarray, hi: np.ndarray, kx: int,
                 ky: int, *, skip_empty: bool = False) -> list[tuple[np.ndarray, float]] | None:
     """Discs (centre, radius) of a kx x ky grid over the bounding rectangle (R, lo, hi), one per
-    cell that holds part of the polygon. A cell that holds none is skipped when ``skip_empty``;
-    otherwise the grid is refused (None)."""
-    ex, ey = R[:, 0], R[:, 1]
+    cell that holds part of the polygon (clipped by shapely in the rectangle's frame). A cell
+    that holds none is skipped when ``skip_empty``; otherwise the grid is refused (None)."""
+    local = shapely.Polygon(poly @ R)
     xs = np.linspace(lo[0], hi[0], kx + 1)
     ys = np.linspace(lo[1], hi[1], ky + 1)
     scale = max(float(np.max(hi - lo)), 1e-300)
     discs = []
     for a in range(kx):
-        strip = _clip(_clip(poly, -ex, -xs[a]), ex, xs[a + 1])
         for b in range(ky):
-            piece = _clip(_clip(strip, -ey, -ys[b]), ey, ys[b + 1])
-            if len(piece) < 3 or _area(piece) <= 1e-12 * scale * scale:
+            piece = local.intersection(shapely.box(xs[a], ys[b], xs[a + 1], ys[b + 1]))
+            if piece.geom_type != "Polygon" or piece.area <= 1e-12 * scale * scale:
                 if skip_empty:
                     continue
                 return None
-            c, r = minimum_enclosing_circle(piece)
-            discs.append((c, r * (1.0 + RADIUS_PAD) + 1e-15))
+            c, r = minimum_enclosing_circle(np.asarray(piece.exterior.coords))
+            discs.append((R @ c, r * (1.0 + RADIUS_PAD) + 1e-15))
     return discs
 
 
@@ -232,12 +143,17 @@ def cover_error(shape: Box | Polygon, discs: Sequence[Disc]) -> float:
     phi = np.linspace(0.0, 2.0 * math.pi, ERROR_SAMPLES, endpoint=False)
     ring = np.column_stack([np.cos(phi), np.sin(phi)])
     dirs = np.vstack([ring, normals.reshape(n, 2)])
-    worst = 0.0
-    for d in discs:
-        c = np.asarray(d.offset[:2], float)
-        pts = c + d.radius * dirs
-        worst = max(worst, float(_distance_to_polygon(poly, pts).max()))
-    return worst
+    if not discs:
+        return 0.0
+    centres = np.array([d.offset[:2] for d in discs], float)
+    radii = np.array([d.radius for d in discs], float)
+    pts = (centres[:, None, :] + radii[:, None, None] * dirs[None]).reshape(-1, 2)
+    return float(polygon_distance(poly, pts).max())
+
+
+def _ccw(poly: np.ndarray) -> np.ndarray:
+    """The vertices in counter-clockwise order."""
+    return poly if shapely.LinearRing(poly).is_ccw else poly[::-1]
 
 
 def _as_discs(cells: list[tuple[np.ndarray, float]]) -> list[Disc]:
@@ -261,6 +177,22 @@ def _square_grids(size: np.ndarray, limit: int) -> list[tuple[int, int]]:
             if kx * ky <= limit:
                 out.add((kx, ky))
     return sorted(out, key=lambda g: (g[0] * g[1], g[1]))
+
+
+def _best_of_count(shape: Box | Polygon, poly: np.ndarray, frame, count: int) -> list[Disc]:
+    """The cover of ``count`` discs with the smallest error among the grids kx * ky = count."""
+    best, best_err = None, math.inf
+    for kx, ky in _grids(count):
+        cells = _grid_cover(poly, *frame, kx, ky)
+        if cells is None:
+            continue
+        discs = _as_discs(cells)
+        err = cover_error(shape, discs)
+        if err < best_err - 1e-12:
+            best, best_err = discs, err
+    if best is None:  # the strips (count x 1) hold part of any convex shape of positive area
+        raise ValueError(f"cannot cut the shape into {count} pieces of positive area")
+    return best
 
 
 def cover_with_discs(shape: Shape, *, count: int | None = None,
@@ -301,19 +233,7 @@ def cover_with_discs(shape: Shape, *, count: int | None = None,
     if count is not None:
         if isinstance(count, bool) or int(count) != count or not 1 <= count <= MAX_DISCS:
             raise ValueError(f"count must be an integer in [1, {MAX_DISCS}], got {count!r}")
-        count = int(count)
-        best, best_err = None, math.inf
-        for kx, ky in _grids(count):
-            cells = _grid_cover(poly, R, lo, hi, kx, ky)
-            if cells is None:
-                continue
-            discs = _as_discs(cells)
-            err = cover_error(shape, discs)
-            if err < best_err - 1e-12:
-                best, best_err = discs, err
-        if best is None:  # the strips (count x 1) hold part of any convex shape of positive area
-            raise ValueError(f"cannot cut the shape into {count} pieces of positive area")
-        return best
+        return _best_of_count(shape, poly, (R, lo, hi), int(count))
     if not (math.isfinite(max_error) and max_error > 0):
         raise ValueError(f"max_error must be a finite number > 0 (m), got {max_error!r}")
     smallest = math.inf

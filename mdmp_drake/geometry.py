@@ -25,3 +25,19 @@ def sagitta(radius: float, chord: float) -> float:
     if half >= radius:
         return half
     return radius - math.sqrt(max(radius * radius - half * half, 0.0))
+
+
+def polygon_distance(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Distance (m) from each point (n x 2) to a convex counter-clockwise polygon (m x 2), 0
+    inside (vectorised over the points: many points against one polygon)."""
+    px, py = pts[:, 0], pts[:, 1]
+    dist = np.full(len(pts), np.inf)
+    inside = np.ones(len(pts), bool)
+    n = len(poly)
+    for k in range(n):
+        (ax, ay), (bx, by) = poly[k], poly[(k + 1) % n]
+        ex, ey, wx, wy = bx - ax, by - ay, px - ax, py - ay
+        t = np.clip((wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        dist = np.minimum(dist, np.hypot(wx - t * ex, wy - t * ey))
+        inside &= ex * wy - ey * wx >= 0
+    return np.where(inside, 0.0, dist)

@@ -8,7 +8,6 @@ import pytest
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
 from mdmp_drake.overlap import OverlapPenalty
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.world import World
 
 #: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error
@@ -25,24 +24,6 @@ FD_ATOL = 2e-4
 OVERLAP_ATOL = 5e-4
 
 
-def _scene(robot: str, obstacles: str, *, start="[-1.5, 0, 0]", goal="[1.5, 0, 0]",
-           model="dct", limits="", workspace="[-2, 2, -1, 1]", extra="") -> object:
-    text = f"""
-name: t
-robot:
-  model: {model}
-  geometry: {robot}
-  {limits}
-start: {start}
-goal: {goal}
-workspace: {workspace}
-obstacles:
-{obstacles}
-{extra}
-"""
-    return load_scene_string(text, check_geometry=False)
-
-
 ROBOTS = {
     "disc": "[!Disc {radius: 0.2}]",
     "two_shapes": "[!Disc {radius: 0.15}, !Box {size: [0.6, 0.15], offset: [0.25, 0.1, 0.4]}]",
@@ -57,8 +38,8 @@ OBSTACLES = {
 
 @pytest.mark.parametrize("robot", sorted(ROBOTS))
 @pytest.mark.parametrize("obstacle", sorted(OBSTACLES))
-def test_overlap_gradient_matches_finite_differences(robot, obstacle):
-    scene = _scene(ROBOTS[robot], OBSTACLES[obstacle])
+def test_overlap_gradient_matches_finite_differences(robot, obstacle, make_scene):
+    scene = make_scene(ROBOTS[robot], OBSTACLES[obstacle])
     world = World(scene, robot_copies=3, obstacle_pairs=False, robot_fixed_pairs=False)
     penalty = OverlapPenalty(scene, world)
     poses = np.array([[0.0, 0.0, 0.1], [0.15, -0.1, -0.5], [-0.1, 0.2, 1.2]])
@@ -76,17 +57,17 @@ def test_overlap_gradient_matches_finite_differences(robot, obstacle):
                                err_msg=f"robot={robot} obstacle={obstacle}")
 
 
-def test_overlap_value_is_the_papers_md_squared():
+def test_overlap_value_is_the_papers_md_squared(make_scene):
     # Disc robot r = 0.2 at the origin, disc obstacle R = 0.3 at 0.4: md = 0.4 - 0.5 = -0.1.
-    scene = _scene(ROBOTS["disc"],
+    scene = make_scene(ROBOTS["disc"],
                    "  - {name: o, pose: [0.4, 0, 0], geometry: [!Disc {radius: 0.3}], M: 7.0}")
     world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False)
     value, _ = OverlapPenalty(scene, world).value_and_gradient(np.zeros((1, 3)))
     np.testing.assert_allclose(value, 7.0 * 0.1**2, rtol=1e-9)
 
 
-def test_free_space_reaches_goal_with_no_overlap():
-    scene = _scene(ROBOTS["disc"],
+def test_free_space_reaches_goal_with_no_overlap(make_scene):
+    scene = make_scene(ROBOTS["disc"],
                    "  - {name: far, pose: [0, 0.8, 0], geometry: [!Disc {radius: 0.1}]}")
     p = mut.plan(scene)
     assert p.reached_goal, p.message
@@ -97,10 +78,10 @@ def test_free_space_reaches_goal_with_no_overlap():
 
 
 @pytest.mark.parametrize("e", [0.0, 0.15, -0.3])
-def test_straight_pass_overlap_is_r_plus_R_minus_offset(e):
+def test_straight_pass_overlap_is_r_plus_R_minus_offset(e, make_scene):
     # Control limits force the dct robot straight ahead (C = T = 0, D >= 0), through a disc.
     r, R = 0.2, 0.3
-    scene = _scene(
+    scene = make_scene(
         f"[!Disc {{radius: {r}}}]",
         f"  - {{name: o, pose: [0, {e}, 0], geometry: [!Disc {{radius: {R}}}]}}",
         limits="limits: {lower: [0, 0, 0], upper: [0.1, 0, 0]}")
@@ -113,8 +94,8 @@ def test_straight_pass_overlap_is_r_plus_R_minus_offset(e):
         np.testing.assert_allclose(p.overlaps["o"].direction, [0, np.sign(e)], atol=1e-3)
 
 
-def test_body_velocity_l_shaped_robot_reaches_goal():
-    scene = _scene(
+def test_body_velocity_l_shaped_robot_reaches_goal(make_scene):
+    scene = make_scene(
         "[!Box {size: [0.6, 0.15]}, !Box {size: [0.15, 0.4], offset: [-0.225, 0.125, 0]}]",
         "  - {name: o, pose: [0, 0.0, 0], geometry: [!Disc {radius: 0.25}]}",
         model="body_velocity", workspace="[-2.2, 2.2, -1.2, 1.2]")
@@ -123,8 +104,8 @@ def test_body_velocity_l_shaped_robot_reaches_goal():
     assert p.controls.shape == (len(p.trajectory) - 1, 3)
 
 
-def test_step_cap_is_an_explicit_failure():
-    scene = _scene(ROBOTS["disc"], "  []",
+def test_step_cap_is_an_explicit_failure(make_scene):
+    scene = make_scene(ROBOTS["disc"], "  []",
                    extra="planner: {max_steps: 5}")
     p = mut.plan(scene)
     assert not p.reached_goal
@@ -133,9 +114,9 @@ def test_step_cap_is_an_explicit_failure():
     assert len(p.trajectory) == 6
 
 
-def test_unreachable_goal_stalls_with_a_cause():
+def test_unreachable_goal_stalls_with_a_cause(make_scene):
     # A fixed wall closes the corridor: no displacement can free it.
-    scene = _scene(
+    scene = make_scene(
         ROBOTS["disc"],
         "  - {name: wall, mode: fixed, pose: [0, 0, 0], geometry: [!Box {size: [0.2, 2.0]}]}\n"
         "  - {name: o, pose: [-0.6, 0.5, 0], geometry: [!Disc {radius: 0.1}]}",
@@ -161,8 +142,8 @@ def test_higher_overlap_weight_gives_smaller_sum_y():
     assert length[0] < length[1], length
 
 
-def test_program_is_reusable_and_exposes_the_mathematical_program():
-    scene = _scene(ROBOTS["disc"],
+def test_program_is_reusable_and_exposes_the_mathematical_program(make_scene):
+    scene = make_scene(ROBOTS["disc"],
                    "  - {name: o, pose: [0, 0, 0], geometry: [!Disc {radius: 0.3}]}")
     rhp = mut.RecedingHorizonProgram(scene)
     assert rhp.X.shape == (scene.planner.horizon + 1, 3)
@@ -177,10 +158,10 @@ def test_program_is_reusable_and_exposes_the_mathematical_program():
     assert np.all(res.GetSolution(rhp.X)[1:, 1] >= 0.05 - mut.FEASIBILITY_TOL)
 
 
-def test_rotate_obstacle_penalty_gradient_on_a_face_contact():
+def test_rotate_obstacle_penalty_gradient_on_a_face_contact(make_scene):
     # A disc robot pressing on the long face of a bar that can only rotate: the witness point on
     # the bar slides along the face with the robot, which is where the lever's gradient is exact.
-    scene = _scene(ROBOTS["disc"],
+    scene = make_scene(ROBOTS["disc"],
                    "  - {name: bar, mode: rotate, pose: [0.0, 0.0, 0.0], "
                    "geometry: [!Box {size: [1.0, 0.1]}]}")
     world = World(scene, robot_copies=2, obstacle_pairs=False, robot_fixed_pairs=False)

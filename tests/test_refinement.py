@@ -34,25 +34,24 @@ def _straight(scene):
     return dc.replace(scene, robot=robot)
 
 
-def _disc_scene(e: float, r: float = 0.2, R: float = 0.3):
-    return load_scene_string(f"""
-name: pass_one_disc
-robot:
-  model: dct
-  geometry: [!Disc {{radius: {r}}}]
-  limits: {{lower: [0, 0, 0], upper: [0.1, 0, 0]}}
-start: [-1.5, 0, 0]
-goal: [1.5, 0, 0]
-workspace: [-2, 2, -1.5, 1.5]
-obstacles:
-  - {{name: o, pose: [0, {e}, 0], geometry: [!Disc {{radius: {R}}}]}}
-""")
+@pytest.fixture
+def disc_scene(make_scene):
+    """The dct robot (radius r) forced straight along y = 0 past a disc (radius R) at y = e."""
+
+    def build(e: float, r: float = 0.2, R: float = 0.3):
+        return make_scene(f"[!Disc {{radius: {r}}}]",
+                          f"  - {{name: o, pose: [0, {e}, 0], geometry: [!Disc {{radius: {R}}}]}}",
+                          name="pass_one_disc",
+                          limits="limits: {lower: [0, 0, 0], upper: [0.1, 0, 0]}",
+                          workspace="[-2, 2, -1.5, 1.5]", check_geometry=True)
+
+    return build
 
 
 @pytest.mark.parametrize("e", [0.1, -0.25])
-def test_straight_past_one_disc_moves_it_r_plus_R_minus_offset(e):
+def test_straight_past_one_disc_moves_it_r_plus_R_minus_offset(e, disc_scene):
     r, R = 0.2, 0.3
-    result = solve(_disc_scene(e, r, R))
+    result = solve(disc_scene(e, r, R))
     assert result.status == "feasible", result.message
     expected = r + R - abs(e)
     np.testing.assert_allclose(result.sum_d, expected, atol=POLISH_ATOL)
@@ -161,12 +160,12 @@ refinement: {max_increments: 30}
     assert "jam" in result.message
 
 
-def test_result_round_trips_through_json(tmp_path):
-    result = solve(_disc_scene(0.1))
+def test_result_round_trips_through_json(tmp_path, disc_scene):
+    result = solve(disc_scene(0.1))
     path = result.save(tmp_path / "result.json")
     again = Result.load(path)
     assert again.to_dict() == result.to_dict()
-    check = verify(_disc_scene(0.1), again.trajectory, again.displacements())
+    check = verify(disc_scene(0.1), again.trajectory, again.displacements())
     assert check.feasible
 
 

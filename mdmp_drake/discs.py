@@ -279,7 +279,7 @@ def scene_with_disc_covers(scene: Scene, *, names: Iterable[str] | None = None,
     """
     out = copy.deepcopy(scene)
     if names is None:
-        chosen = {o.name for o in out.obstacles if o.mode != "fixed"}
+        chosen = {o.name for o in out.movable()}
     else:
         chosen = set(names)
         known = {o.name for o in out.obstacles}

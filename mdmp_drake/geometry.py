@@ -41,3 +41,9 @@ def polygon_distance(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
         dist = np.minimum(dist, np.hypot(wx - t * ex, wy - t * ey))
         inside &= ex * wy - ey * wx >= 0
     return np.where(inside, 0.0, dist)
+
+
+def zero_displacement(mode: str) -> list[float]:
+    """The displacement of an obstacle left in place: [0, 0] (m) to translate, [0] (rad) to
+    rotate, [] for a fixed one."""
+    return {"translate": [0.0, 0.0], "rotate": [0.0]}.get(mode, [])

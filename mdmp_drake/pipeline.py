@@ -15,6 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake.geometry import zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
     PlanningOptions,
@@ -168,13 +169,8 @@ def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -
         return current
     candidate = Plan(current.trajectory, current.controls,
                      {n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
-    incumbent = run.result.sum_d_sampling
-    record.kept, record.sum_d, why = _better(run, candidate, incumbent)
-    if not record.kept:
-        run.messages.append(f"polish kept the sampling result ({why})")
-        return current
-    run.messages.append(f"polish: sum d {incumbent:.4f} -> {record.sum_d:.4f}")
-    return candidate
+    return _adopt(run, record, current, candidate, run.result.sum_d_sampling,
+                  label="polish", refused="polish kept the sampling result")
 
 
 def polish_jointly(run: _Run, current: Plan) -> Plan:
@@ -189,13 +185,8 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     if not jr.success:
         run.messages.append(f"joint polish: {jr.message}")
         return current
-    candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
-    record.kept, record.sum_d, why = _better(run, candidate, result.sum_d_polish)
-    if not record.kept:
-        run.messages.append(f"joint polish not kept ({why})")
-        return current
-    run.messages.append(f"joint polish: sum d {result.sum_d_polish:.4f} -> {record.sum_d:.4f}")
-    return candidate
+    return _adopt(run, record, current, Plan(jr.trajectory, jr.controls, jr.displacements),
+                  result.sum_d_polish, label="joint polish", refused="joint polish not kept")
 
 
 def snap(run: _Run, current: Plan) -> Plan:
@@ -213,6 +204,18 @@ def snap(run: _Run, current: Plan) -> Plan:
         return current
     run.messages.append(f"{len(tiny)} displacement(s) under {SNAP_TOL * 1e3:g} mm dropped")
     return snapped
+
+
+def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incumbent: float,
+           *, label: str, refused: str) -> Plan:
+    """The candidate when ``_better`` keeps it, else the current plan; notes which in the
+    record and the messages."""
+    record.kept, record.sum_d, why = _better(run, candidate, incumbent)
+    if not record.kept:
+        run.messages.append(f"{refused} ({why})")
+        return current
+    run.messages.append(f"{label}: sum d {incumbent:.4f} -> {record.sum_d:.4f}")
+    return candidate
 
 
 def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:
@@ -247,9 +250,7 @@ def _fill_planning(result: Result, scene: Scene, p: PlanningResult) -> None:
             name=ob.name, mode=ob.mode, y=ov.y if ov else 0.0,
             direction=list(ov.direction) if ov else [],
             profile=[[s, md] for s, md in ov.profile] if ov else [],
-            pose=list(map(float, ob.pose)),
-            displacement=[] if ob.mode == "fixed" else
-            ([0.0, 0.0] if ob.mode == "translate" else [0.0])))
+            pose=list(map(float, ob.pose)), displacement=zero_displacement(ob.mode)))
 
 
 def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *,
@@ -261,8 +262,7 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     for ob, ob_res in zip(scene.obstacles, result.obstacles, strict=True):
         if ob.mode == "fixed":
             continue
-        d = np.asarray(final.displacements.get(
-            ob.name, np.zeros(2 if ob.mode == "translate" else 1)), float)
+        d = np.asarray(final.displacements.get(ob.name, zero_displacement(ob.mode)), float)
         ob_res.displacement = [float(v) for v in d]
         ob_res.d = magnitude(d)
         ob_res.d_sampling = magnitude(sampled[ob.name]) if ob.name in sampled else 0.0

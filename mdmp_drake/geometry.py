@@ -18,12 +18,9 @@ def rotation_2d(theta: float) -> np.ndarray:
 
 def sagitta(radius: float, chord: float) -> float:
     """Largest distance between a chord of length ``chord`` of a disc of ``radius`` and the
-    disc's boundary arc: r - sqrt(r^2 - (c/2)^2); when the chord is longer than the diameter,
-    c / 2 (the discs at the chord's ends do not overlap, and the midpoint is that far from
-    both). Meters."""
+    disc's boundary arc, r - sqrt(r^2 - (c/2)^2), in meters; ``radius`` for a chord as long as
+    the diameter or longer."""
     half = chord / 2
-    if half >= radius:
-        return half
     return radius - math.sqrt(max(radius * radius - half * half, 0.0))
 
 

@@ -25,9 +25,11 @@ balances the overlap penalty of the clutter ahead; a linear pull keeps pushing t
 The program is built once; each step only updates the initial-state bounds and the guess (the
 previous solution shifted by one sample). The first control is applied through the system's own
 step, and the loop repeats until the robot is within tolerance of the goal or the step cap is hit
-(an explicit failure). When a solve fails, the planner retries from a cold start, then with the
-other solver, then falls back to the previous plan's next control; when the robot stops making
-progress it halves the overlap weights (a continuation) so that it can push through.
+(an explicit failure). Each step walks the attempt ladder (``attempt_ladder``: warm, cold and
+staying starts with the primary solver, then a staying start with the other one); when every
+attempt fails the previous plan's next control is applied; when the robot stops making progress
+the overlap weights are halved (a continuation) so that it can push through. The executed path's
+overlaps come from ``mdmp_drake.path``.
 """
 
 import dataclasses as dc
@@ -158,9 +160,14 @@ NON_DISC_GAP_CAP = 5e-3
 
 
 def fixed_clearance(scene: Scene, reach: float) -> float:
-    """Clearance from fixed geometry at the planner's samples (knots and step midpoints, at most
-    reach / 2 apart): for a robot that is one centred disc, the sagitta of that chord (see
-    ``mdmp_drake.geometry.sagitta``); otherwise the gap is capped at NON_DISC_GAP_CAP."""
+    """Clearance from fixed geometry at the planner's samples (knots and step midpoints, c =
+    reach / 2 apart): for a robot that is one centred disc of radius r, the sagitta of that
+    chord (``mdmp_drake.geometry.sagitta``), or c / 2 when the chord is longer than the
+    diameter (c / 2 >= r: the samples' discs do not overlap); otherwise the gap is capped at
+    NON_DISC_GAP_CAP."""
+    r = centred_disc_radius(scene.robot.geometry)
+    if r is not None and reach / 4 >= r:
+        return FIXED_MARGIN + reach / 4
     return FIXED_MARGIN + sample_gap(scene.robot.geometry, reach / 2, other=NON_DISC_GAP_CAP)
 
 

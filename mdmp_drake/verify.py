@@ -55,6 +55,7 @@ import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
+from mdmp_drake.geometry import rotation_2d, zero_displacement
 from mdmp_drake.scene import Box, Disc, Scene, Shape
 from mdmp_drake.world import (
     FIXED,
@@ -64,9 +65,7 @@ from mdmp_drake.world import (
     World,
     displaced_pose,
     geometry_extent,
-    rotation2,
     shape_vertices,
-    zero_displacement,
 )
 
 #: Path resolution in meters: no point of the robot moves more than this between two checks.
@@ -203,7 +202,7 @@ class _Piece:
 
     def placed(self, pose) -> "_Piece":
         """This piece (given in a body frame) with the body at pose (x, y, theta)."""
-        rot = rotation2(pose[2])
+        rot = rotation_2d(pose[2])
         p = np.asarray(pose[:2], float)
         centre = rot @ self.centre + p
         if self.disc:
@@ -218,7 +217,7 @@ def _local_piece(shape: Shape, key: tuple[str, int]) -> _Piece:
     x, y, th = shape.offset
     if isinstance(shape, Disc):
         return _Piece(key, _SPHERE, np.array([x, y], float), float(shape.radius))
-    v = shape_vertices(shape) @ rotation2(th).T + [x, y]
+    v = shape_vertices(shape) @ rotation_2d(th).T + [x, y]
     edges = np.roll(v, -1, axis=0) - v
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -786,9 +785,9 @@ class Verifier:
 
     def _note_workspace(self, worst: dict, origins: dict, i: int, pieces, d
                         ) -> tuple[dict, dict]:
-        ob = self.scene.obstacles[i]
-        clearance, origin = _outside_workspace(self.scene, i, pieces,
-                                               zero_displacement(ob) if d is None else d)
+        if d is None:
+            d = np.asarray(zero_displacement(self.scene.obstacles[i].mode))
+        clearance, origin = _outside_workspace(self.scene, i, pieces, d)
         if clearance < -PENETRATION_TOL:
             worst[(WORKSPACE, i)] = clearance
             origins[i] = origin

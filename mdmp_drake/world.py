@@ -56,6 +56,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from mdmp_drake.geometry import rotation_2d
 from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError, Shape
 
 #: Prism height as a multiple of the shape's in-plane diameter (see the module docstring).
@@ -100,11 +101,6 @@ def planar_transform(pose: Sequence[float]) -> RigidTransform:
                           [float(pose[0]), float(pose[1]), 0.0])
 
 
-def rotation2(theta: float) -> np.ndarray:
-    """The 2 x 2 rotation matrix of a turn by ``theta`` (rad) in the plane."""
-    return RotationMatrix.MakeZRotation(float(theta)).matrix()[:2, :2]
-
-
 def shape_vertices(shape: Shape) -> np.ndarray:
     """In-plane vertices (n x 2) of a Box or Polygon in the shape frame (before the offset)."""
     if isinstance(shape, Box):
@@ -129,7 +125,7 @@ def shape_extent(shape: Shape) -> float:
     x, y, th = shape.offset
     if isinstance(shape, Disc):
         return math.hypot(x, y) + shape.radius
-    v = shape_vertices(shape) @ rotation2(th).T + [x, y]
+    v = shape_vertices(shape) @ rotation_2d(th).T + [x, y]
     return float(np.sqrt((v**2).sum(1)).max())
 
 
@@ -568,7 +564,7 @@ def _local_outline(shape: Shape) -> tuple[np.ndarray, float]:
     x, y, th = shape.offset
     if isinstance(shape, Disc):
         return np.array([[x, y]], float), float(shape.radius)
-    return shape_vertices(shape) @ rotation2(th).T + [x, y], 0.0
+    return shape_vertices(shape) @ rotation_2d(th).T + [x, y], 0.0
 
 
 def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
@@ -597,7 +593,7 @@ def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
         for t in range(parts):
             x0, x1 = a + (b - a) * (t / parts), a + (b - a) * ((t + 1) / parts)
             turn = abs(x1[2] - x0[2])
-            ends_w = [pts @ rotation2(x[2]).T + x[:2] for x in (x0, x1) for pts, _ in outlines]
+            ends_w = [pts @ rotation_2d(x[2]).T + x[:2] for x in (x0, x1) for pts, _ in outlines]
             for j, (pts, r) in enumerate(outlines):
                 w0, w1 = ends_w[j], ends_w[len(outlines) + j]
                 delta = float(np.hypot(*pts.T).max()) * turn**2 / 8.0
@@ -609,12 +605,6 @@ def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
                     both = (both[:, None, :] + delta * ring[None, :, :]).reshape(-1, 2)
                 out.append(SweptPiece(k, j, points=both))
     return out
-
-
-def zero_displacement(ob: Obstacle) -> np.ndarray:
-    """The displacement that leaves an obstacle in place: (0, 0) for translate, (0,) for rotate,
-    () for fixed."""
-    return np.zeros({"translate": 2, "rotate": 1}.get(ob.mode, 0))
 
 
 def displaced_pose(ob: Obstacle, d) -> np.ndarray:
@@ -690,9 +680,7 @@ __all__ = [
     "drake_shape",
     "geometry_extent",
     "planar_transform",
-    "rotation2",
     "shape_diameter",
     "shape_vertices",
     "swept_hulls",
-    "zero_displacement",
 ]

@@ -1,5 +1,6 @@
 """Tests for the independent feasibility check of Definition 1 in ``mdmp_drake.verify``."""
 
+import importlib
 import itertools
 import json
 import math
@@ -7,8 +8,11 @@ import math
 import numpy as np
 import pytest
 
-import mdmp_drake.verify as mut
+from mdmp_drake.generate import weave_case
 from mdmp_drake.scene import load_scene_string
+
+# The module, not the package's ``mdmp_drake.verify`` function of the same name.
+mut = importlib.import_module("mdmp_drake.verify")
 
 # Closed-form distances (disc-disc, disc-box in Drake; polygons in the plane) are exact to a few
 # ulps of the ~1 m coordinates; depths compared against an analytic value at a sampled pose.
@@ -460,33 +464,17 @@ def test_exact_planar_distances():
         -(1 + math.sqrt(2)), abs=ATOL_EXACT)
 
 
-def weaving_scene_and_path():
-    """35 obstacles in 5 rows; a path weaving along y = 0 whose crests pass under the columns of
-    the row at y = 0.3."""
-    shapes = ["!Disc {radius: 0.15}", "!Box {size: [0.3, 0.2]}",
-              "!Polygon {vertices: [[-0.15, -0.1], [0.15, -0.1], [0.0, 0.15]]}"]
-    obstacles = []
-    for i in range(35):
-        x = -3.0 + 6.0 * (i % 7) / 6
-        y = [-1.6, -0.8, 0.3, 0.8, 1.6][i // 7]
-        obstacles.append(f"{{name: o{i}, mode: translate, pose: [{x}, {y}, 0], "
-                         f"geometry: [{shapes[i % 3]}]}}")
-    scene = make_scene(obstacles, start=(-3.2, 0.0, 0.0), goal=(3.2, 0.0, 0.0),
-                       workspace=(-3.5, 3.5, -2.5, 2.5))
-    x = np.linspace(-3.2, 3.2, 121)
-    return scene, np.c_[x, 0.1 * np.cos(2 * np.pi * (x + 3.0)), np.zeros_like(x)]
-
-
 def test_six_meter_path_through_35_obstacles():
-    # The row at y = 0.3 is pushed up to leave 1 to 2 mm of clearance.
-    scene, path = weaving_scene_and_path()
-    result = mut.verify(scene, path, {f"o{i}": [0.0, 0.151] for i in range(14, 21)})
+    # The verifier's speed on this case is measured by benchmarks/verify_speed.py.
+    scene, path, displacements = weave_case(0.151)
+    result = mut.verify(scene, path, displacements)
     assert result.feasible, mut.format_violations(result)
     # Dense checks only where something is within reach: near the crests, not along all 6.4 m.
     assert 0 < result.checks < 6.4 / mut.DEFAULT_RESOLUTION
     assert 0.0 < result.min_clearance < 0.002
     # Two millimetres less and the crest under o18 grazes it.
-    result = mut.verify(scene, path, {f"o{i}": [0.0, 0.149] for i in range(14, 21)})
+    scene, path, displacements = weave_case(0.149)
+    result = mut.verify(scene, path, displacements)
     assert [v.obstacles for v in result.violations] == [["o18"]]
 
 
@@ -574,10 +562,9 @@ def test_pruned_obstacles_stay_beyond_reach():
 
 
 def test_one_verifier_reuses_its_world():
-    scene, path = weaving_scene_and_path()
+    scene, path, good = weave_case(0.151)
+    bad = weave_case(0.149)[2]
     checker = mut.Verifier(scene)
-    good = {f"o{i}": [0.0, 0.151] for i in range(14, 21)}
-    bad = {f"o{i}": [0.0, 0.149] for i in range(14, 21)}
     for disp in (good, bad, good, {}):
         assert summary(checker.verify(path, disp)) == summary(mut.verify(scene, path, disp))
     assert checker.worlds_built == 1

@@ -7,6 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 import mdmp_drake.world as mut
+from mdmp_drake.geometry import rotation_2d
 from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Robot, Scene, SceneError, validate_scene
 
 # Sphere-sphere and sphere-box signed distances are closed form in FCL: the error is a few ulps of
@@ -548,12 +549,12 @@ def test_swept_hulls_hold_everything_the_robot_sweeps(turn):
             if isinstance(shape, Disc):  # points on the disc's circle
                 local = np.c_[np.cos(a), np.sin(a)] * shape.radius + shape.offset[:2]
             else:
-                local = (mut.shape_vertices(shape) @ mut.rotation2(shape.offset[2]).T
+                local = (mut.shape_vertices(shape) @ rotation_2d(shape.offset[2]).T
                          + shape.offset[:2])
             mine = [q for q in pieces if q.segment == k and q.shape == j]
             for s in np.linspace(0.0, 1.0, 101):
                 x = poses[k] + s * (poses[k + 1] - poses[k])
-                pts = local @ mut.rotation2(x[2]).T + x[:2]
+                pts = local @ rotation_2d(x[2]).T + x[:2]
                 inside = np.zeros(len(pts), bool)
                 for q in mine:
                     if q.points is None:

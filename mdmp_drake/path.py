@@ -20,8 +20,9 @@ from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_exte
 #: Spacing of the overlap samples along the executed path: no point of the robot moves more than
 #: this between two samples, in meters.
 OVERLAP_RESOLUTION = 0.01
-#: Default ghost spacing, in meters (see ``path_ghosts``).
-GHOST_SPACING = 0.004
+#: Default ghost spacing, in meters (see ``path_ghosts``): 0 joins the path's states by swept
+#: hulls instead of dense copies.
+GHOST_SPACING = 0.0
 
 
 @dc.dataclass
@@ -55,6 +56,9 @@ class Ghosts:
         poses: robot poses (n x 3) welded as ghost geometry.
         capsules: whether consecutive poses are joined by capsules (a single centred disc robot:
             the capsules are the exact swept area, and the poses are the path's states).
+        hulls: whether consecutive poses are joined by ``mdmp_drake.world.swept_hulls``
+            (``spacing`` 0, any robot: they hold the swept area, and the poses are the
+            path's states).
         margin: clearance an obstacle keeps from every ghost so that it is clear of the whole
             continuous path (m): any pose between two ghosts ``spacing`` apart is within
             ``spacing / 2`` of one of them, point by point; with capsules only ``clearance``.
@@ -63,6 +67,7 @@ class Ghosts:
     poses: np.ndarray
     capsules: bool
     margin: float
+    hulls: bool = False
 
 
 def path_samples(trajectory: np.ndarray, extent: float, resolution: float):
@@ -89,6 +94,8 @@ def path_ghosts(scene: Scene, trajectory: np.ndarray, *, spacing: float,
     T = np.asarray(trajectory, float)
     if centred_disc_radius(scene.robot.geometry) is not None:
         return Ghosts(poses=T, capsules=True, margin=clearance)
+    if spacing <= 0:  # swept hulls per segment and shape, which hold the whole swept area
+        return Ghosts(poses=T, capsules=False, margin=clearance, hulls=True)
     _, poses = path_samples(T, geometry_extent(scene.robot.geometry), spacing)
     return Ghosts(poses=poses, capsules=False, margin=spacing / 2 + clearance)
 

@@ -37,7 +37,7 @@ from mdmp_drake.result import (
     SolverRecord,
 )
 from mdmp_drake.scene import Scene
-from mdmp_drake.verify import verify
+from mdmp_drake.verify import Verifier
 from mdmp_drake.world import displaced_pose
 
 #: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
@@ -66,11 +66,17 @@ class Plan:
 
 @dc.dataclass
 class _Run:
-    """What one solve carries between its steps."""
+    """What one solve carries between its steps (one verifier for all its checks)."""
 
     scene: Scene
     result: Result
     messages: list[str] = dc.field(default_factory=list)
+    verifier: Verifier | None = None
+
+    def verify(self, trajectory, displacements):
+        if self.verifier is None:
+            self.verifier = Verifier(self.scene)
+        return self.verifier.verify(np.asarray(trajectory, float), displacements)
 
 
 def weighted_sum(scene: Scene, displacements: dict[str, np.ndarray]) -> float:
@@ -198,7 +204,7 @@ def snap(run: _Run, current: Plan) -> Plan:
     snapped = dc.replace(current, displacements={n: d for n, d in current.displacements.items()
                                                  if n not in tiny})
     t5 = time.perf_counter()
-    ok = verify(run.scene, snapped.trajectory, _as_lists(snapped.displacements)).feasible
+    ok = run.verify(snapped.trajectory, _as_lists(snapped.displacements)).feasible
     run.result.timings.verify_s += time.perf_counter() - t5
     if not ok:
         return current
@@ -223,7 +229,7 @@ def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, 
     and its sum d is lower. Returns (kept, its sum d, why not)."""
     total = weighted_sum(run.scene, candidate.displacements)
     t = time.perf_counter()
-    check = verify(run.scene, candidate.trajectory, _as_lists(candidate.displacements))
+    check = run.verify(candidate.trajectory, _as_lists(candidate.displacements))
     run.result.timings.verify_s += time.perf_counter() - t
     if not check.feasible:
         return False, total, "verifier rejected it"
@@ -272,7 +278,7 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     result.feasible = False
     if verify_now:
         t = time.perf_counter()
-        check = verify(scene, np.asarray(result.trajectory), result.displacements())
+        check = run.verify(result.trajectory, result.displacements())
         result.timings.verify_s += time.perf_counter() - t
         result.violations = [v.to_dict() for v in check.violations]
         result.feasible = bool(check.feasible)

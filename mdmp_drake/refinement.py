@@ -40,6 +40,7 @@ import time
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from mdmp_drake.active import ActiveSet
 from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
@@ -101,12 +102,16 @@ class PolishResult:
 
 
 class RefinementProgram:
-    """The separate Drake program of the refinement: obstacles on joints, path ghosts welded.
+    """The separate Drake program of the refinement: the active set's obstacles on joints
+    (``mdmp_drake.active``: those within reach of the path, grown by chains whenever a
+    displacement brings a new neighbour within reach), its fixed geometry, the walls, and the
+    path's ghosts welded. Obstacles outside the set are never loaded: none can become a conflict.
 
     Args:
         scene: the scene.
         trajectory: the executed path (N x 3).
-        ghost_spacing: largest motion of a robot point between two ghosts (m).
+        ghost_spacing: largest motion of a robot point between two ghosts (m); 0 (the default)
+            joins the path's states by swept hulls (capsules for a centred disc robot).
     """
 
     def __init__(self, scene: Scene, trajectory: np.ndarray, *,
@@ -114,14 +119,39 @@ class RefinementProgram:
         self.scene = scene
         ghosts = path_ghosts(scene, trajectory, spacing=ghost_spacing, clearance=OBSTACLE_MARGIN)
         self.exact_sweep = ghosts.capsules
+        self.ghosts = ghosts
         self.ghost_margin = ghosts.margin
         self.ghost_poses = ghosts.poses
-        self.world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
-                           ghost_capsules=ghosts.capsules)
-        self.movable = [i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"]
+        self.active = ActiveSet(scene, trajectory,
+                                clearance=max(ghosts.margin, OBSTACLE_MARGIN))
         self.index = {o.name: i for i, o in enumerate(scene.obstacles)}
-        self.d = {i: np.zeros(len(self.world.obstacle_q_indices(i))) for i in self.movable}
+        self.d: dict[int, np.ndarray] = {}
+        #: Drake programs built (the first, then one per growth of the active set).
+        self.builds = 0
+        #: While True (during a polish, whose constraints hold on to this world) the set does
+        #: not grow; the polish's result is checked by the verifier on the whole scene.
+        self.frozen = False
+        self._build()
+
+    def _build(self) -> None:
+        """(Re)build the program's world over the active set, at the current displacements."""
+        scene, ghosts = self.scene, self.ghosts
+        self.world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
+                           ghost_capsules=ghosts.capsules, ghost_hulls=ghosts.hulls,
+                           obstacles=self.active.members)
+        self.movable = [i for i in sorted(self.active.members)
+                        if scene.obstacles[i].mode != "fixed"]
+        for i in self.movable:
+            self.d.setdefault(i, np.zeros(len(self.world.obstacle_q_indices(i))))
+        self.world.set_displacements({i: self.d[i] for i in self.movable})
+        self.builds += 1
         self._index_partners()
+
+    def reach(self, i: int, distance: float) -> None:
+        """Grow the active set to everything obstacle ``i`` can reach displaced by up to
+        ``distance`` (its next candidates), rebuilding the program when it grows."""
+        if self.active.grow_around(i, distance):
+            self._build()
 
     def _index_partners(self) -> None:
         """Bounding circles of every geometry, so that checking one obstacle queries only the
@@ -174,7 +204,13 @@ class RefinementProgram:
         return self.ghost_margin if other_kind == GHOST else OBSTACLE_MARGIN
 
     def set(self, i: int, d) -> None:
+        """Displace obstacle ``i`` (a member of the active set); the set grows, and the program
+        is rebuilt, when the displacement brings it within reach of an obstacle outside."""
         self.d[i] = np.atleast_1d(np.asarray(d, float)).copy()
+        if not self.frozen and not self.active.covers(i, self.d[i]) and self.active.grow(
+                {j: self.d[j] for j in self.movable}):
+            self._build()
+            return
         self.world.set_displacement(i, self.d[i])
 
     def conflicts(self) -> dict[int, list[tuple[str, int, float]]]:
@@ -340,12 +376,14 @@ def _increment(program: RefinementProgram, st: _Sampling, i: int, *, delta: floa
     """Grow y_i by Delta and keep the first collision-free candidate (else the one with the
     least total shortfall). False when obstacle ``i`` is exhausted."""
     ob = program.scene.obstacles[i]
+    st.increments.setdefault(i, 0)
     if st.increments[i] >= max_increments or (ob.mode == "rotate"
                                               and st.y[i] + delta > math.pi):
         return False  # exhausted: +-y beyond half a turn repeats angles already tried
     st.y[i] += delta
     st.increments[i] += 1
     st.total += 1
+    program.reach(i, st.y[i])
     best, best_short = None, math.inf
     for cand in _candidates(ob, st.y[i], st.direction[i], samples, rng):
         program.set(i, cand)
@@ -388,6 +426,19 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
         return PolishResult(True, "nothing to polish", dict(displacements), "none",
                             time.perf_counter() - t0)
     program.set_all(start)
+    for i in free:  # the polish shrinks displacements: cover the way back to each origin
+        program.reach(i, magnitude(start.get(i, 0.0)) + POLISH_PAIR_DISTANCE)
+    program.frozen = True
+    try:
+        return _polish_free(program, displacements, start, free, major_iterations, t0)
+    finally:
+        program.frozen = False
+
+
+def _polish_free(program: RefinementProgram, displacements: Displacements,
+                 start: dict[int, np.ndarray], free: list[int], major_iterations: int,
+                 t0: float) -> PolishResult:
+    """The polish program over ``free`` on the (frozen) program world, and its rounds."""
     world = program.world
     q0 = world.q.copy()
     prog = MathematicalProgram()

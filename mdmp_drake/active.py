@@ -38,6 +38,9 @@ from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 #: a member re-grows the set only after its displacement brings it this much closer to an
 #: outside obstacle.
 ACTIVE_MARGIN = 0.25
+#: When the set would hold more than this fraction of the scene's obstacles it takes them all:
+#: one program over the whole scene costs less than rebuilding it as the set grows.
+FULL_FRACTION = 0.5
 #: Largest growth of the refinement's swept hulls beyond the robot's R-region, as a fraction of
 #: R: the rotation bound R turn^2 / 8 at ``HULL_MAX_TURN``, over the cosine of the rounding
 #: polygon's half-angle (``mdmp_drake.world.swept_hulls``); 3.4e-4.
@@ -67,14 +70,16 @@ class ActiveSet:
         trajectory: the executed path (N x 3), piecewise linear in (x, y, theta).
         clearance: the largest clearance (m) the program requires of any pair.
         margin: slack (m) of the reach of the path and of displaced members.
+        full_fraction: hold every obstacle once the set would hold more than this fraction.
 
     Attributes:
         members: indices into ``scene.obstacles`` (movable and fixed) of the obstacles held.
     """
 
     def __init__(self, scene: Scene, trajectory: np.ndarray, *, clearance: float,
-                 margin: float = ACTIVE_MARGIN):
+                 margin: float = ACTIVE_MARGIN, full_fraction: float = FULL_FRACTION):
         self.scene = scene
+        self.full_fraction = float(full_fraction)
         self.clearance = float(clearance)
         self.margin = float(margin)
         obs = scene.obstacles
@@ -89,6 +94,11 @@ class ActiveSet:
         self.inside = np.zeros(len(obs), bool)
         self.inside[near_path] = True
         self.inside[self._crowded()] = True
+        self._settle()
+
+    def _settle(self) -> None:
+        if self.inside.sum() > self.full_fraction * len(self.inside):
+            self.inside[:] = True
 
     @property
     def members(self) -> set[int]:
@@ -139,6 +149,10 @@ class ActiveSet:
             new = self._reach(self._centre(i, d), self.radii[i])
             self.inside[new] = True
             added |= set(new.tolist())
+        if added:
+            before = self.inside.copy()
+            self._settle()
+            added |= set(np.flatnonzero(self.inside & ~before).tolist())
         return added
 
     def grow_around(self, i: int, distance: float) -> set[int]:
@@ -147,7 +161,11 @@ class ActiveSet:
         shift = distance if self.translates[i] else 0.0
         new = self._reach(self.centres[i], self.radii[i] + shift)
         self.inside[new] = True
+        if len(new):
+            before = self.inside.copy()
+            self._settle()
+            return set(new.tolist()) | set(np.flatnonzero(self.inside & ~before).tolist())
         return set(new.tolist())
 
 
-__all__ = ["ACTIVE_MARGIN", "HULL_GROWTH", "ActiveSet"]
+__all__ = ["ACTIVE_MARGIN", "FULL_FRACTION", "HULL_GROWTH", "ActiveSet"]

@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.solvers import MathematicalProgram
 
+from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
@@ -57,6 +58,9 @@ PAIR_DISTANCE = 0.3
 INFLUENCE = 0.1
 #: SNOPT major optimality tolerance of the joint polish.
 OPTIMALITY_TOL = 1e-4
+#: Largest move (m) of a path state in x and y: the margin of the active set the program holds,
+#: so that no obstacle outside it can come within reach of the polished path.
+PATH_REACH = ACTIVE_MARGIN
 
 
 @dc.dataclass
@@ -109,11 +113,11 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
                            time.perf_counter() - t0)
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
-    jp = _new_program(scene, n_u, len(U0), free)
+    seed_d = {i: start_d[i] for i in free}
+    jp = _new_program(scene, n_u, len(U0), free, X0, seed_d)
     _add_path(jp, scene, system, X0)
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
-    seed_d = {i: start_d[i] for i in free}
     _add_robot_clearance(jp, margin, X0, U0, seed_d)
     count = _add_obstacle_pairs(jp, seed_d)
     solver, opts = snopt(major_iterations, OPTIMALITY_TOL)
@@ -137,16 +141,24 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
                        np.array(Xs), Us, out, status, time.perf_counter() - t0)
 
 
-def _new_program(scene: Scene, n_u: int, T: int, free: list[int]) -> _JointProgram:
-    """Variables over T steps, and the plants. Obstacles that stay put are welded in this
-    program's plants: the constraints' gradients then cover only the path and the free
-    obstacles."""
+def _new_program(scene: Scene, n_u: int, T: int, free: list[int], X0: np.ndarray,
+                 seed_d: dict[int, np.ndarray]) -> _JointProgram:
+    """Variables over T steps, and the plants. The plants hold only the active set of the seed
+    path (``mdmp_drake.active``, reach ``PAIR_DISTANCE`` + its margin ``PATH_REACH``), grown
+    around the free obstacles' way back to their origins; obstacles that stay put are welded:
+    the constraints' gradients then cover only the path and the free obstacles."""
     free_set = set(free)
+    active = ActiveSet(scene, X0, clearance=PAIR_DISTANCE, margin=PATH_REACH)
+    active.grow(seed_d)
+    for i, d in seed_d.items():
+        active.grow_around(i, magnitude(d))
     sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
-    robot_world = World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
-    obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True)
+    members = active.members | free_set
+    robot_world = World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
+                        obstacles=members)
+    obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=members)
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
     U = prog.NewContinuousVariables(T, n_u, "u")
@@ -169,6 +181,10 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
         near = X0[-1, 2] - wrap_angle(X0[-1, 2] - goal[2])
         g_lo[2], g_hi[2] = near - 0.9 * ang, near + 0.9 * ang
     prog.AddBoundingBoxConstraint(g_lo, g_hi, X[T])
+    if T > 1:  # the path stays within the active set's margin (see ``_new_program``)
+        prog.AddBoundingBoxConstraint((X0[1:T, :2] - PATH_REACH).reshape(-1),
+                                      (X0[1:T, :2] + PATH_REACH).reshape(-1),
+                                      X[1:T, :2].reshape(-1))
     add_dynamics(prog, system, X, U)
     lo_u, hi_u = system.control_lower(), system.control_upper()
     prog.AddBoundingBoxConstraint(np.tile(lo_u, T), np.tile(hi_u, T), U.reshape(-1))

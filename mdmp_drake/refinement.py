@@ -179,6 +179,11 @@ class RefinementProgram:
         self._obstacle_of = np.array([o.index if o.kind == OBSTACLE else -1 for o in owners])
         self._ids_of = {i: [g for g, o in zip(ids, owners, strict=True)
                             if o.kind == OBSTACLE and o.index == i] for i in self.movable}
+        self._rows_of = {i: np.flatnonzero(self._obstacle_of == i) for i in self.movable}
+        # Bounding-circle centres at the current displacements (kept up to date by ``set``).
+        self._live = self._centre.copy()
+        for i in self.movable:
+            self._live[self._rows_of[i]] = world.obstacle_pose(i)[:2]
 
     # --------------------------------------------------------------------------------------------
     def name_of(self, i: int) -> str:
@@ -212,6 +217,7 @@ class RefinementProgram:
             self._build()
             return
         self.world.set_displacement(i, self.d[i])
+        self._live[self._rows_of[i]] = self.world.obstacle_pose(i)[:2]
 
     def conflicts(self) -> dict[int, list[tuple[str, int, float]]]:
         """Obstacle index -> [(other kind, other index, shortfall)] for every pair closer than
@@ -237,10 +243,7 @@ class RefinementProgram:
         whose bounding circles come within reach (same result as ``conflicts()[i]``)."""
         scene, world = self.scene, self.world
         centre = world.obstacle_pose(i)[:2]
-        centres = self._centre.copy()
-        moving = self._is_obstacle
-        for j in set(self._obstacle_of[moving].tolist()):
-            centres[self._obstacle_of == j] = world.obstacle_pose(j)[:2]
+        centres = self._live
         reach = self._extent[i] + self._radius + self.ghost_margin
         near = np.nonzero(np.hypot(*(centres - centre).T) <= reach)[0]
         out = []

@@ -55,7 +55,7 @@ def test_outside_obstacles_never_become_conflicts(seed):
     rng = np.random.default_rng(seed)
     traj = np.c_[np.linspace(-3.5, 3.5, 30), 0.4 * np.sin(np.linspace(0, 6, 30)),
                  np.linspace(0, 1.5, 30)]
-    active = mut.ActiveSet(scene, traj, clearance=CLEARANCE, margin=0.05)
+    active = mut.ActiveSet(scene, traj, clearance=CLEARANCE, margin=0.05, full_fraction=1.0)
     assert 0 < len(active.members) < len(scene.obstacles)
     disp: dict[int, np.ndarray] = {}
     grew = 0
@@ -95,6 +95,16 @@ def test_disc_clutter_set_is_local():
     assert near and near <= members
 
 
+def test_a_set_holding_most_of_the_scene_takes_it_all():
+    scene = mixed_scene(20, 3)
+    traj = np.c_[np.linspace(-3.5, 3.5, 30), np.zeros(30), np.zeros(30)]
+    part = mut.ActiveSet(scene, traj, clearance=CLEARANCE, full_fraction=1.0)
+    assert len(part.members) < len(scene.obstacles)
+    frac = (len(part.members) - 1) / len(scene.obstacles)
+    assert mut.ActiveSet(scene, traj, clearance=CLEARANCE,
+                         full_fraction=frac).members == set(range(len(scene.obstacles)))
+
+
 def test_crowded_obstacles_join():
     text = """
 name: crowded
@@ -109,5 +119,6 @@ obstacles:
   - {name: edge, pose: [2.7, -2.0, 0], geometry: [!Disc {radius: 0.3}]}
 """
     scene = load_scene_string(text, check_geometry=False)
-    active = mut.ActiveSet(scene, np.array([scene.start, scene.goal]), clearance=CLEARANCE)
+    active = mut.ActiveSet(scene, np.array([scene.start, scene.goal]), clearance=CLEARANCE,
+                           full_fraction=1.0)
     assert active.members == {0, 1, 3}

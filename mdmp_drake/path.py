@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from mdmp_drake.active import ActiveSet
 from mdmp_drake.overlap import MIN_LEVER
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
@@ -106,7 +107,10 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
     by obstacle name (only the obstacles the path touches)."""
     if not scene.movable():
         return {}
-    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False)
+    # Only obstacles within reach of the path can overlap it; welded, as nothing moves them.
+    near = ActiveSet(scene, trajectory, clearance=0.0, margin=resolution).members
+    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False,
+                  obstacles=near, anchored=True)
     S, P = path_samples(trajectory, geometry_extent(scene.robot.geometry), resolution)
     best: dict[int, tuple] = {}
     profiles: dict[int, dict[float, float]] = {}

@@ -91,6 +91,9 @@ class ActiveSet:
         extent = geometry_extent(scene.robot.geometry) * (1.0 + HULL_GROWTH)
         near_path = (_chord_distances(self.centres, traj)
                      <= extent + self.radii + self.clearance + self.margin)
+        # Obstacle -> (centre, allowance): every outside circle was farther than clearance +
+        # margin from the disc of radius rho_i + allowance about that centre when it was set.
+        self._anchor: dict[int, tuple[np.ndarray, float]] = {}
         self.inside = np.zeros(len(obs), bool)
         self.inside[near_path] = True
         self.inside[self._crowded()] = True
@@ -130,10 +133,14 @@ class ActiveSet:
 
     def covers(self, i: int, d) -> bool:
         """Whether obstacle ``i`` at displacement ``d`` keeps every outside obstacle farther
-        than the clearance (no re-growth needed)."""
+        than the clearance (no re-growth needed). Within ``margin`` of where the set was last
+        grown around it this holds by construction; elsewhere it is checked."""
         centre = self._centre(i, d)
+        anchor = self._anchor.get(i)
+        if anchor is not None and np.hypot(*(centre - anchor[0])) <= anchor[1] + self.margin:
+            return True
         gap = np.hypot(*(self.centres - centre).T) - self.radii - self.radii[i]
-        return not np.any(~self.inside & (gap <= self.clearance))
+        return not bool((~self.inside & (gap <= self.clearance)).any())
 
     def _centre(self, i: int, d) -> np.ndarray:
         if not self.translates[i]:
@@ -146,6 +153,7 @@ class ActiveSet:
         obstacles added."""
         added: set[int] = set()
         for i, d in displacements.items():
+            self._anchor[i] = (self._centre(i, d), 0.0)
             new = self._reach(self._centre(i, d), self.radii[i])
             self.inside[new] = True
             added |= set(new.tolist())
@@ -159,6 +167,7 @@ class ActiveSet:
         """Add every obstacle within reach of obstacle ``i`` displaced by up to ``distance``
         (m; for a rotation any angle): the region its next candidates can take."""
         shift = distance if self.translates[i] else 0.0
+        self._anchor[i] = (self.centres[i], shift)
         new = self._reach(self.centres[i], self.radii[i] + shift)
         self.inside[new] = True
         if len(new):

@@ -114,7 +114,7 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
     seed_d = {i: start_d[i] for i in free}
-    jp = _new_program(scene, n_u, len(U0), free, X0, seed_d)
+    jp = _new_program(scene, n_u, len(U0), free, X0, seed_d, margin)
     _add_path(jp, scene, system, X0)
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
@@ -142,13 +142,15 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
 
 
 def _new_program(scene: Scene, n_u: int, T: int, free: list[int], X0: np.ndarray,
-                 seed_d: dict[int, np.ndarray]) -> _JointProgram:
+                 seed_d: dict[int, np.ndarray], clearance: float) -> _JointProgram:
     """Variables over T steps, and the plants. The plants hold only the active set of the seed
-    path (``mdmp_drake.active``, reach ``PAIR_DISTANCE`` + its margin ``PATH_REACH``), grown
-    around the free obstacles' way back to their origins; obstacles that stay put are welded:
-    the constraints' gradients then cover only the path and the free obstacles."""
+    path (``mdmp_drake.active``, with the robot's ``clearance`` and a margin of ``PATH_REACH``
+    plus the reach of the constraints, ``INFLUENCE`` and ``PAIR_DISTANCE``), grown around the
+    free obstacles' way back to their origins; obstacles that stay put are welded: the
+    constraints' gradients then cover only the path and the free obstacles."""
     free_set = set(free)
-    active = ActiveSet(scene, X0, clearance=PAIR_DISTANCE, margin=PATH_REACH)
+    active = ActiveSet(scene, X0, clearance=max(clearance, OBSTACLE_MARGIN),
+                       margin=PATH_REACH + max(INFLUENCE, PAIR_DISTANCE))
     active.grow(seed_d)
     for i, d in seed_d.items():
         active.grow_around(i, magnitude(d))

@@ -264,9 +264,8 @@ class RecedingHorizonProgram:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
         if self.scene.movable():
-            # Nothing moves the obstacles while the robot plans: welded, they have no joints.
             self.overlap_world = World(self.scene, robot_copies=self.L, obstacle_pairs=False,
-                                       robot_fixed_pairs=False, anchored=True)
+                                       robot_fixed_pairs=False)
             self.overlap = OverlapPenalty(self.scene, self.overlap_world)
             self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 

@@ -441,19 +441,26 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
 def _polish_free(program: RefinementProgram, displacements: Displacements,
                  start: dict[int, np.ndarray], free: list[int], major_iterations: int,
                  t0: float) -> PolishResult:
-    """The polish program over ``free`` on the (frozen) program world, and its rounds."""
-    world = program.world
+    """The polish program over ``free``: its own plant holds the active set with only the
+    free obstacles on joints (the others welded where they stand), so its decision variables
+    are the free obstacles' displacements alone; the program world checks the rounds."""
+    members = program.active.members
+    welded = {i for i in members if i not in set(free)}
+    placed = dc.replace(program.scene, obstacles=[
+        dc.replace(o, pose=list(displaced_pose(o, start[i])), mode="fixed")
+        if i in welded and i in start else o for i, o in enumerate(program.scene.obstacles)])
+    g = program.ghosts
+    world = World(placed, robot_copies=0, obstacle_pairs=True, ghosts=g.poses,
+                  ghost_capsules=g.capsules, ghost_hulls=g.hulls, obstacles=members,
+                  anchored=welded)
+    world.set_displacements({i: start.get(i, np.zeros_like(program.d[i])) for i in free})
     q0 = world.q.copy()
     prog = MathematicalProgram()
     q = prog.NewContinuousVariables(world.nq, "q")
-    free_idx = sorted(k for i in free for k in world.obstacle_q_indices(i))
-    fixed_idx = [k for k in range(world.nq) if k not in set(free_idx)]
-    if fixed_idx:
-        prog.AddBoundingBoxConstraint(q0[fixed_idx], q0[fixed_idx], q[fixed_idx])
     for i in free:
         add_displacement_cost(prog, program.scene, program.scene.obstacles[i],
                               q[world.obstacle_q_indices(i)])
-    r = _polish_rounds(program, prog, q, q0, set(free), start, major_iterations)
+    r = _polish_rounds(program, world, prog, q, q0, set(free), start, major_iterations)
     if r.error:
         return PolishResult(False, r.error, dict(displacements), r.status,
                             time.perf_counter() - t0)
@@ -488,12 +495,11 @@ class _Rounds:
     error: str = ""
 
 
-def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, q, q0: np.ndarray,
-                   free: set[int], start: dict[int, np.ndarray], major_iterations: int
-                   ) -> _Rounds:
-    """Up to POLISH_ROUNDS solves, each after adding the pairs now within reach; the clearance
-    is checked independently of the constraints after each."""
-    world = program.world
+def _polish_rounds(program: RefinementProgram, world: World, prog: MathematicalProgram, q,
+                   q0: np.ndarray, free: set[int], start: dict[int, np.ndarray],
+                   major_iterations: int) -> _Rounds:
+    """Up to POLISH_ROUNDS solves on ``world`` (the polish plant), each after adding the pairs
+    now within reach; the clearance is checked on the program world after each."""
     pairs: set[tuple] = set()
     solver, opts = snopt(major_iterations, 1e-5)
     guess = q0
@@ -501,7 +507,7 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, q, q0:
     for _ in range(POLISH_ROUNDS):
         world.set_q(guess)
         added = 0
-        for gid_a, gid_b, kind_b in _near_pairs(program, free, POLISH_PAIR_DISTANCE):
+        for gid_a, gid_b, kind_b in _near_pairs(world, free, POLISH_PAIR_DISTANCE):
             if (gid_a, gid_b) in pairs:
                 continue
             pairs.add((gid_a, gid_b))
@@ -527,10 +533,9 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, q, q0:
     return _Rounds(out, left, status, len(pairs))
 
 
-def _near_pairs(program: RefinementProgram, free: set[int], distance: float):
+def _near_pairs(world: World, free: set[int], distance: float):
     """(geometry of a free obstacle, other geometry, other kind) for every pair closer than
     ``distance`` at the world's current configuration (other obstacles' pairs once)."""
-    world = program.world
     owners = world.owners
     for r in world.query_object.ComputeSignedDistancePairwiseClosestPoints(distance):
         oa, ob = owners[r.id_A], owners[r.id_B]

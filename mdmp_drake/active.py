@@ -31,6 +31,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 
 import numpy as np
 
+from mdmp_drake.geometry import segment_distances
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 
@@ -53,11 +54,7 @@ def _chord_distances(centres: np.ndarray, traj: np.ndarray) -> np.ndarray:
     b = traj[1:, :2] if len(traj) > 1 else traj[:, :2]
     best = np.full(len(centres), np.inf)
     for s in range(0, len(a), 64):
-        sa, ab = a[s:s + 64], b[s:s + 64] - a[s:s + 64]
-        rel = centres[None, :, :] - sa[:, None, :]
-        den = np.maximum((ab * ab).sum(-1), 1e-300)[:, None]
-        t = np.clip((rel * ab[:, None, :]).sum(-1) / den, 0.0, 1.0)
-        dist = np.hypot(*(rel - t[..., None] * ab[:, None, :]).transpose(2, 0, 1))
+        dist = segment_distances(centres, a[s:s + 64], b[s:s + 64])
         best = np.minimum(best, dist.min(axis=0))
     return best
 

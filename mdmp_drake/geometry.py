@@ -44,3 +44,13 @@ def zero_displacement(mode: str) -> list[float]:
     """The displacement of an obstacle left in place: [0, 0] (m) to translate, [0] (rad) to
     rotate, [] for a fixed one."""
     return {"translate": [0.0, 0.0], "rotate": [0.0]}.get(mode, [])
+
+
+def segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) from each point (n x 2) to each segment a_k b_k (a, b: m x 2); m x n.
+    A segment with a_k = b_k is its point."""
+    ab = b - a
+    rel = points[None, :, :] - a[:, None, :]
+    den = np.maximum((ab * ab).sum(-1), 1e-300)[:, None]
+    t = np.clip((rel * ab[:, None, :]).sum(-1) / den, 0.0, 1.0)
+    return np.hypot(*(rel - t[..., None] * ab[:, None, :]).transpose(2, 0, 1))

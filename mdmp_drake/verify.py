@@ -55,7 +55,7 @@ import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
-from mdmp_drake.geometry import rotation_2d, zero_displacement
+from mdmp_drake.geometry import rotation_2d, segment_distances, zero_displacement
 from mdmp_drake.scene import Box, Disc, Scene, Shape
 from mdmp_drake.world import (
     FIXED,
@@ -814,12 +814,7 @@ class Verifier:
         near_piece = np.zeros(len(pieces), bool)
         near_seg = np.zeros(len(a), bool)
         for s in range(0, len(a), 64):
-            sa, ab = a[s:s + 64], b[s:s + 64] - a[s:s + 64]
-            rel = centres[None, :, :] - sa[:, None, :]
-            den = np.maximum((ab * ab).sum(-1), 1e-300)[:, None]
-            t = np.clip((rel * ab[:, None, :]).sum(-1) / den, 0.0, 1.0)
-            dist = np.hypot(*(rel - t[..., None] * ab[:, None, :]).transpose(2, 0, 1))
-            hit = dist <= thr[None, :]
+            hit = segment_distances(centres, a[s:s + 64], b[s:s + 64]) <= thr[None, :]
             near_piece |= hit.any(axis=0)
             near_seg[s:s + 64] = hit.any(axis=1)
         xmin, xmax, ymin, ymax = self.scene.workspace

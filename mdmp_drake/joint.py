@@ -58,8 +58,8 @@ PAIR_DISTANCE = 0.3
 INFLUENCE = 0.1
 #: SNOPT major optimality tolerance of the joint polish.
 OPTIMALITY_TOL = 1e-4
-#: Largest move (m) of a path state in x and y: the margin of the active set the program holds,
-#: so that no obstacle outside it can come within reach of the polished path.
+#: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
+#: path or displacements reach beyond it is solved once more on the grown set.
 PATH_REACH = ACTIVE_MARGIN
 
 
@@ -94,6 +94,8 @@ class _JointProgram:
     D: dict[int, np.ndarray]
     robot_world: World
     obstacle_world: World
+    #: indices of the obstacles the plants hold.
+    members: set[int] = dc.field(default_factory=set)
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
@@ -114,23 +116,42 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
     seed_d = {i: start_d[i] for i in free}
-    jp = _new_program(scene, n_u, len(U0), free, X0, seed_d, margin)
+    members = None
+    for _ in range(2):  # once more on a grown set if the result reached beyond the first
+        r, members = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, members)
+        if not r.success:
+            break
+        needed = _reach_of(scene, r, margin, index)
+        if needed <= members:
+            break
+        members |= needed
+    return dc.replace(r, wall_s=time.perf_counter() - t0)
+
+
+def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
+              seed_d: dict[int, np.ndarray], margin: float, major_iterations: int,
+              members: set[int] | None) -> tuple[JointResult, set[int]]:
+    """The joint program on ``members`` (default: the active set of the seed), solved; the
+    result (its trajectory the rollout of the optimised controls) and the members used."""
+    free = sorted(seed_d)
+    jp = _new_program(scene, len(U0[0]), len(U0), free, X0, seed_d, margin, members)
     _add_path(jp, scene, system, X0)
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
     _add_robot_clearance(jp, margin, X0, U0, seed_d)
     count = _add_obstacle_pairs(jp, seed_d)
     solver, opts = snopt(major_iterations, OPTIMALITY_TOL)
+    seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
         res = solver.Solve(jp.prog, jp.prog.initial_guess(), opts)
     except RuntimeError as e:
-        return JointResult(False, f"joint solve raised: {e}", X0, U0, dict(displacements),
-                           "error", time.perf_counter() - t0)
+        return JointResult(False, f"joint solve raised: {e}", X0, U0, seed, "error",
+                           0.0), jp.members
     status = solution_status(res)
     Us = res.GetSolution(jp.U)
     if not np.all(np.isfinite(Us)):
-        return JointResult(False, "joint solve returned non-finite values", X0, U0,
-                           dict(displacements), status, time.perf_counter() - t0)
+        return JointResult(False, "joint solve returned non-finite values", X0, U0, seed,
+                           status, 0.0), jp.members
     Us = np.clip(Us, system.control_lower(), system.control_upper())
     Xs = [np.asarray(scene.start, float)]
     for k in range(len(Us)):
@@ -138,26 +159,42 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
-                       np.array(Xs), Us, out, status, time.perf_counter() - t0)
+                       np.array(Xs), Us, out, status, 0.0), jp.members
+
+
+def _active(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], clearance: float,
+            margin: float) -> set[int]:
+    """The active set of path X with the obstacles at displacements ``d`` (by index)."""
+    active = ActiveSet(scene, X, clearance=max(clearance, OBSTACLE_MARGIN),
+                       margin=margin + max(INFLUENCE, PAIR_DISTANCE))
+    active.grow(d)
+    for i, di in d.items():
+        active.grow_around(i, magnitude(di))
+    return active.members | set(d)
+
+
+def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, int]
+              ) -> set[int]:
+    """What a program must hold for the result ``r``: the active set of its path and
+    displacements, with no margin beyond the constraints' reach."""
+    return _active(scene, r.trajectory, {index[n]: d for n, d in r.displacements.items()},
+                   clearance, 0.0)
 
 
 def _new_program(scene: Scene, n_u: int, T: int, free: list[int], X0: np.ndarray,
-                 seed_d: dict[int, np.ndarray], clearance: float) -> _JointProgram:
-    """Variables over T steps, and the plants. The plants hold only the active set of the seed
-    path (``mdmp_drake.active``, with the robot's ``clearance`` and a margin of ``PATH_REACH``
-    plus the reach of the constraints, ``INFLUENCE`` and ``PAIR_DISTANCE``), grown around the
-    free obstacles' way back to their origins; obstacles that stay put are welded: the
-    constraints' gradients then cover only the path and the free obstacles."""
+                 seed_d: dict[int, np.ndarray], clearance: float,
+                 members: set[int] | None = None) -> _JointProgram:
+    """Variables over T steps, and the plants. The plants hold only ``members``, by default
+    the active set of the seed path and displacements (``mdmp_drake.active``, with the robot's
+    ``clearance`` and a margin of ``PATH_REACH`` beyond the constraints' reach ``INFLUENCE``
+    and ``PAIR_DISTANCE``); obstacles that stay put are welded: the constraints' gradients
+    then cover only the path and the free obstacles."""
     free_set = set(free)
-    active = ActiveSet(scene, X0, clearance=max(clearance, OBSTACLE_MARGIN),
-                       margin=PATH_REACH + max(INFLUENCE, PAIR_DISTANCE))
-    active.grow(seed_d)
-    for i, d in seed_d.items():
-        active.grow_around(i, magnitude(d))
+    if members is None:
+        members = _active(scene, X0, seed_d, clearance, PATH_REACH)
     sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
-    members = active.members | free_set
     robot_world = World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
                         obstacles=members)
     obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=members)
@@ -166,7 +203,7 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], X0: np.ndarray
     U = prog.NewContinuousVariables(T, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
-    return _JointProgram(prog, X, U, D, robot_world, obstacle_world)
+    return _JointProgram(prog, X, U, D, robot_world, obstacle_world, set(members))
 
 
 def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
@@ -183,10 +220,6 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
         near = X0[-1, 2] - wrap_angle(X0[-1, 2] - goal[2])
         g_lo[2], g_hi[2] = near - 0.9 * ang, near + 0.9 * ang
     prog.AddBoundingBoxConstraint(g_lo, g_hi, X[T])
-    if T > 1:  # the path stays within the active set's margin (see ``_new_program``)
-        prog.AddBoundingBoxConstraint((X0[1:T, :2] - PATH_REACH).reshape(-1),
-                                      (X0[1:T, :2] + PATH_REACH).reshape(-1),
-                                      X[1:T, :2].reshape(-1))
     add_dynamics(prog, system, X, U)
     lo_u, hi_u = system.control_lower(), system.control_upper()
     prog.AddBoundingBoxConstraint(np.tile(lo_u, T), np.tile(hi_u, T), U.reshape(-1))

@@ -441,22 +441,18 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
 def _polish_free(program: RefinementProgram, displacements: Displacements,
                  start: dict[int, np.ndarray], free: list[int], major_iterations: int,
                  t0: float) -> PolishResult:
-    """The polish program over ``free``: its own plant holds the active set with only the
-    free obstacles on joints (the others welded where they stand), so its decision variables
-    are the free obstacles' displacements alone; the program world checks the rounds."""
-    members = program.active.members
-    welded = {i for i in members if i not in set(free)}
-    placed = dc.replace(program.scene, obstacles=[
-        dc.replace(o, pose=list(displaced_pose(o, start[i])), mode="fixed")
-        if i in welded and i in start else o for i, o in enumerate(program.scene.obstacles)])
-    g = program.ghosts
-    world = World(placed, robot_copies=0, obstacle_pairs=True, ghosts=g.poses,
-                  ghost_capsules=g.capsules, ghost_hulls=g.hulls, obstacles=members,
-                  anchored=welded)
-    world.set_displacements({i: start.get(i, np.zeros_like(program.d[i])) for i in free})
+    """The polish program over ``free`` on the (frozen) program world, and its rounds. The
+    program world holds the active set only; its other members are pinned by bounds (a plant
+    with only the free obstacles on joints changes the polish's numerics, and the joint polish
+    that starts from it is sensitive to its seed)."""
+    world = program.world
     q0 = world.q.copy()
     prog = MathematicalProgram()
     q = prog.NewContinuousVariables(world.nq, "q")
+    free_idx = sorted(k for i in free for k in world.obstacle_q_indices(i))
+    fixed_idx = [k for k in range(world.nq) if k not in set(free_idx)]
+    if fixed_idx:
+        prog.AddBoundingBoxConstraint(q0[fixed_idx], q0[fixed_idx], q[fixed_idx])
     for i in free:
         add_displacement_cost(prog, program.scene, program.scene.obstacles[i],
                               q[world.obstacle_q_indices(i)])

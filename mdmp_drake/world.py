@@ -640,7 +640,14 @@ def check_scene_geometry(scene: Scene, *, source: str = "<scene>") -> None:
     """
     if not scene.robot.geometry:
         return
-    world = World(scene, robot_copies=1, obstacle_pairs=True, robot_fixed_pairs=True)
+    # The robot is checked against fixed geometry only, and only obstacles whose bounding
+    # circle about their origin reaches the workspace boundary can extend beyond it.
+    xmin, xmax, ymin, ymax = scene.workspace
+    held = [i for i, ob in enumerate(scene.obstacles) if ob.mode == "fixed"
+            or min(ob.pose[0] - xmin, xmax - ob.pose[0], ob.pose[1] - ymin,
+                   ymax - ob.pose[1]) <= geometry_extent(ob.geometry)]
+    world = World(scene, robot_copies=1, obstacle_pairs=True, robot_fixed_pairs=True,
+                  obstacles=held)
     for key in ("start", "goal"):
         world.set_robot_pose(getattr(scene, key))
         for c in world.robot_contacts(0.0):

@@ -326,7 +326,7 @@ class PlanView:
         """
         meshcat = self.meshcat
         meshcat.Delete(SAMPLES_PATH)
-        samples = (result.refinement or {}).get("samples") or {}
+        samples = result.refinement.samples if result.refinement else {}
         count = 0
         for name, rows in samples.items():
             i = self._index.get(name)

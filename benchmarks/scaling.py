@@ -4,8 +4,9 @@ Generated disc clutter (``mdmp_drake.generate.clutter_scene(n)``, default n = 35
 3000) and the paper's L-shaped robot scenes (``ias_lshape_short``, ``ias_lshape_heavy``, and
 ``ias_lshape_short`` on bounding discs). Each scene is solved in its own Python process, so that
 its peak memory is its own: "extra MiB" is the peak resident size of that process minus its
-resident size after the scene was loaded (imports and Drake itself excluded). Prints a table and
-writes JSON (default benchmarks/out/scaling.json).
+resident size after the scene was loaded (imports and Drake itself excluded); "cpu" is the
+solve's CPU time in that process, steadier than wall time on a loaded machine. Prints a table
+and writes JSON (default benchmarks/out/scaling.json).
 
     python benchmarks/scaling.py
     python benchmarks/scaling.py --clutter 35 1000 --bundled ias
@@ -51,15 +52,16 @@ def run_one(name: str, seed: int) -> dict:
 
     scene = _load(name)
     base = _rss_mib()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = solve(scene, seed=seed)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     t = r.timings
     return {"scene": name, "obstacles": len(scene.obstacles), "status": r.status,
             "feasible": r.feasible, "sum_y": r.sum_y, "sum_d": r.sum_d, "moved": r.moved,
             "planning_s": t.planning_s, "refinement_s": t.refinement_s, "polish_s": t.polish_s,
             "joint_s": t.joint_s, "verify_s": t.verify_s, "total_s": t.total_s, "wall_s": wall,
+            "cpu_s": cpu,
             "rss_base_mib": base, "rss_peak_mib": peak, "extra_mib": peak - base}
 
 
@@ -77,7 +79,7 @@ def _child(name: str, seed: int, timeout: float) -> dict:
 
 
 HEADER = (f"{'scene':<24}{'n':>6}{'status':>10}{'sum d':>8}{'plan':>7}{'ref':>7}{'pol':>7}"
-          f"{'joint':>7}{'ver':>7}{'total':>8}{'extra MiB':>10}")
+          f"{'joint':>7}{'ver':>7}{'total':>8}{'cpu':>8}{'extra MiB':>10}")
 
 
 def _fmt(row: dict) -> str:
@@ -86,7 +88,7 @@ def _fmt(row: dict) -> str:
     return (f"{row['scene']:<24}{row['obstacles']:>6}{row['status']:>10}{row['sum_d']:>8.3f}"
             f"{row['planning_s']:>7.2f}{row['refinement_s']:>7.2f}{row['polish_s']:>7.2f}"
             f"{row['joint_s']:>7.2f}{row['verify_s']:>7.2f}{row['total_s']:>8.2f}"
-            f"{row['extra_mib']:>10.0f}")
+            f"{row['cpu_s']:>8.2f}{row['extra_mib']:>10.0f}")
 
 
 def main() -> None:
@@ -115,7 +117,8 @@ def main() -> None:
     ratio = None
     if "clutter35" in by and "clutter1000" in by:
         ratio = by["clutter1000"]["total_s"] / by["clutter35"]["total_s"]
-        print(f"end to end 1000 / 35: {ratio:.2f}x")
+        cpu = by["clutter1000"]["cpu_s"] / by["clutter35"]["cpu_s"]
+        print(f"end to end 1000 / 35: {ratio:.2f}x (CPU time {cpu:.2f}x)")
     meta = {"python": platform.python_version(), "machine": platform.machine(),
             "cpus": os.cpu_count(), "seed": args.seed, "ratio_1000_35": ratio}
     from mdmp_drake.result import write_atomic

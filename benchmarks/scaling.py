@@ -48,7 +48,7 @@ def _load(name: str):
 
 def run_one(name: str, seed: int) -> dict:
     """Solve one scene in this process; the row of the table as a dict."""
-    from mdmp_drake.solve import solve
+    from mdmp_drake import solve
 
     scene = _load(name)
     base = _rss_mib()

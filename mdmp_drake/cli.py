@@ -1,4 +1,4 @@
-"""The ``mdmp`` command: solve, verify, show.
+"""The ``mdmp`` command: solve, verify, show (and sweep, tune, import from ``sweep_cli``).
 
 Exit codes: 0 feasible (verified), 1 the planner finished without a feasible plan (or verify
 found violations), 2 bad input (one line on stderr naming the file and field).
@@ -186,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--port", type=int, default=None)
     w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
     w.set_defaults(func=cmd_show)
+    from mdmp_drake import sweep_cli  # sweep, tune, import
+
+    sweep_cli.add_parsers(sub)
     return p
 
 

@@ -1,0 +1,382 @@
+"""Sweeps: scenes x weight settings x seeds x solver options, run on Dask distributed.
+
+A grid file names the scenes, the scene fields to vary (dotted paths such as ``weights.M_i`` or
+``planner.solver``; their cartesian product, or an explicit list of cases, or both), the seeds and
+the per-task limits::
+
+    scenes: [one_obstacle, two_side_by_side, my_scene.yaml]   # bundled names or files
+    grid:                      # every combination of these values
+      weights.M_i: [50.0, 100.0]
+    cases:                     # and/or explicit settings (combined with the grid's product)
+      - {refinement.joint: false}
+    seeds: [0, 1]
+    limits: {time_s: 300, memory_mb: 4000}
+
+Each task runs in a fresh Python process on a Dask worker (``python -m mdmp_drake.sweep_task``)
+so that a time or memory limit can stop it and a crash of Drake cannot take the worker down. A
+finished task is written to ``DIR/tasks/<id>.json`` at once, so an interrupted sweep resumes where
+it stopped; the results table is written as Parquet and CSV.
+"""
+
+import dataclasses as dc
+import hashlib
+import io
+import itertools
+import json
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mdmp_drake.result import write_atomic
+from mdmp_drake.scene import SceneError
+from mdmp_drake.sweep_task import ERROR, base_row, field_type
+
+#: Default per-task wall-clock limit, in seconds.
+DEFAULT_TIME_S = 600.0
+#: Default per-task memory limit (resident set of the task's process), in MiB.
+DEFAULT_MEMORY_MB = 4096.0
+#: How often a running task's memory is checked, in seconds.
+POLL_S = 0.1
+#: File names inside a sweep folder.
+TASKS_DIR = "tasks"
+TABLE_PARQUET = "results.parquet"
+TABLE_CSV = "results.csv"
+
+_GRID_KEYS = {"scenes", "grid", "cases", "seeds", "limits"}
+
+
+class SweepError(ValueError):
+    """A grid file or sweep request that cannot run; the message names the file and key."""
+
+
+@dc.dataclass
+class Limits:
+    """Limits of one task."""
+
+    # Wall-clock limit, in seconds.
+    time_s: float = DEFAULT_TIME_S
+    # Memory limit on the task process's resident set, in MiB.
+    memory_mb: float = DEFAULT_MEMORY_MB
+
+
+@dc.dataclass
+class Task:
+    """One solve of a sweep: travels to a worker as plain data."""
+
+    # Label of the scene (its bundled name or file name).
+    scene: str
+    # The scene file's YAML text.
+    scene_text: str
+    # Scene fields to change, {dotted path: value}.
+    overrides: dict[str, Any]
+    # Refinement sampling seed.
+    seed: int
+    # Per-task limits.
+    limits: Limits = dc.field(default_factory=Limits)
+
+    @property
+    def id(self) -> str:
+        """Identity of the task: a hash of the scene text, the overrides and the seed."""
+        key = json.dumps([self.scene, self.scene_text, self.overrides, self.seed],
+                         sort_keys=True)
+        return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+    def payload(self) -> dict[str, Any]:
+        return {"id": self.id, "scene": self.scene, "scene_text": self.scene_text,
+                "overrides": self.overrides, "seed": self.seed}
+
+
+# ------------------------------------------------------------------------------------------------
+# Grid files
+# ------------------------------------------------------------------------------------------------
+
+
+def scene_text(spec: str, *, base: Path | None = None) -> tuple[str, str]:
+    """(label, YAML text) of a bundled scene name or a scene file (relative to ``base``)."""
+    from mdmp_drake import scenes
+
+    path = Path(spec)
+    if path.suffix not in (".yaml", ".yml"):
+        return spec, scenes.path(spec).read_text(encoding="utf-8")
+    if base is not None and not path.is_absolute():
+        path = base / path
+    try:
+        return path.stem, path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"cannot read scene: {e}", source=str(path)) from None
+
+
+def _check_grid(raw: object, source: str) -> dict[str, Any]:
+    if not isinstance(raw, dict):
+        raise SweepError(f"{source}: a grid file is a mapping with keys {sorted(_GRID_KEYS)}")
+    unknown = set(raw) - _GRID_KEYS
+    if unknown:
+        raise SweepError(f"{source}: unknown keys {sorted(unknown)} (allowed: "
+                         f"{', '.join(sorted(_GRID_KEYS))})")
+    scenes = raw.get("scenes")
+    if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
+        raise SweepError(f"{source}: scenes: expected a non-empty list of scene names or files")
+    grid = raw.get("grid") or {}
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        raise SweepError(f"{source}: grid: expected a mapping of field -> non-empty list")
+    cases = raw.get("cases") or []
+    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
+        raise SweepError(f"{source}: cases: expected a list of mappings field -> value")
+    seeds = raw.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(
+            isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise SweepError(f"{source}: seeds: expected a non-empty list of integers")
+    for path in [*grid, *(k for c in cases for k in c)]:
+        try:
+            field_type(str(path))
+        except SceneError as e:
+            raise SweepError(f"{source}: {e}") from None
+    limits = raw.get("limits") or {}
+    try:
+        limits = Limits(**limits)
+    except TypeError:
+        raise SweepError(f"{source}: limits: allowed keys are time_s, memory_mb") from None
+    for key in ("time_s", "memory_mb"):
+        v = getattr(limits, key)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+            raise SweepError(f"{source}: limits.{key}: expected a number > 0, got {v!r}")
+    return {"scenes": scenes, "grid": grid, "cases": cases or [{}], "seeds": seeds,
+            "limits": limits}
+
+
+def settings(grid: dict[str, list], cases: list[dict]) -> list[dict[str, Any]]:
+    """Every combination of the grid's values, each merged with each case."""
+    keys = list(grid)
+    combos = [dict(zip(keys, values, strict=True))
+              for values in itertools.product(*(grid[k] for k in keys))]
+    return [{**combo, **case} for combo in combos for case in cases]
+
+
+def load_grid(path: str | Path) -> list[Task]:
+    """The tasks of a grid file (scenes x settings x seeds).
+
+    Raises:
+        SweepError: the file is not a valid grid, or a scene cannot be read; the message names
+            the file and key.
+    """
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise SweepError(f"{path}: cannot read: {e}") from None
+    except yaml.YAMLError as e:
+        raise SweepError(f"{path}: not valid YAML: {str(e).splitlines()[0]}") from None
+    spec = _check_grid(raw, str(path))
+    tasks = []
+    for name in spec["scenes"]:
+        try:
+            label, text = scene_text(name, base=path.parent)
+        except SceneError as e:
+            raise SweepError(f"{path}: scenes: {e}") from None
+        for overrides in settings(spec["grid"], spec["cases"]):
+            for seed in spec["seeds"]:
+                tasks.append(Task(label, text, overrides, seed, spec["limits"]))
+    return tasks
+
+
+# ------------------------------------------------------------------------------------------------
+# Running one task under its limits
+# ------------------------------------------------------------------------------------------------
+
+
+def _rss_mb(proc) -> float:
+    import psutil
+
+    try:
+        p = psutil.Process(proc.pid)
+        procs = [p, *p.children(recursive=True)]
+        return sum(q.memory_info().rss for q in procs) / 2**20
+    except psutil.Error:
+        return 0.0
+
+
+def _watch(proc: subprocess.Popen, limits: Limits) -> tuple[str, float]:
+    """Wait for ``proc`` under the limits; (why it was stopped or "", peak RSS in MiB)."""
+    t0 = time.monotonic()
+    peak = 0.0
+    while proc.poll() is None:
+        peak = max(peak, _rss_mb(proc))
+        if peak > limits.memory_mb:
+            proc.kill()
+            return f"memory limit exceeded ({peak:.0f} MiB > {limits.memory_mb:g} MiB)", peak
+        if time.monotonic() - t0 > limits.time_s:
+            proc.kill()
+            return f"time limit exceeded ({limits.time_s:g} s)", peak
+        time.sleep(POLL_S)
+    return "", peak
+
+
+def run_limited(payload: dict[str, Any], limits: Limits) -> dict[str, Any]:
+    """Run one task in a fresh Python process under ``limits``; its row (never raises).
+
+    This is the function a sweep submits to the Dask workers.
+    """
+    t0 = time.perf_counter()
+    with subprocess.Popen([sys.executable, "-m", "mdmp_drake.sweep_task"],
+                          stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True) as proc:
+        proc.stdin.write(json.dumps(payload))
+        proc.stdin.close()
+        # Read the pipes on threads so a chatty task cannot block on a full pipe.
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2) as pool:
+            out = pool.submit(proc.stdout.read)
+            err = pool.submit(proc.stderr.read)
+            stopped, peak = _watch(proc, limits)
+            proc.wait()
+            stdout, stderr = out.result(), err.result()
+    row = base_row(payload)
+    if not stopped:
+        lines = stdout.strip().splitlines()
+        try:
+            row = json.loads(lines[-1])
+        except (IndexError, json.JSONDecodeError):
+            tail = stderr.strip().splitlines()[-1:] or [""]
+            stopped = f"the task process exited with code {proc.returncode}: {tail[0]}"
+    if stopped:
+        row["status"], row["error"] = ERROR, stopped
+    row["wall_s"] = time.perf_counter() - t0
+    row["peak_rss_mb"] = peak
+    return row
+
+
+# ------------------------------------------------------------------------------------------------
+# The sweep
+# ------------------------------------------------------------------------------------------------
+
+
+def open_client(scheduler: str | None = None, *, workers: int = 2):
+    """A Dask client: of the cluster at ``scheduler`` (``tcp://host:8786``), or of a new
+    LocalCluster of ``workers`` single-threaded worker processes bound to localhost."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler)
+    if workers < 1:
+        raise SweepError(f"--workers must be >= 1, got {workers}")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None)
+    return Client(cluster)
+
+
+def close_client(client) -> None:
+    cluster = client.cluster
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def finished_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """Rows of the tasks already finished in ``out_dir``, by task id."""
+    rows = {}
+    for path in sorted((out_dir / TASKS_DIR).glob("*.json")):
+        try:
+            row = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            continue  # a damaged record: the task runs again
+        rows[row.get("task_id", path.stem)] = row
+    return rows
+
+
+def _record(out_dir: Path, row: dict[str, Any]) -> None:
+    write_atomic(out_dir / TASKS_DIR / f"{row['task_id']}.json",
+                 json.dumps(row, allow_nan=True, default=str) + "\n")
+
+
+def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
+              retry_errors: bool = False,
+              progress: Callable[[int, int], None] | None = None,
+              ) -> tuple[list[dict[str, Any]], int]:
+    """Run the tasks not yet finished in ``out_dir`` on the Dask ``client``.
+
+    Each finished task is recorded at once (``out_dir/tasks/<id>.json``); a task that raises or
+    hits a limit is recorded with its error. Tasks recorded by an earlier run are skipped (with
+    ``retry_errors`` those that ended in an error run again).
+
+    Returns:
+        (the rows of all the tasks, in task order; the number of tasks skipped).
+    """
+    from distributed import as_completed
+
+    out_dir = Path(out_dir)
+    tasks = list(tasks)
+    done = finished_rows(out_dir)
+    if retry_errors:
+        done = {k: r for k, r in done.items() if r.get("status") != ERROR}
+    todo = {t.id: t for t in tasks if t.id not in done}
+    futures = {client.submit(run_limited, t.payload(), t.limits, key=f"mdmp-task-{tid}",
+                             pure=False): tid for tid, t in todo.items()}
+    finished = 0
+    for future in as_completed(futures):
+        tid = futures[future]
+        try:
+            row = future.result()
+        except Exception as e:  # the worker itself died or the task could not be run
+            row = base_row(todo[tid].payload())
+            row["error"] = f"{type(e).__name__}: {e}"
+        _record(out_dir, row)
+        done[tid] = row
+        finished += 1
+        if progress is not None:
+            progress(finished, len(todo))
+    skipped = len({t.id for t in tasks}) - len(todo)
+    return [done[t.id] for t in tasks], skipped
+
+
+def write_table(rows: list[dict[str, Any]], out_dir: str | Path):
+    """Write the rows as ``results.parquet`` and ``results.csv`` (atomically); the DataFrame."""
+    import pandas as pd
+
+    out_dir = Path(out_dir)
+    table = pd.DataFrame(rows)
+    buf = io.BytesIO()
+    table.to_parquet(buf, index=False)
+    write_atomic(out_dir / TABLE_PARQUET, buf.getvalue())
+    write_atomic(out_dir / TABLE_CSV, table.to_csv(index=False))
+    return table
+
+
+def swept_columns(table) -> list[str]:
+    """The columns that vary across the table: the scene, the parameters and the seed."""
+    cols = [c for c in table.columns if c.startswith("param.")]
+    cols = [c for c in ("scene", *cols, "seed") if c in table.columns]
+    return [c for c in cols if table[c].astype(str).nunique() > 1]
+
+
+def summary_counts(rows: list[dict[str, Any]]) -> dict[str, int]:
+    """Number of rows per status."""
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    return counts
+
+
+def finite(value: Any) -> bool:
+    return isinstance(value, int | float) and math.isfinite(value)
+
+
+__all__ = [
+    "Limits",
+    "SweepError",
+    "Task",
+    "finished_rows",
+    "load_grid",
+    "open_client",
+    "run_limited",
+    "run_sweep",
+    "settings",
+    "swept_columns",
+    "write_table",
+]

@@ -119,7 +119,11 @@ class Result:
             if key in data and not isinstance(data[key], kind):
                 raise ValueError(f"field {key!r} must be a {kind.__name__}, "
                                  f"got {type(data[key]).__name__}")
-        # The trajectory's contents are the verifier's to judge (a "bad_input" violation).
+        # The trajectory's contents are the verifier's to judge (a "bad_input" violation); the
+        # rest is checked against the shipped schema, which names the malformed field.
+        from mdmp_drake import schemas
+
+        schemas.check("result", {k: v for k, v in data.items() if k != "trajectory"})
         try:
             data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
             data["timings"] = Timings(**data.get("timings", {}))

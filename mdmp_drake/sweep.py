@@ -267,7 +267,7 @@ def open_client(scheduler: str | None = None, *, workers: int = 2):
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0")
     return Client(cluster)
 
 

@@ -116,13 +116,14 @@ def cmd_import_namosim(args) -> int:
     from mdmp_drake.importers import namosim
 
     try:
-        scene = namosim.convert_file(args.map, name=args.name)
+        conversion = namosim.convert_file(args.map, name=args.name)
     except namosim.NamosimError as e:
         return _bad_input(str(e))
     out = Path(args.out)
     if out.is_dir():
         return _bad_input(f"--out {out}: is a folder; give the scene file to write")
-    namosim.write_scene(scene, out, source=Path(args.map).name)
+    namosim.write_scene(conversion, out, source=Path(args.map).name)
+    scene = conversion.scene
     if not args.quiet:
         print(f"{out}: {len(scene.obstacles)} obstacles "
               f"({sum(o.mode == 'fixed' for o in scene.obstacles)} fixed), workspace "

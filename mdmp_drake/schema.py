@@ -1,0 +1,225 @@
+"""Generate the JSON Schemas of the scene and result files from their dataclasses.
+
+The schema of each dataclass is read from its type hints (float, int, bool, str, lists, optional
+fields, the tagged shape union), its defaults and the comment above each field (the scene's
+Drake-style field comments, or a docstring's ``Attributes:`` entry); the allowed values of the
+string fields come from the package's own constants. ``python -m mdmp_drake.schema`` writes the
+files shipped in ``mdmp_drake/schemas/``; ``--check`` exits 1 when they are out of date.
+
+A scene's JSON form is its YAML read with the shape tags kept as one-key objects
+(``!Disc {radius: 0.2}`` -> ``{"Disc": {"radius": 0.2}}``): ``scene_json_form`` gives it.
+"""
+
+import argparse
+import dataclasses as dc
+import inspect
+import json
+import re
+import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any, Union
+
+from mdmp_drake import schemas
+from mdmp_drake.result import STATUSES, Result
+from mdmp_drake.scene import (
+    OBSTACLE_MODES,
+    ROBOT_MODELS,
+    SHAPE_TYPES,
+    Scene,
+    _read_raw,
+    _Tagged,
+)
+
+DIALECT = "https://json-schema.org/draft/2020-12/schema"
+#: String fields with a closed set of values, (class name, field) -> the values.
+ENUMS = {
+    ("Robot", "model"): ROBOT_MODELS,
+    ("Obstacle", "mode"): OBSTACLE_MODES,
+    ("Planner", "solver"): ("snopt", "ipopt"),
+    ("Result", "status"): STATUSES,
+    ("ObstacleResult", "mode"): OBSTACLE_MODES,
+}
+
+_FIELD_LINE = re.compile(r"^\s+(\w+)\s*:")
+_ATTR_LINE = re.compile(r"^ {4}(\w+): (.*)$")
+
+
+def field_comments(cls: type) -> dict[str, str]:
+    """Field -> its description: the ``#`` comment lines just above it in the class body, else
+    its entry under ``Attributes:`` in the class docstring."""
+    out: dict[str, str] = {}
+    doc = inspect.getdoc(cls) or ""
+    if "Attributes:" in doc:
+        name = None
+        for line in doc.split("Attributes:", 1)[1].splitlines():
+            m = _ATTR_LINE.match(line)
+            if m:
+                name = m.group(1)
+                out[name] = m.group(2).strip()
+            elif name and line.strip():
+                out[name] += " " + line.strip()
+    comment: list[str] = []
+    for line in inspect.getsource(cls).splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            comment.append(stripped.lstrip("#").strip())
+            continue
+        m = _FIELD_LINE.match(line)
+        if m and comment:
+            out[m.group(1)] = " ".join(comment)
+        comment = []
+    return out
+
+
+def _json_default(f: dc.Field) -> Any:
+    if f.default is not dc.MISSING:
+        value = f.default
+    elif f.default_factory is not dc.MISSING:
+        value = f.default_factory()
+    else:
+        return dc.MISSING
+    if dc.is_dataclass(value):
+        return dc.MISSING  # nested objects: their own fields carry the defaults
+    if (isinstance(value, float) and value != value) or value in (float("inf"), float("-inf")):
+        return dc.MISSING
+    return value
+
+
+class _Builder:
+    """Schemas of dataclasses, each once under ``$defs``."""
+
+    def __init__(self, *, nullable_numbers: bool):
+        # Result files write non-finite numbers as null (``result.json_safe``).
+        self.nullable_numbers = nullable_numbers
+        self.defs: dict[str, dict] = {}
+
+    def type_schema(self, tp: object) -> dict[str, Any]:
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin in (Union, types.UnionType):
+            options = [a for a in args if a is not type(None)]
+            if set(options) == set(SHAPE_TYPES):
+                return {"oneOf": [self.tagged(a) for a in options]}
+            parts = [self.type_schema(a) for a in options]
+            if type(None) in args:
+                parts.append({"type": "null"})
+            return parts[0] if len(parts) == 1 else {"anyOf": parts}
+        if dc.is_dataclass(tp):
+            return self.ref(tp)
+        if origin is list or tp is list:
+            return {"type": "array", **({"items": self.type_schema(args[0])} if args else {})}
+        if origin is dict or tp is dict:
+            return {"type": "object"}
+        if tp is float:
+            return {"type": ["number", "null"]} if self.nullable_numbers else {"type": "number"}
+        simple = {int: "integer", bool: "boolean", str: "string"}
+        if tp in simple:
+            return {"type": simple[tp]}
+        raise TypeError(f"no JSON Schema for type {tp!r}")
+
+    def tagged(self, cls: type) -> dict[str, Any]:
+        return {"type": "object", "properties": {cls.__name__: self.ref(cls)},
+                "required": [cls.__name__], "additionalProperties": False}
+
+    def ref(self, cls: type) -> dict[str, str]:
+        name = cls.__name__
+        if name not in self.defs:
+            self.defs[name] = {}  # placeholder against recursion
+            self.defs[name] = self.object_schema(cls)
+        return {"$ref": f"#/$defs/{name}"}
+
+    def object_schema(self, cls: type) -> dict[str, Any]:
+        hints = typing.get_type_hints(cls)
+        notes = field_comments(cls)
+        props = {}
+        for f in dc.fields(cls):
+            prop = self.type_schema(hints[f.name])
+            if (cls.__name__, f.name) in ENUMS:
+                prop = {**prop, "enum": list(ENUMS[cls.__name__, f.name])}
+            if f.name in notes:
+                prop = {"description": notes[f.name], **prop}
+            default = _json_default(f)
+            if default is not dc.MISSING:
+                prop["default"] = default
+            props[f.name] = prop
+        doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
+        return {"type": "object", "description": doc, "properties": props,
+                "additionalProperties": False}
+
+
+def _document(cls: type, kind: str, *, nullable_numbers: bool, title: str) -> dict[str, Any]:
+    b = _Builder(nullable_numbers=nullable_numbers)
+    b.ref(cls)
+    top = b.defs.pop(cls.__name__)
+    return {"$schema": DIALECT, "$id": f"mdmp_drake/{schemas.filename(kind)}", "title": title,
+            **top, "$defs": dict(sorted(b.defs.items()))}
+
+
+def scene_schema() -> dict[str, Any]:
+    """JSON Schema of a scene file (in its JSON form), generated from ``scene.Scene``."""
+    return _document(Scene, "scene", nullable_numbers=False, title="mdmp_drake scene")
+
+
+def result_schema() -> dict[str, Any]:
+    """JSON Schema of ``result.json``, generated from ``result.Result``."""
+    return _document(Result, "result", nullable_numbers=True, title="mdmp_drake result")
+
+
+GENERATORS = {"scene": scene_schema, "result": result_schema}
+
+
+def scene_json_form(text: str, *, source: str = "<string>") -> Any:
+    """A scene's YAML text as the data its JSON Schema describes (tags as one-key objects).
+
+    Raises:
+        SceneError: the text is not YAML, or is outside the safe subset the loader reads.
+    """
+    raw = _read_raw(text, source)
+
+    def convert(value: Any) -> Any:
+        if isinstance(value, _Tagged):
+            return {value.tag: convert(value.value)}
+        if isinstance(value, dict):
+            return {k: convert(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [convert(v) for v in value]
+        return value
+
+    return convert(raw)
+
+
+def schema_text(kind: str) -> str:
+    return json.dumps(GENERATORS[kind](), indent=1, ensure_ascii=False) + "\n"
+
+
+def shipped_path(kind: str) -> Path:
+    return Path(schemas.__file__).with_name(schemas.filename(kind))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mdmp_drake.schema", description=__doc__)
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 when a shipped schema differs from the dataclasses")
+    args = p.parse_args(argv)
+    stale = []
+    for kind in GENERATORS:
+        path = shipped_path(kind)
+        text = schema_text(kind)
+        if args.check:
+            if not path.exists() or path.read_text(encoding="utf-8") != text:
+                stale.append(str(path))
+            continue
+        from mdmp_drake.result import write_atomic
+
+        write_atomic(path, text)
+        print(f"wrote {path}")
+    if stale:
+        print(f"out of date: {', '.join(stale)} (run python -m mdmp_drake.schema)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

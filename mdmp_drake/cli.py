@@ -18,6 +18,8 @@ def _load_scene(spec: str):
     from mdmp_drake import scenes
     from mdmp_drake.scene import load_scene
 
+    if spec in scenes.names("namosim"):  # converted namosim maps, "namosim/NAME"
+        return scenes.load(spec)
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") or path.exists() or "/" in spec:
         return load_scene(path)

@@ -1,12 +1,13 @@
 """Tests for ``mdmp_drake.visualization``: the PNG figures and the meshcat view and HTML export."""
 
 import base64
+import dataclasses
 import math
 import re
-import struct
 import subprocess
 import sys
 
+import msgpack
 import numpy as np
 import psutil
 import pytest
@@ -136,6 +137,25 @@ def test_plot_plan_png(scene, tmp_path):
     assert {"fixed", "original pose", "displaced pose", "path", "start", "goal"} <= set(labels)
 
 
+@pytest.mark.parametrize("workspace", [[-0.4, 0.4, -2.5, 2.5], [-1.5, 1.5, -1.5, 1.5],
+                                       [-6.0, 6.0, -0.5, 0.5]], ids=["portrait", "square", "wide"])
+def test_plot_plan_legend_fits_any_aspect(scene, workspace, tmp_path):
+    """Every legend entry lies inside the canvas, whatever the workspace's aspect."""
+    reshaped = dataclasses.replace(scene, workspace=workspace, start=[0.0, workspace[2] + 0.2, 0.0],
+                                   goal=[0.0, workspace[3] - 0.2, 0.0])
+    fig = plot_plan(reshaped, make_result())
+    read_png(fig, tmp_path / "plan.png", int(fig.dpi))  # draws with the final layout
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels == ["fixed", "original pose", "displaced pose", "path", "robot", "start",
+                      "goal"]
+    canvas = fig.bbox
+    for text in legend.get_texts():
+        box = text.get_window_extent()
+        assert canvas.x0 <= box.x0 and box.x1 <= canvas.x1, (text.get_text(), box, canvas)
+        assert canvas.y0 <= box.y0 and box.y1 <= canvas.y1, (text.get_text(), box, canvas)
+
+
 def test_plot_plan_status_title_and_given_axes(scene):
     fig = Figure()
     ax = fig.add_subplot()
@@ -195,57 +215,13 @@ def test_library_imports_no_pyplot_nor_planner():
 # ------------------------------------------------------------------------------------------------
 
 
-def unpack(b: bytes, i: int = 0):
-    """Decode one MessagePack value of ``b`` at ``i``: (value, next index). Enough of the format
-    for meshcat's commands."""
-    t = b[i]
-    if t <= 0x7F:
-        return t, i + 1
-    if t >= 0xE0:
-        return t - 256, i + 1
-    if 0x80 <= t <= 0x9F or t in (0xDC, 0xDD, 0xDE, 0xDF):
-        if t <= 0x9F:
-            n, i = t & 0x0F, i + 1
-        else:
-            size = 2 if t in (0xDC, 0xDE) else 4
-            n, i = int.from_bytes(b[i + 1:i + 1 + size], "big"), i + 1 + size
-        items = []
-        for _ in range(n * (2 if t in (0xDE, 0xDF) or 0x80 <= t <= 0x8F else 1)):
-            v, i = unpack(b, i)
-            items.append(v)
-        is_map = t in (0xDE, 0xDF) or 0x80 <= t <= 0x8F
-        return (dict(zip(items[::2], items[1::2], strict=True)) if is_map else items), i
-    if 0xA0 <= t <= 0xBF:
-        n = t & 0x1F
-        return b[i + 1:i + 1 + n].decode(), i + 1 + n
-    simple = {0xC0: None, 0xC2: False, 0xC3: True}
-    if t in simple:
-        return simple[t], i + 1
-    if t in (0xD9, 0xDA, 0xDB, 0xC4, 0xC5, 0xC6):
-        size = {0xD9: 1, 0xDA: 2, 0xDB: 4, 0xC4: 1, 0xC5: 2, 0xC6: 4}[t]
-        n = int.from_bytes(b[i + 1:i + 1 + size], "big")
-        raw = b[i + 1 + size:i + 1 + size + n]
-        return (raw.decode() if t >= 0xD9 else raw), i + 1 + size + n
-    if t in (0xCA, 0xCB):
-        size = 4 if t == 0xCA else 8
-        return struct.unpack(">f" if t == 0xCA else ">d", b[i + 1:i + 1 + size])[0], i + 1 + size
-    if 0xCC <= t <= 0xD3:
-        size = 1 << ((t - 0xCC) % 4)
-        return int.from_bytes(b[i + 1:i + 1 + size], "big", signed=t >= 0xD0), i + 1 + size
-    if t in (0xC7, 0xC8, 0xC9) or 0xD4 <= t <= 0xD8:  # extension types (typed arrays)
-        if t <= 0xC9:
-            size = {0xC7: 1, 0xC8: 2, 0xC9: 4}[t]
-            n, start = int.from_bytes(b[i + 1:i + 1 + size], "big"), i + 2 + size
-        else:
-            n, start = 1 << (t - 0xD4), i + 2
-        return b[start:start + n], start + n
-    raise ValueError(f"unknown MessagePack type byte {t:#x}")
-
-
 def html_commands(html: str) -> list[dict]:
     """The meshcat commands embedded in a StaticHtml page."""
     blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
-    return [unpack(base64.b64decode(blob))[0] for blob in blobs]
+    # Extension types (meshcat's typed arrays) are kept as their raw bytes.
+    return [msgpack.unpackb(base64.b64decode(blob), raw=False,
+                            ext_hook=lambda code, data: data, strict_map_key=False)
+            for blob in blobs]
 
 
 def test_make_meshcat_binds_localhost_only(meshcat):

@@ -7,6 +7,8 @@ the default scene.
     >>> scenes.names()
     ['doorway', 'ias', 'one_obstacle', 'rotate_bar', 'two_side_by_side']
     >>> scene = scenes.load("ias")
+    >>> scenes.names("namosim")       # namosim maps converted by ``mdmp import namosim``
+    ['namosim/1_robot_2_obstacles', 'namosim/intersections_base', 'namosim/minimal_stilman_2005']
 """
 
 from importlib import resources
@@ -24,9 +26,14 @@ def _root():
     return resources.files(__name__)
 
 
-def names() -> list[str]:
-    """Names of the bundled scenes, sorted."""
-    return sorted(entry.name.removesuffix(_SUFFIX) for entry in _root().iterdir()
+def names(namespace: str | None = None) -> list[str]:
+    """Names of the bundled scenes, sorted; with ``namespace`` (a subfolder such as
+    ``"namosim"``: maps converted from other tools) the names in it, as ``"namosim/NAME"``."""
+    root = _root() if namespace is None else _root().joinpath(namespace)
+    prefix = "" if namespace is None else f"{namespace}/"
+    if not root.is_dir():
+        return []
+    return sorted(prefix + entry.name.removesuffix(_SUFFIX) for entry in root.iterdir()
                   if entry.is_file() and entry.name.endswith(_SUFFIX))
 
 
@@ -36,7 +43,7 @@ def path(name: str) -> Path:
     Raises:
         SceneError: no bundled scene has that name; the message lists the available names.
     """
-    available = names()
+    available = names(name.split("/")[0] if "/" in name else None)
     if name not in available:
         raise SceneError(f"no bundled scene {name!r} (available: {', '.join(available)})")
     return Path(str(_root().joinpath(name + _SUFFIX)))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
@@ -38,6 +39,8 @@ GOAL_COLOR = (0.85, 0.1, 0.1)
 
 #: Largest size of the plan-view axes, in inches (width, height); the workspace keeps its aspect.
 PLAN_AXES_MAX_IN = (8.5, 6.0)
+#: The legend below the plan may take this fraction of the figure's width (the rest is margin).
+LEGEND_WIDTH_FRACTION = 0.96
 
 
 # ------------------------------------------------------------------------------------------------
@@ -131,6 +134,8 @@ def plot_plan(scene: Scene, result: Result, *, ax: Axes | None = None, footprint
     original pose (grey outline, light fill) and, when the result moved it, at its displaced pose
     (cyan, filled; the original outline dashed above it), the path with the robot's footprint
     every ``footprint_every`` states (and at the last one), and the start (green) and goal (red).
+    The legend below the axes takes as many rows as the figure's width needs, whatever the
+    workspace's aspect.
 
     Args:
         scene: the scene that was solved.
@@ -149,12 +154,27 @@ def plot_plan(scene: Scene, result: Result, *, ax: Axes | None = None, footprint
         ax = fig.add_subplot()
     else:
         fig = ax.figure
-    matched = {ob.name: (ob, ores) for _, ob, ores in matched_obstacles(scene, result)}
+    moved_any = _draw_obstacles(ax, scene, result)
+    traj = np.asarray(result.trajectory, float).reshape(-1, 3)
+    footprints = bool(footprint_every and footprint_every > 0)
+    _draw_path(ax, scene, traj, int(footprint_every) if footprints else 0)
+    _draw_markers(ax, scene)
+    _frame_axes(ax, scene, _plan_title(scene, result) if title is None else title)
+    handles = _legend_handles(scene, moved_any=moved_any, path=len(traj) > 0,
+                              footprints=footprints)
+    if own_figure:
+        fit_legend(fig, handles)
+    else:
+        ax.legend(handles=handles, loc="best", fontsize=8)
+    return fig
 
+
+def _draw_obstacles(ax: Axes, scene: Scene, result: Result) -> bool:
+    """The boundary, fixed geometry, original and displaced obstacles; whether any moved."""
+    matched = {ob.name: (ob, ores) for _, ob, ores in matched_obstacles(scene, result)}
     xmin, xmax, ymin, ymax = scene.workspace
     ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False,
                            edgecolor=BOUNDARY_COLOR, linewidth=2.0, zorder=6))
-
     moved_any = False
     for ob in scene.obstacles:
         if ob.mode == "fixed":
@@ -173,10 +193,13 @@ def plot_plan(scene: Scene, result: Result, *, ax: Axes | None = None, footprint
         # The original outline again, dashed, above the displaced pose where they overlap.
         _add_body(ax, ob.geometry, ob.pose, fill=False, edgecolor=ORIGINAL_EDGE,
                   linewidth=0.9, linestyle=(0, (3, 2)), zorder=3.5)
+    return moved_any
 
-    traj = np.asarray(result.trajectory, float).reshape(-1, 3)
-    if footprint_every and footprint_every > 0 and len(traj):
-        ks = list(range(0, len(traj), int(footprint_every)))
+
+def _draw_path(ax: Axes, scene: Scene, traj: np.ndarray, footprint_every: int) -> None:
+    """The path, with the robot's footprint every ``footprint_every`` states and at the end."""
+    if footprint_every > 0 and len(traj):
+        ks = list(range(0, len(traj), footprint_every))
         if ks[-1] != len(traj) - 1:
             ks.append(len(traj) - 1)
         for k in ks:
@@ -186,19 +209,25 @@ def plot_plan(scene: Scene, result: Result, *, ax: Axes | None = None, footprint
         ax.plot(traj[:, 0], traj[:, 1], color=PATH_COLOR, linewidth=2.0, zorder=5,
                 solid_capstyle="round")
 
+
+def _draw_markers(ax: Axes, scene: Scene) -> None:
     for state, color, marker in ((scene.start, START_COLOR, "o"), (scene.goal, GOAL_COLOR, "X")):
         ax.plot([state[0]], [state[1]], marker=marker, markersize=10, color=color,
                 markeredgecolor="black", markeredgewidth=0.8, linestyle="none", zorder=7)
 
-    span = max(xmax - xmin, ymax - ymin)
-    margin = 0.03 * span
+
+def _frame_axes(ax: Axes, scene: Scene, title: str) -> None:
+    xmin, xmax, ymin, ymax = scene.workspace
+    margin = 0.03 * max(xmax - xmin, ymax - ymin)
     ax.set_xlim(xmin - margin, xmax + margin)
     ax.set_ylim(ymin - margin, ymax + margin)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(_plan_title(scene, result) if title is None else title, fontsize=11)
+    ax.set_title(title, fontsize=11)
 
+
+def _legend_handles(scene: Scene, *, moved_any: bool, path: bool, footprints: bool) -> list:
     handles = []
     if any(ob.mode == "fixed" for ob in scene.obstacles):
         handles.append(Patch(facecolor=FIXED_COLOR, edgecolor=FIXED_COLOR, label="fixed"))
@@ -208,20 +237,38 @@ def plot_plan(scene: Scene, result: Result, *, ax: Axes | None = None, footprint
     if moved_any:
         handles.append(Patch(facecolor=DISPLACED_FACE, edgecolor=DISPLACED_EDGE,
                              label="displaced pose"))
-    if len(traj):
+    if path:
         handles.append(Line2D([], [], color=PATH_COLOR, linewidth=2.0, label="path"))
-        if footprint_every and footprint_every > 0:
+        if footprints:
             handles.append(Patch(fill=False, edgecolor=FOOTPRINT_COLOR, label="robot"))
     handles.append(Line2D([], [], marker="o", color=START_COLOR, markeredgecolor="black",
                           linestyle="none", markersize=8, label="start"))
     handles.append(Line2D([], [], marker="X", color=GOAL_COLOR, markeredgecolor="black",
                           linestyle="none", markersize=8, label="goal"))
-    if own_figure:
-        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 7),
-                   frameon=False, fontsize=9)
-    else:
-        ax.legend(handles=handles, loc="best", fontsize=8)
-    return fig
+    return handles
+
+
+def fit_legend(fig: Figure, handles: list, *, fontsize: float = 9):
+    """A legend below the axes in the fewest rows whose width fits the figure; the figure grows
+    by the height of the extra rows so that the axes keep their size.
+
+    Returns:
+        The legend.
+    """
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    usable = LEGEND_WIDTH_FRACTION * fig.bbox.width
+    for ncol in range(len(handles), 0, -1):
+        legend = fig.legend(handles=handles, loc="outside lower center", ncol=ncol,
+                            frameon=False, fontsize=fontsize)
+        box = legend.get_window_extent(renderer)
+        if box.width <= usable or ncol == 1:
+            break
+        legend.remove()
+    rows = math.ceil(len(handles) / ncol)
+    if rows > 1:
+        w, h = fig.get_size_inches()
+        fig.set_size_inches(w, h + (rows - 1) * box.height / rows / fig.dpi)
+    return legend
 
 
 # ------------------------------------------------------------------------------------------------
@@ -300,6 +347,7 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
 
 
 __all__ = [
+    "fit_legend",
     "is_moved",
     "matched_obstacles",
     "plot_overlaps",

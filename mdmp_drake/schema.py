@@ -7,7 +7,8 @@ string fields come from the package's own constants. ``python -m mdmp_drake.sche
 files shipped in ``mdmp_drake/schemas/``; ``--check`` exits 1 when they are out of date.
 
 A scene's JSON form is its YAML read with the shape tags kept as one-key objects
-(``!Disc {radius: 0.2}`` -> ``{"Disc": {"radius": 0.2}}``): ``scene_json_form`` gives it.
+(``!Disc {radius: 0.2}`` -> ``{"Disc": {"radius": 0.2}}``; an untagged shape is a Disc, as the
+loader reads it): ``scene_json_form`` gives it.
 """
 
 import argparse
@@ -100,7 +101,8 @@ class _Builder:
         if origin in (Union, types.UnionType):
             options = [a for a in args if a is not type(None)]
             if set(options) == set(SHAPE_TYPES):
-                return {"oneOf": [self.tagged(a) for a in options]}
+                # As the loader reads it, an untagged mapping is the first option (a Disc).
+                return {"oneOf": [*(self.tagged(a) for a in options), self.ref(options[0])]}
             parts = [self.type_schema(a) for a in options]
             if type(None) in args:
                 parts.append({"type": "null"})
@@ -144,8 +146,10 @@ class _Builder:
                 prop["default"] = default
             props[f.name] = prop
         doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
+        required = [f.name for f in dc.fields(cls)
+                    if f.default is dc.MISSING and f.default_factory is dc.MISSING]
         return {"type": "object", "description": doc, "properties": props,
-                "additionalProperties": False}
+                **({"required": required} if required else {}), "additionalProperties": False}
 
 
 def _document(cls: type, kind: str, *, nullable_numbers: bool, title: str) -> dict[str, Any]:

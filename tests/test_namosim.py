@@ -1,0 +1,189 @@
+"""The namosim SVG importer (``mdmp import namosim``) and the bundled converted maps.
+
+The test map is written here, in namosim's conventions (centimetres, y down, a ``<namo_config>``
+naming the robot and its goal), so every expected value below follows from its numbers: a 3 m x
+2 m room, a crate of 20 cm in the robot's way, an L-shaped wall, an L-shaped movable and a box
+turned by 30 degrees out of the way.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon as ShapelyPolygon
+
+import mdmp_drake.importers.namosim as mut
+from mdmp_drake import cli, scenes
+from mdmp_drake.scene import Box, Disc, Polygon, load_scene
+from mdmp_drake.solve import solve
+from mdmp_drake.verify import verify
+from mdmp_drake.world import shape_vertices
+
+
+def circle(cx: float, cy: float, r: float) -> str:
+    """A circle as four cubic Bezier arcs, as Inkscape draws namosim's robots and goals."""
+    k = 0.5523 * r
+    return (f"M {cx + r},{cy} C {cx + r},{cy + k} {cx + k},{cy + r} {cx},{cy + r} "
+            f"C {cx - k},{cy + r} {cx - r},{cy + k} {cx - r},{cy} "
+            f"C {cx - r},{cy - k} {cx - k},{cy - r} {cx},{cy - r} "
+            f"C {cx + k},{cy - r} {cx + r},{cy - k} {cx + r},{cy} Z")
+
+
+def rotated_square(cx: float, cy: float, side: float, degrees: float) -> str:
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    h = side / 2
+    corners = ((-h, -h), (h, -h), (h, h), (-h, h))
+    pts = [(cx + c * x - s * y, cy + s * x + c * y) for x, y in corners]
+    return "M " + " L ".join(f"{x},{y}" for x, y in pts) + " Z"
+
+
+ROBOT_CM = (40.0, 60.0, 10.0)
+GOAL_CM = (260.0, 60.0)
+SVG = f"""<?xml version="1.0" encoding="UTF-8"?>
+<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 300 200" width="300cm" height="200cm">
+  <namo_config cell_size_cm="5">
+    <agent agent_id="robot_0"><goal goal_id="goal_0"/></agent>
+  </namo_config>
+  <path id="wall_top" type="wall" d="M 0,0 H 300 V 10 H 0 Z"/>
+  <path id="wall_l" type="wall" d="M 20,140 H 120 V 190 H 20 V 140 M 70,140 V 140"/>
+  <path id="wall_ell" type="wall" d="M 160,190 H 280 V 140 H 260 V 170 H 160 Z"/>
+  <path id="crate" type="movable" d="m 140,50 h 20 v 20 h -20 z"/>
+  <path id="ell" type="movable" d="M 200,110 H 240 V 120 H 210 V 135 H 200 Z"/>
+  <path id="tilted" type="movable" d="{rotated_square(60.0, 110.0, 20.0, -30.0)}"/>
+  <path id="robot_0" type="shape" angle="90" d="{circle(*ROBOT_CM)}"/>
+  <path id="goal_0" d="{circle(*GOAL_CM, 8.0)}"/>
+</svg>
+"""
+#: Height of the map, in metres (the y flip: y_m = H - y_cm / 100).
+H = 2.0
+#: The robot's outline is four Bezier arcs: within 3e-4 of its radius of the true circle.
+RADIUS_ATOL = 3e-4 * ROBOT_CM[2] / 100
+#: Areas of the convex pieces add up to the outline's area to rounding (m^2).
+AREA_ATOL = 1e-9
+
+
+def world_polygon(obstacle) -> ShapelyPolygon:
+    """Union of an obstacle's shapes in the world (poses of converted obstacles have theta 0)."""
+    pieces = []
+    for shape in obstacle.geometry:
+        v = shape_vertices(shape)
+        x, y, th = shape.offset
+        c, s = math.cos(th), math.sin(th)
+        pts = v @ np.array([[c, s], [-s, c]]) + [x + obstacle.pose[0], y + obstacle.pose[1]]
+        pieces.append(ShapelyPolygon(pts))
+    return shapely.union_all(pieces)
+
+
+@pytest.fixture(scope="module")
+def converted(tmp_path_factory):
+    path = tmp_path_factory.mktemp("namosim") / "test_map.svg"
+    path.write_text(SVG)
+    out = path.with_suffix(".yaml")
+    assert cli.main(["import", "namosim", str(path), "--out", str(out), "--quiet"]) == 0
+    return load_scene(out)
+
+
+def test_units_axes_and_poses(converted):
+    s = converted
+    assert s.name == "test_map"
+    assert s.workspace == [0.0, 3.0, 0.0, 2.0]
+    np.testing.assert_allclose(s.start, [0.4, H - 0.6, math.pi / 2], atol=1e-6)
+    np.testing.assert_allclose(s.goal[:2], [2.6, H - 0.6], atol=1e-6)
+    assert s.planner.goal_angle_tolerance == pytest.approx(math.pi)  # the goal has no angle
+    (disc,) = s.robot.geometry
+    assert isinstance(disc, Disc)
+    assert disc.radius == pytest.approx(0.1, abs=RADIUS_ATOL)
+    # Limits scaled from the 0.2 m reference robot: half of 0.1 m and 0.05 m a step.
+    np.testing.assert_allclose(s.robot.limits.upper, [0.05, 0.025, 0.3], rtol=RADIUS_ATOL * 10)
+
+
+def test_walls_are_convex_pieces(converted):
+    walls = {o.name: o for o in converted.obstacles if o.mode == "fixed"}
+    assert set(walls) == {"wall_top", "wall_l", "wall_ell"}
+    top = world_polygon(walls["wall_top"])
+    assert top.area == pytest.approx(3.0 * 0.1, abs=AREA_ATOL)
+    ell = walls["wall_ell"]
+    assert len(ell.geometry) == 2 and all(isinstance(g, Polygon) for g in ell.geometry)
+    # 1.2 x 0.2 m plus 0.2 x 0.3 m, less their 0.2 x 0.2 m overlap.
+    expected = 1.2 * 0.2 + 0.2 * 0.5 - 0.2 * 0.2
+    assert sum(ShapelyPolygon(g.vertices).area for g in ell.geometry) == pytest.approx(
+        expected, abs=AREA_ATOL)
+    assert world_polygon(ell).area == pytest.approx(expected, abs=AREA_ATOL)
+    # The world y of the L's long arm: SVG y 170..190 cm is y 0.1..0.3 m.
+    assert world_polygon(ell).bounds == pytest.approx((1.6, 0.1, 2.8, 0.6), abs=1e-9)
+
+
+def test_movables(converted):
+    movables = {o.name: o for o in converted.obstacles if o.mode == "translate"}
+    assert set(movables) == {"crate", "ell", "tilted"}
+    crate = movables["crate"]
+    assert crate.pose == pytest.approx([1.5, H - 0.6, 0.0])
+    (box,) = crate.geometry
+    assert isinstance(box, Box) and box.size == pytest.approx([0.2, 0.2])
+    (tilted,) = movables["tilted"].geometry
+    assert isinstance(tilted, Box) and tilted.size == pytest.approx([0.2, 0.2])
+    # -30 degrees in SVG's y-down frame is +30 degrees with y up.
+    assert tilted.offset[2] == pytest.approx(math.radians(30.0))
+    ell = movables["ell"]
+    assert len(ell.geometry) == 2
+    assert world_polygon(ell).area == pytest.approx(0.4 * 0.1 + 0.1 * 0.15, abs=AREA_ATOL)
+    # The pose is the centroid of the outline (namosim's pose of a movable).
+    outline = ShapelyPolygon([(2.0, H - 1.1), (2.4, H - 1.1), (2.4, H - 1.2), (2.1, H - 1.2),
+                              (2.1, H - 1.35), (2.0, H - 1.35)])
+    assert ell.pose[:2] == pytest.approx([outline.centroid.x, outline.centroid.y])
+
+
+def test_converted_map_solves(converted):
+    result = solve(converted)
+    assert result.status == "feasible", result.message
+    assert verify(converted, result.trajectory, result.displacements()).feasible
+
+
+@pytest.mark.parametrize(("svg", "message"), [
+    (SVG.replace('viewBox="0 0 300 200"', ""), "no viewBox"),
+    (SVG.replace('viewBox="0 0 300 200"', 'viewBox="10 0 300 200"'), "start at 0 0"),
+    (SVG.replace("namo_config", "config"), "no <namo_config>"),
+    (SVG.replace('<path id="goal_0"', '<path id="goal_9"'), "no <path id='goal_0'>"),
+    (SVG.replace('angle="90"', 'angle="right"'), "angle 'right' is not a number"),
+    (SVG.replace('d="m 140,50 h 20 v 20 h -20 z"', 'd="m 140,50 h 20"'), "encloses no area"),
+    (SVG[:200], "not valid XML"),
+    ('<!DOCTYPE svg [<!ENTITY a "aaaa">]><svg viewBox="0 0 1 1"/>', "entity"),
+    ("<html/>", "not <svg>"),
+])
+def test_bad_maps(tmp_path, capsys, svg, message):
+    path = tmp_path / "bad.svg"
+    path.write_text(svg)
+    with pytest.raises(mut.NamosimError) as info:
+        mut.convert_file(path)
+    assert message in str(info.value)
+    assert cli.main(["import", "namosim", str(path), "--out", str(tmp_path / "s.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(path) in err[0]
+    assert not (tmp_path / "s.yaml").exists()
+
+
+def test_robot_in_a_wall_is_reported(tmp_path):
+    path = tmp_path / "blocked.svg"
+    path.write_text(SVG.replace(circle(*ROBOT_CM), circle(40.0, 5.0, 4.0)))
+    with pytest.raises(mut.NamosimError, match="start"):
+        mut.convert_file(path)
+
+
+def test_bundled_namosim_maps():
+    names = scenes.names("namosim")
+    assert names == ["namosim/1_robot_2_obstacles", "namosim/intersections_base",
+                     "namosim/minimal_stilman_2005"]
+    assert not set(names) & set(scenes.names())
+    licence = scenes.path(names[0]).with_name("LICENSE").read_text()
+    assert "MIT License" in licence and "BROWN David" in licence
+    for name in names:
+        text = scenes.path(name).read_text()
+        assert "LICENSE beside this file" in text.split("\nname:")[0]
+        assert scenes.load(name).name == name.split("/")[1]
+
+
+def test_bundled_minimal_stilman_solves():
+    scene = scenes.load("namosim/minimal_stilman_2005")
+    result = solve(scene)
+    assert result.status == "feasible", result.message

@@ -41,6 +41,8 @@ from mdmp_drake.sweep_task import ERROR, base_row, field_type
 DEFAULT_TIME_S = 600.0
 #: Default per-task memory limit (resident set of the task's process), in MiB.
 DEFAULT_MEMORY_MB = 4096.0
+#: How long to try to reach an existing scheduler, in seconds.
+SCHEDULER_TIMEOUT_S = 20
 #: How often a running task's memory is checked, in seconds.
 POLL_S = 0.1
 #: File names inside a sweep folder.
@@ -263,7 +265,7 @@ def open_client(scheduler: str | None = None, *, workers: int = 2):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler)
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,

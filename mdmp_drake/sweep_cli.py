@@ -20,11 +20,9 @@ def _bad_input(message: str) -> int:
 
 
 def _out_dir(spec: str) -> Path | None:
+    """The output folder, or None when the path exists and is not a folder."""
     out = Path(spec)
-    if out.exists() and not out.is_dir():
-        return None
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    return None if out.exists() and not out.is_dir() else out
 
 
 def _progress_bar(total: int, desc: str, quiet: bool):
@@ -42,6 +40,32 @@ def _progress_bar(total: int, desc: str, quiet: bool):
     return bar, update
 
 
+def _on_cluster(args, total: int, desc: str, work):
+    """Run ``work(client, progress)`` on the cluster the arguments name, with a progress bar.
+
+    Returns:
+        (the output folder, what ``work`` returned, None), or (None, None, exit code) when the
+        output folder or the cluster cannot be used.
+    """
+    from mdmp_drake import sweep
+
+    out = _out_dir(args.out)
+    if out is None:
+        return None, None, _bad_input(f"--out {args.out}: exists and is not a folder")
+    try:
+        client = sweep.open_client(args.scheduler, workers=args.workers)
+    except (sweep.SweepError, OSError, TimeoutError, ValueError) as e:
+        return None, None, _bad_input(f"cannot start or reach the Dask cluster: {e}")
+    out.mkdir(parents=True, exist_ok=True)
+    bar, update = _progress_bar(total, desc, args.quiet)
+    try:
+        return out, work(client, update), None
+    finally:
+        if bar is not None:
+            bar.close()
+        sweep.close_client(client)
+
+
 def cmd_sweep(args) -> int:
     from mdmp_drake import sweep
     from mdmp_drake.visualization.figures import save_figure
@@ -51,21 +75,12 @@ def cmd_sweep(args) -> int:
         tasks = sweep.load_grid(args.grid)
     except sweep.SweepError as e:
         return _bad_input(str(e))
-    out = _out_dir(args.out)
-    if out is None:
-        return _bad_input(f"--out {args.out}: exists and is not a folder")
-    try:
-        client = sweep.open_client(args.scheduler, workers=args.workers)
-    except (sweep.SweepError, OSError, TimeoutError) as e:
-        return _bad_input(f"cannot start or reach the Dask cluster: {e}")
-    bar, update = _progress_bar(len(tasks), "sweep", args.quiet)
-    try:
-        rows, skipped = sweep.run_sweep(tasks, out, client=client, progress=update,
-                                        retry_errors=args.retry_errors)
-    finally:
-        if bar is not None:
-            bar.close()
-        sweep.close_client(client)
+    out, outcome, failed = _on_cluster(args, len(tasks), "sweep", lambda client, update: (
+        sweep.run_sweep(tasks, Path(args.out), client=client, progress=update,
+                        retry_errors=args.retry_errors)))
+    if failed is not None:
+        return failed
+    rows, skipped = outcome
     table = sweep.write_table(rows, out)
     save_figure(plot_sweep(table, sweep.swept_columns(table)), out / "summary.png")
     counts = sweep.summary_counts(rows)
@@ -90,20 +105,10 @@ def cmd_tune(args) -> int:
         study = tune.TuneSetup.from_text(label, text, seed=args.seed, time_s=args.time_limit)
     except SceneError as e:
         return _bad_input(str(e))
-    out = _out_dir(args.out)
-    if out is None:
-        return _bad_input(f"--out {args.out}: exists and is not a folder")
-    try:
-        client = sweep.open_client(args.scheduler, workers=args.workers)
-    except (sweep.SweepError, OSError, TimeoutError) as e:
-        return _bad_input(f"cannot start or reach the Dask cluster: {e}")
-    bar, update = _progress_bar(args.trials, "tune", args.quiet)
-    try:
-        outcome = tune.tune(study, trials=args.trials, client=client, progress=update)
-    finally:
-        if bar is not None:
-            bar.close()
-        sweep.close_client(client)
+    out, outcome, failed = _on_cluster(args, args.trials, "tune", lambda client, update: (
+        tune.tune(study, trials=args.trials, client=client, progress=update)))
+    if failed is not None:
+        return failed
     tune.write_outputs(outcome, out)
     save_figure(plot_trials(outcome.values(), default=outcome.default_value,
                             penalty=outcome.penalty), out / "trials.png")

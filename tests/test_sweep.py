@@ -184,3 +184,24 @@ def test_task_row_is_json(tmp_path):
     assert row["status"] == "feasible" and row["seed"] == 3
     assert row["param.refinement.joint"] is False
     json.dumps(row)
+
+
+def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(mut, "SCHEDULER_TIMEOUT_S", 1)
+    out = tmp_path / "out"
+    rc = cli.main(["sweep", str(write_grid(tmp_path)), "--out", str(out),
+                   "--scheduler", "tcp://127.0.0.1:9"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot start or reach the Dask cluster" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["tune", "one_obstacle", "--trials", "0"], "--trials must be >= 1"),
+    (["tune", "no_such_scene"], "no bundled scene 'no_such_scene'"),
+])
+def test_tune_bad_input(tmp_path, capsys, argv, message):
+    assert cli.main([*argv, "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]

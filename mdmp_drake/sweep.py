@@ -343,6 +343,11 @@ def write_table(rows: list[dict[str, Any]], out_dir: str | Path):
 
     out_dir = Path(out_dir)
     table = pd.DataFrame(rows)
+    for col in table.columns:
+        # A column of mixed kinds (a swept field given numbers and strings) as text, so that
+        # Parquet can store it.
+        if table[col].dtype == object and len({type(v) for v in table[col]}) > 1:
+            table[col] = table[col].astype(str)
     buf = io.BytesIO()
     table.to_parquet(buf, index=False)
     write_atomic(out_dir / TABLE_PARQUET, buf.getvalue())

@@ -5,6 +5,8 @@
 - ``make_meshcat``, ``PlanView``, ``save_plan_html``: a meshcat view with the animation of the plan
   and the refinement samples, and its export as one self-contained HTML file
   (``mdmp_drake.visualization.meshcat_view``).
+- ``sweep_figures.plot_sweep``, ``sweep_figures.plot_trials``: a sweep's summary and a tuning
+  study's trials (imported on demand by the ``mdmp sweep`` and ``mdmp tune`` commands).
 """
 
 from .figures import plot_overlaps, plot_plan, save_figure

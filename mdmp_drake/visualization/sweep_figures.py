@@ -2,6 +2,7 @@
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 #: Colour of each task status in the sweep summary.
 STATUS_COLORS = {"feasible": (0.1, 0.55, 0.2), "infeasible": (0.9, 0.55, 0.0),
@@ -79,6 +80,7 @@ def plot_trials(values: list[float], *, default: float | None = None,
     ax.step(n, np.minimum.accumulate(shown), where="post", color="black", label="best so far")
     if default is not None:
         ax.axhline(default, color=(0.5, 0.5, 0.5), linestyle="--", label="scene's weights")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("trial")
     ax.set_ylabel("Σd (verified)")
     ax.grid(True, linewidth=0.4, alpha=0.5)

@@ -119,11 +119,12 @@ class Result:
             if key in data and not isinstance(data[key], kind):
                 raise ValueError(f"field {key!r} must be a {kind.__name__}, "
                                  f"got {type(data[key]).__name__}")
-        # The trajectory's contents are the verifier's to judge (a "bad_input" violation); the
-        # rest is checked against the shipped schema, which names the malformed field.
+        # The solution's contents (trajectory, displacements) are the verifier's to judge (a
+        # "bad_input" violation); the rest is checked against the shipped schema, which names
+        # the malformed field.
         from mdmp_drake import schemas
 
-        schemas.check("result", {k: v for k, v in data.items() if k != "trajectory"})
+        schemas.check("result", _without_solution(data))
         try:
             data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
             data["timings"] = Timings(**data.get("timings", {}))
@@ -139,6 +140,15 @@ class Result:
     def load(cls, path: str | Path) -> "Result":
         with open(path, encoding="utf-8") as f:
             return cls.from_dict(json.load(f))
+
+
+def _without_solution(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` less the trajectory and the obstacles' displacements."""
+    out = {k: v for k, v in data.items() if k != "trajectory"}
+    if isinstance(out.get("obstacles"), list):
+        out["obstacles"] = [{k: v for k, v in o.items() if k != "displacement"}
+                            if isinstance(o, dict) else o for o in out["obstacles"]]
+    return out
 
 
 def json_safe(value):

@@ -15,7 +15,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 import mdmp_drake.importers.namosim as mut
 from mdmp_drake import cli, scenes
-from mdmp_drake.scene import Box, Disc, Polygon, load_scene
+from mdmp_drake.scene import Box, Disc, Polygon, SceneError, load_scene
 from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 from mdmp_drake.world import shape_vertices
@@ -187,3 +187,12 @@ def test_bundled_minimal_stilman_solves():
     scene = scenes.load("namosim/minimal_stilman_2005")
     result = solve(scene)
     assert result.status == "feasible", result.message
+
+
+@pytest.mark.parametrize("name", ["namosim/nope", "../namosim/minimal_stilman_2005", "namosim/"])
+def test_unknown_namosim_name(name):
+    with pytest.raises(SceneError, match="no bundled scene") as info:
+        scenes.load(name)
+    assert "namosim/minimal_stilman_2005" in str(info.value)
+    with pytest.raises(SceneError, match="no bundled scene folder"):
+        scenes.names("..")

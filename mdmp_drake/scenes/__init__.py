@@ -20,6 +20,8 @@ from mdmp_drake.scene import Scene, SceneError, load_scene
 DEFAULT = "ias"
 
 _SUFFIX = ".yaml"
+#: Subfolders of bundled maps converted from other tools: ``load("namosim/NAME")``.
+NAMESPACES = ("namosim",)
 
 
 def _root():
@@ -29,10 +31,11 @@ def _root():
 def names(namespace: str | None = None) -> list[str]:
     """Names of the bundled scenes, sorted; with ``namespace`` (a subfolder such as
     ``"namosim"``: maps converted from other tools) the names in it, as ``"namosim/NAME"``."""
+    if namespace is not None and namespace not in NAMESPACES:
+        raise SceneError(f"no bundled scene folder {namespace!r} (known: "
+                         f"{', '.join(NAMESPACES)})")
     root = _root() if namespace is None else _root().joinpath(namespace)
     prefix = "" if namespace is None else f"{namespace}/"
-    if not root.is_dir():
-        return []
     return sorted(prefix + entry.name.removesuffix(_SUFFIX) for entry in root.iterdir()
                   if entry.is_file() and entry.name.endswith(_SUFFIX))
 
@@ -43,7 +46,7 @@ def path(name: str) -> Path:
     Raises:
         SceneError: no bundled scene has that name; the message lists the available names.
     """
-    available = names(name.split("/")[0] if "/" in name else None)
+    available = names() + [n for folder in NAMESPACES for n in names(folder)]
     if name not in available:
         raise SceneError(f"no bundled scene {name!r} (available: {', '.join(available)})")
     return Path(str(_root().joinpath(name + _SUFFIX)))
@@ -54,4 +57,4 @@ def load(name: str = DEFAULT) -> Scene:
     return load_scene(path(name))
 
 
-__all__ = ["DEFAULT", "load", "names", "path"]
+__all__ = ["DEFAULT", "NAMESPACES", "load", "names", "path"]

@@ -39,8 +39,8 @@ from mdmp_drake.sweep_task import ERROR, base_row, field_type
 
 #: Default per-task wall-clock limit, in seconds.
 DEFAULT_TIME_S = 600.0
-#: Default per-task memory limit (resident set of the task's process), in MiB: the L-shaped robot
-#: scenes of the paper peak near 5 GiB.
+#: Default per-task memory limit (resident set of the task's process), in MiB (solves of the larger
+#: scenes, such as the L-shaped robot's, can take several GiB).
 DEFAULT_MEMORY_MB = 8192.0
 #: How long to try to reach an existing scheduler, in seconds.
 SCHEDULER_TIMEOUT_S = 20

@@ -46,6 +46,9 @@ def plot_sweep(table, swept: list[str]) -> Figure:
             ax.grid(True, linewidth=0.4, alpha=0.5)
             if labels is not None:
                 ax.set_xticks(range(len(labels)), labels)
+                ax.margins(x=0.2)
+            elif col != "task" and np.issubdtype(table[col].dtype, np.integer):
+                ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         axes[1, j].set_xlabel(col.removeprefix("param."))
     handles, names = axes[0, 0].get_legend_handles_labels()
     for ax in axes.flat:

@@ -2,8 +2,10 @@
 
 The tasks: one_obstacle and two_side_by_side x M_i in {25, 50, 100, 200} x seeds 0-3 (each a
 whole solve, about a second, in its own process). Each worker count runs the same tasks into a
-fresh folder (nothing skipped); the cluster's start-up is timed apart from the sweep. Prints a
-table, writes JSON (default benchmarks/out/sweep.json).
+fresh folder (nothing skipped); the cluster's start-up is timed apart from the sweep. "task CPU
+s" is the CPU time of all the task processes together, "CPU share" that over workers x sweep
+time (1.0 when every worker's task has a core to itself). Prints a table, writes JSON (default
+benchmarks/out/sweep.json).
 
     python benchmarks/sweep.py
     python benchmarks/sweep.py --workers 1 2 --repeats 3
@@ -49,7 +51,8 @@ def run_once(workers: int, todo: list[sweep.Task]) -> dict:
     assert skipped == 0
     return {"workers": workers, "startup_s": t1 - t0, "sweep_s": t2 - t1,
             "feasible": sum(r["feasible"] for r in rows), "tasks": len(rows),
-            "task_wall_s_median": statistics.median(r["wall_s"] for r in rows)}
+            "task_wall_s_median": statistics.median(r["wall_s"] for r in rows),
+            "task_cpu_s_total": sum(r["cpu_s"] for r in rows)}
 
 
 def main() -> None:
@@ -60,7 +63,7 @@ def main() -> None:
     args = ap.parse_args()
     todo = tasks()
     header = (f"{'workers':>8}{'run':>5}{'tasks':>7}{'feasible':>10}{'startup s':>11}"
-              f"{'sweep s':>9}{'task s (median)':>17}")
+              f"{'sweep s':>9}{'task s (median)':>17}{'task CPU s':>12}{'CPU share':>11}")
     print(header)
     print("-" * len(header))
     runs = []
@@ -69,8 +72,9 @@ def main() -> None:
             r = run_once(workers, todo)
             runs.append(r)
             print(f"{workers:>8}{repeat:>5}{r['tasks']:>7}{r['feasible']:>10}"
-                  f"{r['startup_s']:>11.2f}{r['sweep_s']:>9.2f}{r['task_wall_s_median']:>17.2f}",
-                  flush=True)
+                  f"{r['startup_s']:>11.2f}{r['sweep_s']:>9.2f}{r['task_wall_s_median']:>17.2f}"
+                  f"{r['task_cpu_s_total']:>12.1f}"
+                  f"{r['task_cpu_s_total'] / (workers * r['sweep_s']):>11.2f}", flush=True)
     medians = {w: statistics.median(r["sweep_s"] for r in runs if r["workers"] == w)
                for w in args.workers}
     base = medians[min(medians)]

@@ -91,7 +91,8 @@ def base_row(task: dict[str, Any]) -> dict[str, Any]:
            "status": ERROR, "feasible": False, "sum_y": float("nan"), "sum_d": float("nan"),
            "moved": -1, "touched": -1, "planning_s": float("nan"), "refinement_s": float("nan"),
            "polish_s": float("nan"), "joint_s": float("nan"), "verify_s": float("nan"),
-           "solve_s": float("nan"), "wall_s": float("nan"), "peak_rss_mb": float("nan"),
+           "solve_s": float("nan"), "wall_s": float("nan"), "cpu_s": float("nan"),
+           "peak_rss_mb": float("nan"),
            "message": "", "error": "", "host": platform.node()}
     for key, value in task.get("overrides", {}).items():
         row[f"param.{key}"] = json.dumps(value) if isinstance(value, list | dict) else value
@@ -132,6 +133,8 @@ def main() -> int:
     try:
         task = json.loads(sys.stdin.read())
         row = run_task(task)
+        # CPU time of this process, all threads, the imports included.
+        row["cpu_s"] = time.process_time()
     except Exception:
         print(traceback.format_exc(), file=sys.stderr)
         return 1

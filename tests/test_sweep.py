@@ -183,6 +183,7 @@ def test_task_row_is_json(tmp_path):
     row = mut.run_limited(task.payload(), task.limits)
     assert row["status"] == "feasible" and row["seed"] == 3
     assert row["param.refinement.joint"] is False
+    assert 0 < row["cpu_s"]
     json.dumps(row)
 
 

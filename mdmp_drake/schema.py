@@ -20,10 +20,10 @@ import sys
 import types
 import typing
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Literal, Union
 
 from mdmp_drake import schemas
-from mdmp_drake.result import STATUSES, Result
+from mdmp_drake.result import Result
 from mdmp_drake.scene import (
     OBSTACLE_MODES,
     ROBOT_MODELS,
@@ -39,7 +39,6 @@ ENUMS = {
     ("Robot", "model"): ROBOT_MODELS,
     ("Obstacle", "mode"): OBSTACLE_MODES,
     ("Planner", "solver"): ("snopt", "ipopt"),
-    ("Result", "status"): STATUSES,
     ("ObstacleResult", "mode"): OBSTACLE_MODES,
 }
 
@@ -65,7 +64,7 @@ def field_comments(cls: type) -> dict[str, str]:
     for line in inspect.getsource(cls).splitlines():
         stripped = line.strip()
         if stripped.startswith("#"):
-            comment.append(stripped.lstrip("#").strip())
+            comment.append(stripped.lstrip("#").lstrip(":").strip())
             continue
         m = _FIELD_LINE.match(line)
         if m and comment:
@@ -107,12 +106,15 @@ class _Builder:
             if type(None) in args:
                 parts.append({"type": "null"})
             return parts[0] if len(parts) == 1 else {"anyOf": parts}
+        if origin is Literal:
+            return {"enum": list(args)}
         if dc.is_dataclass(tp):
             return self.ref(tp)
         if origin is list or tp is list:
             return {"type": "array", **({"items": self.type_schema(args[0])} if args else {})}
         if origin is dict or tp is dict:
-            return {"type": "object"}
+            values = {"additionalProperties": self.type_schema(args[1])} if args else {}
+            return {"type": "object", **values}
         if tp is float:
             return {"type": ["number", "null"]} if self.nullable_numbers else {"type": "number"}
         simple = {int: "integer", bool: "boolean", str: "string"}

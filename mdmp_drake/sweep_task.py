@@ -107,7 +107,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         task: {"id", "scene" (a label), "scene_text" (YAML), "overrides" ({dotted path: value}),
             "seed"}.
     """
-    from mdmp_drake.solve import solve
+    from mdmp_drake.pipeline import solve
 
     t0 = time.perf_counter()
     row = base_row(task)

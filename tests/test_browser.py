@@ -14,7 +14,7 @@ import pytest
 from matplotlib.image import imread
 
 from mdmp_drake import scenes
-from mdmp_drake.solve import solve
+from mdmp_drake.pipeline import solve
 from mdmp_drake.visualization import make_meshcat, save_plan_html
 
 pytestmark = pytest.mark.browser

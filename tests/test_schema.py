@@ -8,9 +8,9 @@ import pytest
 
 import mdmp_drake.schema as mut
 from mdmp_drake import scenes, schemas
+from mdmp_drake.pipeline import solve
 from mdmp_drake.result import Result
 from mdmp_drake.scene import Obstacle, Scene
-from mdmp_drake.solve import solve
 
 BUNDLED = scenes.names() + scenes.names("namosim")
 

@@ -15,8 +15,8 @@ import yaml
 
 import mdmp_drake.sweep as mut
 from mdmp_drake import cli, scenes, tune
+from mdmp_drake.pipeline import solve
 from mdmp_drake.scene import SceneError, Weights, load_scene_string
-from mdmp_drake.solve import solve
 from mdmp_drake.sweep_task import apply_overrides
 
 #: 2 scenes x 2 values of M_i x 2 seeds = 8 tasks of about a second each.

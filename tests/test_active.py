@@ -122,3 +122,36 @@ obstacles:
     active = mut.ActiveSet(scene, np.array([scene.start, scene.goal]), clearance=CLEARANCE,
                            full_fraction=1.0)
     assert active.members == {0, 1, 3}
+
+
+def test_sampling_on_the_active_set_equals_sampling_on_the_whole_scene(monkeypatch):
+    # Sample-Displacement on a 100-disc crossing: the program over the active set (re-grown as
+    # it goes) and the program over every obstacle make the same moves.
+    from mdmp_drake.planning import plan
+    from mdmp_drake.refinement import RefinementProgram, sample_displacement
+
+    scene = clutter_scene(100, seed=0)
+    p = plan(scene)
+
+    def run():
+        program = RefinementProgram(scene, p.trajectory)
+        r = sample_displacement(program, p.overlaps, delta=0.01, samples=32,
+                                max_increments=400, seed=0)
+        return program, r
+
+    local, r_local = run()
+    assert len(local.active.members) < len(scene.obstacles)
+    whole_init = mut.ActiveSet.__init__
+
+    def whole(self, *args, **kwargs):
+        whole_init(self, *args, **kwargs)
+        self.inside[:] = True
+
+    monkeypatch.setattr(mut.ActiveSet, "__init__", whole)
+    full, r_full = run()
+    assert len(full.active.members) == len(scene.obstacles)
+    assert r_local.success and r_full.success
+    assert r_local.increments == r_full.increments
+    assert r_local.displacements.keys() == r_full.displacements.keys()
+    for name, d in r_local.displacements.items():
+        np.testing.assert_array_equal(d, r_full.displacements[name], err_msg=name)

@@ -23,8 +23,12 @@ pytestmark = pytest.mark.browser
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 #: Virtual time the page gets to load and draw before the capture, in ms.
 VIRTUAL_TIME_MS = 15000
-#: Wall-clock limit of one browser run, in seconds.
-BROWSER_TIMEOUT_S = 180
+#: Wall-clock limit of one browser run, in seconds. A healthy run takes 10-40 s here.
+BROWSER_TIMEOUT_S = 120
+#: Browser runs tried before a hang counts as a failure. Headless Chromium with SwiftShader
+#: occasionally never finishes its virtual-time budget on a saturated 2-core machine (seen once
+#: in a full-suite run, never alone); a page that is broken fails every try the same way.
+BROWSER_TRIES = 2
 #: A drawn scene: the grey floor, walls, the path and the coloured obstacles give thousands of
 #: colours and a spread of brightness; a blank or error page has a handful and almost none.
 MIN_COLOURS = 500
@@ -61,8 +65,14 @@ def run_browser(browser: str, page, tmp_path, *flags: str) -> subprocess.Complet
            "--enable-unsafe-swiftshader", f"--user-data-dir={tmp_path / 'profile'}",
            "--window-size=1280,800", f"--virtual-time-budget={VIRTUAL_TIME_MS}", *flags,
            page.as_uri()]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=BROWSER_TIMEOUT_S,
-                          check=False)
+    for attempt in range(BROWSER_TRIES):
+        try:
+            return subprocess.run(cmd, capture_output=True, text=True,
+                                  timeout=BROWSER_TIMEOUT_S, check=False)
+        except subprocess.TimeoutExpired:
+            if attempt == BROWSER_TRIES - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 def test_plan_html_draws_the_scene(browser, plan_html, tmp_path):

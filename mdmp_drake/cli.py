@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a scene file or a bundled scene name (default: ias)")
     s.add_argument("--out", default="out", help="output folder (default: out)")
     s.add_argument("--seed", type=int, default=None, help="refinement sampling seed")
-    s.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
+    s.add_argument("--solver", choices=("snopt", "ipopt", "rti"), default=None)
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")

@@ -30,12 +30,98 @@ from mdmp_drake.world import OBSTACLE, ROBOT, World, shape_pose
 MIN_LEVER = 1e-2
 
 
+def read_pairs(results) -> np.ndarray:
+    """The signed-distance pairs of one SceneGraph query read once into a P x 9 array: distance,
+    id_A, id_B (GeometryId values), nhat_BA_W (3), p_ACa (3)."""
+    if not results:
+        return np.zeros((0, 9))
+    return np.array([(r.distance, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist(),
+                      *r.p_ACa.tolist()) for r in results])
+
+
+class RobotPairs:
+    """Penetrating (or near) pairs between the robot copies of a World and its other geometry,
+    as arrays with the robot's witness points, for gradients d phi / d pose.
+
+    Args:
+        scene: the scene (the robot's shapes).
+        world: a World whose robot geometries are registered before everything else, so that
+            SceneGraph makes the robot geometry A of every pair (it orders pairs by id).
+        other_kinds: the owner kinds of the geometry paired with the robot.
+    """
+
+    def __init__(self, scene: Scene, world: World, other_kinds: tuple[str, ...]):
+        self.world = world
+        size = max(g.get_value() for g in world.owners) + 1
+        self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
+        self._other = np.full(size, -1, int)  # other geometry id -> its owner's index
+        copies, rotations, offsets, discs = [], [], [], []
+        for gid, owner in world.owners.items():
+            if owner.kind == ROBOT:
+                X_BG = shape_pose(scene.robot.geometry[owner.shape])
+                self._geo[gid.get_value()] = len(copies)
+                copies.append(owner.index)
+                rotations.append(X_BG.rotation().matrix()[:2, :2])
+                offsets.append(X_BG.translation()[:2])
+                discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
+            elif owner.kind in other_kinds:
+                self._other[gid.get_value()] = owner.index
+        robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
+        other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
+        if robot_ids and other_ids and max(robot_ids) > min(other_ids):
+            raise ValueError("the world must register the robot before the other geometry")
+        self._geo_copy = np.array(copies, int)
+        self._geo_R = np.array(rotations).reshape(-1, 2, 2)
+        self._geo_p = np.array(offsets).reshape(-1, 2)
+        self._geo_disc = np.array(discs, bool)
+
+    def pairs(self, poses: np.ndarray, max_distance: float = 0.0):
+        """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3).
+
+        Returns:
+            (copy, other, phi, n, r, arm): arrays over pairs; other the owner index of the
+            paired geometry, n (P x 2) the unit normal from it towards the robot, r (P x 2) the
+            robot witness point relative to the robot origin in world axes, arm (P x 2) the point
+            about which the robot's contact turns: a disc's centre (its contact point is not
+            fixed to the body), else the witness point itself (a vertex).
+        """
+        world = self.world
+        world.set_robot_poses(poses)
+        rows = read_pairs(world.query_object.ComputeSignedDistancePairwiseClosestPoints(
+            max_distance))
+        if max_distance <= 0.0:
+            rows = rows[rows[:, 0] < 0.0]
+        geo = self._geo[rows[:, 1].astype(int)]
+        other = self._other[rows[:, 2].astype(int)]
+        keep = (geo >= 0) & (other >= 0)
+        rows, geo, other = rows[keep], geo[keep], other[keep]
+        copies = self._geo_copy[geo]
+        n = rows[:, 3:5]
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = n / np.where(norm > 0, norm, 1.0)
+        # Witness point in the robot body frame, then rotated into world axes.
+        th = poses[copies, 2]
+        c, s = np.cos(th), np.sin(th)
+        rot = np.stack([np.stack([c, -s], axis=1), np.stack([s, c], axis=1)], axis=1)
+        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]
+        r = np.einsum("pij,pj->pi", rot, w)
+        centre = np.einsum("pij,pj->pi", rot, self._geo_p[geo])
+        arm = np.where(self._geo_disc[geo][:, None], centre, r)
+        return copies, other, rows[:, 0], n, r, arm
+
+
+def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """d phi / d (x, y, theta) per pair (P x 3): n in the plane, n . (z x r) for the heading."""
+    return np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
+
+
 class OverlapPenalty:
     """sum over robot copies k and penetrating pairs (k, i) of M_i * phi^2, with its gradient.
 
     The world holds one robot copy per penalised knot (``robot_copies``), with robot-robot,
     obstacle-obstacle and robot-fixed pairs filtered out, so one SceneGraph query evaluates every
-    knot of the horizon at once.
+    knot of the horizon at once. The penalty is a sum of squared residuals (``residuals``), which
+    a Gauss-Newton step uses directly.
 
     Args:
         scene: the scene (gives M_i per obstacle).
@@ -49,28 +135,7 @@ class OverlapPenalty:
         self.scale = scale
         self.evaluations = 0
         self.knots = world.robot_copies
-        # Per robot geometry: its copy, and its pose in the robot body frame.
-        self._robot_index: dict = {}
-        self._obstacle_index: dict = {}
-        copies, rotations, offsets, discs = [], [], [], []
-        for gid, owner in world.owners.items():
-            if owner.kind == ROBOT:
-                X_BG = shape_pose(scene.robot.geometry[owner.shape])
-                self._robot_index[gid] = len(copies)
-                copies.append(owner.index)
-                rotations.append(X_BG.rotation().matrix()[:2, :2])
-                offsets.append(X_BG.translation()[:2])
-                discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
-            elif owner.kind == OBSTACLE:
-                self._obstacle_index[gid] = owner.index
-        self._geo_copy = np.array(copies, int)
-        self._geo_R = np.array(rotations).reshape(-1, 2, 2)
-        self._geo_p = np.array(offsets).reshape(-1, 2)
-        self._geo_disc = np.array(discs, bool)
-        if self._robot_index and self._obstacle_index and (
-                max(g.get_value() for g in self._robot_index)
-                > min(g.get_value() for g in self._obstacle_index)):
-            raise ValueError("the overlap world must register the robot before the obstacles")
+        self._pairs = RobotPairs(scene, world, (OBSTACLE,))
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
         self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
@@ -84,49 +149,22 @@ class OverlapPenalty:
             obstacle towards the robot, r (P x 2) the robot witness point relative to the robot
             origin, in world axes.
         """
-        world = self.world
-        world.set_robot_poses(poses)
-        results = world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)
-        # Robot geometries are registered before obstacles, so the robot is always geometry A
-        # (SceneGraph orders each pair by id); checked at construction.
-        rows = [(r.distance, r.id_A, r.id_B, r.nhat_BA_W, r.p_ACa) for r in results
-                if r.distance < 0.0]
-        if not rows:
-            empty = np.zeros((0, 2))
-            return (np.zeros(0, int), np.zeros(0, int), np.zeros(0), empty, empty)
-        robot, obstacle = self._robot_index, self._obstacle_index
-        phis = np.fromiter((row[0] for row in rows), float, len(rows))
-        geo = np.fromiter((robot[row[1]] for row in rows), int, len(rows))
-        obstacles = np.fromiter((obstacle[row[2]] for row in rows), int, len(rows))
-        n = np.array([row[3] for row in rows])[:, :2]
-        pa = np.array([row[4] for row in rows])[:, :2]
-        copies = self._geo_copy[geo]
-        # Witness point in the robot body frame, then rotated into world axes.
-        w = np.einsum("pij,pj->pi", self._geo_R[geo], pa) + self._geo_p[geo]
-        th = poses[copies, 2]
-        c, s = np.cos(th), np.sin(th)
-        r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        n = n / np.where(norm > 0, norm, 1.0)
-        # The point about which the robot's contact turns: a disc's centre (its contact point is
-        # not fixed to the body), else the witness point itself (a vertex).
-        po = self._geo_p[geo]
-        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
-        self._arm = np.where(self._geo_disc[geo][:, None], centre, r)
+        copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses)
         return copies, obstacles, phis, n, r
 
-    def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
-        """Penalty and its gradient with respect to ``poses`` flattened (K * 3)."""
+    def residuals(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The penalty as sum_p rho_p^2 over penetrating pairs, from one SceneGraph query.
+
+        Returns:
+            (copy, rho, jac): the robot copy of each pair, its residual sqrt(M_i) md (md / lever
+            for a rotate obstacle) and d rho / d (x, y, theta) of that copy (P x 3).
+        """
         self.evaluations += 1
         k, i, phi, n, r = self.pairs(poses)
-        grad = np.zeros(poses.shape)
-        if len(k) == 0:
-            return 0.0, grad.reshape(-1)
-        m = self.scale * self._M[i]
-        value_terms = m * phi * phi
-        # d phi / d pose: n in the plane, n . (z x r) for the heading.
-        g_phi = np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
-        g = (2.0 * m * phi)[:, None] * g_phi
+        sqrt_m = np.sqrt(self.scale * self._M[i])
+        g_phi = pose_gradient(n, r)
+        rho = sqrt_m * phi
+        jac = sqrt_m[:, None] * g_phi
         rot = self._rotate[i]
         if np.any(rot):
             # A rotate obstacle's overlap is measured as the rotation that clears it to first
@@ -141,17 +179,21 @@ class OverlapPenalty:
             lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
             t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
             t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
-            arm_r = self._arm
-            g_lever = np.stack([t[:, 0], t[:, 1], t[:, 1] * arm_r[:, 0] - t[:, 0] * arm_r[:, 1]],
-                               axis=1)
-            g_rot = (2.0 * m * phi / lever**2)[:, None] * g_phi - (
-                2.0 * m * phi * phi / lever**3)[:, None] * g_lever
-            value_terms = np.where(rot, value_terms / lever**2, value_terms)
-            g = np.where(rot[:, None], g_rot, g)
-        value = float(np.sum(value_terms))
-        for j in range(3):
-            np.add.at(grad[:, j], k, g[:, j])
-        return value, grad.reshape(-1)
+            g_lever = pose_gradient(t, self._arm)
+            jac_rot = sqrt_m[:, None] * (g_phi / lever[:, None]
+                                         - (phi / lever**2)[:, None] * g_lever)
+            rho = np.where(rot, rho / lever, rho)
+            jac = np.where(rot[:, None], jac_rot, jac)
+        return k, rho, jac
+
+    def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
+        """Penalty and its gradient with respect to ``poses`` flattened (K * 3)."""
+        k, rho, jac = self.residuals(poses)
+        grad = np.zeros(poses.shape)
+        if len(k) == 0:
+            return 0.0, grad.reshape(-1)
+        np.add.at(grad, k, (2.0 * rho)[:, None] * jac)
+        return float(rho @ rho), grad.reshape(-1)
 
     def __call__(self, z):
         """MathematicalProgram cost over the flattened knot poses (float or AutoDiffXd)."""

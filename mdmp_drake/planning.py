@@ -48,6 +48,7 @@ from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.overlap import MIN_LEVER, OverlapPenalty
+from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.systems import RobotParams, discrete_step_expressions, make_robot, step
 from mdmp_drake.world import OBSTACLE, World, geometry_extent
@@ -78,7 +79,8 @@ class PlanningOptions:
     """Solver settings of the planning phase (scene-independent).
 
     Attributes:
-        solver: "snopt" or "ipopt"; None takes the scene's planner.solver.
+        solver: "snopt", "ipopt" or "rti" (Gauss-Newton QPs, ``mdmp_drake.rti``); None takes
+            the scene's planner.solver.
         major_iterations: SNOPT major iteration limit per step (IPOPT: max_iter). A small limit
             with the warm start is a real-time-iteration scheme: the plan is refined over steps.
         optimality_tolerance: SNOPT major optimality tolerance (IPOPT: tol).
@@ -86,6 +88,7 @@ class PlanningOptions:
         stall_progress: least progress (m) over the window before the overlap weights are halved.
         min_overlap_scale: below this overlap-weight scale the penalty is dropped altogether.
         max_failed_steps: consecutive failed solves before giving up.
+        rti: settings of the rti solver.
     """
 
     solver: str | None = None
@@ -95,6 +98,7 @@ class PlanningOptions:
     stall_progress: float = 0.05
     min_overlap_scale: float = 1e-3
     max_failed_steps: int = 10
+    rti: RtiOptions = dc.field(default_factory=RtiOptions)
 
 
 @dc.dataclass
@@ -322,6 +326,9 @@ class RecedingHorizonProgram:
 
         self._snopt = SnoptSolver()
         self._ipopt = IpoptSolver()
+        # Bindings added after these are the user's (the rti solver takes the linear ones).
+        self.base_bindings = binding_counts(prog)
+        self._rti: RtiSolver | None = None
 
     # --------------------------------------------------------------------------------------------
     def solver_options(self, name: str, *, cold: bool = False) -> SolverOptions:
@@ -386,11 +393,17 @@ class RecedingHorizonProgram:
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
+        if solver == "rti":
+            if self._rti is None:
+                self._rti = RtiSolver(self, self.options.rti)
+            return self._rti.solve(guess, cold=bool(cold))
         s = self._snopt if solver == "snopt" else self._ipopt
         return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
 
     def usable(self, result: MathematicalProgramResult, solver: str) -> tuple[bool, str, int]:
         """Whether a solve gives a usable plan: an accepted status and satisfied constraints."""
+        if solver == "rti":
+            return result.is_success(), result.status, result.iterations
         if solver == "snopt":
             info = int(result.get_solver_details().info)
             ok = info in SNOPT_ACCEPT
@@ -450,6 +463,12 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     system = rhp.system
     primary = options.solver or scene.planner.solver
     other = "ipopt" if primary == "snopt" else "snopt"
+    # rti falls back to SNOPT (warm, cold, from rest), then IPOPT.
+    ladder = [(primary, False), (primary, True), (primary, "stay"), (other, "stay")]
+    if primary == "rti":
+        ladder = [("rti", None), ("snopt", False), ("snopt", True), ("snopt", "stay"),
+                  ("ipopt", "stay")]
+    cold_start = True
     x = np.asarray(scene.start, float)
     traj = [x.copy()]
     controls: list[np.ndarray] = []
@@ -469,8 +488,8 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
         t0 = time.perf_counter()
         ev0 = rhp.overlap.evaluations if rhp.overlap else 0
         plan_ok = False
-        for solver_name, cold in ((primary, False), (primary, True), (primary, "stay"),
-                                  (other, "stay")):
+        for solver_name, attempt in ladder:
+            cold = cold_start if attempt is None else attempt
             g = (guess if not cold else
                  rhp.stay_guess(x) if cold == "stay" else rhp.cold_guess(x))
             try:
@@ -527,6 +546,7 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
             guess = rhp.guess(Xn, np.vstack([Us[1:], Us[-1:]]))
         else:
             guess = rhp.cold_guess(x)
+        cold_start = Xs is None
 
         # Stall detection: too little progress towards the goal over the window. The overlap
         # penalty is a preference, not a constraint: halve it, and at last drop it; only when

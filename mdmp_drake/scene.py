@@ -173,7 +173,7 @@ class Planner:
     goal_tolerance: float = 0.05
     # ... and the heading within this angle, in radians (pi or more ignores the heading).
     goal_angle_tolerance: float = 0.2
-    # NLP solver: snopt or ipopt.
+    # NLP solver: snopt, ipopt or rti (Gauss-Newton QPs).
     solver: str = "snopt"
 
 
@@ -558,8 +558,8 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
                          field="planner.max_steps")
     _positive(p.goal_tolerance, "planner.goal_tolerance", source)
     _positive(p.goal_angle_tolerance, "planner.goal_angle_tolerance", source)
-    if p.solver not in ("snopt", "ipopt"):
-        raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt)", source=source,
+    if p.solver not in ("snopt", "ipopt", "rti"):
+        raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt, rti)", source=source,
                          field="planner.solver")
     r = scene.refinement
     _positive(r.delta, "refinement.delta", source)

@@ -1,0 +1,559 @@
+"""A real-time-iteration (RTI) step for the receding-horizon program: Gauss-Newton QPs.
+
+The step's problem (``planning.RecedingHorizonProgram``) has a least-squares shape: control
+effort ||u||^2_{M_u}, the goal pull, and the overlap terms M_i md^2 = (sqrt(M_i) md)^2; the
+dynamics are explicit and smooth; fixed geometry is a distance lower bound. Per receding-horizon
+step this module runs one or two Gauss-Newton iterations from the shifted previous plan, as
+acados' RTI scheme does, each a dense QP in the controls only (condensing):
+
+- the dynamics x_{k+1} = f(x_k, u_k) are the robot LeafSystem's own step, read symbolically once
+  (``systems.discrete_step_expressions``) with their Jacobians A_k = df/dx, B_k = df/du, compiled
+  to numpy; the controls are rolled out through f, and the states' first-order change is
+  dX_{k+1} = A_k dX_k + B_k dU_k (dX_0 = 0), i.e. dX = G dU;
+- the overlap residuals sqrt(M_i) md with their witness-point Jacobians (``overlap``): one
+  SceneGraph query per iteration for every knot at once;
+- the goal terms with a positive semi-definite (Gauss-Newton) Hessian: the pseudo-Huber term's
+  h'(s) times the Hessian of s, and the heading term 2 M (1 - cos e) = (2 sqrt(M) sin(e/2))^2;
+- fixed geometry and the walls as linearised distance constraints phi + dphi/dpose dpose >=
+  margin at every knot and step midpoint (one query over 2L robot copies), with the planner's
+  clearance ``fixed_margin``; the workspace and control bounds; the user's linear constraints and
+  linear or quadratic costs on the program's X and U;
+- a trust region on dU (a fraction of each control's range) and Levenberg-Marquardt damping.
+
+Each iterate is kept only when it lowers the merit function (the step cost plus a weighted
+violation of the constraints) evaluated on the rolled-out states; otherwise a half step is
+tried. A step whose QP fails, or that improves nothing, is reported as failed, and the planner
+falls back to SNOPT, then IPOPT, then the previous plan. A program with costs or constraints
+the QP cannot hold (nonlinear ones a user added) is reported as unsupported: the planner then
+uses SNOPT for every step.
+
+The QP (dense, n_u L variables) is solved with DAQP, a dual active-set solver (``qp_solver``
+"daqp"), or for comparison with Drake's OSQP or Clarabel on the same dense QP.
+"""
+
+import dataclasses as dc
+import math
+
+import daqp
+import numpy as np
+from pydrake.solvers import (
+    ClarabelSolver,
+    MathematicalProgram,
+    OsqpSolver,
+)
+from pydrake.symbolic import Jacobian, to_sympy
+
+from mdmp_drake.overlap import RobotPairs, pose_gradient
+from mdmp_drake.systems import discrete_step_expressions
+from mdmp_drake.world import FIXED, WALL, World, geometry_extent
+
+#: Weight of the constraint violation (m) in the merit function, per unit of the step cost.
+VIOLATION_WEIGHT = 1e3
+#: Relative merit increase still counted as no change (round-off of the cost sums).
+MERIT_RTOL = 1e-9
+#: A QP step this small (in every control) is a converged step, not a non-improving one.
+CONVERGED_STEP = 1e-7
+#: Violation (m) of a linearised constraint that the QP's solution may leave (DAQP's primal
+#: tolerance is 1e-6).
+QP_FEASIBILITY_TOL = 1e-5
+QP_SOLVERS = ("daqp", "osqp", "clarabel")
+#: QPs tried per iteration, the trust region shrinking by 4 after each rejected step.
+TRUST_TRIES = 3
+#: Smallest trust-region scale (of ``RtiOptions.trust_fraction``).
+MIN_RADIUS = 1e-3
+#: The MathematicalProgram binding lists: those whose extra entries the QP can hold, and the
+#: others (a user binding there makes the program unsupported).
+LINEAR_LISTS = ("linear_constraints", "linear_equality_constraints", "bounding_box_constraints",
+                "linear_costs", "quadratic_costs")
+OTHER_LISTS = ("generic_constraints", "generic_costs", "l2norm_costs", "lorentz_cone_constraints",
+               "rotated_lorentz_cone_constraints", "quadratic_constraints",
+               "positive_semidefinite_constraints", "linear_matrix_inequality_constraints",
+               "exponential_cone_constraints", "linear_complementarity_constraints")
+
+
+def binding_counts(prog: MathematicalProgram) -> dict[str, int]:
+    """How many bindings of each kind ``prog`` holds (bindings added later come after these)."""
+    return {name: len(getattr(prog, name)()) for name in LINEAR_LISTS + OTHER_LISTS}
+
+
+@dc.dataclass
+class RtiOptions:
+    """Settings of the RTI step.
+
+    Attributes:
+        iterations: Gauss-Newton iterations (QPs) per warm-started step.
+        cold_iterations: iterations from a cold start (the first step, or after a failure).
+        trust_fraction: trust region on each control's change per iteration, as a fraction of
+            its range (1 for an unbounded control).
+        damping: Levenberg-Marquardt damping added to the QP's Hessian.
+        qp_solver: "daqp", "osqp" or "clarabel".
+    """
+
+    iterations: int = 2
+    cold_iterations: int = 8
+    trust_fraction: float = 0.5
+    damping: float = 1e-4
+    qp_solver: str = "daqp"
+
+    def __post_init__(self):
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver {self.qp_solver!r}: allowed {', '.join(QP_SOLVERS)}")
+        if self.iterations < 1 or self.cold_iterations < 1:
+            raise ValueError("iterations and cold_iterations must be at least 1")
+
+
+def _to_sympy(exprs, variables):
+    """Drake Expressions as sympy expressions, and the sympy symbols of ``variables``."""
+    import sympy  # only the rti solver needs it (and its import takes ~0.5 s)
+
+    memo: dict = {}
+    converted = [to_sympy(e, memo=memo) for e in np.asarray(exprs).reshape(-1)]
+    # A variable that no expression mentions still needs a sympy symbol.
+    symbols = [memo.get(v.get_id()) or sympy.Symbol(f"_unused{j}")
+               for j, v in enumerate(variables)]
+    return converted, symbols
+
+
+def _lambdify(exprs, variables, module: str):
+    """Compile Drake Expressions in ``variables`` into one Python function (via sympy)."""
+    import sympy
+
+    converted, symbols = _to_sympy(exprs, variables)
+    return sympy.lambdify(symbols, converted, modules=module)
+
+
+class _Entries:
+    """Drake Expressions evaluated elementwise over arrays of their variables' values: the
+    constant entries once, the others through one compiled numpy function."""
+
+    def __init__(self, exprs, variables):
+        import sympy
+
+        exprs = np.asarray(exprs, dtype=object)
+        self.shape = exprs.shape
+        converted, symbols = _to_sympy(exprs, variables)
+        self._const = np.array([float(c) if c.is_number else 0.0 for c in converted])
+        self._vary = np.array([not c.is_number for c in converted])
+        vary = [c for c in converted if not c.is_number]
+        self._f = sympy.lambdify(symbols, vary, modules="numpy") if vary else None
+
+    def __call__(self, *columns) -> np.ndarray:
+        """(len(columns[0]), *shape) values."""
+        m = len(columns[0])
+        out = np.tile(self._const, (m, 1))
+        if self._f is not None:
+            out[:, self._vary] = np.array(self._f(*columns)).T
+        return out.reshape(m, *self.shape)
+
+
+class StepDynamics:
+    """The robot LeafSystem's step f(x, u), its rollout and its Jacobians over all knots.
+
+    Args:
+        system: the robot system (any LeafSystem ``discrete_step_expressions`` accepts).
+    """
+
+    def __init__(self, system):
+        xs, us, f = discrete_step_expressions(system)
+        self.n_x, self.n_u = len(xs), len(us)
+        variables = list(xs) + list(us)
+        self._f = _lambdify(f, variables, "math")
+        self._jac = _Entries(np.hstack([Jacobian(f, xs), Jacobian(f, us)]), variables)
+
+    def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """States X (L+1 x n_x) from x0 under the controls U (L x n_u)."""
+        X = np.empty((len(U) + 1, self.n_x))
+        X[0] = x0
+        f = self._f
+        for k, u in enumerate(U.tolist()):
+            X[k + 1] = f(*X[k].tolist(), *u)
+        return X
+
+    def jacobians(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A_k (L x n_x x n_x) and B_k (L x n_x x n_u) at the knots (X[:-1], U)."""
+        cols = [X[:-1, i] for i in range(self.n_x)] + [U[:, j] for j in range(self.n_u)]
+        J = self._jac(*cols)
+        return J[:, :, :self.n_x], J[:, :, self.n_x:]
+
+    @staticmethod
+    def condense(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """G (L x n_x x L n_u) with dX_{k+1} = G[k] dU, from dX_{k+1} = A_k dX_k + B_k dU_k."""
+        L, n_x, n_u = B.shape
+        G = np.zeros((L, n_x, L * n_u))
+        prev = np.zeros((n_x, L * n_u))
+        for k in range(L):
+            prev = A[k] @ prev
+            prev[:, k * n_u:(k + 1) * n_u] += B[k]
+            G[k] = prev
+        return G
+
+
+@dc.dataclass
+class RtiResult:
+    """The outcome of one RTI step, read like a MathematicalProgramResult by the planner.
+
+    Attributes:
+        success: whether the step gives a usable plan.
+        status: what happened ("improved in 2 iterations", "QP failed: ...", ...).
+        x: the program's decision vector at the returned plan.
+        merit: the merit function there (step cost + weighted violation).
+        iterations: QPs solved.
+    """
+
+    success: bool
+    status: str
+    x: np.ndarray
+    merit: float
+    iterations: int
+    index: dict = dc.field(repr=False, default_factory=dict)
+
+    def is_success(self) -> bool:
+        return self.success
+
+    def GetSolution(self, variables=None) -> np.ndarray:  # Drake's spelling
+        if variables is None:
+            return self.x
+        v = np.asarray(variables)
+        return np.array([self.x[self.index[e.get_id()]] for e in v.reshape(-1)]).reshape(v.shape)
+
+    def get_optimal_cost(self) -> float:
+        return self.merit
+
+
+@dc.dataclass
+class _Point:
+    """A plan (U, X rolled out) with its cost, violation and linearisation data."""
+
+    U: np.ndarray
+    X: np.ndarray
+    cost: float
+    violation: float
+    overlap: tuple
+    fixed: tuple
+    goal: tuple
+
+    @property
+    def merit(self) -> float:
+        return self.cost + VIOLATION_WEIGHT * self.violation
+
+
+def _indices(prog: MathematicalProgram, variables) -> np.ndarray:
+    """Positions of ``variables`` (any shape) in the program's decision vector."""
+    return np.asarray(prog.FindDecisionVariableIndices(np.asarray(variables).reshape(-1)), int)
+
+
+class _LinearParts:
+    """The program's linear constraints and linear/quadratic costs as stacked arrays over its
+    decision vector z: rows lb <= A z <= ub, cost 0.5 z'Qz + b'z, and simple bounds on U."""
+
+    def __init__(self, rhp, base: dict[str, int]):
+        prog = rhp.prog
+        self.unsupported = [f"{name}: {type(b.evaluator()).__name__}" for name in OTHER_LISTS
+                            for b in getattr(prog, name)()[base[name]:]]
+        nz = prog.num_vars()
+        u_index = _indices(prog, rhp.U)
+        u_pos = np.full(nz, -1, int)
+        u_pos[u_index] = np.arange(len(u_index))
+        n = len(u_index)
+        self.u_lower, self.u_upper = np.full(n, -np.inf), np.full(n, np.inf)
+        rows, lbs, ubs = [], [], []
+        x0_index = set(_indices(prog, rhp.X[0]).tolist())
+        known = np.zeros(nz, bool)
+        known[_indices(prog, rhp.X)] = True
+        known[u_index] = True
+        if rhp.fixed_constraint is not None:
+            known[_indices(prog, rhp.midpoints)] = True
+        for name in ("linear_constraints", "linear_equality_constraints",
+                     "bounding_box_constraints"):
+            for j, b in enumerate(getattr(prog, name)()):
+                # The program's own equalities tie the midpoints to their knots, which the QP's
+                # parametrisation keeps exactly; X[0] is the initial state, fixed.
+                if name == "linear_equality_constraints" and j < base[name]:
+                    continue
+                idx = _indices(prog, b.variables())
+                if set(idx.tolist()) <= x0_index:
+                    continue
+                if not np.all(known[idx]):
+                    self.unsupported.append(f"{name} on variables other than X and U")
+                    continue
+                c = b.evaluator()
+                A = c.GetDenseA()
+                lb, ub = c.lower_bound(), c.upper_bound()
+                if name == "bounding_box_constraints" and np.all(u_pos[idx] >= 0):
+                    np.maximum.at(self.u_lower, u_pos[idx], lb)
+                    np.minimum.at(self.u_upper, u_pos[idx], ub)
+                    continue
+                keep = np.isfinite(lb) | np.isfinite(ub)
+                full = np.zeros((int(keep.sum()), nz))
+                np.add.at(full.T, idx, A[keep].T)
+                rows.append(full)
+                lbs.append(lb[keep])
+                ubs.append(ub[keep])
+        self.A = np.vstack(rows) if rows else np.zeros((0, nz))
+        self.lb = np.concatenate(lbs) if lbs else np.zeros(0)
+        self.ub = np.concatenate(ubs) if ubs else np.zeros(0)
+        self.Q, self.b, self.c = np.zeros((nz, nz)), np.zeros(nz), 0.0
+        for b in prog.quadratic_costs():
+            idx = _indices(prog, b.variables())
+            if not np.all(known[idx]):
+                self.unsupported.append("a quadratic cost on variables other than X and U")
+                continue
+            e = b.evaluator()
+            self.Q[np.ix_(idx, idx)] += e.Q()
+            np.add.at(self.b, idx, e.b())
+            self.c += e.c()
+        for b in prog.linear_costs():
+            idx = _indices(prog, b.variables())
+            if not np.all(known[idx]):
+                self.unsupported.append("a linear cost on variables other than X and U")
+                continue
+            np.add.at(self.b, idx, b.evaluator().a())
+            self.c += b.evaluator().b()
+        # Only the variables these terms use (the controls, mostly) enter the products below.
+        used = (np.any(self.A != 0, axis=0) | np.any(self.Q != 0, axis=0)
+                | np.any(self.Q != 0, axis=1) | (self.b != 0))
+        self.cols = np.flatnonzero(used)
+        self.A = self.A[:, self.cols]
+        self.Q = self.Q[np.ix_(self.cols, self.cols)]
+        self.b = self.b[self.cols]
+
+    def cost(self, z: np.ndarray) -> float:
+        """The terms' cost at the used entries ``z`` (z_full[cols])."""
+        return float(0.5 * z @ self.Q @ z + self.b @ z + self.c)
+
+    def violation(self, z: np.ndarray) -> float:
+        """Total violation of the rows at the used entries ``z``."""
+        Az = self.A @ z
+        return float(np.sum(np.maximum(self.lb - Az, 0.0)) + np.sum(np.maximum(Az - self.ub, 0.0)))
+
+
+class RtiSolver:
+    """Gauss-Newton QP steps on a ``RecedingHorizonProgram`` (see the module docstring).
+
+    Args:
+        rhp: the receding-horizon program (its prog, X, U, system, overlap penalty, fixed
+            geometry margin and initial-state constraint).
+        options: RTI settings.
+    """
+
+    def __init__(self, rhp, options: RtiOptions | None = None):
+        self.rhp = rhp
+        self.options = options or RtiOptions()
+        self.dynamics = StepDynamics(rhp.system)
+        prog = rhp.prog
+        L, n_u = rhp.L, rhp.n_u
+        self.L, self.n_u, self.n = L, n_u, L * n_u
+        self._index = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
+        self._ix = _indices(prog, rhp.X).reshape(L + 1, 3)
+        self._iu = _indices(prog, rhp.U)
+        self._imid = (_indices(prog, rhp.midpoints) if rhp.fixed_constraint is not None
+                      else None)
+        span = np.asarray(rhp.u_upper, float) - np.asarray(rhp.u_lower, float)
+        self._trust = self.options.trust_fraction * np.tile(
+            np.where(np.isfinite(span), span, 1.0), L)
+        self._goal_weights(rhp.scene.weights)
+        self.fixed = None
+        if rhp.fixed_constraint is not None:
+            scene = rhp.scene
+            fixed_scene = dc.replace(scene, obstacles=[o for o in scene.obstacles
+                                                       if o.mode == "fixed"])
+            world = World(fixed_scene, robot_copies=2 * L, obstacle_pairs=False)
+            self.fixed = RobotPairs(fixed_scene, world, (FIXED, WALL))
+            self.margin = rhp.fixed_margin
+            # Pairs farther than this cannot come within the margin in one iteration.
+            self.influence = self.margin + max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
+        self._base = getattr(rhp, "base_bindings", None) or binding_counts(prog)
+        self._counts: dict | None = None
+        self.linear: _LinearParts | None = None
+        self.queries = 0
+        self.radius = 1.0  # trust-region scale, adapted across steps
+
+    def _goal_weights(self, w) -> None:
+        L = self.L
+        self._Mg = np.array([w.M_g if k == L else w.M_x for k in range(1, L + 1)], float)
+        m = np.maximum(self._Mg[:, 0], self._Mg[:, 1])
+        self._pull = m > 0
+        delta = w.huber_delta
+        # With an infinite delta the program's goal pull is a quadratic cost, which the linear
+        # parts hold; the pseudo-Huber form is a generic cost evaluated here.
+        self._huber = math.isfinite(delta)
+        self._c = np.where(self._pull, m * delta * delta if self._huber else 1.0, 1.0)
+
+    def _goal_terms(self, X: np.ndarray):
+        """The goal pull over knots 1..L: value, gradient (L x 3), Gauss-Newton Hessian."""
+        P, g, M = X[1:], self.rhp.goal, self._Mg
+        e = P[:, :2] - g[:2]
+        hess = np.zeros((self.L, 3, 3))
+        grad = np.zeros((self.L, 3))
+        value = 0.0
+        if self._huber:
+            sq = M[:, 0] * e[:, 0] ** 2 + M[:, 1] * e[:, 1] ** 2
+            root = np.sqrt(1.0 + sq / self._c)
+            value += float(np.sum(np.where(self._pull, 2.0 * self._c * (root - 1.0), 0.0)))
+            hp = np.where(self._pull, 1.0 / root, 0.0)  # h'(sq); h'' < 0 is left out (GN)
+            grad[:, :2] = (2.0 * hp)[:, None] * M[:, :2] * e
+            hess[:, 0, 0], hess[:, 1, 1] = 2.0 * hp * M[:, 0], 2.0 * hp * M[:, 1]
+        eh = P[:, 2] - g[2]
+        value += float(np.sum(2.0 * M[:, 2] * (1.0 - np.cos(eh))))
+        grad[:, 2] = 2.0 * M[:, 2] * np.sin(eh)
+        hess[:, 2, 2] = M[:, 2] * (1.0 + np.cos(eh))  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
+        return value, grad, hess
+
+    # --------------------------------------------------------------------------------------------
+    def _vector(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        z = np.zeros(self.rhp.prog.num_vars())
+        z[self._ix.reshape(-1)] = X.reshape(-1)
+        z[self._iu] = U.reshape(-1)
+        if self._imid is not None:
+            z[self._imid] = ((X[:-1] + X[1:]) / 2).reshape(-1)
+        return z
+
+    def _point(self, x0: np.ndarray, U: np.ndarray) -> _Point:
+        """Roll U out from x0 and evaluate cost, violation and the residuals (the queries)."""
+        X = self.dynamics.rollout(x0, U)
+        zc = self._vector(X, U)[self.linear.cols]
+        goal = self._goal_terms(X)
+        cost = self.linear.cost(zc) + goal[0]
+        violation = self.linear.violation(zc)
+        overlap = ()
+        if self.rhp.overlap is not None:
+            overlap = self.rhp.overlap.residuals(X[1:])
+            cost += float(overlap[1] @ overlap[1])
+        fixed = ()
+        if self.fixed is not None:
+            poses = np.vstack([X[1:], (X[:-1] + X[1:]) / 2])
+            s, _, phi, n, r, _ = self.fixed.pairs(poses, self.influence)
+            fixed = (s, phi, pose_gradient(n, r))
+            violation += float(np.sum(np.maximum(self.margin - phi, 0.0)))
+        self.queries += 1
+        return _Point(U, X, cost, violation, overlap, fixed, goal)
+
+    def _qp_data(self, p: _Point):
+        """The condensed QP at p: min 0.5 d'Hd + g'd, lo <= d <= hi, rlo <= R d <= rhi."""
+        L, n, lin = self.L, self.n, self.linear
+        A, B = self.dynamics.jacobians(p.X, p.U)
+        G = self.dynamics.condense(A, B)  # dX[1:] = G dU
+        _, gx, Hx = p.goal
+        gx, Hx = gx.copy(), Hx.copy()
+        if len(p.overlap) and len(p.overlap[0]):
+            k, rho, jac = p.overlap
+            np.add.at(gx, k, (2.0 * rho)[:, None] * jac)
+            np.add.at(Hx, k, 2.0 * jac[:, :, None] * jac[:, None, :])
+        G2 = G.reshape(3 * L, n)
+        H = G2.T @ np.einsum("kij,kjm->kim", Hx, G).reshape(3 * L, n)
+        g = G2.T @ gx.reshape(-1)
+        # The program's linear parts through z = z(p) + T d.
+        Gmid = 0.5 * (G + np.concatenate([np.zeros((1, 3, n)), G[:-1]]))
+        T = np.zeros((self.rhp.prog.num_vars(), n))
+        T[self._ix[1:].reshape(-1)] = G2
+        T[self._iu] = np.eye(n)
+        if self._imid is not None:
+            T[self._imid] = Gmid.reshape(3 * L, n)
+        Tc = T[lin.cols]
+        zc = self._vector(p.X, p.U)[lin.cols]
+        H += Tc.T @ lin.Q @ Tc + self.options.damping * np.eye(n)
+        g += Tc.T @ (lin.Q @ zc + lin.b)
+        R = [lin.A @ Tc]
+        Az = lin.A @ zc
+        rlo, rhi = [lin.lb - Az], [lin.ub - Az]
+        if len(p.fixed) and len(p.fixed[0]):
+            s, phi, grad = p.fixed
+            Gs = np.concatenate([G, Gmid])  # knots 1..L, then the midpoints 0..L-1
+            R.append(np.einsum("pi,pin->pn", grad, Gs[s]))
+            rlo.append(self.margin - phi)
+            rhi.append(np.full(len(phi), np.inf))
+        U = p.U.reshape(-1)
+        lo = np.maximum(lin.u_lower - U, -self._trust * self.radius)
+        hi = np.minimum(lin.u_upper - U, self._trust * self.radius)
+        return H, g, lo, hi, np.vstack(R), np.concatenate(rlo), np.concatenate(rhi)
+
+    def _solve_qp(self, H, g, lo, hi, R, rlo, rhi) -> tuple[np.ndarray | None, str]:
+        """Solve the QP with the chosen solver: (d, "") or (None, why)."""
+        name = self.options.qp_solver
+        if name == "daqp":
+            big = 1e30  # DAQP's infinity
+            bu = np.minimum(np.concatenate([hi, rhi]), big)
+            bl = np.maximum(np.concatenate([lo, rlo]), -big)
+            sense = np.where(bu - bl <= 0.0, 5, 0).astype(np.intc)
+            d, _, flag, _ = daqp.solve(np.ascontiguousarray(H), g, np.ascontiguousarray(R),
+                                       bu, bl, sense)
+            if flag < 1:
+                return None, f"DAQP exit flag {flag}"
+            return np.asarray(d, float), ""
+        qp = MathematicalProgram()
+        d = qp.NewContinuousVariables(self.n, "d")
+        qp.AddQuadraticCost(H, g, d, is_convex=True)
+        qp.AddBoundingBoxConstraint(lo, hi, d)
+        if len(R):
+            qp.AddLinearConstraint(R, rlo, rhi, d)
+        solver = OsqpSolver() if name == "osqp" else ClarabelSolver()
+        res = solver.Solve(qp)
+        if not res.is_success():
+            return None, f"{name} {res.get_solution_result().name}"
+        return res.GetSolution(d), ""
+
+    # --------------------------------------------------------------------------------------------
+    def _refresh(self) -> None:
+        """(Re)read the program's linear parts when bindings were added since the last step."""
+        counts = binding_counts(self.rhp.prog)
+        if counts != self._counts:
+            self.linear = _LinearParts(self.rhp, self._base)
+            self._counts = counts
+
+    def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
+        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
+
+    def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
+        """One Gauss-Newton iteration from p with the trust region adapted to how well the QP
+        predicted the merit's decrease: (the next point, "") or (p itself, "") when the step
+        is negligible, or (None, why) when no step improves (why empty) or the QP failed."""
+        H, g, lo, hi, R, rlo, rhi = self._qp_data(p)
+        for _ in range(TRUST_TRIES):
+            d, why = self._solve_qp(H, g, lo, hi, R, rlo, rhi)
+            if d is None:
+                return None, why
+            if np.max(np.abs(d), initial=0.0) < CONVERGED_STEP:
+                return p, ""
+            trial = np.clip(p.U.reshape(-1) + d, self.linear.u_lower, self.linear.u_upper)
+            q = self._point(x0, trial.reshape(self.L, self.n_u))
+            predicted = -(g @ d + 0.5 * d @ H @ d)
+            if q.merit <= p.merit + MERIT_RTOL * (1.0 + abs(p.merit)):
+                ratio = (p.merit - q.merit) / max(predicted, 1e-12)
+                if ratio > 0.75:
+                    self.radius = min(1.0, 2.0 * self.radius)
+                elif ratio < 0.25:
+                    self.radius = max(MIN_RADIUS, 0.5 * self.radius)
+                return q, ""
+            self.radius = max(MIN_RADIUS, 0.25 * self.radius)
+            U = p.U.reshape(-1)
+            lo = np.maximum(self.linear.u_lower - U, -self._trust * self.radius)
+            hi = np.minimum(self.linear.u_upper - U, self._trust * self.radius)
+        return None, ""
+
+    def solve(self, guess: np.ndarray, *, cold: bool = False) -> RtiResult:
+        """One RTI step from ``guess`` (a decision vector of the program; its controls are the
+        linearisation point, its states are re-rolled from the initial state)."""
+        self._refresh()
+        lin = self.linear
+        x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
+        U = np.clip(np.asarray(guess, float)[self._iu], lin.u_lower, lin.u_upper)
+        p = self._point(x0, U.reshape(self.L, self.n_u))
+        if lin.unsupported:
+            return self._result(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
+                                p, 0)
+        if not math.isfinite(p.merit):
+            return self._result(False, "non-finite merit at the guess", p, 0)
+        budget = self.options.cold_iterations if cold else self.options.iterations
+        start, improved = p.merit, 0
+        for it in range(budget):
+            q, why = self._iterate(x0, p)
+            if q is None:
+                if it == 0 and why:
+                    return self._result(False, f"QP failed: {why}", p, it + 1)
+                break
+            if q is p:
+                return self._result(True, f"converged in {it + 1} iterations", p, it + 1)
+            p, improved = q, improved + 1
+        if improved == 0:
+            return self._result(False, f"non-improving QP step (merit {start:.6g})", p, budget)
+        return self._result(True, f"improved in {improved} of {budget} iterations", p, budget)

@@ -1,14 +1,21 @@
-"""Planning-phase benchmark: bundled scenes and generated clutter of 35-1000 discs.
+"""Planning-phase benchmark: snopt, ipopt and rti on the bundled scenes and generated clutter.
 
-Prints a table and writes JSON (default benchmarks/out/planning.json). Per scene: receding-horizon
-steps, total wall time, median and max time per step, sum y, obstacles touched, goal reached.
+Prints a table and writes JSON (default benchmarks/out/planning.json). Per scene and solver:
+receding-horizon steps, the program's build time, the planning wall time (build included),
+median and max time per step, overlap evaluations per step, steps that fell back to another
+solver, sum y, obstacles touched, goal reached, and (``--solve``) the end-to-end verified sum d of
+the whole solve with that planner.
 
-    python benchmarks/planning.py                 # everything
-    python benchmarks/planning.py --clutter 35    # one generated scene
+    python benchmarks/planning.py                                 # everything, all solvers
+    python benchmarks/planning.py --bundled ias --clutter 35 --solvers snopt rti
+    python benchmarks/planning.py --bundled --clutter 35 --solvers rti rti:osqp rti:clarabel
+
+A solver "rti:NAME" is the rti step with the QP solver NAME (daqp, osqp, clarabel).
 """
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -17,51 +24,88 @@ import numpy as np
 
 from mdmp_drake import scenes
 from mdmp_drake.generate import clutter_scene
-from mdmp_drake.planning import plan
+from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.result import write_atomic
+from mdmp_drake.rti import RtiOptions
+from mdmp_drake.solve import solve
+
+CORE = ["ias", "one_obstacle", "doorway", "two_side_by_side", "rotate_bar"]
 
 
-def run(scene) -> dict:
+def options_for(solver: str) -> PlanningOptions:
+    name, _, qp = solver.partition(":")
+    return PlanningOptions(solver=name, rti=RtiOptions(qp_solver=qp or "daqp"))
+
+
+def run(scene, solver: str, *, end_to_end: bool) -> dict:
+    options = options_for(solver)
     t0 = time.perf_counter()
-    p = plan(scene)
+    rhp = RecedingHorizonProgram(scene, options=options)
+    build = time.perf_counter() - t0
+    p = plan(scene, options=options, program=rhp)
     wall = time.perf_counter() - t0
     st = p.step_times_ms()
-    return {
-        "scene": scene.name, "obstacles": len(scene.obstacles), "steps": len(p.steps),
-        "wall_s": wall, "step_median_ms": float(np.median(st)) if len(st) else 0.0,
+    primary = options.solver
+    row = {
+        "scene": scene.name, "obstacles": len(scene.obstacles), "solver": solver,
+        "steps": len(p.steps), "build_s": build, "wall_s": wall,
+        "step_median_ms": float(np.median(st)) if len(st) else 0.0,
         "step_max_ms": float(st.max()) if len(st) else 0.0,
         "evaluations_median": float(np.median([s.evaluations for s in p.steps]))
         if p.steps else 0.0,
+        "fallback_steps": sum(s.solver != primary for s in p.steps),
         "sum_y": p.sum_y, "touched": p.touched, "reached_goal": p.reached_goal,
-        "status": p.status,
+        "status": p.status, "sum_d": None, "verified": None,
     }
+    if end_to_end:
+        r = solve(scene, planning_options=options)
+        row["sum_d"] = r.sum_d
+        row["verified"] = r.status == "feasible"
+        row["solve_s"] = r.timings.total_s
+    return row
+
+
+def _print(row: dict) -> None:
+    sum_d = "-" if row["sum_d"] is None else f"{row['sum_d']:.3f}"
+    verified = "-" if row["verified"] is None else ("yes" if row["verified"] else "NO")
+    print(f"{row['scene']:<20}{row['obstacles']:>6} {row['solver']:<13}{row['steps']:>6}"
+          f"{row['build_s']:>8.2f}{row['wall_s']:>8.2f}{row['step_median_ms']:>8.2f}"
+          f"{row['step_max_ms']:>8.1f}{row['evaluations_median']:>6.0f}"
+          f"{row['fallback_steps']:>6}{row['sum_y']:>8.3f}{row['touched']:>8}"
+          f"  {'yes' if row['reached_goal'] else 'NO':<4}{sum_d:>8} {verified}", flush=True)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bundled", nargs="*", default=None,
-                    help="bundled scenes to run (default: all)")
+                    help="bundled scenes to run (default: all; no names: the five core scenes)")
     ap.add_argument("--clutter", nargs="*", type=int, default=[35, 100, 300, 1000],
                     help="generated clutter sizes")
+    ap.add_argument("--solvers", nargs="*", default=["snopt", "ipopt", "rti"])
+    ap.add_argument("--solve", nargs="*", default=None,
+                    help="scenes to solve end to end for the verified sum d (default: the core "
+                         "scenes and clutter35; 'all' for every scene)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="benchmarks/out/planning.json")
     args = ap.parse_args()
-    todo = [scenes.load(n) for n in (scenes.names() if args.bundled is None else args.bundled)]
+    names = scenes.names() if args.bundled is None else (args.bundled or CORE)
+    todo = [scenes.load(n) for n in names]
     todo += [clutter_scene(n, seed=args.seed) for n in args.clutter]
-    rows = []
-    header = (f"{'scene':<22}{'obst':>6}{'steps':>7}{'wall s':>9}{'med ms':>9}{'max ms':>9}"
-              f"{'evals':>7}{'sum y':>9}{'touched':>8}  reached")
+    solve_names = set([*CORE, "clutter35"] if args.solve is None else args.solve)
+    header = (f"{'scene':<20}{'obst':>6} {'solver':<13}{'steps':>6}{'build':>8}{'wall s':>8}"
+              f"{'med ms':>8}{'max ms':>8}{'evals':>6}{'fallb':>6}{'sum y':>8}{'touched':>8}"
+              f"  {'goal':<4}{'sum d':>8} verified")
     print(header)
     print("-" * len(header))
+    rows = []
     for scene in todo:
-        row = run(scene)
-        rows.append(row)
-        print(f"{row['scene']:<22}{row['obstacles']:>6}{row['steps']:>7}{row['wall_s']:>9.2f}"
-              f"{row['step_median_ms']:>9.1f}{row['step_max_ms']:>9.1f}"
-              f"{row['evaluations_median']:>7.0f}{row['sum_y']:>9.3f}{row['touched']:>8}  "
-              f"{row['reached_goal']}", flush=True)
+        for solver in args.solvers:
+            end_to_end = "all" in solve_names or scene.name in solve_names
+            row = run(scene, solver, end_to_end=end_to_end)
+            rows.append(row)
+            _print(row)
     meta = {"python": platform.python_version(), "machine": platform.machine(),
-            "processor": platform.processor(), "cpus": __import__("os").cpu_count()}
+            "processor": platform.processor(), "cpus": os.cpu_count()}
     write_atomic(Path(args.out), json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
     print(f"wrote {args.out}")
 

@@ -350,6 +350,12 @@ class RecedingHorizonProgram:
             opts.SetOption(sid, "hessian_approximation", "limited-memory")
         return opts
 
+    def rti_solver(self) -> RtiSolver:
+        """The Gauss-Newton QP solver of this program (built on first use)."""
+        if self._rti is None:
+            self._rti = RtiSolver(self, self.options.rti)
+        return self._rti
+
     def set_initial_state(self, x: np.ndarray) -> None:
         self.initial_state.evaluator().set_bounds(x, x)
 
@@ -394,9 +400,7 @@ class RecedingHorizonProgram:
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
         if solver == "rti":
-            if self._rti is None:
-                self._rti = RtiSolver(self, self.options.rti)
-            return self._rti.solve(guess, cold=bool(cold))
+            return self.rti_solver().solve(guess, cold=bool(cold))
         s = self._snopt if solver == "snopt" else self._ipopt
         return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
 
@@ -468,6 +472,7 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     if primary == "rti":
         ladder = [("rti", None), ("snopt", False), ("snopt", True), ("snopt", "stay"),
                   ("ipopt", "stay")]
+        rhp.rti_solver()
     cold_start = True
     x = np.asarray(scene.start, float)
     traj = [x.copy()]

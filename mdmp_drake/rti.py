@@ -33,6 +33,7 @@ The QP (dense, n_u L variables) is solved with DAQP, a dual active-set solver (`
 
 import dataclasses as dc
 import math
+import types
 
 import daqp
 import numpy as np
@@ -41,7 +42,7 @@ from pydrake.solvers import (
     MathematicalProgram,
     OsqpSolver,
 )
-from pydrake.symbolic import Jacobian, to_sympy
+from pydrake.symbolic import Jacobian
 
 from mdmp_drake.overlap import RobotPairs, pose_gradient
 from mdmp_drake.systems import discrete_step_expressions
@@ -102,24 +103,46 @@ class RtiOptions:
             raise ValueError("iterations and cold_iterations must be at least 1")
 
 
-def _to_sympy(exprs, variables):
-    """Drake Expressions as sympy expressions, and the sympy symbols of ``variables``."""
-    import sympy  # only the rti solver needs it (and its import takes ~0.5 s)
+#: Drake's ExpressionKinds as functions of a namespace F (numpy's names; ``_SCALAR`` maps them
+#: to the math module's for the rollout). Add, Mul, Div, Var and Constant are written inline.
+_FUNCTIONS = {"Log": "log", "Abs": "abs", "Exp": "exp", "Sqrt": "sqrt", "Pow": "power",
+              "Sin": "sin", "Cos": "cos", "Tan": "tan", "Asin": "arcsin", "Acos": "arccos",
+              "Atan": "arctan", "Atan2": "arctan2", "Sinh": "sinh", "Cosh": "cosh",
+              "Tanh": "tanh", "Min": "minimum", "Max": "maximum", "Ceil": "ceil",
+              "Floor": "floor"}
+_SCALAR = types.SimpleNamespace(
+    log=math.log, abs=abs, exp=math.exp, sqrt=math.sqrt, power=math.pow, sin=math.sin,
+    cos=math.cos, tan=math.tan, arcsin=math.asin, arccos=math.acos, arctan=math.atan,
+    arctan2=math.atan2, sinh=math.sinh, cosh=math.cosh, tanh=math.tanh, minimum=min,
+    maximum=max, ceil=math.ceil, floor=math.floor)
 
-    memo: dict = {}
-    converted = [to_sympy(e, memo=memo) for e in np.asarray(exprs).reshape(-1)]
-    # A variable that no expression mentions still needs a sympy symbol.
-    symbols = [memo.get(v.get_id()) or sympy.Symbol(f"_unused{j}")
-               for j, v in enumerate(variables)]
-    return converted, symbols
+
+def _source(e, names: dict) -> str:
+    """Python source of a Drake Expression (its tree read with ``Unapply``)."""
+    if isinstance(e, float | int):
+        return repr(float(e))
+    kind = e.get_kind().name
+    _, args = e.Unapply()
+    if kind == "Constant":
+        return repr(float(args[0]))
+    if kind == "Var":
+        return names[args[0].get_id()]
+    parts = [_source(a, names) for a in args]
+    if kind in ("Add", "Mul"):
+        return "(" + (" + " if kind == "Add" else " * ").join(parts) + ")"
+    if kind == "Div":
+        return f"({parts[0]} / {parts[1]})"
+    if kind in _FUNCTIONS:
+        return f"F.{_FUNCTIONS[kind]}({', '.join(parts)})"
+    raise ValueError(f"the robot step uses {kind}, which the rti solver cannot compile")
 
 
-def _lambdify(exprs, variables, module: str):
-    """Compile Drake Expressions in ``variables`` into one Python function (via sympy)."""
-    import sympy
-
-    converted, symbols = _to_sympy(exprs, variables)
-    return sympy.lambdify(symbols, converted, modules=module)
+def _compile(exprs, variables, namespace):
+    """One Python function of ``variables`` (positional) returning the Drake Expressions'
+    values as a tuple, evaluated with the functions of ``namespace`` (numpy or ``_SCALAR``)."""
+    names = {v.get_id(): f"a{j}" for j, v in enumerate(variables)}
+    body = "".join(_source(e, names) + ", " for e in exprs)
+    return eval(f"lambda {', '.join(names.values())}: ({body})", {"F": namespace})
 
 
 class _Entries:
@@ -127,15 +150,13 @@ class _Entries:
     constant entries once, the others through one compiled numpy function."""
 
     def __init__(self, exprs, variables):
-        import sympy
-
         exprs = np.asarray(exprs, dtype=object)
         self.shape = exprs.shape
-        converted, symbols = _to_sympy(exprs, variables)
-        self._const = np.array([float(c) if c.is_number else 0.0 for c in converted])
-        self._vary = np.array([not c.is_number for c in converted])
-        vary = [c for c in converted if not c.is_number]
-        self._f = sympy.lambdify(symbols, vary, modules="numpy") if vary else None
+        flat = exprs.reshape(-1)
+        self._vary = np.array([e.get_kind().name != "Constant" for e in flat])
+        self._const = np.array([0.0 if v else e.Evaluate() for e, v in zip(flat, self._vary,
+                                                                          strict=True)])
+        self._f = _compile(flat[self._vary], variables, np) if self._vary.any() else None
 
     def __call__(self, *columns) -> np.ndarray:
         """(len(columns[0]), *shape) values."""
@@ -157,7 +178,7 @@ class StepDynamics:
         xs, us, f = discrete_step_expressions(system)
         self.n_x, self.n_u = len(xs), len(us)
         variables = list(xs) + list(us)
-        self._f = _lambdify(f, variables, "math")
+        self._f = _compile(f, variables, _SCALAR)
         self._jac = _Entries(np.hstack([Jacobian(f, xs), Jacobian(f, us)]), variables)
 
     def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:

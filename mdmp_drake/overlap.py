@@ -89,23 +89,22 @@ class RobotPairs:
         world.set_robot_poses(poses)
         rows = read_pairs(world.query_object.ComputeSignedDistancePairwiseClosestPoints(
             max_distance))
-        if max_distance <= 0.0:
-            rows = rows[rows[:, 0] < 0.0]
-        geo = self._geo[rows[:, 1].astype(int)]
-        other = self._other[rows[:, 2].astype(int)]
+        ids = rows[:, 1:3].astype(int)
+        geo, other = self._geo[ids[:, 0]], self._other[ids[:, 1]]
         keep = (geo >= 0) & (other >= 0)
-        rows, geo, other = rows[keep], geo[keep], other[keep]
+        if max_distance <= 0.0:
+            keep &= rows[:, 0] < 0.0
+        if not keep.all():
+            rows, geo, other = rows[keep], geo[keep], other[keep]
         copies = self._geo_copy[geo]
-        n = rows[:, 3:5]
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        n = n / np.where(norm > 0, norm, 1.0)
+        n = rows[:, 3:5]  # SceneGraph's normal is a unit vector
         # Witness point in the robot body frame, then rotated into world axes.
         th = poses[copies, 2]
-        c, s = np.cos(th), np.sin(th)
-        rot = np.stack([np.stack([c, -s], axis=1), np.stack([s, c], axis=1)], axis=1)
-        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]
-        r = np.einsum("pij,pj->pi", rot, w)
-        centre = np.einsum("pij,pj->pi", rot, self._geo_p[geo])
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        offset = self._geo_p[geo]
+        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + offset
+        r = c * w + s * np.stack([-w[:, 1], w[:, 0]], axis=1)
+        centre = c * offset + s * np.stack([-offset[:, 1], offset[:, 0]], axis=1)
         arm = np.where(self._geo_disc[geo][:, None], centre, r)
         return copies, other, rows[:, 0], n, r, arm
 

@@ -86,6 +86,8 @@ class RtiOptions:
         cold_iterations: iterations from a cold start (the first step, or after a failure).
         trust_fraction: trust region on each control's change per iteration, as a fraction of
             its range (1 for an unbounded control).
+        min_decrease: an iteration that lowers the merit by less than this (relative) ends the
+            step early (the plan keeps improving over the following steps).
         damping: Levenberg-Marquardt damping added to the QP's Hessian.
         qp_solver: "daqp", "osqp" or "clarabel".
     """
@@ -93,6 +95,7 @@ class RtiOptions:
     iterations: int = 2
     cold_iterations: int = 8
     trust_fraction: float = 0.5
+    min_decrease: float = 1e-3
     damping: float = 1e-4
     qp_solver: str = "daqp"
 
@@ -330,21 +333,23 @@ class _LinearParts:
                 continue
             np.add.at(self.b, idx, b.evaluator().a())
             self.c += b.evaluator().b()
-        # Only the variables these terms use (the controls, mostly) enter the products below.
-        used = (np.any(self.A != 0, axis=0) | np.any(self.Q != 0, axis=0)
-                | np.any(self.Q != 0, axis=1) | (self.b != 0))
-        self.cols = np.flatnonzero(used)
-        self.A = self.A[:, self.cols]
-        self.Q = self.Q[np.ix_(self.cols, self.cols)]
-        self.b = self.b[self.cols]
+        # Only the variables these terms use (the controls for the costs, mostly) enter the
+        # products below.
+        self.qcols = np.flatnonzero(np.any(self.Q != 0, axis=0) | np.any(self.Q != 0, axis=1)
+                                    | (self.b != 0))
+        self.acols = np.flatnonzero(np.any(self.A != 0, axis=0))
+        self.A = self.A[:, self.acols]
+        self.Q = self.Q[np.ix_(self.qcols, self.qcols)]
+        self.b = self.b[self.qcols]
 
     def cost(self, z: np.ndarray) -> float:
-        """The terms' cost at the used entries ``z`` (z_full[cols])."""
-        return float(0.5 * z @ self.Q @ z + self.b @ z + self.c)
+        """The costs at the program's decision vector ``z``."""
+        zq = z[self.qcols]
+        return float(0.5 * zq @ self.Q @ zq + self.b @ zq + self.c)
 
     def violation(self, z: np.ndarray) -> float:
-        """Total violation of the rows at the used entries ``z``."""
-        Az = self.A @ z
+        """Total violation of the rows at the program's decision vector ``z``."""
+        Az = self.A @ z[self.acols]
         return float(np.sum(np.maximum(self.lb - Az, 0.0)) + np.sum(np.maximum(Az - self.ub, 0.0)))
 
 
@@ -388,6 +393,7 @@ class RtiSolver:
         self.linear: _LinearParts | None = None
         self.queries = 0
         self.radius = 1.0  # trust-region scale, adapted across steps
+        self._lam: np.ndarray | None = None  # the last QP's bound multipliers (warm start)
 
     def _goal_weights(self, w) -> None:
         L = self.L
@@ -432,10 +438,10 @@ class RtiSolver:
     def _point(self, x0: np.ndarray, U: np.ndarray) -> _Point:
         """Roll U out from x0 and evaluate cost, violation and the residuals (the queries)."""
         X = self.dynamics.rollout(x0, U)
-        zc = self._vector(X, U)[self.linear.cols]
+        z = self._vector(X, U)
         goal = self._goal_terms(X)
-        cost = self.linear.cost(zc) + goal[0]
-        violation = self.linear.violation(zc)
+        cost = self.linear.cost(z) + goal[0]
+        violation = self.linear.violation(z)
         overlap = ()
         if self.rhp.overlap is not None:
             overlap = self.rhp.overlap.residuals(X[1:])
@@ -465,17 +471,14 @@ class RtiSolver:
         g = G2.T @ gx.reshape(-1)
         # The program's linear parts through z = z(p) + T d.
         Gmid = 0.5 * (G + np.concatenate([np.zeros((1, 3, n)), G[:-1]]))
-        T = np.zeros((self.rhp.prog.num_vars(), n))
-        T[self._ix[1:].reshape(-1)] = G2
-        T[self._iu] = np.eye(n)
-        if self._imid is not None:
-            T[self._imid] = Gmid.reshape(3 * L, n)
-        Tc = T[lin.cols]
-        zc = self._vector(p.X, p.U)[lin.cols]
-        H += Tc.T @ lin.Q @ Tc + self.options.damping * np.eye(n)
-        g += Tc.T @ (lin.Q @ zc + lin.b)
-        R = [lin.A @ Tc]
-        Az = lin.A @ zc
+        affine = np.concatenate([np.zeros((1, n)), np.eye(n), G2, Gmid.reshape(3 * L, n)])
+        z = self._vector(p.X, p.U)
+        Tq, zq = affine[self._qrow], z[lin.qcols]
+        H += Tq.T @ lin.Q @ Tq
+        H[np.diag_indices(n)] += self.options.damping
+        g += Tq.T @ (lin.Q @ zq + lin.b)
+        R = [lin.A @ affine[self._arow]]
+        Az = lin.A @ z[lin.acols]
         rlo, rhi = [lin.lb - Az], [lin.ub - Az]
         if len(p.fixed) and len(p.fixed[0]):
             s, phi, grad = p.fixed
@@ -486,7 +489,12 @@ class RtiSolver:
         U = p.U.reshape(-1)
         lo = np.maximum(lin.u_lower - U, -self._trust * self.radius)
         hi = np.minimum(lin.u_upper - U, self._trust * self.radius)
-        return H, g, lo, hi, np.vstack(R), np.concatenate(rlo), np.concatenate(rhi)
+        R, rlo, rhi = np.vstack(R), np.concatenate(rlo), np.concatenate(rhi)
+        # A row that no step within the bounds can make active leaves the QP's solution as it
+        # is: drop it (most workspace rows, far from the walls).
+        reach = np.abs(R) @ np.maximum(-lo, hi)
+        keep = (rlo > -reach) | (rhi < reach)
+        return H, g, lo, hi, R[keep], rlo[keep], rhi[keep]
 
     def _solve_qp(self, H, g, lo, hi, R, rlo, rhi) -> tuple[np.ndarray | None, str]:
         """Solve the QP with the chosen solver: (d, "") or (None, why)."""
@@ -496,10 +504,18 @@ class RtiSolver:
             bu = np.minimum(np.concatenate([hi, rhi]), big)
             bl = np.maximum(np.concatenate([lo, rlo]), -big)
             sense = np.where(bu - bl <= 0.0, 5, 0).astype(np.intc)
-            d, _, flag, _ = daqp.solve(np.ascontiguousarray(H), g, np.ascontiguousarray(R),
-                                       bu, bl, sense)
+            H, R = np.ascontiguousarray(H), np.ascontiguousarray(R)
+            warm = {}
+            if self._lam is not None:
+                # Warm start: the bounds active at the last QP, from their multipliers' signs.
+                warm["dual_start"] = np.concatenate([self._lam, np.zeros(len(R))])
+            d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense, **warm)
+            if flag < 1 and warm:
+                d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense)
             if flag < 1:
+                self._lam = None
                 return None, f"DAQP exit flag {flag}"
+            self._lam = np.asarray(info["lam"][:self.n], float)
             return np.asarray(d, float), ""
         qp = MathematicalProgram()
         d = qp.NewContinuousVariables(self.n, "d")
@@ -520,6 +536,15 @@ class RtiSolver:
         if counts != self._counts:
             self.linear = _LinearParts(self.rhp, self._base)
             self._counts = counts
+            # Each entry of z is affine in dU: its row of [0; I; G; Gmid] (the fixed initial
+            # state, a control, a state X[1:], a midpoint).
+            row = np.zeros(self.rhp.prog.num_vars(), int)
+            start = 1
+            for idx in (self._iu, self._ix[1:].reshape(-1), self._imid):
+                if idx is not None:
+                    row[idx] = start + np.arange(len(idx))
+                start += self.n
+            self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
@@ -553,8 +578,10 @@ class RtiSolver:
 
     def solve(self, guess: np.ndarray, *, cold: bool = False) -> RtiResult:
         """One RTI step from ``guess`` (a decision vector of the program; its controls are the
-        linearisation point, its states are re-rolled from the initial state)."""
-        self._refresh()
+        linearisation point, its states are re-rolled from the initial state). The program's
+        linear parts are re-read at a cold start (constraints added since are seen there)."""
+        if cold or self.linear is None:
+            self._refresh()
         lin = self.linear
         x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
         U = np.clip(np.asarray(guess, float)[self._iu], lin.u_lower, lin.u_upper)
@@ -565,6 +592,9 @@ class RtiSolver:
         if not math.isfinite(p.merit):
             return self._result(False, "non-finite merit at the guess", p, 0)
         budget = self.options.cold_iterations if cold else self.options.iterations
+        if self._lam is not None:  # the controls moved one sample forward
+            self._lam = None if cold else np.concatenate([self._lam[self.n_u:],
+                                                          self._lam[-self.n_u:]])
         start, improved = p.merit, 0
         for it in range(budget):
             q, why = self._iterate(x0, p)
@@ -574,7 +604,10 @@ class RtiSolver:
                 break
             if q is p:
                 return self._result(True, f"converged in {it + 1} iterations", p, it + 1)
+            decrease = p.merit - q.merit
             p, improved = q, improved + 1
+            if decrease <= self.options.min_decrease * (1.0 + abs(q.merit)):
+                break  # the next QP would change little: keep its query for the next step
         if improved == 0:
             return self._result(False, f"non-improving QP step (merit {start:.6g})", p, budget)
         return self._result(True, f"improved in {improved} of {budget} iterations", p, budget)

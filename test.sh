@@ -6,7 +6,7 @@ PY="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import mdmp_drake, pydrake, pytest, hypothesis, nbclient, ruff" \
+if ! .venv/bin/python -c "import mdmp_drake, pydrake, daqp, pytest, hypothesis, nbclient, ruff" \
     >/dev/null 2>&1; then
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e ".[test]"

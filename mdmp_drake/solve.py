@@ -50,7 +50,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     Args:
         scene: a validated scene.
         seed: refinement sampling seed (default: the scene's refinement.seed).
-        solver: "snopt" or "ipopt" for the planning phase (default: the scene's).
+        solver: "snopt", "ipopt" or "rti" for the planning phase (default: the scene's).
         polish_result: run the optimisation polish (default: the scene's refinement.polish).
         planning_options: solver settings of the planning phase.
         progress: called after every planning step with (k, x_k).

@@ -13,7 +13,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 import mdmp_drake.rti as mut
 from mdmp_drake import scenes
 from mdmp_drake.planning import OVERLAP_RESOLUTION, PlanningOptions, RecedingHorizonProgram, plan
-from mdmp_drake.scene import load_scene_string
+from mdmp_drake.scene import Disc, load_scene_string
 from mdmp_drake.solve import solve
 
 #: The overlap samples are 1 cm apart along the straight pass: the deepest one misses the
@@ -30,18 +30,13 @@ RTI = PlanningOptions(solver="rti")
 
 
 def _pass_one_disc(e: float, r: float = 0.2, R: float = 0.3):
-    return load_scene_string(f"""
-name: pass_one_disc
-robot:
-  model: dct
-  geometry: [!Disc {{radius: {r}}}]
-  limits: {{lower: [0, 0, 0], upper: [0.1, 0, 0]}}
-start: [-1.5, 0, 0]
-goal: [1.5, 0, 0]
-workspace: [-2, 2, -1.5, 1.5]
-obstacles:
-  - {{name: o, pose: [0, {e}, 0], geometry: [!Disc {{radius: {R}}}]}}
-""")
+    """The bundled one-obstacle scene with the dct robot forced straight ahead (C = T = 0,
+    D >= 0) past a disc of radius R whose centre is e off the line."""
+    base = scenes.load("one_obstacle")
+    robot = dc.replace(base.robot, geometry=[Disc(radius=r)], limits=dc.replace(
+        base.robot.limits, lower=[0.0, 0.0, 0.0], upper=[0.1, 0.0, 0.0]))
+    crate = dc.replace(base.obstacles[0], pose=[0.0, e, 0.0], geometry=[Disc(radius=R)])
+    return dc.replace(base, robot=robot, obstacles=[crate], workspace=[-2.0, 2.0, -1.5, 1.5])
 
 
 def _rti_steps(p) -> int:

@@ -400,7 +400,7 @@ class RecedingHorizonProgram:
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
         if solver == "rti":
-            return self.rti_solver().solve(guess, cold=bool(cold))
+            return self.rti_solver().solve(guess, cold=cold)
         s = self._snopt if solver == "snopt" else self._ipopt
         return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
 
@@ -470,10 +470,9 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     # rti falls back to SNOPT (warm, cold, from rest), then IPOPT.
     ladder = [(primary, False), (primary, True), (primary, "stay"), (other, "stay")]
     if primary == "rti":
-        ladder = [("rti", None), ("snopt", False), ("snopt", True), ("snopt", "stay"),
+        ladder = [("rti", False), ("snopt", False), ("snopt", True), ("snopt", "stay"),
                   ("ipopt", "stay")]
         rhp.rti_solver()
-    cold_start = True
     x = np.asarray(scene.start, float)
     traj = [x.copy()]
     controls: list[np.ndarray] = []
@@ -493,8 +492,7 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
         t0 = time.perf_counter()
         ev0 = rhp.overlap.evaluations if rhp.overlap else 0
         plan_ok = False
-        for solver_name, attempt in ladder:
-            cold = cold_start if attempt is None else attempt
+        for solver_name, cold in ladder:
             g = (guess if not cold else
                  rhp.stay_guess(x) if cold == "stay" else rhp.cold_guess(x))
             try:
@@ -551,7 +549,6 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
             guess = rhp.guess(Xn, np.vstack([Us[1:], Us[-1:]]))
         else:
             guess = rhp.cold_guess(x)
-        cold_start = Xs is None
 
         # Stall detection: too little progress towards the goal over the window. The overlap
         # penalty is a preference, not a constraint: halve it, and at last drop it; only when

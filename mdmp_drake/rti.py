@@ -274,65 +274,13 @@ class _LinearParts:
         prog = rhp.prog
         self.unsupported = [f"{name}: {type(b.evaluator()).__name__}" for name in OTHER_LISTS
                             for b in getattr(prog, name)()[base[name]:]]
-        nz = prog.num_vars()
-        u_index = _indices(prog, rhp.U)
-        u_pos = np.full(nz, -1, int)
-        u_pos[u_index] = np.arange(len(u_index))
-        n = len(u_index)
-        self.u_lower, self.u_upper = np.full(n, -np.inf), np.full(n, np.inf)
-        rows, lbs, ubs = [], [], []
-        x0_index = set(_indices(prog, rhp.X[0]).tolist())
-        known = np.zeros(nz, bool)
-        known[_indices(prog, rhp.X)] = True
-        known[u_index] = True
+        self.known = np.zeros(prog.num_vars(), bool)
+        self.known[_indices(prog, rhp.X)] = True
+        self.known[_indices(prog, rhp.U)] = True
         if rhp.fixed_constraint is not None:
-            known[_indices(prog, rhp.midpoints)] = True
-        for name in ("linear_constraints", "linear_equality_constraints",
-                     "bounding_box_constraints"):
-            for j, b in enumerate(getattr(prog, name)()):
-                # The program's own equalities tie the midpoints to their knots, which the QP's
-                # parametrisation keeps exactly; X[0] is the initial state, fixed.
-                if name == "linear_equality_constraints" and j < base[name]:
-                    continue
-                idx = _indices(prog, b.variables())
-                if set(idx.tolist()) <= x0_index:
-                    continue
-                if not np.all(known[idx]):
-                    self.unsupported.append(f"{name} on variables other than X and U")
-                    continue
-                c = b.evaluator()
-                A = c.GetDenseA()
-                lb, ub = c.lower_bound(), c.upper_bound()
-                if name == "bounding_box_constraints" and np.all(u_pos[idx] >= 0):
-                    np.maximum.at(self.u_lower, u_pos[idx], lb)
-                    np.minimum.at(self.u_upper, u_pos[idx], ub)
-                    continue
-                keep = np.isfinite(lb) | np.isfinite(ub)
-                full = np.zeros((int(keep.sum()), nz))
-                np.add.at(full.T, idx, A[keep].T)
-                rows.append(full)
-                lbs.append(lb[keep])
-                ubs.append(ub[keep])
-        self.A = np.vstack(rows) if rows else np.zeros((0, nz))
-        self.lb = np.concatenate(lbs) if lbs else np.zeros(0)
-        self.ub = np.concatenate(ubs) if ubs else np.zeros(0)
-        self.Q, self.b, self.c = np.zeros((nz, nz)), np.zeros(nz), 0.0
-        for b in prog.quadratic_costs():
-            idx = _indices(prog, b.variables())
-            if not np.all(known[idx]):
-                self.unsupported.append("a quadratic cost on variables other than X and U")
-                continue
-            e = b.evaluator()
-            self.Q[np.ix_(idx, idx)] += e.Q()
-            np.add.at(self.b, idx, e.b())
-            self.c += e.c()
-        for b in prog.linear_costs():
-            idx = _indices(prog, b.variables())
-            if not np.all(known[idx]):
-                self.unsupported.append("a linear cost on variables other than X and U")
-                continue
-            np.add.at(self.b, idx, b.evaluator().a())
-            self.c += b.evaluator().b()
+            self.known[_indices(prog, rhp.midpoints)] = True
+        self._read_constraints(rhp, base)
+        self._read_costs(prog)
         # Only the variables these terms use (the controls for the costs, mostly) enter the
         # products below.
         self.qcols = np.flatnonzero(np.any(self.Q != 0, axis=0) | np.any(self.Q != 0, axis=1)
@@ -341,6 +289,63 @@ class _LinearParts:
         self.A = self.A[:, self.acols]
         self.Q = self.Q[np.ix_(self.qcols, self.qcols)]
         self.b = self.b[self.qcols]
+
+    def _read_constraints(self, rhp, base: dict[str, int]) -> None:
+        prog = rhp.prog
+        nz = prog.num_vars()
+        u_index = _indices(prog, rhp.U)
+        u_pos = np.full(nz, -1, int)
+        u_pos[u_index] = np.arange(len(u_index))
+        self.u_lower = np.full(len(u_index), -np.inf)
+        self.u_upper = np.full(len(u_index), np.inf)
+        rows, lbs, ubs = [], [], []
+        x0_index = set(_indices(prog, rhp.X[0]).tolist())
+        for name in ("linear_constraints", "linear_equality_constraints",
+                     "bounding_box_constraints"):
+            for j, b in enumerate(getattr(prog, name)()):
+                # The program's own equalities tie the midpoints to their knots, which the QP's
+                # parametrisation keeps exactly; X[0] is the initial state, fixed.
+                idx = _indices(prog, b.variables())
+                if ((name == "linear_equality_constraints" and j < base[name])
+                        or set(idx.tolist()) <= x0_index):
+                    continue
+                if not np.all(self.known[idx]):
+                    self.unsupported.append(f"{name} on variables other than X and U")
+                    continue
+                c = b.evaluator()
+                lb, ub = c.lower_bound(), c.upper_bound()
+                if name == "bounding_box_constraints" and np.all(u_pos[idx] >= 0):
+                    np.maximum.at(self.u_lower, u_pos[idx], lb)
+                    np.minimum.at(self.u_upper, u_pos[idx], ub)
+                    continue
+                keep = np.isfinite(lb) | np.isfinite(ub)
+                full = np.zeros((int(keep.sum()), nz))
+                np.add.at(full.T, idx, c.GetDenseA()[keep].T)
+                rows.append(full)
+                lbs.append(lb[keep])
+                ubs.append(ub[keep])
+        self.A = np.vstack(rows) if rows else np.zeros((0, nz))
+        self.lb = np.concatenate(lbs) if lbs else np.zeros(0)
+        self.ub = np.concatenate(ubs) if ubs else np.zeros(0)
+
+    def _read_costs(self, prog: MathematicalProgram) -> None:
+        nz = prog.num_vars()
+        self.Q, self.b, self.c = np.zeros((nz, nz)), np.zeros(nz), 0.0
+        for kind, bindings in (("quadratic", prog.quadratic_costs()),
+                               ("linear", prog.linear_costs())):
+            for b in bindings:
+                idx = _indices(prog, b.variables())
+                if not np.all(self.known[idx]):
+                    self.unsupported.append(f"a {kind} cost on variables other than X and U")
+                    continue
+                e = b.evaluator()
+                if kind == "quadratic":
+                    np.add.at(self.Q, np.ix_(idx, idx), e.Q())
+                    np.add.at(self.b, idx, e.b())
+                    self.c += e.c()
+                else:
+                    np.add.at(self.b, idx, e.a())
+                    self.c += e.b()
 
     def cost(self, z: np.ndarray) -> float:
         """The costs at the program's decision vector ``z``."""
@@ -394,6 +399,7 @@ class RtiSolver:
         self.queries = 0
         self.radius = 1.0  # trust-region scale, adapted across steps
         self._lam: np.ndarray | None = None  # the last QP's bound multipliers (warm start)
+        self._last: np.ndarray | None = None  # the controls of the last plan returned
 
     def _goal_weights(self, w) -> None:
         L = self.L
@@ -547,6 +553,7 @@ class RtiSolver:
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
+        self._last = p.U.reshape(-1).copy() if ok else None
         return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
@@ -578,23 +585,31 @@ class RtiSolver:
 
     def solve(self, guess: np.ndarray, *, cold: bool = False) -> RtiResult:
         """One RTI step from ``guess`` (a decision vector of the program; its controls are the
-        linearisation point, its states are re-rolled from the initial state). The program's
-        linear parts are re-read at a cold start (constraints added since are seen there)."""
+        linearisation point, its states are re-rolled from the initial state).
+
+        A guess that is not this solver's last plan shifted by one sample (the first step, a
+        step after a failure, or ``cold``) is a cold start: ``cold_iterations`` iterations, and
+        the program's linear parts are re-read (constraints added since are seen there)."""
+        n_u = self.n_u
+        U = np.asarray(guess, float)[self._iu]
+        last, self._last = self._last, None
+        cold = cold or last is None or not np.array_equal(
+            U, np.concatenate([last[n_u:], last[-n_u:]]))
         if cold or self.linear is None:
             self._refresh()
+            self._lam = None
+        elif self._lam is not None:  # the controls moved one sample forward
+            self._lam = np.concatenate([self._lam[n_u:], self._lam[-n_u:]])
         lin = self.linear
-        x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
-        U = np.clip(np.asarray(guess, float)[self._iu], lin.u_lower, lin.u_upper)
-        p = self._point(x0, U.reshape(self.L, self.n_u))
         if lin.unsupported:
-            return self._result(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
-                                p, 0)
+            return RtiResult(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
+                             np.asarray(guess, float), math.inf, 0, self._index)
+        x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
+        U = np.clip(U, lin.u_lower, lin.u_upper)
+        p = self._point(x0, U.reshape(self.L, n_u))
         if not math.isfinite(p.merit):
             return self._result(False, "non-finite merit at the guess", p, 0)
         budget = self.options.cold_iterations if cold else self.options.iterations
-        if self._lam is not None:  # the controls moved one sample forward
-            self._lam = None if cold else np.concatenate([self._lam[self.n_u:],
-                                                          self._lam[-self.n_u:]])
         start, improved = p.merit, 0
         for it in range(budget):
             q, why = self._iterate(x0, p)

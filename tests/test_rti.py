@@ -203,7 +203,7 @@ def test_a_nonlinear_user_constraint_falls_back_to_snopt():
     p = plan(scene, options=RTI, program=rhp)
     assert p.reached_goal, p.message
     assert all(s.solver == "snopt" for s in p.steps)
-    assert "unsupported by the QP: generic_constraints" in p.steps[0].attempts[0]
+    assert p.steps[0].attempts[0].startswith("rti: unsupported by the QP: generic_constraints")
 
 
 def test_failing_steps_fall_back_to_snopt_then_ipopt_then_the_previous_plan(monkeypatch):
@@ -229,7 +229,7 @@ def test_failing_steps_fall_back_to_snopt_then_ipopt_then_the_previous_plan(monk
     assert solvers[:5] == ["snopt"] * 5
     assert solvers[5:8] == ["ipopt"] * 3
     assert solvers[8] == "none" and p.steps[8].status == "failed"
-    assert p.steps[0].attempts[0] == "rti-cold: QP failed: forced failure (1)"
+    assert p.steps[0].attempts[0] == "rti: QP failed: forced failure (1)"
     assert [a.split(":")[0] for a in p.steps[8].attempts] == [
         "rti", "snopt", "snopt-cold", "snopt-stay", "ipopt-stay"]
     # The previous plan's next control moved the robot on.

@@ -28,6 +28,8 @@ from mdmp_drake.world import OBSTACLE, ROBOT, World, shape_pose
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
 MIN_LEVER = 1e-2
+#: Distance (m) beyond the workspace corner where robot copies left out of a query are put.
+PARK_DISTANCE = 1e3
 
 
 def read_pairs(results) -> np.ndarray:
@@ -66,6 +68,9 @@ class RobotPairs:
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
             elif owner.kind in other_kinds:
                 self._other[gid.get_value()] = owner.index
+        xmax, ymax = scene.workspace[1], scene.workspace[3]
+        #: Where copies left out of a query are put: far from everything.
+        self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
         robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
         other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
         if robot_ids and other_ids and max(robot_ids) > min(other_ids):
@@ -75,8 +80,9 @@ class RobotPairs:
         self._geo_p = np.array(offsets).reshape(-1, 2)
         self._geo_disc = np.array(discs, bool)
 
-    def pairs(self, poses: np.ndarray, max_distance: float = 0.0):
-        """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3).
+    def pairs(self, poses: np.ndarray, max_distance: float = 0.0, only=None):
+        """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3); with
+        ``only`` (copy indices), for those copies alone (the others are parked far away).
 
         Returns:
             (copy, other, phi, n, r, arm): arrays over pairs; other the owner index of the
@@ -86,7 +92,12 @@ class RobotPairs:
             fixed to the body), else the witness point itself (a vertex).
         """
         world = self.world
-        world.set_robot_poses(poses)
+        if only is None:
+            world.set_robot_poses(poses)
+        else:
+            placed = np.tile(self.park, (len(poses), 1))
+            placed[only] = poses[only]
+            world.set_robot_poses(placed)
         rows = read_pairs(world.query_object.ComputeSignedDistancePairwiseClosestPoints(
             max_distance))
         ids = rows[:, 1:3].astype(int)
@@ -140,26 +151,28 @@ class OverlapPenalty:
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
 
     # --------------------------------------------------------------------------------------------
-    def pairs(self, poses: np.ndarray):
-        """Penetrating pairs for robot copies at ``poses`` (K x 3).
+    def pairs(self, poses: np.ndarray, only=None):
+        """Penetrating pairs for robot copies at ``poses`` (K x 3) (or the copies ``only``).
 
         Returns:
             (copy, obstacle, phi, n, r): arrays over pairs; n (P x 2) the unit normal from the
             obstacle towards the robot, r (P x 2) the robot witness point relative to the robot
             origin, in world axes.
         """
-        copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses)
+        copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses, only=only)
         return copies, obstacles, phis, n, r
 
-    def residuals(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The penalty as sum_p rho_p^2 over penetrating pairs, from one SceneGraph query.
+    def residuals(self, poses: np.ndarray, only=None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The penalty as sum_p rho_p^2 over penetrating pairs, from one SceneGraph query (of
+        the robot copies ``only``, when given).
 
         Returns:
             (copy, rho, jac): the robot copy of each pair, its residual sqrt(M_i) md (md / lever
             for a rotate obstacle) and d rho / d (x, y, theta) of that copy (P x 3).
         """
         self.evaluations += 1
-        k, i, phi, n, r = self.pairs(poses)
+        k, i, phi, n, r = self.pairs(poses, only)
         sqrt_m = np.sqrt(self.scale * self._M[i])
         g_phi = pose_gradient(n, r)
         rho = sqrt_m * phi

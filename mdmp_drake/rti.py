@@ -58,6 +58,9 @@ CONVERGED_STEP = 1e-7
 #: tolerance is 1e-6).
 QP_FEASIBILITY_TOL = 1e-5
 QP_SOLVERS = ("daqp", "osqp", "clarabel")
+#: Largest difference (m, rad) between a rollout and the previous one shifted that still counts
+#: as the same knots (the system's step and its compiled form round differently).
+SHIFT_ATOL = 1e-12
 #: QPs tried per iteration, the trust region shrinking by 4 after each rejected step.
 TRUST_TRIES = 3
 #: Smallest trust-region scale (of ``RtiOptions.trust_fraction``).
@@ -358,6 +361,14 @@ class _LinearParts:
         return float(np.sum(np.maximum(self.lb - Az, 0.0)) + np.sum(np.maximum(Az - self.ub, 0.0)))
 
 
+def _shift_pairs(old: tuple, new: tuple, dropped: tuple[int, ...]) -> tuple:
+    """Pair arrays (copy, ...) of the previous point moved one copy down (the copies in
+    ``dropped`` leave), joined with the ``new`` pairs of the copies queried now."""
+    keep = ~np.isin(old[0], dropped)
+    return tuple(np.concatenate([o[keep] - (1 if j == 0 else 0), n])
+                 for j, (o, n) in enumerate(zip(old, new, strict=True)))
+
+
 class RtiSolver:
     """Gauss-Newton QP steps on a ``RecedingHorizonProgram`` (see the module docstring).
 
@@ -400,6 +411,7 @@ class RtiSolver:
         self.radius = 1.0  # trust-region scale, adapted across steps
         self._lam: np.ndarray | None = None  # the last QP's bound multipliers (warm start)
         self._last: np.ndarray | None = None  # the controls of the last plan returned
+        self._end: _Point | None = None  # and its point
 
     def _goal_weights(self, w) -> None:
         L = self.L
@@ -441,23 +453,37 @@ class RtiSolver:
             z[self._imid] = ((X[:-1] + X[1:]) / 2).reshape(-1)
         return z
 
-    def _point(self, x0: np.ndarray, U: np.ndarray) -> _Point:
-        """Roll U out from x0 and evaluate cost, violation and the residuals (the queries)."""
+    def _point(self, x0: np.ndarray, U: np.ndarray, previous: _Point | None = None
+               ) -> _Point:
+        """Roll U out from x0 and evaluate cost, violation and the residuals (the queries).
+
+        When the rollout is ``previous``'s shifted by one sample (the first point of a warm
+        step), its residuals are reused for the knots they share and only the last knot and
+        step midpoint are queried."""
+        L = self.L
         X = self.dynamics.rollout(x0, U)
         z = self._vector(X, U)
         goal = self._goal_terms(X)
         cost = self.linear.cost(z) + goal[0]
         violation = self.linear.violation(z)
+        shifted = previous is not None and np.allclose(X[1:-1], previous.X[2:], rtol=0.0,
+                                                       atol=SHIFT_ATOL)
         overlap = ()
         if self.rhp.overlap is not None:
-            overlap = self.rhp.overlap.residuals(X[1:])
+            overlap = self.rhp.overlap.residuals(X[1:], only=[L - 1] if shifted else None)
+            if shifted:
+                overlap = _shift_pairs(previous.overlap, overlap, (0,))
             cost += float(overlap[1] @ overlap[1])
         fixed = ()
         if self.fixed is not None:
             poses = np.vstack([X[1:], (X[:-1] + X[1:]) / 2])
-            s, _, phi, n, r, _ = self.fixed.pairs(poses, self.influence)
+            s, _, phi, n, r, _ = self.fixed.pairs(poses, self.influence,
+                                                  only=[L - 1, 2 * L - 1] if shifted else None)
             fixed = (s, phi, pose_gradient(n, r))
-            violation += float(np.sum(np.maximum(self.margin - phi, 0.0)))
+            if shifted:
+                # Copies 0..L-1 are knots 1..L, L..2L-1 the midpoints of steps 0..L-1.
+                fixed = _shift_pairs(previous.fixed, fixed, (0, L))
+            violation += float(np.sum(np.maximum(self.margin - fixed[1], 0.0)))
         self.queries += 1
         return _Point(U, X, cost, violation, overlap, fixed, goal)
 
@@ -554,6 +580,7 @@ class RtiSolver:
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
+        self._end = p if ok else None
         return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
@@ -606,7 +633,7 @@ class RtiSolver:
                              np.asarray(guess, float), math.inf, 0, self._index)
         x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
         U = np.clip(U, lin.u_lower, lin.u_upper)
-        p = self._point(x0, U.reshape(self.L, n_u))
+        p = self._point(x0, U.reshape(self.L, n_u), None if cold else self._end)
         if not math.isfinite(p.merit):
             return self._result(False, "non-finite merit at the guess", p, 0)
         budget = self.options.cold_iterations if cold else self.options.iterations

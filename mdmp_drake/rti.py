@@ -501,14 +501,20 @@ class RtiSolver:
         G2 = G.reshape(3 * L, n)
         H = G2.T @ np.einsum("kij,kjm->kim", Hx, G).reshape(3 * L, n)
         g = G2.T @ gx.reshape(-1)
-        # The program's linear parts through z = z(p) + T d.
+        # The program's linear parts through z = z(p) + T d, T the rows of [0; I; G; Gmid].
         Gmid = 0.5 * (G + np.concatenate([np.zeros((1, 3, n)), G[:-1]]))
         affine = np.concatenate([np.zeros((1, n)), np.eye(n), G2, Gmid.reshape(3 * L, n)])
         z = self._vector(p.X, p.U)
-        Tq, zq = affine[self._qrow], z[lin.qcols]
-        H += Tq.T @ lin.Q @ Tq
+        zq = z[lin.qcols]
+        gq = lin.Q @ zq + lin.b
+        if self._q_on_u is not None:  # costs on the controls only: T is a row selection
+            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
+            g[self._q_on_u] += gq
+        else:
+            Tq = affine[self._qrow]
+            H += Tq.T @ lin.Q @ Tq
+            g += Tq.T @ gq
         H[np.diag_indices(n)] += self.options.damping
-        g += Tq.T @ (lin.Q @ zq + lin.b)
         R = [lin.A @ affine[self._arow]]
         Az = lin.A @ z[lin.acols]
         rlo, rhi = [lin.lb - Az], [lin.ub - Az]
@@ -577,6 +583,8 @@ class RtiSolver:
                     row[idx] = start + np.arange(len(idx))
                 start += self.n
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
+            on_u = (self._qrow >= 1) & (self._qrow <= self.n)
+            self._q_on_u = self._qrow - 1 if np.all(on_u) else None
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None

@@ -22,12 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mdmp_drake import scenes
+from mdmp_drake import scenes, solve
 from mdmp_drake.generate import clutter_scene
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.result import write_atomic
 from mdmp_drake.rti import RtiOptions
-from mdmp_drake.solve import solve
 
 CORE = ["ias", "one_obstacle", "doorway", "two_side_by_side", "rotate_bar"]
 

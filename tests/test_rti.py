@@ -11,10 +11,9 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 import mdmp_drake.rti as mut
-from mdmp_drake import scenes
+from mdmp_drake import scenes, solve
 from mdmp_drake.planning import OVERLAP_RESOLUTION, PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.scene import Disc, load_scene_string
-from mdmp_drake.solve import solve
 
 #: The overlap samples are 1 cm apart along the straight pass: the deepest one misses the
 #: closest approach by at most 5 mm, which changes the depth by s^2 / (2 (r + R)) < 1e-4 m; the

@@ -20,11 +20,13 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
     d phi / d(x, y) = n,     d phi / d theta = n . (z x r) = n_y r_x - n_x r_y.
 """
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
 from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.world import OBSTACLE, ROBOT, World, shape_pose
+from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, shape_pose
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
 MIN_LEVER = 1e-2
@@ -50,9 +52,11 @@ class RobotPairs:
         world: a World whose robot geometries are registered before everything else, so that
             SceneGraph makes the robot geometry A of every pair (it orders pairs by id).
         other_kinds: the owner kinds of the geometry paired with the robot.
+        indices: of those owners, only these (None: all).
     """
 
-    def __init__(self, scene: Scene, world: World, other_kinds: tuple[str, ...]):
+    def __init__(self, scene: Scene, world: World, other_kinds: tuple[str, ...],
+                 indices=None):
         self.world = world
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
@@ -66,7 +70,7 @@ class RobotPairs:
                 rotations.append(X_BG.rotation().matrix()[:2, :2])
                 offsets.append(X_BG.translation()[:2])
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
-            elif owner.kind in other_kinds:
+            elif owner.kind in other_kinds and (indices is None or owner.index in indices):
                 self._other[gid.get_value()] = owner.index
         xmax, ymax = scene.workspace[1], scene.workspace[3]
         #: Where copies left out of a query are put: far from everything.
@@ -125,6 +129,16 @@ def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
 
 
+def overlap_world(scene: Scene, robot_copies: int) -> World:
+    """The world of the overlap penalty: ``robot_copies`` robot copies and the obstacles at
+    their poses, welded (the planning phase does not move them; a plant with every obstacle on
+    its joints recomputes all their poses whenever a robot copy moves: 1.4 ms a query at 1,000
+    obstacles against 0.03 ms welded). Only robot pairs are reported; ``OverlapPenalty`` keeps
+    those with the movable obstacles."""
+    welded = dc.replace(scene, obstacles=[dc.replace(o, mode="fixed") for o in scene.obstacles])
+    return World(welded, robot_copies=robot_copies, obstacle_pairs=False)
+
+
 class OverlapPenalty:
     """sum over robot copies k and penetrating pairs (k, i) of M_i * phi^2, with its gradient.
 
@@ -135,7 +149,8 @@ class OverlapPenalty:
 
     Args:
         scene: the scene (gives M_i per obstacle).
-        world: a World built with ``obstacle_pairs=False, robot_fixed_pairs=False``.
+        world: ``overlap_world(scene, K)``, or a World built with ``obstacle_pairs=False,
+            robot_fixed_pairs=False``.
         scale: a multiplier on every M_i (the planner lowers it when the robot stalls).
     """
 
@@ -145,7 +160,9 @@ class OverlapPenalty:
         self.scale = scale
         self.evaluations = 0
         self.knots = world.robot_copies
-        self._pairs = RobotPairs(scene, world, (OBSTACLE,))
+        # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
+        movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
+        self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
         self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)

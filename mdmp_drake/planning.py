@@ -47,7 +47,7 @@ from pydrake.solvers import (
 from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
-from mdmp_drake.overlap import MIN_LEVER, OverlapPenalty
+from mdmp_drake.overlap import MIN_LEVER, OverlapPenalty, overlap_world
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.systems import RobotParams, discrete_step_expressions, make_robot, step
@@ -288,8 +288,7 @@ class RecedingHorizonProgram:
         movable = [o for o in scene.obstacles if o.mode != "fixed"]
         self.overlap = None
         if movable:
-            self.overlap_world = World(scene, robot_copies=L, obstacle_pairs=False,
-                                       robot_fixed_pairs=False)
+            self.overlap_world = overlap_world(scene, L)
             self.overlap = OverlapPenalty(scene, self.overlap_world)
             self.overlap_cost = prog.AddCost(self.overlap, X[1:].reshape(-1))
 

@@ -7,7 +7,7 @@ import pytest
 
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
-from mdmp_drake.overlap import OverlapPenalty
+from mdmp_drake.overlap import OverlapPenalty, overlap_world
 from mdmp_drake.scene import load_scene_string
 from mdmp_drake.world import World
 
@@ -202,3 +202,25 @@ def test_rotate_obstacle_penalty_gradient_on_a_face_contact():
         OverlapPenalty(scene, World(scene, robot_copies=1, obstacle_pairs=False,
                                     robot_fixed_pairs=False)).value_and_gradient(
             poses[:1])[0], scene.weights.M_i * (depth / lever) ** 2, rtol=1e-6)
+
+
+def test_overlap_world_with_welded_obstacles_gives_the_same_penalty():
+    # The planner's world welds every obstacle; fixed ones and the walls must stay out of it.
+    scene = _scene(ROBOTS["two_shapes"],
+                   OBSTACLES["polygon"] + "\n"
+                   "  - {name: f, mode: fixed, pose: [0.0, -0.35, 0], "
+                   "geometry: [!Box {size: [0.6, 0.2]}]}")
+    # The last two poses press into the fixed box and the -x wall.
+    poses = np.array([[0.0, 0.0, 0.1], [0.15, -0.1, -0.5], [0.2, -0.45, 0.0], [-1.9, 0.5, 0.0]])
+    joints = OverlapPenalty(scene, World(scene, robot_copies=4, obstacle_pairs=False,
+                                         robot_fixed_pairs=False))
+    welded = OverlapPenalty(scene, overlap_world(scene, 4))
+    value, grad = joints.value_and_gradient(poses)
+    assert value > 0
+    v2, g2 = welded.value_and_gradient(poses)
+    # The welded world reports the robot's pairs with the fixed box and the wall as well.
+    assert (len(welded.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0))
+            >= len(joints.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)) + 2)
+    # The same SceneGraph pairs on the same shapes: equal to round-off.
+    np.testing.assert_allclose(v2, value, rtol=1e-12)
+    np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)

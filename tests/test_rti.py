@@ -12,7 +12,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 import mdmp_drake.rti as mut
 from mdmp_drake import scenes, solve
-from mdmp_drake.planning import OVERLAP_RESOLUTION, PlanningOptions, RecedingHorizonProgram, plan
+from mdmp_drake.path import OVERLAP_RESOLUTION
+from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.scene import Disc, load_scene_string
 
 #: The overlap samples are 1 cm apart along the straight pass: the deepest one misses the
@@ -76,15 +77,15 @@ def test_straight_pass_overlap_is_r_plus_R_minus_offset_like_snopt(e):
     p = plan(scene, options=RTI)
     assert p.reached_goal, p.message
     assert _rti_steps(p) == len(p.steps), [s.attempts for s in p.steps if s.solver != "rti"]
-    assert set(p.overlaps) == {0}
-    np.testing.assert_allclose(p.overlaps[0].y, r + R - abs(e), rtol=0, atol=SUM_Y_ATOL)
+    assert set(p.overlaps) == {"crate"}
+    np.testing.assert_allclose(p.overlaps["crate"].y, r + R - abs(e), rtol=0, atol=SUM_Y_ATOL)
     snopt = plan(scene, options=PlanningOptions(solver="snopt"))
     np.testing.assert_allclose(p.sum_y, snopt.sum_y, rtol=0, atol=SUM_Y_ATOL)
     if e != 0:
         # The deepest sample lies within half a sample spacing s/2 of x = 0, where the normal
         # between the centres tilts by at most (s/2) / |e|.
         tilt = OVERLAP_RESOLUTION / 2 / abs(e)
-        np.testing.assert_allclose(p.overlaps[0].direction, [0, np.sign(e)], atol=tilt)
+        np.testing.assert_allclose(p.overlaps["crate"].direction, [0, np.sign(e)], atol=tilt)
 
 
 def test_two_side_by_side_gets_the_enumerated_optimum():
@@ -111,7 +112,7 @@ def test_two_side_by_side_gets_the_enumerated_optimum():
     best = min(options)
     result = solve(scene, planning_options=RTI)
     assert result.status == "feasible", result.message
-    assert result.solver["planning"] == "rti"
+    assert result.solver.planning == "rti"
     np.testing.assert_allclose(result.sum_d, best, rtol=0, atol=SUM_D_ATOL)
     # Free to steer, the robot passes between the bins, pushing each by r + R - 0.32.
     p = plan(base, options=RTI)

@@ -7,7 +7,7 @@ PY="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import mdmp_drake, pydrake, daqp" >/dev/null 2>if ! .venv/bin/python -c "import mdmp_drake, pydrake" >/dev/null 2>&1; then1; then
+if ! .venv/bin/python -c "import mdmp_drake, pydrake, daqp" >/dev/null 2>&1; then
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e .
 fi

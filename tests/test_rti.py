@@ -266,3 +266,15 @@ def test_scene_selects_rti():
     assert scene.planner.solver == "rti"
     p = plan(scene)
     assert p.reached_goal and _rti_steps(p) == len(p.steps)
+
+
+def test_doorway_keeps_the_fixed_walls_clear_at_every_knot():
+    # The walls enter the QP as linearised distance constraints at knots and midpoints.
+    scene = scenes.load("doorway")
+    rhp = RecedingHorizonProgram(scene, options=RTI)
+    p = plan(scene, options=RTI, program=rhp)
+    assert p.reached_goal, p.message
+    assert _rti_steps(p) >= 0.9 * len(p.steps), [s.attempts for s in p.steps]
+    assert all(rhp.admissible(x) for x in p.trajectory)
+    # The plans' own rejections (a first control into fixed geometry) never happened.
+    assert not any("rejected" in a for s in p.steps for a in s.attempts)

@@ -112,14 +112,16 @@ class RobotPairs:
         if not keep.all():
             rows, geo, other = rows[keep], geo[keep], other[keep]
         copies = self._geo_copy[geo]
-        n = rows[:, 3:5]  # SceneGraph's normal is a unit vector
         # Witness point in the robot body frame, then rotated into world axes.
+        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]
         th = poses[copies, 2]
-        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-        offset = self._geo_p[geo]
-        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + offset
-        r = c * w + s * np.stack([-w[:, 1], w[:, 0]], axis=1)
-        centre = c * offset + s * np.stack([-offset[:, 1], offset[:, 0]], axis=1)
+        c, s = np.cos(th), np.sin(th)
+        r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
+        n = rows[:, 3:5]
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = n / np.where(norm > 0, norm, 1.0)
+        po = self._geo_p[geo]
+        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
         arm = np.where(self._geo_disc[geo][:, None], centre, r)
         return copies, other, rows[:, 0], n, r, arm
 
@@ -179,6 +181,24 @@ class OverlapPenalty:
         copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses, only=only)
         return copies, obstacles, phis, n, r
 
+    def _lever(self, poses: np.ndarray, k, i, phi, n, r):
+        """A rotate obstacle's overlap is measured as the rotation that clears it to first
+        order, md / lever (radians, like its displacement). The lever l = n . (z x a), a the
+        obstacle witness point about the pivot, changes as the robot slides along the obstacle's
+        face (the witness point follows it tangentially): dl/dp = sign(l) t with t = (n_y, -n_x).
+        This steers the robot away from the pivot, where no rotation clears the way.
+
+        Returns:
+            (lever, d lever / d pose) per pair.
+        """
+        p_b = poses[k, :2] + r - phi[:, None] * n
+        arm = p_b - self._pivot[i]
+        lever_signed = n[:, 1] * arm[:, 0] - n[:, 0] * arm[:, 1]
+        lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
+        t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
+        t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
+        return lever, pose_gradient(t, self._arm)
+
     def residuals(self, poses: np.ndarray, only=None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The penalty as sum_p rho_p^2 over penetrating pairs, from one SceneGraph query (of
@@ -196,19 +216,7 @@ class OverlapPenalty:
         jac = sqrt_m[:, None] * g_phi
         rot = self._rotate[i]
         if np.any(rot):
-            # A rotate obstacle's overlap is measured as the rotation that clears it to first
-            # order, md / lever (radians, like its displacement). The lever l = n . (z x a),
-            # a the obstacle witness point about the pivot, changes as the robot slides along
-            # the obstacle's face (the witness point follows it tangentially): dl/dp = sign(l) t
-            # with t = (n_y, -n_x). This steers the robot away from the pivot, where no
-            # rotation clears the way.
-            p_b = poses[k, :2] + r - phi[:, None] * n
-            arm = p_b - self._pivot[i]
-            lever_signed = n[:, 1] * arm[:, 0] - n[:, 0] * arm[:, 1]
-            lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
-            t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
-            t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
-            g_lever = pose_gradient(t, self._arm)
+            lever, g_lever = self._lever(poses, k, i, phi, n, r)
             jac_rot = sqrt_m[:, None] * (g_phi / lever[:, None]
                                          - (phi / lever**2)[:, None] * g_lever)
             rho = np.where(rot, rho / lever, rho)
@@ -217,12 +225,26 @@ class OverlapPenalty:
 
     def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
         """Penalty and its gradient with respect to ``poses`` flattened (K * 3)."""
-        k, rho, jac = self.residuals(poses)
+        self.evaluations += 1
+        k, i, phi, n, r = self.pairs(poses)
         grad = np.zeros(poses.shape)
         if len(k) == 0:
             return 0.0, grad.reshape(-1)
-        np.add.at(grad, k, (2.0 * rho)[:, None] * jac)
-        return float(rho @ rho), grad.reshape(-1)
+        m = self.scale * self._M[i]
+        value_terms = m * phi * phi
+        g_phi = pose_gradient(n, r)
+        g = (2.0 * m * phi)[:, None] * g_phi
+        rot = self._rotate[i]
+        if np.any(rot):
+            lever, g_lever = self._lever(poses, k, i, phi, n, r)
+            g_rot = (2.0 * m * phi / lever**2)[:, None] * g_phi - (
+                2.0 * m * phi * phi / lever**3)[:, None] * g_lever
+            value_terms = np.where(rot, value_terms / lever**2, value_terms)
+            g = np.where(rot[:, None], g_rot, g)
+        value = float(np.sum(value_terms))
+        for j in range(3):
+            np.add.at(grad[:, j], k, g[:, j])
+        return value, grad.reshape(-1)
 
     def __call__(self, z):
         """MathematicalProgram cost over the flattened knot poses (float or AutoDiffXd)."""

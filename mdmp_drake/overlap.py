@@ -20,14 +20,125 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
     d phi / d(x, y) = n,     d phi / d theta = n . (z x r) = n_y r_x - n_x r_y.
 """
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
 from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.world import OBSTACLE, ROBOT, World, shape_pose
+from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, shape_pose
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
 MIN_LEVER = 1e-2
+#: Distance (m) beyond the workspace corner where robot copies left out of a query are put.
+PARK_DISTANCE = 1e3
+
+
+def read_pairs(results) -> np.ndarray:
+    """The signed-distance pairs of one SceneGraph query read once into a P x 9 array: distance,
+    id_A, id_B (GeometryId values), nhat_BA_W (3), p_ACa (3)."""
+    if not results:
+        return np.zeros((0, 9))
+    return np.array([(r.distance, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist(),
+                      *r.p_ACa.tolist()) for r in results])
+
+
+class RobotPairs:
+    """Penetrating (or near) pairs between the robot copies of a World and its other geometry,
+    as arrays with the robot's witness points, for gradients d phi / d pose.
+
+    Args:
+        scene: the scene (the robot's shapes).
+        world: a World whose robot geometries are registered before everything else, so that
+            SceneGraph makes the robot geometry A of every pair (it orders pairs by id).
+        other_kinds: the owner kinds of the geometry paired with the robot.
+        indices: of those owners, only these (None: all).
+    """
+
+    def __init__(self, scene: Scene, world: World, other_kinds: tuple[str, ...],
+                 indices=None):
+        self.world = world
+        size = max(g.get_value() for g in world.owners) + 1
+        self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
+        self._other = np.full(size, -1, int)  # other geometry id -> its owner's index
+        copies, rotations, offsets, discs = [], [], [], []
+        for gid, owner in world.owners.items():
+            if owner.kind == ROBOT:
+                X_BG = shape_pose(scene.robot.geometry[owner.shape])
+                self._geo[gid.get_value()] = len(copies)
+                copies.append(owner.index)
+                rotations.append(X_BG.rotation().matrix()[:2, :2])
+                offsets.append(X_BG.translation()[:2])
+                discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
+            elif owner.kind in other_kinds and (indices is None or owner.index in indices):
+                self._other[gid.get_value()] = owner.index
+        xmax, ymax = scene.workspace[1], scene.workspace[3]
+        #: Where copies left out of a query are put: far from everything.
+        self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
+        robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
+        other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
+        if robot_ids and other_ids and max(robot_ids) > min(other_ids):
+            raise ValueError("the world must register the robot before the other geometry")
+        self._geo_copy = np.array(copies, int)
+        self._geo_R = np.array(rotations).reshape(-1, 2, 2)
+        self._geo_p = np.array(offsets).reshape(-1, 2)
+        self._geo_disc = np.array(discs, bool)
+
+    def pairs(self, poses: np.ndarray, max_distance: float = 0.0, only=None):
+        """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3); with
+        ``only`` (copy indices), for those copies alone (the others are parked far away).
+
+        Returns:
+            (copy, other, phi, n, r, arm): arrays over pairs; other the owner index of the
+            paired geometry, n (P x 2) the unit normal from it towards the robot, r (P x 2) the
+            robot witness point relative to the robot origin in world axes, arm (P x 2) the point
+            about which the robot's contact turns: a disc's centre (its contact point is not
+            fixed to the body), else the witness point itself (a vertex).
+        """
+        world = self.world
+        if only is None:
+            world.set_robot_poses(poses)
+        else:
+            placed = np.tile(self.park, (len(poses), 1))
+            placed[only] = poses[only]
+            world.set_robot_poses(placed)
+        rows = read_pairs(world.query_object.ComputeSignedDistancePairwiseClosestPoints(
+            max_distance))
+        ids = rows[:, 1:3].astype(int)
+        geo, other = self._geo[ids[:, 0]], self._other[ids[:, 1]]
+        keep = (geo >= 0) & (other >= 0)
+        if max_distance <= 0.0:
+            keep &= rows[:, 0] < 0.0
+        if not keep.all():
+            rows, geo, other = rows[keep], geo[keep], other[keep]
+        copies = self._geo_copy[geo]
+        # Witness point in the robot body frame, then rotated into world axes.
+        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]
+        th = poses[copies, 2]
+        c, s = np.cos(th), np.sin(th)
+        r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
+        n = rows[:, 3:5]
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = n / np.where(norm > 0, norm, 1.0)
+        po = self._geo_p[geo]
+        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
+        arm = np.where(self._geo_disc[geo][:, None], centre, r)
+        return copies, other, rows[:, 0], n, r, arm
+
+
+def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """d phi / d (x, y, theta) per pair (P x 3): n in the plane, n . (z x r) for the heading."""
+    return np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
+
+
+def overlap_world(scene: Scene, robot_copies: int) -> World:
+    """The world of the overlap penalty: ``robot_copies`` robot copies and the obstacles at
+    their poses, welded (the planning phase does not move them; a plant with every obstacle on
+    its joints recomputes all their poses whenever a robot copy moves: 1.4 ms a query at 1,000
+    obstacles against 0.03 ms welded). Only robot pairs are reported; ``OverlapPenalty`` keeps
+    those with the movable obstacles."""
+    welded = dc.replace(scene, obstacles=[dc.replace(o, mode="fixed") for o in scene.obstacles])
+    return World(welded, robot_copies=robot_copies, obstacle_pairs=False)
 
 
 class OverlapPenalty:
@@ -35,11 +146,13 @@ class OverlapPenalty:
 
     The world holds one robot copy per penalised knot (``robot_copies``), with robot-robot,
     obstacle-obstacle and robot-fixed pairs filtered out, so one SceneGraph query evaluates every
-    knot of the horizon at once.
+    knot of the horizon at once. The penalty is a sum of squared residuals (``residuals``), which
+    a Gauss-Newton step uses directly.
 
     Args:
         scene: the scene (gives M_i per obstacle).
-        world: a World built with ``obstacle_pairs=False, robot_fixed_pairs=False``.
+        world: ``overlap_world(scene, K)``, or a World built with ``obstacle_pairs=False,
+            robot_fixed_pairs=False``.
         scale: a multiplier on every M_i (the planner lowers it when the robot stalls).
     """
 
@@ -49,71 +162,66 @@ class OverlapPenalty:
         self.scale = scale
         self.evaluations = 0
         self.knots = world.robot_copies
-        # Per robot geometry: its copy, and its pose in the robot body frame.
-        self._robot_index: dict = {}
-        self._obstacle_index: dict = {}
-        copies, rotations, offsets, discs = [], [], [], []
-        for gid, owner in world.owners.items():
-            if owner.kind == ROBOT:
-                X_BG = shape_pose(scene.robot.geometry[owner.shape])
-                self._robot_index[gid] = len(copies)
-                copies.append(owner.index)
-                rotations.append(X_BG.rotation().matrix()[:2, :2])
-                offsets.append(X_BG.translation()[:2])
-                discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
-            elif owner.kind == OBSTACLE:
-                self._obstacle_index[gid] = owner.index
-        self._geo_copy = np.array(copies, int)
-        self._geo_R = np.array(rotations).reshape(-1, 2, 2)
-        self._geo_p = np.array(offsets).reshape(-1, 2)
-        self._geo_disc = np.array(discs, bool)
-        if self._robot_index and self._obstacle_index and (
-                max(g.get_value() for g in self._robot_index)
-                > min(g.get_value() for g in self._obstacle_index)):
-            raise ValueError("the overlap world must register the robot before the obstacles")
+        # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
+        movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
+        self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
         self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
 
     # --------------------------------------------------------------------------------------------
-    def pairs(self, poses: np.ndarray):
-        """Penetrating pairs for robot copies at ``poses`` (K x 3).
+    def pairs(self, poses: np.ndarray, only=None):
+        """Penetrating pairs for robot copies at ``poses`` (K x 3) (or the copies ``only``).
 
         Returns:
             (copy, obstacle, phi, n, r): arrays over pairs; n (P x 2) the unit normal from the
             obstacle towards the robot, r (P x 2) the robot witness point relative to the robot
             origin, in world axes.
         """
-        world = self.world
-        world.set_robot_poses(poses)
-        results = world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)
-        # Robot geometries are registered before obstacles, so the robot is always geometry A
-        # (SceneGraph orders each pair by id); checked at construction.
-        rows = [(r.distance, r.id_A, r.id_B, r.nhat_BA_W, r.p_ACa) for r in results
-                if r.distance < 0.0]
-        if not rows:
-            empty = np.zeros((0, 2))
-            return (np.zeros(0, int), np.zeros(0, int), np.zeros(0), empty, empty)
-        robot, obstacle = self._robot_index, self._obstacle_index
-        phis = np.fromiter((row[0] for row in rows), float, len(rows))
-        geo = np.fromiter((robot[row[1]] for row in rows), int, len(rows))
-        obstacles = np.fromiter((obstacle[row[2]] for row in rows), int, len(rows))
-        n = np.array([row[3] for row in rows])[:, :2]
-        pa = np.array([row[4] for row in rows])[:, :2]
-        copies = self._geo_copy[geo]
-        # Witness point in the robot body frame, then rotated into world axes.
-        w = np.einsum("pij,pj->pi", self._geo_R[geo], pa) + self._geo_p[geo]
-        th = poses[copies, 2]
-        c, s = np.cos(th), np.sin(th)
-        r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        n = n / np.where(norm > 0, norm, 1.0)
-        # The point about which the robot's contact turns: a disc's centre (its contact point is
-        # not fixed to the body), else the witness point itself (a vertex).
-        po = self._geo_p[geo]
-        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
-        self._arm = np.where(self._geo_disc[geo][:, None], centre, r)
+        copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses, only=only)
         return copies, obstacles, phis, n, r
+
+    def _lever(self, poses: np.ndarray, k, i, phi, n, r):
+        """A rotate obstacle's overlap is measured as the rotation that clears it to first
+        order, md / lever (radians, like its displacement). The lever l = n . (z x a), a the
+        obstacle witness point about the pivot, changes as the robot slides along the obstacle's
+        face (the witness point follows it tangentially): dl/dp = sign(l) t with t = (n_y, -n_x).
+        This steers the robot away from the pivot, where no rotation clears the way.
+
+        Returns:
+            (lever, d lever / d pose) per pair.
+        """
+        p_b = poses[k, :2] + r - phi[:, None] * n
+        arm = p_b - self._pivot[i]
+        lever_signed = n[:, 1] * arm[:, 0] - n[:, 0] * arm[:, 1]
+        lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
+        t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
+        t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
+        return lever, pose_gradient(t, self._arm)
+
+    def residuals(self, poses: np.ndarray, only=None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The penalty as sum_p rho_p^2 over penetrating pairs, from one SceneGraph query (of
+        the robot copies ``only``, when given).
+
+        Returns:
+            (copy, rho, jac): the robot copy of each pair, its residual sqrt(M_i) md (md / lever
+            for a rotate obstacle) and d rho / d (x, y, theta) of that copy (P x 3).
+        """
+        self.evaluations += 1
+        k, i, phi, n, r = self.pairs(poses, only)
+        sqrt_m = np.sqrt(self.scale * self._M[i])
+        g_phi = pose_gradient(n, r)
+        rho = sqrt_m * phi
+        jac = sqrt_m[:, None] * g_phi
+        rot = self._rotate[i]
+        if np.any(rot):
+            lever, g_lever = self._lever(poses, k, i, phi, n, r)
+            jac_rot = sqrt_m[:, None] * (g_phi / lever[:, None]
+                                         - (phi / lever**2)[:, None] * g_lever)
+            rho = np.where(rot, rho / lever, rho)
+            jac = np.where(rot[:, None], jac_rot, jac)
+        return k, rho, jac
 
     def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
         """Penalty and its gradient with respect to ``poses`` flattened (K * 3)."""
@@ -124,26 +232,11 @@ class OverlapPenalty:
             return 0.0, grad.reshape(-1)
         m = self.scale * self._M[i]
         value_terms = m * phi * phi
-        # d phi / d pose: n in the plane, n . (z x r) for the heading.
-        g_phi = np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
+        g_phi = pose_gradient(n, r)
         g = (2.0 * m * phi)[:, None] * g_phi
         rot = self._rotate[i]
         if np.any(rot):
-            # A rotate obstacle's overlap is measured as the rotation that clears it to first
-            # order, md / lever (radians, like its displacement). The lever l = n . (z x a),
-            # a the obstacle witness point about the pivot, changes as the robot slides along
-            # the obstacle's face (the witness point follows it tangentially): dl/dp = sign(l) t
-            # with t = (n_y, -n_x). This steers the robot away from the pivot, where no
-            # rotation clears the way.
-            p_b = poses[k, :2] + r - phi[:, None] * n
-            arm = p_b - self._pivot[i]
-            lever_signed = n[:, 1] * arm[:, 0] - n[:, 0] * arm[:, 1]
-            lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
-            t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
-            t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
-            arm_r = self._arm
-            g_lever = np.stack([t[:, 0], t[:, 1], t[:, 1] * arm_r[:, 0] - t[:, 0] * arm_r[:, 1]],
-                               axis=1)
+            lever, g_lever = self._lever(poses, k, i, phi, n, r)
             g_rot = (2.0 * m * phi / lever**2)[:, None] * g_phi - (
                 2.0 * m * phi * phi / lever**3)[:, None] * g_lever
             value_terms = np.where(rot, value_terms / lever**2, value_terms)

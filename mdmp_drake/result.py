@@ -48,7 +48,7 @@ class SolverRecord:
     """Settings of the planning phase's solver.
 
     Attributes:
-        planning: "snopt" or "ipopt".
+        planning: "snopt", "ipopt" or "rti".
         major_iterations: iteration limit per step.
         optimality_tolerance: the solver's optimality tolerance.
     """

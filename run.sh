@@ -3,12 +3,5 @@
 # (result.json, plan.png, overlaps.png, plan.html) to out/ias. Creates .venv on first use.
 set -euo pipefail
 cd "$(dirname "$0")"
-PY="${PYTHON:-python3}"
-if [ ! -x .venv/bin/python ]; then
-  "$PY" -m venv .venv
-fi
-if ! .venv/bin/python -c "import mdmp_drake, pydrake, daqp" >/dev/null 2>&1; then
-  .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e .
-fi
+bash scripts/ensure-venv.sh
 exec .venv/bin/mdmp solve "${@:-ias}" --out "${MDMP_OUT:-out/ias}"

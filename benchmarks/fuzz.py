@@ -24,8 +24,9 @@ from pathlib import Path
 
 from fuzz_scenes import random_scenes
 
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import STATUSES, write_atomic
-from mdmp_drake.scene import SceneError, load_scene_string
+from mdmp_drake.scene import SceneError
 from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 

@@ -17,7 +17,7 @@ The caps keep each solve short: ``planner.max_steps`` 80 and ``refinement.max_in
 
     >>> import random
     >>> s = generate(RandomSource(random.Random(0)))
-    >>> from mdmp_drake.scene import load_scene_string
+    >>> from mdmp_drake.loader import load_scene_string
     >>> scene = load_scene_string(s.text)
 """
 

@@ -8,8 +8,9 @@ The small public API:
     result.save("out/result.json")
 """
 
+from mdmp_drake.loader import load_scene, load_scene_string
 from mdmp_drake.result import Result
-from mdmp_drake.scene import Scene, SceneError, load_scene, load_scene_string
+from mdmp_drake.scene import Scene, SceneError
 
 __all__ = [
     "Result",

@@ -16,7 +16,7 @@ EXIT_BAD_INPUT = 2
 
 def _load_scene(spec: str):
     from mdmp_drake import scenes
-    from mdmp_drake.scene import load_scene
+    from mdmp_drake.loader import load_scene
 
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") or path.exists() or "/" in spec:

@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 
-from mdmp_drake.scene import Scene, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Scene
 
 #: Area per obstacle: 35 discs in a 5 m x 2.6 m band.
 AREA_PER_OBSTACLE = 5.0 * 2.6 / 35

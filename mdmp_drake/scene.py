@@ -271,59 +271,109 @@ def _construct_tagged(loader: _SafeLoader, tag_suffix: str, node: yaml.Node) -> 
 
 
 _SafeLoader.add_multi_constructor("!", _construct_tagged)
-# YAML 1.2 floats (as Drake's own loader reads them): 5e-1, 1E3 and .5 are numbers too.
+
+# Plain scalars are read with the YAML 1.2 core schema (as Drake's own loader reads them), not
+# PyYAML's YAML 1.1 one: 010 is not octal 8, 3:20 is not sexagesimal 200, 0x1F, 1_000 and yes/no
+# are no numbers or booleans. Those forms stay strings, so that a numeric field refuses them by
+# name instead of taking a value the author did not write.
+_INT_TAG, _FLOAT_TAG, _BOOL_TAG = ("tag:yaml.org,2002:" + t for t in ("int", "float", "bool"))
+_SafeLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in (_INT_TAG, _FLOAT_TAG, _BOOL_TAG)]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_SafeLoader.add_implicit_resolver(_BOOL_TAG, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                  list("tTfF"))
+_SafeLoader.add_implicit_resolver(_INT_TAG, re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),
+                                  list("-+0123456789"))
 _SafeLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)?\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                  |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    _FLOAT_TAG,
+    re.compile(r"""^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][-+]?[0-9]+)?
                   |[-+]?\.(?:inf|Inf|INF)
                   |\.(?:nan|NaN|NAN))$""", re.X),
     list("-+0123456789."))
+#: Deepest nesting of YAML collections accepted (a scene needs 7: obstacles, an obstacle, its
+#: geometry, a shape, its vertices, a vertex).
+MAX_YAML_DEPTH = 32
 
 
-def _count_nodes(node: yaml.Node, limit: int) -> int:
-    """Number of nodes with aliases expanded, stopping once past ``limit``."""
+def _yaml_error(e: yaml.YAMLError, source: str) -> SceneError:
+    mark = getattr(e, "problem_mark", None)
+    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+    problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+    return SceneError(f"not valid YAML{where}: {problem}", source=source)
+
+
+def _check_depth(text: str, source: str) -> None:
+    """Refuse collections nested deeper than MAX_YAML_DEPTH before composing (the composer
+    recurses per level; the event parser does not)."""
+    depth = 0
+    for event in yaml.parse(text, Loader=_SafeLoader):
+        if isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                line = event.start_mark.line + 1
+                raise SceneError(f"collections nested more than {MAX_YAML_DEPTH} deep "
+                                 f"(line {line})", source=source)
+        elif isinstance(event, yaml.CollectionEndEvent):
+            depth -= 1
+
+
+def _walk_nodes(root: yaml.Node, source: str) -> None:
+    """Count nodes with aliases expanded (alias bombs), bound their depth, and refuse duplicate
+    mapping keys, naming the field."""
     count = 0
-    stack = [node]
+    stack: list[tuple[yaml.Node, str, int]] = [(root, "", 0)]
     while stack:
-        n = stack.pop()
+        node, path, depth = stack.pop()
         count += 1
-        if count > limit:
-            return count
-        if isinstance(n, yaml.MappingNode):
-            for k, v in n.value:
-                stack.append(k)
-                stack.append(v)
-        elif isinstance(n, yaml.SequenceNode):
-            stack.extend(n.value)
-    return count
+        if count > MAX_YAML_NODES:
+            raise SceneError(f"more than {MAX_YAML_NODES} YAML nodes once aliases are expanded",
+                             source=source)
+        if depth > MAX_YAML_DEPTH:
+            raise SceneError(f"nested more than {MAX_YAML_DEPTH} deep once aliases are expanded",
+                             source=source, field=path or None)
+        if isinstance(node, yaml.MappingNode):
+            seen: set[str] = set()
+            for key, value in node.value:
+                name = key.value if isinstance(key, yaml.ScalarNode) else "?"
+                sub = f"{path}.{name}" if path else str(name)
+                if isinstance(key, yaml.ScalarNode):
+                    if name in seen:
+                        raise SceneError(f"duplicate key {name!r} (line {key.start_mark.line + 1})",
+                                         source=source, field=sub)
+                    seen.add(name)
+                stack.append((key, sub, depth + 1))
+                stack.append((value, sub, depth + 1))
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node.value))
 
 
 def _read_raw(text: str, source: str) -> object:
     try:
+        _check_depth(text, source)
         node = yaml.compose(text, Loader=_SafeLoader)
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise SceneError(f"not valid YAML{where}: {problem}", source=source) from None
+        raise _yaml_error(e, source) from None
     if node is None:
         raise SceneError("the file is empty", source=source)
-    if _count_nodes(node, MAX_YAML_NODES) > MAX_YAML_NODES:
-        raise SceneError(f"more than {MAX_YAML_NODES} YAML nodes once aliases are expanded",
-                         source=source)
+    _walk_nodes(node, source)
     try:
         return _SafeLoader(text).get_single_data()
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise SceneError(f"not valid YAML{where}: {problem}", source=source) from None
+        raise _yaml_error(e, source) from None
+    except RecursionError:
+        raise SceneError("nested too deeply", source=source) from None
 
 
 def _type_name(tp: object) -> str:
     return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(
         tp, getattr(tp, "__name__", str(tp)))
+
+
+def _yaml11_hint(value: object) -> str:
+    if isinstance(value, str) and re.match(r"^[-+]?[0-9.]", value):
+        return (" (write a plain decimal number: YAML 1.1 forms such as 010, 0x1F, 1_000 or 3:20 "
+                "are not read as numbers)")
+    return ""
 
 
 def _check_raw(value: object, tp: object, path: str, source: str) -> None:
@@ -376,7 +426,8 @@ def _check_raw(value: object, tp: object, path: str, source: str) -> None:
         return
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise SceneError(f"expected a number, got {value!r}", source=source, field=path)
+            raise SceneError(f"expected a number, got {value!r}{_yaml11_hint(value)}",
+                             source=source, field=path)
         try:
             float(value)
         except OverflowError:
@@ -384,7 +435,8 @@ def _check_raw(value: object, tp: object, path: str, source: str) -> None:
         return
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise SceneError(f"expected an integer, got {value!r}", source=source, field=path)
+            raise SceneError(f"expected an integer, got {value!r}{_yaml11_hint(value)}",
+                             source=source, field=path)
         return
     if tp is bool:
         if not isinstance(value, bool):
@@ -402,20 +454,79 @@ def _check_raw(value: object, tp: object, path: str, source: str) -> None:
 # ------------------------------------------------------------------------------------------------
 
 
-def _finite(values: list[float], path: str, source: str) -> None:
-    for i, v in enumerate(values):
-        if not math.isfinite(v):
-            raise SceneError(f"must be finite, got {v}", source=source, field=f"{path}[{i}]")
+#: Largest coordinate (m) of any pose, offset, vertex, start, goal or workspace bound.
+MAX_COORD = 1e4
+#: Largest heading or angle (rad) of any pose or offset (a few hundred turns).
+MAX_ANGLE = 1e3
+#: Smallest and largest shape dimension (m): radius, box side.
+LENGTH_RANGE = (1e-6, 1e4)
+#: Largest control bound (model units: m, rad, m/s or rad/s per input).
+MAX_CONTROL = 1e3
+#: Largest cost weight (M_u, M_x, M_g, M_i, M; c_i).
+MAX_WEIGHT = 1e9
+#: Most vertices of one polygon.
+MAX_VERTICES = 1000
+
+_XY = (-MAX_COORD, MAX_COORD)
+_POSE = [_XY, _XY, (-MAX_ANGLE, MAX_ANGLE)]
+_WEIGHT = (0.0, MAX_WEIGHT)
+
+#: The accepted range of every numeric field, (low, high), both inclusive; for a list field one
+#: range for every entry or one per entry. Checked at load, naming the field. Only
+#: ``weights.huber_delta`` may also be .inf (the paper's purely quadratic goal terms); nothing
+#: else may be NaN or infinite.
+FIELD_RANGES: dict[type, dict[str, object]] = {
+    Disc: {"radius": LENGTH_RANGE, "offset": _POSE},
+    Box: {"size": LENGTH_RANGE, "offset": _POSE},
+    Polygon: {"offset": _POSE},
+    Limits: {"lower": (-MAX_CONTROL, MAX_CONTROL), "upper": (-MAX_CONTROL, MAX_CONTROL)},
+    # Seconds per control interval.
+    Robot: {"time_step": (1e-4, 10.0)},
+    Scene: {"start": _POSE, "goal": _POSE, "workspace": _XY},
+    Obstacle: {"pose": _POSE, "weight": (1e-6, 1e6), "M": _WEIGHT},
+    Weights: {"M_u": _WEIGHT, "M_x": _WEIGHT, "M_i": _WEIGHT, "M_g": _WEIGHT,
+              "huber_delta": (1e-6, math.inf)},
+    # A horizon of 200 samples is ten times the default; 100,000 steps is hours of planning.
+    Planner: {"horizon": (1, 200), "max_steps": (1, 100_000), "goal_tolerance": (1e-6, 1e3),
+              "goal_angle_tolerance": (1e-6, 100.0)},
+    # The sampling seed is a numpy seed (0 .. 2**32 - 1).
+    Refinement: {"delta": (1e-6, 10.0), "samples": (1, 10_000), "max_increments": (1, 100_000),
+                 "seed": (0, 2**32 - 1)},
+}
+
+
+def _check_number(v: float, bounds: tuple, path: str, source: str) -> None:
+    lo, hi = bounds
+    if math.isnan(v) or not lo <= v <= hi or (math.isinf(v) and hi != math.inf):
+        raise SceneError(f"must be in [{lo:g}, {hi:g}], got {v}", source=source, field=path)
+
+
+def check_ranges(obj: object, path: str = "", *, source: str = "<scene>") -> None:
+    """Check every numeric field of a scene tree against FIELD_RANGES, naming the field."""
+    if isinstance(obj, list):
+        for i, item in enumerate(obj):
+            check_ranges(item, f"{path}[{i}]", source=source)
+        return
+    if not dc.is_dataclass(obj):
+        return
+    ranges = FIELD_RANGES.get(type(obj), {})
+    for f in dc.fields(obj):
+        value = getattr(obj, f.name)
+        sub = f"{path}.{f.name}" if path else f.name
+        bounds = ranges.get(f.name)
+        if bounds is None or value is None:
+            check_ranges(value, sub, source=source)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                b = bounds[min(i, len(bounds) - 1)] if isinstance(bounds, list) else bounds
+                _check_number(v, b, f"{sub}[{i}]", source)
+        else:
+            _check_number(value, bounds, sub, source)
 
 
 def _length(values: list, n: int, path: str, source: str) -> None:
     if len(values) != n:
         raise SceneError(f"expected {n} entries, got {len(values)}", source=source, field=path)
-
-
-def _positive(v: float, path: str, source: str) -> None:
-    if not math.isfinite(v) or v <= 0:
-        raise SceneError(f"must be a finite number > 0, got {v}", source=source, field=path)
 
 
 def polygon_area2(vertices: np.ndarray) -> float:
@@ -427,42 +538,64 @@ def polygon_area2(vertices: np.ndarray) -> float:
 #: Relative tolerance for polygon convexity: a cross product may be this far below zero (scaled by
 #: the edge lengths) and still count as a straight angle, so that collinear vertices are accepted.
 CONVEXITY_RTOL = 1e-9
+#: Tolerance (rad) on a convex polygon's total turning, which is exactly 2 pi (one turn); a
+#: polygon winding twice (a pentagram) turns 4 pi.
+TURNING_TOL = 1e-6
+
+
+def polygon_defect(vertices) -> str | None:
+    """Why ``vertices`` are not a simple convex counter-clockwise polygon, or None when they are.
+
+    Accepted: at least 3 distinct finite vertices, every turn a left turn or straight (collinear
+    vertices on an edge), no edge doubling back, a total turning of exactly one turn (so the
+    boundary does not wind round twice and cross itself), and a positive area.
+    """
+    v = np.asarray(vertices, float)
+    n = len(v)
+    if v.ndim != 2 or v.shape[1] != 2 or n < 3:
+        return f"a polygon needs at least 3 vertices [x, y], got shape {v.shape}"
+    if not np.isfinite(v).all():
+        return "vertices must be finite"
+    scale = max(float(np.ptp(v, axis=0).max()), 1e-300)
+    if not polygon_area2(v) > 1e-12 * scale**2:
+        return ("polygon is clockwise; vertices must be counter-clockwise"
+                if polygon_area2(v) < 0 else "polygon is degenerate (zero area)")
+    _, first = np.unique(v, axis=0, return_index=True)
+    if len(first) < n:
+        i = sorted(set(range(n)) - set(first.tolist()))[0]
+        return f"vertex {i} repeats an earlier vertex"
+    e1 = v - np.roll(v, 1, axis=0)  # edge into vertex i
+    e2 = np.roll(v, -1, axis=0) - v  # edge out of vertex i
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    dot = (e1 * e2).sum(axis=1)
+    scale2 = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    for i in range(n):
+        if cross[i] < -CONVEXITY_RTOL * scale2[i]:
+            return f"polygon is not convex at vertex {i}"
+        if abs(cross[i]) <= CONVEXITY_RTOL * scale2[i] and dot[i] < 0:
+            return f"the boundary doubles back at vertex {i}"
+    turning = float(np.arctan2(cross, dot).sum())
+    if abs(turning - 2 * math.pi) > TURNING_TOL:
+        return (f"the boundary winds {turning / (2 * math.pi):.3g} times round; a convex polygon "
+                "turns exactly once (it must not cross itself)")
+    return None
 
 
 def _check_shape(shape: Shape, path: str, source: str) -> None:
     _length(shape.offset, 3, f"{path}.offset", source)
-    _finite(shape.offset, f"{path}.offset", source)
-    if isinstance(shape, Disc):
-        _positive(shape.radius, f"{path}.radius", source)
-    elif isinstance(shape, Box):
+    if isinstance(shape, Box):
         _length(shape.size, 2, f"{path}.size", source)
-        for i, s in enumerate(shape.size):
-            _positive(s, f"{path}.size[{i}]", source)
-    else:
-        if len(shape.vertices) < 3:
-            raise SceneError(f"a polygon needs at least 3 vertices, got {len(shape.vertices)}",
-                             source=source, field=f"{path}.vertices")
+    elif isinstance(shape, Polygon):
+        if not 3 <= len(shape.vertices) <= MAX_VERTICES:
+            raise SceneError(f"a polygon needs 3 to {MAX_VERTICES} vertices, got "
+                             f"{len(shape.vertices)}", source=source, field=f"{path}.vertices")
         for i, v in enumerate(shape.vertices):
             _length(v, 2, f"{path}.vertices[{i}]", source)
-            _finite(v, f"{path}.vertices[{i}]", source)
-        verts = np.asarray(shape.vertices, float)
-        area2 = polygon_area2(verts)
-        scale = max(float(np.ptp(verts, axis=0).max()), 1e-300)
-        if not area2 > 1e-12 * scale**2:
-            what = "clockwise" if area2 < 0 else "degenerate (zero area)"
-            raise SceneError(f"polygon is {what}; vertices must be counter-clockwise",
-                             source=source, field=f"{path}.vertices")
-        n = len(verts)
-        for i in range(n):
-            a, b, c = verts[i - 1], verts[i], verts[(i + 1) % n]
-            e1, e2 = b - a, c - b
-            cross = e1[0] * e2[1] - e1[1] * e2[0]
-            if cross < -CONVEXITY_RTOL * np.linalg.norm(e1) * np.linalg.norm(e2):
-                raise SceneError(f"polygon is not convex at vertex {i}", source=source,
-                                 field=f"{path}.vertices")
-            if np.linalg.norm(e2) == 0:
-                raise SceneError(f"vertices {i} and {(i + 1) % n} coincide", source=source,
-                                 field=f"{path}.vertices")
+            for k, c in enumerate(v):
+                _check_number(c, _XY, f"{path}.vertices[{i}][{k}]", source)
+        defect = polygon_defect(shape.vertices)
+        if defect is not None:
+            raise SceneError(defect, source=source, field=f"{path}.vertices")
 
 
 def _check_geometry(shapes: list[Shape], path: str, source: str) -> None:
@@ -472,41 +605,30 @@ def _check_geometry(shapes: list[Shape], path: str, source: str) -> None:
         _check_shape(shape, f"{path}[{j}]", source)
 
 
-def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
-    """Check every value of ``scene``; raise SceneError naming the first bad field.
+def _check_choice(value: str, allowed: tuple, what: str, path: str, source: str) -> None:
+    if value not in allowed:
+        raise SceneError(f"unknown {what} {value!r} (allowed: {', '.join(allowed)})",
+                         source=source, field=path)
 
-    Geometric checks that need the Drake world (start or goal inside fixed geometry) are made by
-    ``mdmp_drake.world.check_scene_geometry``, which ``load_scene`` also runs.
-    """
-    if not scene.name:
-        raise SceneError("must not be empty", source=source, field="name")
-    robot = scene.robot
-    if robot.model not in ROBOT_MODELS:
-        allowed = ", ".join(ROBOT_MODELS)
-        raise SceneError(f"unknown robot model {robot.model!r} (allowed: {allowed})",
-                         source=source, field="robot.model")
+
+def _check_robot(robot: Robot, source: str) -> None:
+    _check_choice(robot.model, ROBOT_MODELS, "robot model", "robot.model", source)
     _check_geometry(robot.geometry, "robot.geometry", source)
-    _positive(robot.time_step, "robot.time_step", source)
-    n_u = MODEL_INPUTS[robot.model]
     if robot.limits is not None:
+        n_u = MODEL_INPUTS[robot.model]
         for key in ("lower", "upper"):
-            vals = getattr(robot.limits, key)
-            _length(vals, n_u, f"robot.limits.{key}", source)
-            for i, v in enumerate(vals):
-                if math.isnan(v):
-                    raise SceneError("must not be NaN", source=source,
-                                     field=f"robot.limits.{key}[{i}]")
+            _length(getattr(robot.limits, key), n_u, f"robot.limits.{key}", source)
         for i, (lo, hi) in enumerate(zip(robot.limits.lower, robot.limits.upper, strict=True)):
             if lo > hi:
                 raise SceneError(f"lower bound {lo} exceeds upper bound {hi}", source=source,
                                  field=f"robot.limits.lower[{i}]")
+
+
+def _check_states(scene: Scene, source: str) -> None:
     for key in ("start", "goal"):
-        vals = getattr(scene, key)
-        _length(vals, 3, key, source)
-        _finite(vals, key, source)
+        _length(getattr(scene, key), 3, key, source)
     ws = scene.workspace
     _length(ws, 4, "workspace", source)
-    _finite(ws, "workspace", source)
     if not (ws[0] < ws[1] and ws[2] < ws[3]):
         raise SceneError(f"needs xmin < xmax and ymin < ymax, got {ws}", source=source,
                          field="workspace")
@@ -515,6 +637,9 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
         if not (ws[0] <= x <= ws[1] and ws[2] <= y <= ws[3]):
             raise SceneError(f"({x}, {y}) lies outside the workspace {ws}", source=source,
                              field=key)
+
+
+def _check_obstacles(scene: Scene, source: str) -> None:
     names: set[str] = set()
     for i, ob in enumerate(scene.obstacles):
         path = f"obstacles[{i}]"
@@ -524,51 +649,32 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
             raise SceneError(f"duplicate obstacle name {ob.name!r}", source=source,
                              field=f"{path}.name")
         names.add(ob.name)
-        if ob.mode not in OBSTACLE_MODES:
-            raise SceneError(f"unknown mode {ob.mode!r} (allowed: {', '.join(OBSTACLE_MODES)})",
-                             source=source, field=f"{path}.mode")
+        _check_choice(ob.mode, OBSTACLE_MODES, "mode", f"{path}.mode", source)
         _length(ob.pose, 3, f"{path}.pose", source)
-        _finite(ob.pose, f"{path}.pose", source)
         _check_geometry(ob.geometry, f"{path}.geometry", source)
-        if not (math.isfinite(ob.weight) and ob.weight > 0):
-            raise SceneError(f"must be a finite number > 0, got {ob.weight}", source=source,
-                             field=f"{path}.weight")
-        if ob.M is not None and not (math.isfinite(ob.M) and ob.M >= 0):
-            raise SceneError(f"must be a finite number >= 0, got {ob.M}", source=source,
-                             field=f"{path}.M")
+
+
+def _check_weights(scene: Scene, source: str) -> None:
     w = scene.weights
-    for key, n in (("M_u", n_u), ("M_x", 3), ("M_g", 3)):
-        vals = getattr(w, key)
-        _length(vals, n, f"weights.{key}", source)
-        for i, v in enumerate(vals):
-            if not (math.isfinite(v) and v >= 0):
-                raise SceneError(f"must be a finite number >= 0, got {v}", source=source,
-                                 field=f"weights.{key}[{i}]")
-    if math.isnan(w.huber_delta) or w.huber_delta <= 0:
-        raise SceneError(f"must be > 0 (.inf for purely quadratic), got {w.huber_delta}",
-                         source=source, field="weights.huber_delta")
-    if not (math.isfinite(w.M_i) and w.M_i >= 0):
-        raise SceneError(f"must be a finite number >= 0, got {w.M_i}", source=source,
-                         field="weights.M_i")
-    p = scene.planner
-    if p.horizon < 1:
-        raise SceneError(f"must be >= 1, got {p.horizon}", source=source, field="planner.horizon")
-    if p.max_steps < 1:
-        raise SceneError(f"must be >= 1, got {p.max_steps}", source=source,
-                         field="planner.max_steps")
-    _positive(p.goal_tolerance, "planner.goal_tolerance", source)
-    _positive(p.goal_angle_tolerance, "planner.goal_angle_tolerance", source)
-    if p.solver not in ("snopt", "ipopt"):
-        raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt)", source=source,
-                         field="planner.solver")
-    r = scene.refinement
-    _positive(r.delta, "refinement.delta", source)
-    if r.samples < 1:
-        raise SceneError(f"must be >= 1, got {r.samples}", source=source,
-                         field="refinement.samples")
-    if r.max_increments < 1:
-        raise SceneError(f"must be >= 1, got {r.max_increments}", source=source,
-                         field="refinement.max_increments")
+    for key, n in (("M_u", MODEL_INPUTS[scene.robot.model]), ("M_x", 3), ("M_g", 3)):
+        _length(getattr(w, key), n, f"weights.{key}", source)
+
+
+def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
+    """Check every value of ``scene``; raise SceneError naming the first bad field.
+
+    Numeric fields are checked against FIELD_RANGES first. Geometric checks that need the Drake
+    world (start or goal inside fixed geometry) are made by
+    ``mdmp_drake.world.check_scene_geometry``, which ``mdmp_drake.loader.load_scene`` also runs.
+    """
+    if not scene.name:
+        raise SceneError("must not be empty", source=source, field="name")
+    check_ranges(scene, source=source)
+    _check_robot(scene.robot, source)
+    _check_states(scene, source)
+    _check_obstacles(scene, source)
+    _check_weights(scene, source)
+    _check_choice(scene.planner.solver, ("snopt", "ipopt"), "solver", "planner.solver", source)
     return scene
 
 
@@ -577,14 +683,18 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
 # ------------------------------------------------------------------------------------------------
 
 
-def load_scene_string(text: str, *, source: str = "<string>", check_geometry: bool = True
-                      ) -> Scene:
-    """Load and validate a scene from YAML text.
+def _model_defaults(scene: Scene, raw: dict) -> None:
+    """Defaults that follow the robot model: M_u has one entry per input of the model when the
+    scene gives none (the class default is the 3-input models')."""
+    weights = raw.get("weights") or {}
+    n_u = MODEL_INPUTS.get(scene.robot.model)
+    if "M_u" not in weights and n_u is not None:
+        scene.weights.M_u = [1.0] * n_u
 
-    Args:
-        text: the YAML document.
-        source: a name for the text used in error messages (a file path).
-        check_geometry: also check the start and goal against fixed geometry (builds a World).
+
+def parse_scene_string(text: str, *, source: str = "<string>") -> Scene:
+    """Read and validate a scene from YAML text, without the geometric checks that need the
+    Drake world (``mdmp_drake.loader.load_scene_string`` adds them).
 
     Raises:
         SceneError: the text is not a valid scene; the message names the source and field.
@@ -602,16 +712,12 @@ def load_scene_string(text: str, *, source: str = "<string>", check_geometry: bo
     except Exception as e:  # the raw walk catches almost everything; keep the rest readable
         raise SceneError(str(e).splitlines()[0] if str(e) else type(e).__name__,
                          source=source) from None
-    validate_scene(scene, source=source)
-    if check_geometry:
-        from mdmp_drake.world import check_scene_geometry  # world imports scene: import late
-
-        check_scene_geometry(scene, source=source)
-    return scene
+    _model_defaults(scene, raw)
+    return validate_scene(scene, source=source)
 
 
-def load_scene(path: str | Path, *, check_geometry: bool = True) -> Scene:
-    """Load and validate a scene file. Raises SceneError naming the file and field."""
+def read_scene_text(path: str | Path) -> str:
+    """The text of a scene file: a regular UTF-8 file of at most MAX_SCENE_BYTES."""
     path = Path(path)
     source = str(path)
     try:
@@ -623,9 +729,18 @@ def load_scene(path: str | Path, *, check_geometry: bool = True) -> Scene:
     if size > MAX_SCENE_BYTES:
         raise SceneError(f"larger than {MAX_SCENE_BYTES} bytes", source=source)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError:
-        raise SceneError("not a UTF-8 text file", source=source) from None
+        with path.open("rb") as f:
+            data = f.read(MAX_SCENE_BYTES + 1)
     except OSError as e:
         raise SceneError(f"cannot read: {e.strerror}", source=source) from None
-    return load_scene_string(text, source=source, check_geometry=check_geometry)
+    if len(data) > MAX_SCENE_BYTES:
+        raise SceneError(f"larger than {MAX_SCENE_BYTES} bytes", source=source)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SceneError("not a UTF-8 text file", source=source) from None
+
+
+def parse_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file without the geometric checks (see ``parse_scene_string``)."""
+    return parse_scene_string(read_scene_text(path), source=str(path))

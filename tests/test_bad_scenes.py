@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 import mdmp_drake.scene as mut
+from mdmp_drake import loader
 
 CORPUS = Path(__file__).parent / "data" / "bad_scenes"
 FIELD_PREFIX = b"# field: "
@@ -53,7 +54,7 @@ def write_huge_scene(directory: Path) -> Path:
 def check_refused(path: Path) -> mut.SceneError:
     t0 = time.perf_counter()
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert time.perf_counter() - t0 < MAX_SECONDS
     err = info.value
     assert path.name in str(err)
@@ -81,7 +82,7 @@ def test_huge_scene(tmp_path):
 def test_huge_scene_is_otherwise_valid(tmp_path):
     """Control: the padding is the only defect of huge.yaml."""
     text = write_huge_scene(tmp_path).read_text()
-    mut.load_scene_string(text[: text.index("#" * 99)])
+    loader.load_scene_string(text[: text.index("#" * 99)])
 
 
 @pytest.mark.parametrize("path", corpus_files(), ids=lambda p: p.stem)
@@ -93,9 +94,9 @@ def test_field_line(path):
 def test_one_defect_each():
     """Control: the text files built on the common base scene load once their defect is undone."""
     nan_radius = (CORPUS / "nan_radius.yaml").read_text()
-    mut.load_scene_string(nan_radius.replace("radius: .nan", "radius: 0.25"))
+    loader.load_scene_string(nan_radius.replace("radius: .nan", "radius: 0.25"))
     clockwise = (CORPUS / "clockwise_polygon.yaml").read_text()
-    mut.load_scene_string(clockwise.replace("[[0.0, 0.0], [0.0, 0.3], [0.3, 0.0]]",
+    loader.load_scene_string(clockwise.replace("[[0.0, 0.0], [0.0, 0.3], [0.3, 0.0]]",
                                             "[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]"))
     inside = (CORPUS / "start_inside_fixed.yaml").read_text()
-    mut.load_scene_string(inside.replace("start: [-0.8, -0.6, 0.0]", "start: [-1.5, 0.0, 0.0]"))
+    loader.load_scene_string(inside.replace("start: [-0.8, -0.6, 0.0]", "start: [-1.5, 0.0, 0.0]"))

@@ -21,7 +21,8 @@ from mdmp_drake.discs import (
     scene_with_disc_covers,
     shape_polygon,
 )
-from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError
 from mdmp_drake.world import OBSTACLE, World, displaced_pose
 
 # Shapes of the bundled scenes and a few more: thin bars, squares, a triangle and a hexagon,

@@ -22,7 +22,8 @@ import pytest
 
 import mdmp_drake.scenes as mut
 from mdmp_drake.discs import scene_with_disc_covers, shape_polygon
-from mdmp_drake.scene import Box, Disc, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Box, Disc
 from mdmp_drake.solve import solve
 from mdmp_drake.world import World
 

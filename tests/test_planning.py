@@ -7,8 +7,8 @@ import pytest
 
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.overlap import OverlapPenalty
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.world import World
 
 #: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error

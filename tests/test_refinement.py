@@ -8,9 +8,9 @@ import pytest
 
 import mdmp_drake.refinement as mut
 from mdmp_drake import scenes
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.planning import plan
 from mdmp_drake.result import Result
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 

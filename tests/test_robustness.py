@@ -20,10 +20,10 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import SolutionResult
 
 from mdmp_drake import scenes
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.refinement import RefinementProgram
 from mdmp_drake.result import STATUSES, Result, write_atomic
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 

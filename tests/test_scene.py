@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import mdmp_drake.scene as mut
+from mdmp_drake import loader
 
 # A billion-laughs document must be refused in well under this many seconds: the node count stops
 # at MAX_YAML_NODES (about 0.1 s of work), while expanding the document would never finish.
@@ -57,7 +58,7 @@ def edit(old: str, new: str, text: str = BASE) -> str:
 
 def load_error(text: str, **kwargs) -> mut.SceneError:
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene_string(text, source="case.yaml", **kwargs)
+        loader.load_scene_string(text, source="case.yaml", **kwargs)
     return info.value
 
 
@@ -74,7 +75,7 @@ def billion_laughs(levels: int = 9, width: int = 9) -> str:
 
 
 def test_base_loads():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     assert [o.name for o in scene.obstacles] == ["crate", "table", "wedge", "pillar"]
     assert [o.mode for o in scene.obstacles] == ["translate", "rotate", "translate", "fixed"]
     assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
@@ -84,7 +85,7 @@ def test_base_loads():
 
 
 ROUND_TRIP_SCENES = {
-    "base": mut.load_scene_string(BASE),
+    "base": loader.load_scene_string(BASE),
     "defaults": mut.Scene(robot=mut.Robot(geometry=[mut.Disc(radius=0.1)])),
     "everything": mut.Scene(
         name="everything",
@@ -126,27 +127,27 @@ def test_round_trip(name):
     scene = ROUND_TRIP_SCENES[name]
     mut.validate_scene(scene)
     text = scene.to_yaml()
-    back = mut.load_scene_string(text)
+    back = loader.load_scene_string(text)
     assert back == scene
     assert back.to_yaml() == text
     assert back.content_hash() == scene.content_hash()
 
 
 def test_round_trip_keeps_shape_types():
-    back = mut.load_scene_string(ROUND_TRIP_SCENES["everything"].to_yaml())
+    back = loader.load_scene_string(ROUND_TRIP_SCENES["everything"].to_yaml())
     assert [type(s) for s in back.robot.geometry] == [mut.Box, mut.Box, mut.Disc, mut.Polygon]
     assert [type(o.geometry[0]) for o in back.obstacles] == [mut.Box, mut.Box, mut.Polygon]
 
 
 def test_content_hash_changes_with_content():
-    a = mut.load_scene_string(BASE)
-    b = mut.load_scene_string(edit("radius: 0.25", "radius: 0.26"))
+    a = loader.load_scene_string(BASE)
+    b = loader.load_scene_string(edit("radius: 0.25", "radius: 0.26"))
     assert a.content_hash() != b.content_hash()
     assert len(a.content_hash()) == 64
 
 
 def test_defaults_filled():
-    scene = mut.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
+    scene = loader.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
     default = mut.Scene()
     assert scene.name == "scene"
     assert scene.robot.model == "dct"
@@ -162,52 +163,55 @@ def test_defaults_filled():
 
 
 def test_obstacle_defaults_filled():
-    scene = mut.load_scene_string(edit("    mode: fixed\n", ""))
+    scene = loader.load_scene_string(edit("    mode: fixed\n", ""))
     pillar = scene.obstacles[3]
     assert (pillar.mode, pillar.weight, pillar.M) == ("translate", 1.0, None)
-    scene = mut.load_scene_string(edit("    pose: [0.0, 0.5, 0.0]\n", "").replace(
+    scene = loader.load_scene_string(edit("    pose: [0.0, 0.5, 0.0]\n", "").replace(
         "{radius: 0.25}", "{radius: 0.25, offset: [0.0, 0.5, 0.0]}"))
     assert scene.obstacles[0].pose == [0.0, 0.0, 0.0]
 
 
 def test_control_limits_and_overlap_weight():
-    scene = mut.load_scene_string(edit("  limits: {lower: [-0.1, -0.05, -0.3], upper: "
+    scene = loader.load_scene_string(edit("  limits: {lower: [-0.1, -0.05, -0.3], upper: "
                                        "[0.1, 0.05, 0.3]}\n", ""))
     lo, hi = scene.control_limits()
     np.testing.assert_array_equal(lo, mut.DEFAULT_LIMITS["dct"][0])
     np.testing.assert_array_equal(hi, mut.DEFAULT_LIMITS["dct"][1])
-    scene = mut.load_scene_string(edit("weight: 1.0", "weight: 1.0\n    M: 7.0"))
+    scene = loader.load_scene_string(edit("weight: 1.0", "weight: 1.0\n    M: 7.0"))
     assert scene.overlap_weight(scene.obstacles[0]) == 7.0
     assert scene.overlap_weight(scene.obstacles[1]) == scene.weights.M_i
 
 
 def test_untagged_mapping_is_a_disc():
     """As in yaml_load_typed (and in to_yaml's output), an untagged shape mapping is a Disc."""
-    scene = mut.load_scene_string(edit("!Disc {radius: 0.25}", "{radius: 0.25}"))
+    scene = loader.load_scene_string(edit("!Disc {radius: 0.25}", "{radius: 0.25}"))
     assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
 
 
 def test_collinear_polygon_vertices_accepted():
-    scene = mut.load_scene_string(edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+    scene = loader.load_scene_string(edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
                                        "[[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [0.0, 0.3]]"))
     assert len(scene.obstacles[2].geometry[0].vertices) == 4
 
 
-def test_infinite_control_limit_accepted():
-    """Limits may be unbounded (only NaN is refused)."""
-    scene = mut.load_scene_string(edit("upper: [0.1, 0.05, 0.3]", "upper: [.inf, 0.05, 0.3]"))
-    assert scene.robot.limits.upper[0] == math.inf
+def test_infinite_control_limit_refused():
+    """An unbounded limit once passed and then crashed the planner: limits are finite and at most
+    MAX_CONTROL."""
+    err = load_error(edit("upper: [0.1, 0.05, 0.3]", "upper: [.inf, 0.05, 0.3]"))
+    assert err.field == "robot.limits.upper[0]"
+    err = load_error(edit("lower: [-0.1, -0.05, -0.3]", "lower: [-0.1, -2000.0, -0.3]"))
+    assert err.field == "robot.limits.lower[1]"
 
 
 def test_start_in_a_movable_obstacle_accepted():
     """The robot may start inside a movable obstacle: the planner pushes it away."""
-    mut.load_scene_string(edit("start: [-1.5, 0.0, 0.0]", "start: [0.0, 0.5, 0.0]"))
+    loader.load_scene_string(edit("start: [-1.5, 0.0, 0.0]", "start: [0.0, 0.5, 0.0]"))
 
 
 def test_check_geometry_off():
     text = edit("start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]")  # inside the pillar
     assert load_error(text).field == "start"
-    mut.load_scene_string(text, check_geometry=False)
+    loader.load_scene_string(text, check_geometry=False)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -377,7 +381,7 @@ def test_unknown_tag_message():
 
 
 def test_validate_scene_directly():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     scene.obstacles[1].geometry[0].size[0] = -1.0
     with pytest.raises(mut.SceneError) as info:
         mut.validate_scene(scene, source="direct")
@@ -386,7 +390,7 @@ def test_validate_scene_directly():
 
 
 def test_validate_scene_returns_the_scene():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     assert mut.validate_scene(scene) is scene
 
 
@@ -422,7 +426,7 @@ def test_syntax_error_names_the_line():
 
 def test_not_text():
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene_string(BASE.encode())  # bytes, not str
+        loader.load_scene_string(BASE.encode())  # bytes, not str
     assert info.value.field is None
 
 
@@ -445,7 +449,7 @@ def test_small_aliases_allowed():
     text = edit("    geometry:\n      - !Disc {radius: 0.25}",
                 "    geometry: &bin\n      - !Disc {radius: 0.25}")
     text += "  - {name: crate2, pose: [1.0, 0.6, 0.0], geometry: *bin}\n"
-    scene = mut.load_scene_string(text)
+    scene = loader.load_scene_string(text)
     assert scene.obstacles[4].geometry == scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
 
 
@@ -457,15 +461,15 @@ def test_small_aliases_allowed():
 def test_load_scene_file(tmp_path):
     path = tmp_path / "base.yaml"
     path.write_text(BASE)
-    assert mut.load_scene(path) == mut.load_scene_string(BASE)
-    assert mut.load_scene(str(path)) == mut.load_scene_string(BASE)
+    assert loader.load_scene(path) == loader.load_scene_string(BASE)
+    assert loader.load_scene(str(path)) == loader.load_scene_string(BASE)
 
 
 def test_file_errors_name_the_file(tmp_path):
     path = tmp_path / "bad radius.yaml"
     path.write_text(edit("radius: 0.25", "radius: -1"))
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert info.value.source == str(path)
     assert str(info.value).startswith(f"{path}: {SHAPE0}.radius: ")
 
@@ -473,14 +477,14 @@ def test_file_errors_name_the_file(tmp_path):
 def test_missing_file(tmp_path):
     path = tmp_path / "missing.yaml"
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert info.value.field is None
 
 
 def test_directory(tmp_path):
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(tmp_path)
+        loader.load_scene(tmp_path)
     assert str(tmp_path) in str(info.value)
     assert "not a file" in info.value.reason
 
@@ -495,7 +499,7 @@ def test_binary_file(tmp_path, data):
     path = tmp_path / "scene.bin"
     path.write_bytes(data)
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert info.value.field is None
 
@@ -506,7 +510,7 @@ def test_oversized_file(tmp_path):
         f.write(BASE)
         f.write(("#" * 999 + "\n") * (mut.MAX_SCENE_BYTES // 1000 + 1))
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert "larger than" in info.value.reason
 
@@ -518,7 +522,7 @@ def test_oversized_file(tmp_path):
 
 @pytest.mark.parametrize("number", ["5e-1", "0.05e1", "25E-2"])
 def test_exponent_notation_accepted(number):
-    scene = mut.load_scene_string(edit("radius: 0.25", f"radius: {number}"))
+    scene = loader.load_scene_string(edit("radius: 0.25", f"radius: {number}"))
     assert scene.obstacles[0].geometry[0].radius == float(number)
 
 

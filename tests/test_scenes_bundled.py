@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import mdmp_drake.scenes as mut
-from mdmp_drake.scene import Disc, Scene, SceneError, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Disc, Scene, SceneError
 from mdmp_drake.world import OBSTACLE, World, displaced_pose, shape_vertices
 
 # Grid spacing of the flood fill over robot-centre positions, in meters. Each cell is tested at

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mdmp_drake.verify as mut
-from mdmp_drake.scene import load_scene_string
+from mdmp_drake.loader import load_scene_string
 
 # Closed-form distances (disc-disc, disc-box in Drake; polygons in the plane) are exact to a few
 # ulps of the ~1 m coordinates; depths compared against an analytic value at a sampled pose.

@@ -13,8 +13,8 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import ObstacleResult, Result
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.visualization import (
     PlanView,
     make_meshcat,

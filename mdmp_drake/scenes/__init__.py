@@ -12,7 +12,8 @@ the default scene.
 from importlib import resources
 from pathlib import Path
 
-from mdmp_drake.scene import Scene, SceneError, load_scene
+from mdmp_drake.loader import load_scene
+from mdmp_drake.scene import Scene, SceneError
 
 #: Name of the scene used when none is given.
 DEFAULT = "ias"

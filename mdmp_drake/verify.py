@@ -28,10 +28,11 @@ motion apart. Between two neighbouring checks a and b with motion bound g, the s
 the robot to any one obstacle is 1-Lipschitz in that motion, so if its clearances phi_a, phi_b at
 the two ends satisfy phi_a + phi_b >= g, the robot stays clear of that obstacle over the whole gap
 (clearances are taken per obstacle, which certifies more gaps than the overall minimum would).
-Gaps that fail this are bisected down to a motion of ``resolution / MIN_GAP_DIVISOR``; a gap still
-not certified there, with both ends clear within PENETRATION_TOL, counts as touching and is
-accepted: an overlap hidden inside it is at most resolution / (2 MIN_GAP_DIVISOR) + PENETRATION_TOL
-deep (39 um at the default resolution). ``Verification.touching_gaps`` counts them.
+Gaps that fail this are bisected down to a motion of ``min(resolution, DEFAULT_RESOLUTION) /
+MIN_GAP_DIVISOR``; a gap still not certified there, with both ends clear within PENETRATION_TOL,
+counts as touching and is accepted: an overlap hidden inside it is at most DEFAULT_RESOLUTION /
+(2 MIN_GAP_DIVISOR) + PENETRATION_TOL deep (39 um) whatever the resolution.
+``Verification.touching_gaps`` counts them.
 
 Which distances come from where
 -------------------------------
@@ -54,7 +55,7 @@ from collections.abc import Mapping
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 
-from mdmp_drake.scene import Box, Disc, Scene, Shape
+from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
 from mdmp_drake.world import (
     FIXED,
     OBSTACLE,
@@ -379,6 +380,20 @@ def _parse_displacements(scene: Scene, displacements
     return out, problems
 
 
+def _check_polygons(scene: Scene) -> list[Violation]:
+    """Every polygon of the scene simple, convex and counter-clockwise, whoever built the scene
+    (the separating-axis distances assume it: a self-crossing "convex" polygon hides overlaps)."""
+    owners = [(3, "robot", scene.robot.geometry)] + [
+        (2, f"obstacle {ob.name!r}", ob.geometry) for ob in scene.obstacles]
+    out = []
+    for condition, what, shapes in owners:
+        for j, shape in enumerate(shapes):
+            defect = polygon_defect(shape.vertices) if isinstance(shape, Polygon) else None
+            if defect is not None:
+                out.append(Violation(condition, BAD_INPUT, f"{what}, shape {j}: {defect}"))
+    return out
+
+
 def _check_tolerance(value, default: float, what: str) -> float:
     v = default if value is None else value
     try:
@@ -524,7 +539,9 @@ class _PathChecker:
         self.resolution = resolution
         # Query distance: every gap's motion bound is <= resolution (a hair above for rounding).
         self.reach = resolution * (1.0 + 1e-9)
-        self.min_gap = resolution / MIN_GAP_DIVISOR
+        # Absolute, whatever the resolution: a coarse resolution must not widen the gaps that
+        # count as touching (a 2 cm pin fits in one at resolution 5 m).
+        self.min_gap = min(resolution, DEFAULT_RESOLUTION) / MIN_GAP_DIVISOR
         self.max_violations = max_violations
         self.world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
         _exclude_inexact_pairs(self.world)
@@ -722,6 +739,9 @@ def verify(scene: Scene, trajectory, displacements, *, resolution: float = DEFAU
         violations.append(problem)
     disp, problems = _parse_displacements(scene, displacements)
     violations += problems
+    bad_shapes = _check_polygons(scene)
+    if bad_shapes:  # the exact distances below hold for simple convex polygons only
+        return Verification(False, (violations + bad_shapes)[:max_violations], 0, math.inf, 0)
 
     if traj is not None:
         violations += _check_endpoints(scene, traj, tol, angle_tol)

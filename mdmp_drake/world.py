@@ -81,6 +81,18 @@ WALL = "wall"
 GHOST = "ghost"
 
 
+def internal_name(name: str) -> str:
+    """A user name made safe and unambiguous inside Drake and meshcat names.
+
+    Letters and digits stay; every other character (``_`` included) becomes ``_`` and its code
+    point in six upper-case hex digits (``crate_x`` -> ``crate_00005Fx``). The map is injective,
+    and in its output every ``_`` is followed by an upper-case hex digit, so a suffix that starts
+    with ``_`` and a lower-case letter (``_x``, ``_dx``, ``_dtheta``, ``_g0``) can never turn one
+    obstacle's internal name into another's.
+    """
+    return "".join(c if c.isascii() and c.isalnum() else f"_{ord(c):06X}" for c in name)
+
+
 def shape_pose(shape: Shape) -> RigidTransform:
     """Pose of a shape in its body frame (from the shape's offset x, y, theta)."""
     x, y, th = shape.offset
@@ -231,19 +243,20 @@ class World:
                 self._register(world_body, ob.geometry, FIXED, i, FIXED_RGBA, X_BO=X_WO,
                                name=ob.name)
                 continue
-            body = plant.AddRigidBody(f"obstacle_{ob.name}", inertia)
-            frame = plant.AddFrame(_fixed_offset_frame(f"origin_{ob.name}", world_body, X_WO))
+            tag = internal_name(ob.name)
+            body = plant.AddRigidBody(f"obstacle_{tag}", inertia)
+            frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
             if ob.mode == "translate":
-                mid = plant.AddRigidBody(f"obstacle_{ob.name}_x", inertia)
+                mid = plant.AddRigidBody(f"obstacle_{tag}_x", inertia)
                 # Displacements are world-frame translations: the axes are the world x and y
                 # axes expressed in the obstacle's (possibly rotated) original frame.
-                jx = plant.AddJoint(PrismaticJoint(f"{ob.name}_dx", frame, mid.body_frame(),
+                jx = plant.AddJoint(PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
                                                    _world_axis_in(X_WO, 0)))
-                jy = plant.AddJoint(PrismaticJoint(f"{ob.name}_dy", mid.body_frame(),
+                jy = plant.AddJoint(PrismaticJoint(f"{tag}_dy", mid.body_frame(),
                                                    body.body_frame(), _world_axis_in(X_WO, 1)))
                 self._obstacle_joints[i] = [jx, jy]
             else:
-                jr = plant.AddJoint(RevoluteJoint(f"{ob.name}_dtheta", frame, body.body_frame(),
+                jr = plant.AddJoint(RevoluteJoint(f"{tag}_dtheta", frame, body.body_frame(),
                                                   [0.0, 0.0, 1.0]))
                 self._obstacle_joints[i] = [jr]
             self._obstacle_bodies[i] = body
@@ -319,7 +332,7 @@ class World:
             X_BG = shape_pose(shape)
             if X_BO is not None:
                 X_BG = X_BO @ X_BG
-            label = f"{kind}_{name if name is not None else index}_{j}"
+            label = f"{kind}_{internal_name(name) if name is not None else index}_g{j}"
             props = ProximityProperties()
             gid = self.plant.RegisterCollisionGeometry(
                 body, X_BG, drake_shape(shape, label=label, height=height), label, props)
@@ -559,6 +572,7 @@ __all__ = [
     "displaced_pose",
     "drake_shape",
     "geometry_extent",
+    "internal_name",
     "shape_diameter",
     "shape_vertices",
 ]

@@ -21,7 +21,6 @@ bound to localhost.
 """
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +41,13 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mdmp_drake.result import Result, write_atomic
 from mdmp_drake.scene import Obstacle, Scene
-from mdmp_drake.world import ILLUSTRATION_HEIGHT, OBSTACLE, World, geometry_extent
+from mdmp_drake.world import (
+    ILLUSTRATION_HEIGHT,
+    OBSTACLE,
+    World,
+    geometry_extent,
+    internal_name,
+)
 
 from .figures import is_moved, matched_obstacles
 
@@ -86,12 +91,12 @@ def make_meshcat(host: str = "localhost", port: int | None = None) -> Meshcat:
 
 def obstacle_path(name: str, *, displaced: bool = True) -> str:
     """Meshcat path of an obstacle's body in the displaced (or original) World."""
-    return f"{DISPLACED_PATH if displaced else ORIGINAL_PATH}/obstacle_{name}"
+    return f"{DISPLACED_PATH if displaced else ORIGINAL_PATH}/obstacle_{internal_name(name)}"
 
 
 def _path_name(name: str) -> str:
-    """A name made safe as one meshcat path element."""
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "_"
+    """A name made safe as one meshcat path element (distinct names stay distinct)."""
+    return internal_name(name) or "_"
 
 
 def _smoothstep(a: float) -> float:

@@ -1,10 +1,14 @@
 """The Result of a solve, its JSON form, and atomic file writing."""
 
 import dataclasses as dc
+import enum
 import json
 import math
 import os
+import stat
 import tempfile
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -104,28 +108,18 @@ class Result:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Result":
-        """Build a Result from its JSON form; ValueError names what is malformed."""
-        if not isinstance(data, dict):
-            raise ValueError(f"a result must be a JSON object, got {type(data).__name__}")
-        data = dict(data)
-        known = {f.name for f in dc.fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown Result fields: {sorted(unknown)}")
-        for key, kind in (("scene", dict), ("refinement", dict), ("solver", dict),
-                          ("timings", dict), ("obstacles", list), ("trajectory", list),
-                          ("controls", list), ("times", list), ("violations", list),
-                          ("steps", list)):
-            if key in data and not isinstance(data[key], kind):
-                raise ValueError(f"field {key!r} must be a {kind.__name__}, "
-                                 f"got {type(data[key]).__name__}")
-        # The trajectory's contents are the verifier's to judge (a "bad_input" violation).
-        try:
-            data["obstacles"] = [ObstacleResult(**o) for o in data.get("obstacles", [])]
-            data["timings"] = Timings(**data.get("timings", {}))
-        except TypeError as e:
-            raise ValueError(f"malformed obstacles or timings: {e}") from None
-        return cls(**data)
+        """Build a Result from its JSON form; ValueError names what is malformed.
+
+        Every field is checked against its type hint (nested records included: numbers,
+        integers, strings, lists and mappings where they belong), then the obstacles' modes,
+        names and displacement sizes. The trajectory's contents are the verifier's to judge.
+        """
+        result = from_json(cls, data, "result")
+        _check_obstacle_records(result.obstacles)
+        if result.status not in STATUSES:
+            raise ValueError(f"result.status: expected one of {', '.join(STATUSES)}, got "
+                             f"{result.status!r}")
+        return result
 
     def save(self, path: str | Path) -> Path:
         """Write the result as JSON atomically (temporary file, then rename)."""
@@ -133,8 +127,145 @@ class Result:
 
     @classmethod
     def load(cls, path: str | Path) -> "Result":
-        with open(path, encoding="utf-8") as f:
-            return cls.from_dict(json.load(f))
+        """Read a result file: a regular file of at most MAX_RESULT_BYTES of strict JSON, nested
+        at most MAX_JSON_DEPTH deep. Raises ValueError or OSError saying why not."""
+        data = read_json(path, max_bytes=MAX_RESULT_BYTES)
+        return cls.from_dict(data)
+
+
+#: Largest result file read, in bytes (a 10,000-state path with 1,000 obstacles is ~10 MB).
+MAX_RESULT_BYTES = 64_000_000
+#: Deepest nesting of JSON arrays and objects accepted in a result file (it needs 4).
+MAX_JSON_DEPTH = 64
+#: Displacement entries per obstacle mode (none at all is an untouched obstacle).
+DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "fixed": (0,)}
+
+
+def read_json(path: str | Path, *, max_bytes: int) -> Any:
+    """Parse a JSON file, refusing what is not a regular file (a FIFO, /dev/zero), larger than
+    ``max_bytes``, or nested deeper than MAX_JSON_DEPTH."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a FIFO must not block
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError("not a regular file")
+        raw = f.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ValueError(f"larger than {max_bytes} bytes")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise ValueError(f"JSON nested more than {MAX_JSON_DEPTH} deep") from None
+    _check_depth(data)
+    return data
+
+
+def _check_depth(data: Any) -> None:
+    stack = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, dict | list):
+            if depth > MAX_JSON_DEPTH:
+                raise ValueError(f"JSON nested more than {MAX_JSON_DEPTH} deep")
+            items = value.values() if isinstance(value, dict) else value
+            stack.extend((v, depth + 1) for v in items)
+
+
+def _check_obstacle_records(obstacles: list[ObstacleResult]) -> None:
+    names: set[str] = set()
+    for i, o in enumerate(obstacles):
+        path = f"result.obstacles[{i}]"
+        if not o.name or o.name in names:
+            raise ValueError(f"{path}.name: empty or repeated obstacle name {o.name!r}")
+        names.add(o.name)
+        if o.mode not in DISPLACEMENT_SIZES:
+            raise ValueError(f"{path}.mode: expected translate, rotate or fixed, got {o.mode!r}")
+        if len(o.displacement) not in DISPLACEMENT_SIZES[o.mode]:
+            raise ValueError(f"{path}.displacement: a {o.mode} obstacle takes "
+                             f"{' or '.join(map(str, DISPLACEMENT_SIZES[o.mode]))} entries, got "
+                             f"{len(o.displacement)}")
+        if len(o.pose) not in (0, 3):
+            raise ValueError(f"{path}.pose: expected [x, y, theta], got {len(o.pose)} entries")
+
+
+_JSON_SCALARS = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
+
+
+def _scalar_from_json(tp: type, value: Any, path: str) -> Any:
+    if tp is float and value is None:
+        return math.nan  # json_safe writes non-finite numbers as null
+    ok = (isinstance(value, int | float) if tp is float else isinstance(value, tp))
+    if not ok or (tp is not bool and isinstance(value, bool)):
+        raise ValueError(f"{path}: expected {_JSON_SCALARS[tp]}, got {_json_kind(value)}")
+    return float(value) if tp is float else value
+
+
+def _json_kind(value: Any) -> str:
+    kind = {dict: "an object", list: "a list", str: "a string", bool: "a boolean",
+            type(None): "null"}.get(type(value), "a number")
+    return f"{kind} ({str(value)[:40]!r})" if not isinstance(value, dict | list) else kind
+
+
+def from_json(tp: Any, value: Any, path: str) -> Any:
+    """A value of type hint ``tp`` built from JSON data: dataclass records from objects (unknown
+    or missing fields refused), lists, tuples and str-keyed mappings item by item, scalars by
+    kind. ValueError names the field path. Hints it does not know take the value as it is."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        options = [a for a in args if a is not type(None)]
+        for a in options[:-1]:
+            try:
+                return from_json(a, value, path)
+            except ValueError:
+                pass
+        return from_json(options[-1], value, path)
+    if origin is typing.Literal:
+        if value not in args:
+            raise ValueError(f"{path}: expected one of {list(args)}, got {value!r}")
+        return value
+    if dc.is_dataclass(tp):
+        return _record_from_json(tp, value, path)
+    if tp in (list, tuple) or origin in (list, tuple):
+        if not isinstance(value, list):
+            raise ValueError(f"{path}: expected a list, got {_json_kind(value)}")
+        item = args[0] if args else Any
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ValueError(f"{path}: expected {len(args)} entries, got {len(value)}")
+            return tuple(from_json(a, v, f"{path}[{i}]") for i, (a, v) in
+                         enumerate(zip(args, value, strict=True)))
+        out = [from_json(item, v, f"{path}[{i}]") for i, v in enumerate(value)]
+        return tuple(out) if origin is tuple or tp is tuple else out
+    if tp is dict or origin is dict:
+        if not isinstance(value, dict):
+            raise ValueError(f"{path}: expected an object, got {_json_kind(value)}")
+        item = args[1] if len(args) == 2 else Any
+        return {k: from_json(item, v, f"{path}.{k}") for k, v in value.items()}
+    if tp in _JSON_SCALARS:
+        return _scalar_from_json(tp, value, path)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        try:
+            return tp(value)
+        except ValueError:
+            raise ValueError(f"{path}: expected one of {[m.value for m in tp]}, got "
+                             f"{value!r}") from None
+    return value
+
+
+def _record_from_json(cls: type, value: Any, path: str) -> Any:
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: expected an object, got {_json_kind(value)}")
+    fields = {f.name: f for f in dc.fields(cls) if f.init}
+    unknown = sorted(set(value) - set(fields))
+    if unknown:
+        raise ValueError(f"{path}: unknown fields {unknown}")
+    missing = [n for n, f in fields.items() if n not in value and
+               f.default is dc.MISSING and f.default_factory is dc.MISSING]
+    if missing:
+        raise ValueError(f"{path}: missing fields {missing}")
+    hints = typing.get_type_hints(cls)
+    return cls(**{k: from_json(hints[k], v, f"{path}.{k}") for k, v in value.items()})
 
 
 def json_safe(value):

@@ -20,6 +20,8 @@ Library functions take a ``meshcat`` argument and never create one; ``make_meshc
 bound to localhost.
 """
 
+import gc
+import logging
 import math
 from pathlib import Path
 
@@ -386,6 +388,25 @@ def save_plan_html(scene: Scene, result: Result, path: str | Path, *, meshcat: M
     return write_atomic(path, meshcat.StaticHtml())
 
 
+def write_plan_html(scene: Scene, result: Result, path: str | Path, *, host: str = "localhost"
+                    ) -> Path:
+    """``save_plan_html`` without a server left behind: Drake's Meshcat always serves, so this
+    one listens on an ephemeral port of ``host`` only while the HTML is drawn, is shut down
+    before returning, and keeps its "Meshcat listening" line out of the log."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        meshcat = make_meshcat(host=host, port=0)
+    finally:
+        drake_log.setLevel(level)
+    try:
+        return save_plan_html(scene, result, path, meshcat=meshcat)
+    finally:
+        del meshcat
+        gc.collect()  # the server thread stops when the last reference goes
+
+
 __all__ = [
     "DISPLACED_PATH",
     "ORIGINAL_PATH",
@@ -396,4 +417,5 @@ __all__ = [
     "obstacle_path",
     "save_plan_html",
     "slide_windows",
+    "write_plan_html",
 ]

@@ -1,17 +1,27 @@
 """The ``mdmp`` command: solve, verify, show.
 
 Exit codes: 0 feasible (verified), 1 the planner finished without a feasible plan (or verify
-found violations), 2 bad input (one line on stderr naming the file and field).
+found violations), 2 bad input (one line on stderr naming the file and field, or the argument),
+130 interrupted (Ctrl-C; a solve then leaves the output folder as it was).
+
+A solve stages its outputs in a folder inside ``--out`` and swaps them in at the end, removing
+the previous solve's outputs it did not write, so the folder always holds one solve's set.
 """
 
 import argparse
-import json
+import os
+import shutil
+import signal
+import socket
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 EXIT_FEASIBLE = 0
 EXIT_NOT_FEASIBLE = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 
 def _load_scene(spec: str):
@@ -24,7 +34,7 @@ def _load_scene(spec: str):
     return scenes.load(spec)
 
 
-def _summary(result, out_dir: Path | None) -> str:
+def _summary(result, out_dir: Path | None, written=(), removed=()) -> str:
     t = result.timings
     rows = [
         ("status", result.status),
@@ -42,7 +52,9 @@ def _summary(result, out_dir: Path | None) -> str:
         ("total", f"{t.total_s:.2f} s"),
     ]
     if out_dir is not None:
-        rows.append(("output", str(out_dir)))
+        rows.append(("output", f"{out_dir}: {', '.join(written)}"))
+        if removed:
+            rows.append(("removed (stale, not written)", ", ".join(removed)))
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
     lines.append(f"{'message':<{width}}  {result.message}")
@@ -50,74 +62,196 @@ def _summary(result, out_dir: Path | None) -> str:
 
 
 def _bad_input(message: str) -> int:
-    print(f"mdmp: error: {message}", file=sys.stderr)
+    print(f"mdmp: error: {' '.join(message.split())}", file=sys.stderr)
     return EXIT_BAD_INPUT
 
 
-def cmd_solve(args) -> int:
-    from mdmp_drake.scene import SceneError
+class BadInput(Exception):
+    """Input the command refuses before doing any work; the message names the argument."""
 
+
+#: Everything one solve may write into its output folder.
+OUTPUTS = ("result.json", "plan.png", "overlaps.png", "plan.html")
+
+
+def check_host(host: str) -> str:
+    """``host`` resolves to an address of this machine that can be bound ("*": all)."""
+    if host == "*":
+        return host
     try:
-        scene = _load_scene(args.scene)
-    except SceneError as e:
-        return _bad_input(str(e))
-    from mdmp_drake.solve import solve
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        family, _, _, _, address = infos[0]
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.bind(address)
+    except (OSError, UnicodeError) as e:
+        raise BadInput(f"--host {host}: cannot listen there ({getattr(e, 'strerror', e)})"
+                       ) from None
+    return host
 
-    out = Path(args.out)
+
+def prepare_out(out: Path) -> Path:
+    """Check that the output folder can take a solve's outputs before solving; return an empty
+    staging folder inside it (same file system, so the outputs are swapped in by renames)."""
     if out.exists() and not out.is_dir():
-        return _bad_input(f"--out {out}: exists and is not a folder")
-    progress = None
-    bar = None
-    if sys.stderr.isatty() and not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=scene.planner.max_steps, desc="planning", unit="step", leave=False)
-
-        def progress(k, x):
-            bar.update(1)
-
+        raise BadInput(f"--out {out}: exists and is not a folder")
+    for name in OUTPUTS:
+        if (out / name).is_dir():
+            raise BadInput(f"--out {out}: {name} there is a folder")
     try:
-        result = solve(scene, seed=args.seed, solver=args.solver,
-                       polish_result=False if args.no_polish else None,
-                       joint=False if args.no_joint else None, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
-    out.mkdir(parents=True, exist_ok=True)
-    result.save(out / "result.json")
+        out.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".mdmp-solve-", dir=out))
+    except OSError as e:
+        raise BadInput(f"--out {out}: cannot write there ({e.strerror})") from None
+    return staging
+
+
+def commit_outputs(staging: Path, out: Path) -> tuple[list[str], list[str]]:
+    """Move the staged outputs into ``out`` and remove the previous solve's outputs that this
+    solve did not write, so that the folder holds one solve's set. Returns (written, removed)."""
+    written, removed = [], []
+    for name in OUTPUTS:
+        target = out / name
+        if (staging / name).exists():
+            os.replace(staging / name, target)
+            written.append(name)
+        elif target.exists() or target.is_symlink():
+            target.unlink()
+            removed.append(name)
+    shutil.rmtree(staging, ignore_errors=True)
+    return written, removed
+
+
+class SolveInterrupts:
+    """Ctrl-C during a solve exits at once with 130, the previous outputs untouched.
+
+    SNOPT installs its own SIGINT handler and swallows the signal, so a Python handler never
+    runs. Instead SIGINT is blocked in this thread (and so in every thread started after it,
+    the solvers' included) and taken by a watcher thread with ``sigwait``, which removes the
+    staging folder and ends the process. While the outputs are being swapped in, it waits until
+    the swap is done (``committing``), so the folder holds either the old set or the new one.
+    """
+
+    def __init__(self) -> None:
+        self.committing = threading.Lock()
+        self.staging: Path | None = None
+        self._done = False
+        self._thread: threading.Thread | None = None
+
+    def __enter__(self) -> "SolveInterrupts":
+        if threading.current_thread() is threading.main_thread() and \
+                hasattr(signal, "pthread_sigmask"):
+            self._old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            self._thread = threading.Thread(target=self._watch, daemon=True)
+            self._thread.start()
+        return self
+
+    def _watch(self) -> None:
+        signal.sigwait({signal.SIGINT})
+        if self._done:
+            return
+        with self.committing:
+            if self.staging is not None:
+                shutil.rmtree(self.staging, ignore_errors=True)
+            print("mdmp: interrupted", file=sys.stderr, flush=True)
+            os._exit(EXIT_INTERRUPTED)
+
+    def __exit__(self, *exc) -> None:
+        if self._thread is None:
+            return
+        self._done = True
+        signal.pthread_kill(self._thread.ident, signal.SIGINT)  # wake the watcher
+        self._thread.join()
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._old_mask)
+
+
+def _progress(scene, quiet: bool):
+    if not sys.stderr.isatty() or quiet:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=scene.planner.max_steps, desc="planning", unit="step", leave=False)
+    return bar, (lambda k, x: bar.update(1))
+
+
+def _write_outputs(args, scene, result, staging: Path) -> None:
+    result.save(staging / "result.json")
     if not args.no_png:
         from mdmp_drake.visualization.figures import plot_overlaps, plot_plan, save_figure
 
-        save_figure(plot_plan(scene, result), out / "plan.png")
-        save_figure(plot_overlaps(scene, result), out / "overlaps.png")
+        save_figure(plot_plan(scene, result), staging / "plan.png")
+        save_figure(plot_overlaps(scene, result), staging / "overlaps.png")
     if not args.no_html:
-        from mdmp_drake.visualization.meshcat_view import make_meshcat, save_plan_html
+        from mdmp_drake.visualization.meshcat_view import write_plan_html
 
-        meshcat = make_meshcat(host=args.host)
-        save_plan_html(scene, result, out / "plan.html", meshcat=meshcat)
+        write_plan_html(scene, result, staging / "plan.html", host=args.host)
+
+
+def cmd_solve(args) -> int:
+    with SolveInterrupts() as interrupts:
+        from mdmp_drake.scene import SceneError
+
+        try:
+            scene = _load_scene(args.scene)
+            check_host(args.host)
+            out = Path(args.out)
+            interrupts.staging = staging = prepare_out(out)
+        except (SceneError, BadInput) as e:
+            return _bad_input(str(e))
+        from mdmp_drake.solve import solve
+
+        bar, progress = _progress(scene, args.quiet)
+        try:
+            result = solve(scene, seed=args.seed, solver=args.solver,
+                           polish_result=False if args.no_polish else None,
+                           joint=False if args.no_joint else None, progress=progress)
+            _write_outputs(args, scene, result, staging)
+            with interrupts.committing:
+                written, removed = commit_outputs(staging, out)
+        finally:
+            if bar is not None:
+                bar.close()
+            shutil.rmtree(staging, ignore_errors=True)
     if not args.quiet:
-        print(_summary(result, out))
+        print(_summary(result, out, written, removed))
     return EXIT_FEASIBLE if result.feasible else EXIT_NOT_FEASIBLE
 
 
-def cmd_verify(args) -> int:
+def _result_scene(result) -> tuple[object, object]:
+    """(name, hash) of the scene a result names (a mapping or a record)."""
+    s = result.scene
+    if isinstance(s, dict):
+        return s.get("name"), s.get("hash")
+    return getattr(s, "name", None), getattr(s, "hash", None)
+
+
+def _load_result(path: str):
     from mdmp_drake.result import Result
+
+    try:
+        return Result.load(path)
+    except (OSError, ValueError, TypeError) as e:
+        why = e.strerror if isinstance(e, OSError) and e.strerror else e
+        raise BadInput(f"{path}: not a readable result file: {why}") from None
+
+
+def _check_same_scene(result, scene, result_path: str, scene_spec: str) -> None:
+    name, want = _result_scene(result)
+    if want != scene.content_hash():
+        raise BadInput(f"{result_path}: the result belongs to scene {name!r} (hash "
+                       f"{str(want)[:12]}), not to {scene_spec} (hash "
+                       f"{scene.content_hash()[:12]})")
+
+
+def cmd_verify(args) -> int:
     from mdmp_drake.scene import SceneError
     from mdmp_drake.verify import format_violations, verify
 
     try:
         scene = _load_scene(args.scene)
-    except SceneError as e:
+        result = _load_result(args.result)
+        _check_same_scene(result, scene, args.result, args.scene)
+    except (SceneError, BadInput) as e:
         return _bad_input(str(e))
-    try:
-        result = Result.load(args.result)
-    except (OSError, ValueError, TypeError, json.JSONDecodeError) as e:
-        return _bad_input(f"{args.result}: not a readable result file: {e}")
-    want = result.scene.get("hash")
-    if want != scene.content_hash():
-        return _bad_input(f"{args.result}: the result belongs to scene "
-                          f"{result.scene.get('name')!r} (hash {str(want)[:12]}), not to "
-                          f"{args.scene} (hash {scene.content_hash()[:12]})")
     check = verify(scene, result.trajectory, result.displacements())
     if check.feasible:
         print(f"feasible: {check.checks} poses checked, minimum clearance "
@@ -129,17 +263,17 @@ def cmd_verify(args) -> int:
 
 
 def cmd_show(args) -> int:
-    from mdmp_drake.result import Result
     from mdmp_drake.scene import SceneError
     from mdmp_drake.visualization.meshcat_view import PlanView, make_meshcat
 
     try:
-        result = Result.load(args.result)
-    except (OSError, ValueError, TypeError, json.JSONDecodeError) as e:
-        return _bad_input(f"{args.result}: not a readable result file: {e}")
-    try:
-        scene = _load_scene(args.scene or result.scene.get("name", ""))
-    except SceneError as e:
+        check_host(args.host)
+        result = _load_result(args.result)
+        name, _ = _result_scene(result)
+        spec = args.scene or (name if isinstance(name, str) else "")
+        scene = _load_scene(spec)
+        _check_same_scene(result, scene, args.result, spec)
+    except (SceneError, BadInput) as e:
         return _bad_input(str(e))
     meshcat = make_meshcat(host=args.host, port=args.port)
     view = PlanView(scene, meshcat)
@@ -157,14 +291,44 @@ def cmd_show(args) -> int:
         return EXIT_FEASIBLE
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the project's bad-input contract: one line on stderr, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def _ranged_int(lo: int, hi: int, what: str, *, also: tuple[int, ...] = ()):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text!r}") from None
+        if not (lo <= value <= hi or value in also):
+            extra = "".join(f"{a} or " for a in also)
+            raise argparse.ArgumentTypeError(f"{what} must be {extra}{lo} to {hi}, got {value}")
+        return value
+
+    return parse
+
+
+#: Ports meshcat may listen on: 0 (any free port) or 1024 to 65535 (Drake refuses lower ones).
+PORT_RANGE = (1024, 65535)
+#: Sampling seeds (numpy seeds): 0 to 2**32 - 1, as in the scene's refinement.seed.
+SEED_RANGE = (0, 2**32 - 1)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mdmp", description="Minimum displacement motion planning.")
+    p = Parser(prog="mdmp", description="Minimum displacement motion planning.")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("solve", help="solve a scene and write its outputs")
     s.add_argument("scene", nargs="?", default="ias",
                    help="a scene file or a bundled scene name (default: ias)")
-    s.add_argument("--out", default="out", help="output folder (default: out)")
-    s.add_argument("--seed", type=int, default=None, help="refinement sampling seed")
+    s.add_argument("--out", default="out",
+                   help="output folder (default: out); the previous solve's outputs there are "
+                        "replaced as one set")
+    s.add_argument("--seed", type=_ranged_int(*SEED_RANGE, "--seed"), default=None,
+                   help="refinement sampling seed")
     s.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
@@ -172,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-html", action="store_true", help="do not write plan.html")
     s.add_argument("--no-png", action="store_true", help="do not write the PNG figures")
     s.add_argument("--host", default="localhost",
-                   help="meshcat host used to render plan.html (default: localhost)")
+                   help="host of the short-lived meshcat that renders plan.html (default: "
+                        "localhost)")
     s.add_argument("--quiet", action="store_true", help="print nothing on success")
     s.set_defaults(func=cmd_solve)
     v = sub.add_parser("verify", help="verify a saved result against its scene")
@@ -183,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("result")
     w.add_argument("--scene", default=None, help="scene file or name (default: from the result)")
     w.add_argument("--host", default="localhost")
-    w.add_argument("--port", type=int, default=None)
+    w.add_argument("--port", type=_ranged_int(*PORT_RANGE, "--port", also=(0,)), default=None)
     w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
     w.set_defaults(func=cmd_show)
     return p
@@ -195,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except KeyboardInterrupt:
         print("mdmp: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

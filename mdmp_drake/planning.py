@@ -193,6 +193,14 @@ def fixed_clearance(scene: Scene, reach: float) -> float:
     return FIXED_MARGIN + gap
 
 
+def _reaches_workspace(ob, scene: Scene) -> bool:
+    """Whether obstacle ``ob``'s bounding circle meets the workspace rectangle."""
+    xmin, xmax, ymin, ymax = scene.workspace
+    x, y = ob.pose[0], ob.pose[1]
+    gap = math.hypot(max(xmin - x, 0.0, x - xmax), max(ymin - y, 0.0, y - ymax))
+    return gap < geometry_extent(ob.geometry)
+
+
 def _pseudo_huber(sq, delta: float, m: float):
     """2 delta^2 m (sqrt(1 + sq / (m delta^2)) - 1): equals sq for small sq, linear beyond."""
     if not math.isfinite(delta):
@@ -291,11 +299,11 @@ class RecedingHorizonProgram:
 
         # Fixed geometry and walls: a hard minimum-distance constraint, unless the workspace
         # bounds above are already exact.
-        has_fixed = any(o.mode == "fixed" for o in scene.obstacles)
+        # Fixed obstacles wholly outside the workspace can never touch the robot: pruned.
+        fixed = [o for o in scene.obstacles if o.mode == "fixed" and _reaches_workspace(o, scene)]
         self.fixed_constraint = None
-        if has_fixed or not disc_robot:
-            fixed_scene = dc.replace(scene, obstacles=[o for o in scene.obstacles
-                                                       if o.mode == "fixed"])
+        if fixed or not disc_robot:
+            fixed_scene = dc.replace(scene, obstacles=fixed)
             # One constraint per knot on a one-robot plant: the constraint aggregates its pairs
             # with a smooth maximum, which over many knots' copies would overestimate the
             # deepest penetration and reject poses that are clear.
@@ -363,9 +371,14 @@ class RecedingHorizonProgram:
         d = self.goal[:2] - x[:2]
         dist = float(np.hypot(*d))
         X = np.tile(x, (L + 1, 1))
-        if dist > 0 and self.fixed_constraint is None:
+        line = X.copy()
+        if dist > 0:
             s = np.minimum(np.arange(L + 1) * reach, dist) / dist
-            X[:, :2] = x[:2] + s[:, None] * d
+            line[:, :2] = x[:2] + s[:, None] * d
+        # Stay only when the line itself runs into fixed geometry: fixed obstacles away from it
+        # must not change the guess (nor, through it, the plan).
+        if dist > 0 and all(self.admissible(p) for p in line):
+            X = line
             # Bend the line slightly to the left: a scene with an obstacle centred exactly on
             # the straight line is a saddle of the overlap penalty (no lateral gradient), and
             # the solver would drive through its centre.

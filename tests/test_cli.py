@@ -239,6 +239,10 @@ NOT_A_RESULT = {
     "obstacle_not_a_mapping": lambda d: _edit(d, obstacles=[5]),
     "timings_not_a_mapping": lambda d: _edit(d, timings="fast"),
     "unknown_field": lambda d: _edit(d, colour="red"),
+    "displacement_too_short": lambda d: _edit(
+        d, obstacles=[_edit(o, displacement=[0.1]) for o in d["obstacles"]]),
+    "displacement_not_numbers": lambda d: _edit(
+        d, obstacles=[_edit(o, displacement="ab") for o in d["obstacles"]]),
 }
 #: Results of the right scene whose solution is malformed: exit 1, the verifier lists why.
 MALFORMED_SOLUTION = {
@@ -246,10 +250,6 @@ MALFORMED_SOLUTION = {
     "trajectory_of_pairs": lambda d: _edit(d, trajectory=[r[:2] for r in d["trajectory"]]),
     "null_state": lambda d: _edit(d, trajectory=[[None, 0.0, 0.0], *d["trajectory"][1:]]),
     "absurd_heading": lambda d: _edit(d, trajectory=[[0.0, 0.0, 1e300], *d["trajectory"]]),
-    "displacement_too_short": lambda d: _edit(
-        d, obstacles=[_edit(o, displacement=[0.1]) for o in d["obstacles"]]),
-    "displacement_not_numbers": lambda d: _edit(
-        d, obstacles=[_edit(o, displacement="ab") for o in d["obstacles"]]),
     "unknown_obstacle": lambda d: _edit(
         d, obstacles=[_edit(o, name="nope") for o in d["obstacles"]]),
 }

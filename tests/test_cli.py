@@ -7,10 +7,15 @@ the file and the field, no traceback, and no output folder left behind. The corp
 per file); a handful of files also run as real subprocesses, which proves the same end to end.
 """
 
+import hashlib
 import importlib.util
 import json
+import os
+import shutil
+import signal
 import subprocess
 import sys
+import time
 import traceback
 from pathlib import Path
 
@@ -274,3 +279,218 @@ def test_verify_malformed_solution(solved, tmp_path, capsys, case):
     assert rc == cli.EXIT_NOT_FEASIBLE, out + err
     assert out.startswith("not feasible")
     assert "bad_input" in out
+
+
+# ------------------------------------------------------------------------------------------------
+# The tampered-result corpus: result files are untrusted input
+# ------------------------------------------------------------------------------------------------
+
+TAMPERED = Path(__file__).parent / "data" / "tampered_results"
+#: At least this many files: every field kind of a Result and every way a plan can break.
+MIN_TAMPERED_FILES = 30
+#: Depth of the "DEEP80" marker value: past result.MAX_JSON_DEPTH, under Python's recursion limit.
+DEEP_MARK_DEPTH = 80
+
+
+def _tampered_cases() -> list[Path]:
+    return sorted(TAMPERED.glob("*.json"))
+
+
+def _apply_tamper(spec: dict, original: str) -> bytes:
+    """The bytes of the tampered file: ``raw`` text, ``raw_hex`` bytes, ``raw_prefix`` characters
+    of the original, or the original with the ``set`` and ``delete`` edits (paths a/0/b)."""
+    if "raw" in spec:
+        return spec["raw"].encode()
+    if "raw_hex" in spec:
+        return bytes.fromhex(spec["raw_hex"])
+    if "raw_prefix" in spec:
+        return original[: spec["raw_prefix"]].encode()
+    data = json.loads(original)
+
+    def parent(path: str):
+        *head, last = path.split("/")
+        node = data
+        for k in head:
+            node = node[int(k)] if isinstance(node, list) else node[k]
+        return node, int(last) if isinstance(node, list) else last
+
+    for path, value in spec.get("set", []):
+        node, key = parent(path)
+        node[key] = "DEEP_MARK" if value == "DEEP80" else value
+    for path in spec.get("delete", []):
+        node, key = parent(path)
+        del node[key]
+    deep = "[" * DEEP_MARK_DEPTH + "1" + "]" * DEEP_MARK_DEPTH
+    return json.dumps(data).replace('"DEEP_MARK"', deep).encode()
+
+
+def test_tampered_corpus_size():
+    cases = _tampered_cases()
+    assert len(cases) >= MIN_TAMPERED_FILES
+    expects = {json.loads(p.read_text())["expect"] for p in cases}
+    assert expects == {"refused", "infeasible"}
+
+
+@pytest.mark.parametrize("case", _tampered_cases(), ids=lambda p: p.stem)
+def test_tampered_result(solved, tmp_path, capsys, case):
+    """verify refuses a malformed result with one line (exit 2) and lists the violations of a
+    well-formed but broken one (exit 1); show refuses the malformed ones likewise."""
+    spec = json.loads(case.read_text())
+    path = tmp_path / f"{case.stem}.json"
+    path.write_bytes(_apply_tamper(spec, (solved / "result.json").read_text()))
+    rc, out, err = _run_main(["verify", "one_obstacle", str(path)], capsys)
+    assert "Traceback" not in err
+    if spec["expect"] == "refused":
+        assert rc == cli.EXIT_BAD_INPUT, out + err
+        assert len(err.splitlines()) == 1 and path.name in err
+        rc, out, err = _run_main(["show", str(path), "--scene", "one_obstacle", "--once"], capsys)
+        assert rc == cli.EXIT_BAD_INPUT, out + err
+        assert len(err.splitlines()) == 1 and path.name in err
+    else:
+        assert rc == cli.EXIT_NOT_FEASIBLE, out + err
+        assert out.startswith("not feasible") and len(out.splitlines()) >= 2
+
+
+@pytest.mark.parametrize("special", ["fifo", "dev_zero", "folder"])
+def test_result_not_a_regular_file(tmp_path, capsys, special):
+    """A FIFO would block forever and /dev/zero read without bound: refused at once."""
+    path = {"fifo": tmp_path / "result.json", "dev_zero": Path("/dev/zero"),
+            "folder": tmp_path}[special]
+    if special == "fifo":
+        os.mkfifo(path)
+    rc, _, err = _run_main(["verify", "one_obstacle", str(path)], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1 and str(path) in err
+
+
+def test_show_refuses_another_scenes_result(solved, capsys):
+    rc, _, err = _run_main(["show", str(solved / "result.json"), "--scene", "two_side_by_side",
+                            "--once"], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1 and "hash" in err and "two_side_by_side" in err
+
+
+# ------------------------------------------------------------------------------------------------
+# Arguments: one line, exit 2, checked before any solve
+# ------------------------------------------------------------------------------------------------
+
+BAD_ARGUMENTS = {
+    "no_command": [],
+    "unknown_command": ["bogus"],
+    "unknown_option": ["solve", "one_obstacle", "--colour", "red"],
+    "negative_seed": ["solve", "one_obstacle", "--seed", "-1"],
+    "seed_too_large": ["solve", "one_obstacle", "--seed", str(2**32)],
+    "seed_not_integer": ["solve", "one_obstacle", "--seed", "1.5"],
+    "unknown_solver": ["solve", "one_obstacle", "--solver", "gurobi"],
+    "negative_port": ["show", "result.json", "--port", "-5"],
+    "port_too_large": ["show", "result.json", "--port", "70000"],
+    "privileged_port": ["show", "result.json", "--port", "80"],
+    "verify_missing_result": ["verify", "one_obstacle"],
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ARGUMENTS))
+def test_bad_arguments_one_line(case, capsys):
+    rc, out, err = _run_main(BAD_ARGUMENTS[case], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("mdmp") and "error:" in err and not out
+
+
+@pytest.mark.parametrize("port", ["0", "1024", "65535"])
+def test_port_range_accepts(port):
+    args = cli.build_parser().parse_args(["show", "r.json", "--port", port])
+    assert args.port == int(port)
+
+
+def test_bad_host_refused_before_solving(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, _, err = _run_main(["solve", "one_obstacle", "--out", str(out), "--host",
+                            "256.256.256.256"], capsys)
+    assert rc == cli.EXIT_BAD_INPUT and len(err.splitlines()) == 1 and "--host" in err
+    assert not out.exists()
+
+
+def _unwritable_outs(tmp_path: Path) -> dict[str, Path]:
+    file = tmp_path / "file"
+    file.write_text("x")
+    taken = tmp_path / "taken"
+    (taken / "result.json").mkdir(parents=True)
+    html = tmp_path / "html_taken"
+    (html / "plan.html").mkdir(parents=True)
+    return {"under_a_file": file / "sub", "in_proc": Path("/proc/mdmp_out"),
+            "result_json_is_a_folder": taken, "plan_html_is_a_folder": html}
+
+
+@pytest.mark.parametrize("case", ["under_a_file", "in_proc", "result_json_is_a_folder",
+                                  "plan_html_is_a_folder"])
+def test_unwritable_out_refused_before_solving(tmp_path, capsys, monkeypatch, case):
+    import mdmp_drake.solve
+
+    def no_solve(*a, **k):
+        raise AssertionError("solve ran although --out is unusable")
+
+    monkeypatch.setattr(mdmp_drake.solve, "solve", no_solve)
+    out = _unwritable_outs(tmp_path)[case]
+    rc, _, err = _run_main(["solve", "one_obstacle", "--out", str(out)], capsys)
+    assert rc == cli.EXIT_BAD_INPUT
+    assert len(err.splitlines()) == 1 and "--out" in err
+
+
+# ------------------------------------------------------------------------------------------------
+# One solve's outputs are one set; no meshcat server left open; Ctrl-C
+# ------------------------------------------------------------------------------------------------
+
+
+def _listening_ports(pid: int) -> set[int]:
+    import psutil
+
+    return {c.laddr.port for c in psutil.Process(pid).net_connections() if c.status == "LISTEN"}
+
+
+def test_solve_replaces_the_previous_set(tmp_path, capsys):
+    """A solve without figures into a folder of a full solve removes the stale plan.png,
+    overlaps.png and plan.html, and says so; nothing of the staging folder stays. The full solve
+    prints no "Meshcat listening" line."""
+    out = tmp_path / "out"
+    rc, stdout, err = _wait(_mdmp("solve", "one_obstacle", "--out", str(out)))
+    assert rc == cli.EXIT_FEASIBLE, stdout + err
+    assert sorted(p.name for p in out.iterdir()) == sorted(cli.OUTPUTS)
+    assert "Meshcat" not in stdout + err
+    rc, stdout, err = _run_main(["solve", "one_obstacle", "--out", str(out), "--no-png",
+                                 "--no-html"], capsys)
+    assert rc == cli.EXIT_FEASIBLE, stdout + err
+    assert [p.name for p in out.iterdir()] == ["result.json"]
+    assert "plan.png" in stdout and "removed" in stdout
+
+
+def test_plan_html_leaves_no_server(solved, tmp_path):
+    from mdmp_drake.result import Result
+    from mdmp_drake.visualization.meshcat_view import write_plan_html
+
+    before = _listening_ports(os.getpid())
+    path = write_plan_html(scenes.load("one_obstacle"), Result.load(solved / "result.json"),
+                           tmp_path / "plan.html")
+    assert b"<html" in path.read_bytes()[:4096].lower()
+    assert _listening_ports(os.getpid()) <= before, "plan.html left a meshcat server open"
+
+
+INTERRUPT_AFTER_S = 5.0  # past the imports (~2-3 s), inside SNOPT's planning of ias
+INTERRUPT_EXIT_S = 10.0  # exits well within this after SIGINT (measured: 0.1-0.3 s)
+
+
+def test_ctrl_c_during_planning_exits_130_and_keeps_outputs(solved, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(solved, out)
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.iterdir()}
+    proc = subprocess.Popen([sys.executable, "-m", "mdmp_drake.cli", "solve", "ias", "--out",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(INTERRUPT_AFTER_S)
+    assert proc.poll() is None, "the solve ended before the interrupt"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=INTERRUPT_EXIT_S)
+    assert proc.returncode == cli.EXIT_INTERRUPTED, err
+    assert "Traceback" not in err and "interrupted" in err
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.iterdir()}
+    assert after == before

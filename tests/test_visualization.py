@@ -184,7 +184,8 @@ def test_library_imports_no_pyplot_nor_planner():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out[0] == "False"
-    allowed = {"mdmp_drake", "mdmp_drake.scene", "mdmp_drake.world", "mdmp_drake.result",
+    allowed = {"mdmp_drake", "mdmp_drake.loader", "mdmp_drake.scene", "mdmp_drake.world",
+               "mdmp_drake.result",
                "mdmp_drake.visualization", "mdmp_drake.visualization.figures",
                "mdmp_drake.visualization.meshcat_view"}
     assert set(eval(out[1])) <= allowed

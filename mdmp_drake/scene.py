@@ -377,30 +377,35 @@ def _yaml11_hint(value: object) -> str:
     return ""
 
 
+def _check_union(value: object, args: tuple, path: str, source: str) -> None:
+    """An optional field, or a shape: a tagged mapping (an untagged one is a Disc)."""
+    options = [a for a in args if a is not type(None)]
+    if value is None and type(None) in args:
+        return
+    if all(dc.is_dataclass(a) for a in options) and len(options) > 1:
+        if isinstance(value, _Tagged):
+            cls = _TAGS.get(value.tag)
+            if cls is None or cls not in options:
+                names = ", ".join("!" + a.__name__ for a in options)
+                raise SceneError(f"unknown shape tag !{value.tag} (expected one of {names})",
+                                 source=source, field=path)
+            _check_raw(value.value, cls, path, source)
+            return
+        if isinstance(value, dict):
+            # As in yaml_load_typed, an untagged mapping is the first option (a Disc).
+            _check_raw(value, options[0], path, source)
+            return
+        raise SceneError("expected a tagged shape such as !Disc {radius: 0.2}",
+                         source=source, field=path)
+    _check_raw(value, options[0], path, source)
+
+
 def _check_raw(value: object, tp: object, path: str, source: str) -> None:
     """Walk raw YAML data against a schema type; raise SceneError naming the field."""
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (Union, types.UnionType):
-        options = [a for a in args if a is not type(None)]
-        if value is None and type(None) in args:
-            return
-        if all(dc.is_dataclass(a) for a in options) and len(options) > 1:
-            if isinstance(value, _Tagged):
-                cls = _TAGS.get(value.tag)
-                if cls is None or cls not in options:
-                    names = ", ".join("!" + a.__name__ for a in options)
-                    raise SceneError(f"unknown shape tag !{value.tag} (expected one of {names})",
-                                     source=source, field=path)
-                _check_raw(value.value, cls, path, source)
-                return
-            if isinstance(value, dict):
-                # As in yaml_load_typed, an untagged mapping is the first option (a Disc).
-                _check_raw(value, options[0], path, source)
-                return
-            raise SceneError("expected a tagged shape such as !Disc {radius: 0.2}",
-                             source=source, field=path)
-        _check_raw(value, options[0], path, source)
+        _check_union(value, args, path, source)
         return
     if isinstance(value, _Tagged):
         raise SceneError(f"unexpected tag !{value.tag}", source=source, field=path or None)

@@ -532,3 +532,259 @@ def test_huge_integer_names_the_field():
 
 def test_tagged_document_has_no_field():
     assert load_error("!Disc {radius: 1.0}\n").field is None
+
+
+# ------------------------------------------------------------------------------------------------
+# Polygons: simple, convex, counter-clockwise (a star passes every left-turn test)
+# ------------------------------------------------------------------------------------------------
+
+
+def star(points: int, step: int, radius: float = 0.1) -> list[list[float]]:
+    """The regular star polygon {points/step}: every turn a left turn, winding ``step`` times."""
+    return [[radius * math.cos(2 * math.pi * step * k / points + math.pi / 2),
+             radius * math.sin(2 * math.pi * step * k / points + math.pi / 2)]
+            for k in range(points)]
+
+
+def with_wedge(vertices) -> str:
+    return edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]", str(vertices))
+
+
+@pytest.mark.parametrize(("points", "step"), [(5, 2), (7, 2), (7, 3), (8, 3), (9, 4), (12, 5)])
+def test_star_polygons_refused(points, step):
+    """Each star {p/q} makes only left turns; its total turning is q turns."""
+    err = load_error(with_wedge(star(points, step)))
+    assert err.field == f"{POLY}.vertices"
+    assert f"winds {step} times" in err.reason
+
+
+@pytest.mark.parametrize(("vertices", "words"), [
+    ([[0, 0], [0.3, 0], [0.3, 0.3], [0, 0], [0, 0.3]], "repeats"),  # a vertex visited twice
+    ([[0, 0], [0.3, 0], [0.3, 0], [0, 0.3]], "repeats"),  # consecutive duplicate
+    ([[0, 0], [0.3, 0], [0.6, 0], [0.45, 0], [0, 0.3]], "doubles back"),  # a spike along an edge
+    ([[0, 0], [0.4, 0], [0, 0.3], [0.2, 0.3]], "convex"),  # a bow tie, edges crossing
+    ([[0, 0], [0.1, 0], [0.2, 0]], "degenerate"),  # all on one line
+])
+def test_degenerate_polygons_refused(vertices, words):
+    err = load_error(with_wedge(vertices))
+    assert err.field == f"{POLY}.vertices" and words in err.reason
+
+
+@pytest.mark.parametrize("vertices", [
+    star(6, 1), star(40, 1),  # regular polygons turn exactly once
+    [[0, 0], [0.15, 0], [0.3, 0], [0.3, 0.3], [0, 0.3]],  # a collinear vertex on an edge
+])
+def test_simple_convex_polygons_accepted(vertices):
+    scene = loader.load_scene_string(with_wedge(vertices))
+    assert mut.polygon_defect(scene.obstacles[2].geometry[0].vertices) is None
+
+
+# ------------------------------------------------------------------------------------------------
+# The YAML layer: duplicate keys, nesting, YAML 1.1 readings
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("goal: [1.5, 0.0, 0.0]\n", "goal: [1.5, 0.0, 0.0]\ngoal: [1.0, 0.0, 0.0]\n", "goal"),
+    ("  model: dct\n", "  model: dct\n  model: point\n", "robot.model"),
+    ("    weight: 1.0\n", "    weight: 1.0\n    weight: 2.0\n", "obstacles[0].weight"),
+    ("!Disc {radius: 0.25}", "!Disc {radius: 0.25, radius: 0.3}", f"{SHAPE0}.radius"),
+    ("name: base\n", "name: base\nname: other\n", "name"),
+])
+def test_duplicate_keys_refused(old, new, field):
+    err = load_error(edit(old, new))
+    assert err.field == field and "duplicate key" in err.reason
+
+
+@pytest.mark.parametrize("nested", [
+    "[" * 500 + "]" * 500,
+    "{a: " * 300 + "1" + "}" * 300,
+    "\n" + "".join("  " * k + "- \n" for k in range(1, 200)),  # block sequences
+])
+def test_deep_nesting_is_a_scene_error(nested):
+    err = load_error(edit("name: base\n", f"name: base\nextra: {nested}\n"))
+    assert "nested" in err.reason
+
+
+def test_aliases_cannot_nest_past_the_limit():
+    """Anchors re-used inside each other: shallow as written, deep once expanded."""
+    lines = ["a0: &a0 [1]"] + [f"a{k}: &a{k} [[*a{k - 1}]]" for k in range(1, 40)]
+    err = load_error("\n".join(lines) + "\n")
+    assert "nested" in err.reason
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("time_step: 0.1", "time_step: 3:20", "robot.time_step"),  # YAML 1.1: 200
+    ("weight: 1.0", "weight: 010", "obstacles[0].weight"),  # YAML 1.1: 8
+    ("weight: 1.0", "weight: 0x1F", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 0o17", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 1_0.0", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 0b11", "obstacles[0].weight"),
+    ("radius: 0.25", "radius: 1:30.5", f"{SHAPE0}.radius"),  # YAML 1.1: 90.5
+])
+def test_yaml11_numbers_refused(old, new, field):
+    err = load_error(edit(old, new))
+    assert err.field == field and "decimal" in err.reason
+
+
+@pytest.mark.parametrize("word", ["yes", "no", "on", "off", "y", "n"])
+def test_yaml11_booleans_refused(word):
+    err = load_error(BASE + f"refinement: {{polish: {word}}}\n")
+    assert err.field == "refinement.polish"
+
+
+@pytest.mark.parametrize(("text", "value"), [("-2", -2), ("+3", 3), ("0", 0), (".5", 0.5),
+                                             ("1e3", 1000.0), ("-1.5E-1", -0.15), ("7.", 7.0)])
+def test_yaml12_numbers_accepted(text, value):
+    scene = loader.load_scene_string(edit("pose: [0.0, 0.5, 0.0]", f"pose: [0.0, 0.5, {text}]"))
+    assert scene.obstacles[0].pose[2] == value
+
+
+# ------------------------------------------------------------------------------------------------
+# Ranges: every numeric field, with sane upper bounds
+# ------------------------------------------------------------------------------------------------
+
+RANGE_CASES = [
+    (BASE + "refinement: {seed: -1}\n", "refinement.seed"),
+    (BASE + "refinement: {seed: 4294967296}\n", "refinement.seed"),
+    (BASE + "refinement: {samples: 100000000}\n", "refinement.samples"),
+    (BASE + "refinement: {max_increments: 0}\n", "refinement.max_increments"),
+    (BASE + "refinement: {delta: 0.0}\n", "refinement.delta"),
+    (BASE + "planner: {horizon: 1000000}\n", "planner.horizon"),
+    (BASE + "planner: {horizon: 0}\n", "planner.horizon"),
+    (BASE + "planner: {max_steps: 10000000}\n", "planner.max_steps"),
+    (BASE + "planner: {goal_angle_tolerance: -1.0}\n", "planner.goal_angle_tolerance"),
+    (BASE + "weights: {M_i: 1.0e+300}\n", "weights.M_i"),
+    (BASE + "weights: {M_g: [1.0, -1.0, 1.0]}\n", "weights.M_g[1]"),
+    (BASE + "weights: {huber_delta: 0.0}\n", "weights.huber_delta"),
+    (edit("radius: 0.25", "radius: 1.0e+308"), f"{SHAPE0}.radius"),
+    (edit("radius: 0.25", "radius: 1.0e-9"), f"{SHAPE0}.radius"),
+    (edit("size: [0.6, 0.3]", "size: [0.6, 1.0e+5]"), f"{BOX}.size[1]"),
+    (edit("workspace: [-2.0, 2.0, -1.0, 1.0]", "workspace: [-1.0e+308, 2.0, -1.0, 1.0]"),
+     "workspace[0]"),
+    (edit("pose: [0.0, 0.5, 0.0]", "pose: [0.0, 0.5, 1.0e+6]"), "obstacles[0].pose[2]"),
+    (edit("offset: [0.05, 0.0, 0.1]", "offset: [2.0e+4, 0.0, 0.1]"), f"{BOX}.offset[0]"),
+    (edit("upper: [0.1, 0.05, 0.3]", "upper: [0.1, 0.05, 5000.0]"), "robot.limits.upper[2]"),
+    (edit("time_step: 0.1", "time_step: 0.0"), "robot.time_step"),
+    (edit("weight: 1.0", "weight: 0.0"), "obstacles[0].weight"),
+    (edit("weight: 1.0", "weight: 1.0\n    M: -5.0"), "obstacles[0].M"),
+]
+
+
+@pytest.mark.parametrize(("text", "field"), RANGE_CASES,
+                         ids=[f for _, f in RANGE_CASES])
+def test_out_of_range_refused(text, field):
+    err = load_error(text)
+    assert err.field == field and "must be in" in err.reason
+
+
+@pytest.mark.parametrize(("extra", "attr", "value"), [
+    ("refinement: {seed: 4294967295}\n", ("refinement", "seed"), 2**32 - 1),
+    ("planner: {horizon: 200}\n", ("planner", "horizon"), 200),
+    ("weights: {huber_delta: .inf}\n", ("weights", "huber_delta"), math.inf),
+    ("refinement: {seed: 0}\n", ("refinement", "seed"), 0),
+])
+def test_range_bounds_accepted(extra, attr, value):
+    scene = loader.load_scene_string(BASE + extra)
+    assert getattr(getattr(scene, attr[0]), attr[1]) == value
+
+
+def test_every_numeric_field_has_a_range():
+    """FIELD_RANGES covers every float and int field of the schema (bool aside)."""
+    import dataclasses as dc
+    import typing
+
+    missing = []
+    for cls in (mut.Disc, mut.Box, mut.Polygon, mut.Limits, mut.Robot, mut.Obstacle,
+                mut.Weights, mut.Planner, mut.Refinement, mut.Scene):
+        hints = typing.get_type_hints(cls)
+        for f in dc.fields(cls):
+            text = str(hints[f.name])
+            numeric = hints[f.name] in (int, float) or "float" in text or "int" in text
+            if numeric and f.name not in mut.FIELD_RANGES.get(cls, {}) and \
+                    f.name != "vertices":  # vertices: each coordinate within MAX_COORD
+                missing.append(f"{cls.__name__}.{f.name}")
+    assert missing == []
+
+
+# ------------------------------------------------------------------------------------------------
+# Defaults that follow the robot model
+# ------------------------------------------------------------------------------------------------
+
+POINT = edit("  model: dct\n", "  model: point\n").replace(
+    "limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}",
+    "limits: {lower: [-0.1, -0.1], upper: [0.1, 0.1]}")
+
+
+def test_point_robot_without_weights_loads():
+    scene = loader.load_scene_string(POINT)
+    assert scene.weights.M_u == [1.0, 1.0]
+    assert loader.load_scene_string(BASE).weights.M_u == [1.0, 1.0, 1.0]
+
+
+def test_point_robot_with_other_weights_but_no_M_u():
+    scene = loader.load_scene_string(POINT + "weights: {M_i: 50.0}\n")
+    assert scene.weights.M_u == [1.0, 1.0] and scene.weights.M_i == 50.0
+
+
+def test_point_robot_round_trips():
+    scene = loader.load_scene_string(POINT)
+    assert loader.load_scene_string(scene.to_yaml()) == scene
+
+
+def test_point_robot_given_three_M_u_refused():
+    assert load_error(POINT + "weights: {M_u: [1.0, 1.0, 1.0]}\n").field == "weights.M_u"
+
+
+# ------------------------------------------------------------------------------------------------
+# The layering: scene parses, the loader adds the world's checks
+# ------------------------------------------------------------------------------------------------
+
+
+def test_scene_module_does_not_import_the_world():
+    """No import of the world or the loader anywhere in scene.py, lazy ones included (the
+    scene <-> world cycle)."""
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse(Path(mut.__file__).read_text())
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            imported.add(node.module or "")
+            imported.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+    assert not {m for m in imported if m.startswith(("mdmp_drake.world", "mdmp_drake.loader"))}
+    assert "pydrake.common.yaml" in imported  # control: the walk sees the imports
+
+
+def test_load_scene_importable_where_users_import_it():
+    import mdmp_drake
+
+    inside = edit("start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]")  # in the pillar
+    for load in (mdmp_drake.load_scene_string, loader.load_scene_string):
+        with pytest.raises(mut.SceneError) as info:
+            load(inside)
+        assert info.value.field == "start"
+    assert mut.parse_scene_string(inside).start == [-0.8, -0.6, 0.0]  # no world checks there
+
+
+#: Longest function allowed in the modules this suite covers.
+MAX_FUNCTION_LINES = 60
+
+
+def test_functions_fit_on_a_screen():
+    import ast
+    from pathlib import Path
+
+    root = Path(mut.__file__).parent
+    long = []
+    for rel in ("scene.py", "loader.py", "cli.py", "visualization/meshcat_view.py"):
+        tree = ast.parse((root / rel).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{rel}:{node.name} ({n} lines)")
+    assert long == []

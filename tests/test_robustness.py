@@ -11,11 +11,13 @@ import dataclasses as dc
 import importlib.util
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, event, given, note, settings
+from hypothesis import HealthCheck, Phase, assume, event, given, note, settings
+from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import SolutionResult
 
@@ -24,8 +26,10 @@ from mdmp_drake.loader import load_scene_string
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.refinement import RefinementProgram
 from mdmp_drake.result import STATUSES, Result, write_atomic
+from mdmp_drake.scene import Polygon
 from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
+from mdmp_drake.world import World, internal_name
 
 _spec = importlib.util.spec_from_file_location(
     "fuzz_scenes", Path(__file__).parents[1] / "benchmarks" / "fuzz_scenes.py")
@@ -415,3 +419,221 @@ def test_atomic_save_succeeds_and_replaces(tmp_path, result):
 def test_write_atomic_bytes(tmp_path):
     path = write_atomic(tmp_path / "sub" / "blob.bin", b"\x00\x01" * 1000)
     assert path.read_bytes() == b"\x00\x01" * 1000
+
+
+# ------------------------------------------------------------------------------------------------
+# Internal names: distinct user names never collide inside Drake or meshcat
+# ------------------------------------------------------------------------------------------------
+
+#: Suffixes the world appends to an obstacle's internal name (bodies, frames, joints, labels).
+NAME_SUFFIXES = ["", "_x", "_dx", "_dy", "_dtheta", "_g0", "_g12", "_g0_vis"]
+TRICKY_NAMES = ["crate", "crate_x", "crate_dx", "crate_g0", "crate_00005Fx", "crate_00005F",
+                "a b", "a_b", "a/b", "a.b", "ü", "_", "__", "x_0", "obstacle_crate"]
+
+
+@given(a=st.text(min_size=1, max_size=12), b=st.text(min_size=1, max_size=12),
+       s=st.sampled_from(NAME_SUFFIXES), t=st.sampled_from(NAME_SUFFIXES))
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+def test_internal_names_never_collide(a, b, s, t):
+    assume((a, s) != (b, t))
+    assert internal_name(a) + s != internal_name(b) + t
+    assert re.fullmatch(r"[A-Za-z0-9_]*", internal_name(a))
+
+
+def _named_scene(names: list[str]) -> str:
+    modes = ["translate", "rotate", "fixed"]
+    obstacles = "".join(
+        f"\n  - {{name: {json.dumps(n)}, mode: {modes[i % 3]}, pose: [{-1.8 + 0.25 * i}, 0.7, 0],"
+        f" geometry: [!Disc {{radius: 0.05}}, !Box {{size: [0.05, 0.05], offset: [0, 0.1, 0]}}]}}"
+        for i, n in enumerate(names))
+    return BASE.format(start="[-1.5, -0.5, 0]", goal="[1.5, -0.5, 0]", obstacles=obstacles)
+
+
+def test_tricky_names_build_world_view_and_solve():
+    """crate and crate_x once crashed Drake ("already contains a body named
+    'obstacle_crate_x'"); every pair of the tricky names builds, draws and solves."""
+    from mdmp_drake.visualization.meshcat_view import PlanView, make_meshcat, obstacle_path
+
+    scene = load_scene_string(_named_scene(TRICKY_NAMES))
+    World(scene, robot_copies=2)
+    PlanView(scene, make_meshcat(port=0))
+    assert len({obstacle_path(n) for n in TRICKY_NAMES}) == len(TRICKY_NAMES)
+    result = solve(scene, seed=0)
+    check_result(scene, result)
+    assert [o.name for o in result.obstacles] == TRICKY_NAMES
+
+
+# ------------------------------------------------------------------------------------------------
+# The verifier: what the loader accepts, and any resolution
+# ------------------------------------------------------------------------------------------------
+
+PENTAGRAM = [[0, 1], [-0.587785, -0.809017], [0.951057, 0.309017], [-0.951057, 0.309017],
+             [0.587785, -0.809017]]
+
+
+@pytest.mark.parametrize("owner", ["obstacle", "fixed", "robot"])
+def test_verifier_refuses_a_star_polygon_built_in_python(owner):
+    """A Scene built without the loader: the robot at a star's point was once called clear."""
+    scene = load_scene_string(BASE.format(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: star, mode: translate, pose: [0, 0.45, 0], geometry: [!Disc {radius: 0.1}]}"""))
+    star = Polygon(vertices=[[0.3 * x, 0.3 * y] for x, y in PENTAGRAM])
+    if owner == "robot":
+        scene.robot.geometry = [star]
+    else:
+        scene.obstacles[0].geometry = [star]
+        scene.obstacles[0].mode = "translate" if owner == "obstacle" else "fixed"
+    check = verify(scene, [[-1.5, 0, 0], [1.5, 0, 0]], {})
+    assert not check.feasible
+    assert [v.kind for v in check.violations] == ["bad_input"]
+    assert "winds 2 times" in check.violations[0].message
+
+
+PIN = """
+name: pin
+robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
+start: [-2, 0, 0]
+goal: [2, 0, 0]
+workspace: [-3, 3, -1, 1]
+obstacles:
+  - {name: pin, mode: fixed, pose: [0, 0.5, 0], geometry: [!Disc {radius: 0.01}]}
+"""
+#: Positions of the 2 cm pin across the robot's path (41, as in the report of the defect).
+PIN_POSITIONS = np.linspace(-1.0, 1.0, 41)
+
+
+@pytest.mark.parametrize("resolution", [0.005, 0.5, 5.0, 1000.0])
+def test_coarse_resolution_still_sees_a_thin_pin(resolution):
+    scene = load_scene_string(PIN)
+    path = [[-2, 0, 0], [2, 0, 0]]
+    missed = []
+    for x in PIN_POSITIONS:
+        scene.obstacles[0].pose = [float(x), 0.1, 0.0]  # on the path: 0.1 m off its axis
+        if verify(scene, path, {}, resolution=resolution).feasible:
+            missed.append(float(x))
+    assert missed == []
+
+
+# ------------------------------------------------------------------------------------------------
+# Planner: a far fixed obstacle does not change the plan
+# ------------------------------------------------------------------------------------------------
+
+
+def _with_fixed(text: str, x: float, y: float) -> str:
+    return text.replace("obstacles:\n", f"obstacles:\n- name: far\n  mode: fixed\n  pose: [{x}, "
+                        f"{y}, 0.0]\n  geometry:\n  - !Disc {{radius: 0.05}}\n", 1)
+
+
+@pytest.mark.parametrize("where", [(100.0, 100.0), (2.5, 1.2), (0.0, -1.3), (-1e3, 0.0)])
+def test_fixed_obstacle_outside_the_workspace_changes_nothing(where):
+    """It once turned one_obstacle's plan from beside the crate (sum y 0.102) to through its
+    centre (0.4998)."""
+    base = scenes.load("one_obstacle").to_yaml()
+    alone = plan(load_scene_string(base))
+    far = plan(load_scene_string(_with_fixed(base, *where)))
+    np.testing.assert_array_equal(far.trajectory, alone.trajectory)
+    assert far.sum_y == alone.sum_y
+
+
+def test_fixed_obstacle_in_a_far_corner_keeps_the_plan_beside_the_crate():
+    """Inside the workspace the constraint stays, but the cold guess no longer changes: the plan
+    still passes beside the crate (sum y near the optimum 0.1, not the 0.5 of its centre)."""
+    base = scenes.load("one_obstacle").to_yaml()
+    far = plan(load_scene_string(_with_fixed(base, 1.9, 0.5)))
+    assert far.reached_goal and far.sum_y < PASS_BESIDE_SUM_Y
+
+
+#: one_obstacle passes beside the crate at sum y 0.102; through its centre is 0.4998.
+PASS_BESIDE_SUM_Y = 0.2
+
+
+# ------------------------------------------------------------------------------------------------
+# Result files and Result.from_dict: untrusted input
+# ------------------------------------------------------------------------------------------------
+
+WRONG_KINDS = [None, 0.25, -3, "crate", ["crate"], [], {}, True, [[1.0]], {"a": [1]}]
+
+
+def _leaf_paths(data, prefix=()):
+    items = data.items() if isinstance(data, dict) else enumerate(data) \
+        if isinstance(data, list) else None
+    if items is None:
+        yield prefix
+        return
+    yield prefix
+    for k, v in items:
+        yield from _leaf_paths(v, (*prefix, k))
+
+
+@pytest.fixture(scope="module")
+def solved_dict() -> dict:
+    scene = scenes.load("one_obstacle")
+    return solve(scene, seed=0, joint=False).to_dict()
+
+
+def test_from_dict_raises_only_value_error(solved_dict):
+    """Every field, container or leaf, replaced by every wrong kind of value: ValueError or a
+    Result whose displacements() works, never a TypeError or the like."""
+    import copy
+
+    paths = [p for p in _leaf_paths(solved_dict) if p]
+    assert len(paths) > 100
+    refused = 0
+    for path in paths[:: max(1, len(paths) // 150)]:
+        for value in WRONG_KINDS:
+            data = copy.deepcopy(solved_dict)
+            node = data
+            for k in path[:-1]:
+                node = node[k]
+            node[path[-1]] = copy.deepcopy(value)
+            try:
+                r = Result.from_dict(data)
+            except ValueError:
+                refused += 1
+                continue
+            r.displacements()
+            json.loads(r.to_json())
+    assert refused > 0
+
+
+def test_from_dict_round_trip(solved_dict):
+    assert Result.from_dict(solved_dict).to_dict() == solved_dict
+
+
+@pytest.mark.parametrize(("change", "words"), [
+    (lambda d: d["obstacles"][0].update(displacement=0.25), "expected a list"),
+    (lambda d: d["obstacles"][0].update(name=["crate"]), "expected a string"),
+    (lambda d: d.update(trajectory=[1.0, 2.0]), "expected a list"),
+    (lambda d: d["timings"].update(steps=2.5), "expected an integer"),
+    (lambda d: d.update(feasible=1), "expected true or false"),
+    (lambda d: d["obstacles"][0].update(mode="rotate"), "takes 0 or 1 entries"),
+    (lambda d: d["obstacles"].append(dict(d["obstacles"][0])), "repeated obstacle name"),
+    (lambda d: d["obstacles"][0].pop("name"), "missing fields ['name']"),
+])
+def test_from_dict_names_the_problem(solved_dict, change, words):
+    import copy
+
+    data = copy.deepcopy(solved_dict)
+    change(data)
+    with pytest.raises(ValueError, match=re.escape(words)):
+        Result.from_dict(data)
+
+
+def test_load_refuses_special_and_huge_files(tmp_path, monkeypatch):
+    import mdmp_drake.result as result_mod
+
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for path in (fifo, Path("/dev/zero"), tmp_path):
+        with pytest.raises((ValueError, OSError)):
+            Result.load(path)
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps({"message": "x" * 2000}))
+    monkeypatch.setattr(result_mod, "MAX_RESULT_BYTES", 1000)
+    with pytest.raises(ValueError, match="larger than 1000 bytes"):
+        Result.load(big)
+    monkeypatch.undo()
+    deep = tmp_path / "deep.json"
+    for depth in (result_mod.MAX_JSON_DEPTH + 1, 100_000):
+        deep.write_text('{"solver": {"x": ' + "[" * depth + "]" * depth + "}}")
+        with pytest.raises(ValueError, match="nested more than"):
+            Result.load(deep)

@@ -145,7 +145,8 @@ class Obstacle:
 class Weights:
     """Weights of the planning-phase cost J_k (paper eq. cost_fn)."""
 
-    # Diagonal of M_u, the control-effort weight, one per input.
+    # Diagonal of M_u, the control-effort weight, one per input; when a scene file gives none,
+    # 1 for every input of the robot model (2 for point, 3 otherwise).
     M_u: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
     # Diagonal of M_x, the weight of the running state cost (the paper's ||x||^2_{M_x}, measured
     # here from the goal: rho(x_{k+l} - x^g; M_x) at every knot), x, y, theta.

@@ -488,15 +488,8 @@ def test_verifier_refuses_a_star_polygon_built_in_python(owner):
     assert "winds 2 times" in check.violations[0].message
 
 
-PIN = """
-name: pin
-robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
-start: [-2, 0, 0]
-goal: [2, 0, 0]
-workspace: [-3, 3, -1, 1]
-obstacles:
-  - {name: pin, mode: fixed, pose: [0, 0.5, 0], geometry: [!Disc {radius: 0.01}]}
-"""
+PIN = BASE.format(start="[-1.5, 0, 0]", goal="[1.5, 0, 0]", obstacles="""
+  - {name: pin, mode: fixed, pose: [0, 0.5, 0], geometry: [!Disc {radius: 0.01}]}""")
 #: Positions of the 2 cm pin across the robot's path (41, as in the report of the defect).
 PIN_POSITIONS = np.linspace(-1.0, 1.0, 41)
 
@@ -504,7 +497,7 @@ PIN_POSITIONS = np.linspace(-1.0, 1.0, 41)
 @pytest.mark.parametrize("resolution", [0.005, 0.5, 5.0, 1000.0])
 def test_coarse_resolution_still_sees_a_thin_pin(resolution):
     scene = load_scene_string(PIN)
-    path = [[-2, 0, 0], [2, 0, 0]]
+    path = [[-1.5, 0, 0], [1.5, 0, 0]]
     missed = []
     for x in PIN_POSITIONS:
         scene.obstacles[0].pose = [float(x), 0.1, 0.0]  # on the path: 0.1 m off its axis

@@ -28,6 +28,7 @@ import collections
 import copy
 import json
 import random
+import shutil
 import statistics
 import sys
 import tempfile
@@ -306,6 +307,7 @@ def main(argv: list[str] | None = None) -> int:
             flag = f"  PROBLEM: {row['problem']}" if row["problem"] else ""
             print(f"[{i + 1:4d}/{args.count}] {row['status']:<10} {t}  {fz.layout:<15} "
                   f"{fz.obstacles} obstacles{flag}", flush=True)
+    shutil.rmtree(folder, ignore_errors=True)
     summary = summarize(rows)
     summary["wall_s"] = time.perf_counter() - t0
     summary["seed"] = args.seed

@@ -9,6 +9,7 @@ the previous solve's outputs it did not write, so the folder always holds one so
 """
 
 import argparse
+import contextlib
 import os
 import shutil
 import signal
@@ -124,44 +125,47 @@ def commit_outputs(staging: Path, out: Path) -> tuple[list[str], list[str]]:
 class SolveInterrupts:
     """Ctrl-C during a solve exits at once with 130, the previous outputs untouched.
 
-    SNOPT installs its own SIGINT handler and swallows the signal, so a Python handler never
-    runs. Instead SIGINT is blocked in this thread (and so in every thread started after it,
-    the solvers' included) and taken by a watcher thread with ``sigwait``, which removes the
-    staging folder and ends the process. While the outputs are being swapped in, it waits until
-    the swap is done (``committing``), so the folder holds either the old set or the new one.
+    A KeyboardInterrupt raised inside the planner's Python costs, which SNOPT calls, is caught at
+    the C++ boundary as a failed evaluation: the solve went on and wrote a "failed" result. So
+    SIGINT gets a handler that does not raise: it removes the staging folder and ends the
+    process. While the outputs are being swapped in (``committing``) it only takes note, and
+    the process ends right after the swap, so the folder holds either the old set or the new.
     """
 
     def __init__(self) -> None:
-        self.committing = threading.Lock()
         self.staging: Path | None = None
-        self._done = False
-        self._thread: threading.Thread | None = None
+        self._committing = False
+        self._pending = False
+        self._old = None
 
     def __enter__(self) -> "SolveInterrupts":
-        if threading.current_thread() is threading.main_thread() and \
-                hasattr(signal, "pthread_sigmask"):
-            self._old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            self._thread = threading.Thread(target=self._watch, daemon=True)
-            self._thread.start()
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
         return self
 
-    def _watch(self) -> None:
-        signal.sigwait({signal.SIGINT})
-        if self._done:
+    def _handle(self, signum, frame) -> None:
+        if self._committing:
+            self._pending = True
             return
-        with self.committing:
-            if self.staging is not None:
-                shutil.rmtree(self.staging, ignore_errors=True)
-            print("mdmp: interrupted", file=sys.stderr, flush=True)
-            os._exit(EXIT_INTERRUPTED)
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+        print("mdmp: interrupted", file=sys.stderr, flush=True)
+        os._exit(EXIT_INTERRUPTED)
+
+    @contextlib.contextmanager
+    def committing(self):
+        """Interrupts wait until the block is done."""
+        self._committing = True
+        try:
+            yield
+        finally:
+            self._committing = False
+        if self._pending:
+            self._handle(signal.SIGINT, None)
 
     def __exit__(self, *exc) -> None:
-        if self._thread is None:
-            return
-        self._done = True
-        signal.pthread_kill(self._thread.ident, signal.SIGINT)  # wake the watcher
-        self._thread.join()
-        signal.pthread_sigmask(signal.SIG_SETMASK, self._old_mask)
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
 
 
 def _progress(scene, quiet: bool):
@@ -205,7 +209,7 @@ def cmd_solve(args) -> int:
                            polish_result=False if args.no_polish else None,
                            joint=False if args.no_joint else None, progress=progress)
             _write_outputs(args, scene, result, staging)
-            with interrupts.committing:
+            with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
         finally:
             if bar is not None:

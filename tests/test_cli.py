@@ -475,8 +475,11 @@ def test_plan_html_leaves_no_server(solved, tmp_path):
     assert _listening_ports(os.getpid()) <= before, "plan.html left a meshcat server open"
 
 
-INTERRUPT_AFTER_S = 5.0  # past the imports (~2-3 s), inside SNOPT's planning of ias
-INTERRUPT_EXIT_S = 10.0  # exits well within this after SIGINT (measured: 0.1-0.3 s)
+#: SIGINT goes this long after the solve has staged its folder (the scene is loaded, the
+#: planning starts): inside SNOPT's planning of ias (about 1.5 s of planning, then refinement).
+INTERRUPT_AFTER_S = 0.5
+#: The process exits well within this after SIGINT (measured: 0.1-0.3 s).
+INTERRUPT_EXIT_S = 10.0
 
 
 def test_ctrl_c_during_planning_exits_130_and_keeps_outputs(solved, tmp_path):
@@ -486,6 +489,10 @@ def test_ctrl_c_during_planning_exits_130_and_keeps_outputs(solved, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mdmp_drake.cli", "solve", "ias", "--out",
                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+    deadline = time.monotonic() + SUBPROCESS_TIMEOUT
+    while not list(out.glob(".mdmp-solve-*")) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
     time.sleep(INTERRUPT_AFTER_S)
     assert proc.poll() is None, "the solve ended before the interrupt"
     proc.send_signal(signal.SIGINT)

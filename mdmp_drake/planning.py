@@ -264,6 +264,7 @@ class RecedingHorizonProgram:
         geo = scene.robot.geometry
         disc_robot = (len(geo) == 1 and isinstance(geo[0], Disc)
                       and geo[0].offset[0] == 0 and geo[0].offset[1] == 0)
+        self.disc_robot = disc_robot
         shrink = geo[0].radius + FIXED_MARGIN if disc_robot else 0.0
         lo_x = np.array([xmin + shrink, ymin + shrink, -np.inf])
         hi_x = np.array([xmax - shrink, ymax - shrink, np.inf])
@@ -375,9 +376,10 @@ class RecedingHorizonProgram:
         if dist > 0:
             s = np.minimum(np.arange(L + 1) * reach, dist) / dist
             line[:, :2] = x[:2] + s[:, None] * d
-        # Stay only when the line itself runs into fixed geometry: fixed obstacles away from it
-        # must not change the guess (nor, through it, the plan).
-        if dist > 0 and all(self.admissible(p) for p in line):
+        # For a disc robot, stay only when the line itself runs into fixed geometry: fixed
+        # obstacles away from it must not change the guess (nor, through it, the plan).
+        if dist > 0 and (self.fixed_constraint is None or (
+                self.disc_robot and all(self.admissible(p) for p in line))):
             X = line
             # Bend the line slightly to the left: a scene with an obstacle centred exactly on
             # the straight line is a saddle of the overlap penalty (no lateral gradient), and

@@ -3,13 +3,13 @@ result files of those scenes; tabulate the outcomes.
 
     python benchmarks/fuzz.py --count 1000 --seed 0 --out benchmarks/out/fuzz.json
 
-Every scene comes from ``fuzz_scenes.random_scenes`` (the generator the robustness tests use
-through Hypothesis). For each one: load it, ``solve`` it, and check the outcome independently:
-``solve`` must not raise, the status must be feasible, infeasible or failed, a plan that is not
-feasible must say why, and a feasible plan must pass ``verify`` on its own. The table counts the
-statuses, the exceptions and the feasible plans the verifier rejects (both must be 0), and gives
-the median and largest solve time. The JSON holds the summary and one row per scene (with the
-scene text of every problem case, so that it can be replayed).
+Every scene comes from ``mdmp_drake.fuzz_scenes.random_scenes`` (the generator the robustness
+tests use through Hypothesis). For each one: load it, ``solve`` it, and check the outcome
+independently: ``solve`` must not raise, the status must be feasible, infeasible or failed, a
+plan that is not feasible must say why, and a feasible plan must pass ``verify`` on its own. The
+table counts the statuses, the exceptions and the feasible plans the verifier rejects (both must
+be 0), and gives the median and largest solve time. The JSON holds the summary and one row per
+scene (with the scene text of every problem case, so that it can be replayed).
 
 Then each scene's result file is tampered with (``--tampers`` per scene): structural damage
 (a scalar where a list goes and back, wrong types, names that are no strings, unknown or missing
@@ -36,12 +36,11 @@ import time
 import traceback
 from pathlib import Path
 
-from fuzz_scenes import random_scenes
-
+from mdmp_drake.fuzz_scenes import random_scenes
 from mdmp_drake.loader import load_scene_string
+from mdmp_drake.pipeline import solve
 from mdmp_drake.result import STATUSES, Result, write_atomic
 from mdmp_drake.scene import SceneError
-from mdmp_drake.solve import solve
 from mdmp_drake.verify import verify
 
 DEFAULT_OUT = Path(__file__).parent / "out" / "fuzz.json"
@@ -73,7 +72,7 @@ def run_one(index: int, fz, seed: int) -> dict:
     row["solve_s"] = time.perf_counter() - t0
     row["status"] = result.status
     row["message"] = result.message
-    row["planning"] = result.steps[-1]["status"] if result.steps else None
+    row["planning"] = result.steps[-1].status if result.steps else None
     row["sum_d"] = result.sum_d
     row["moved"] = result.moved
     if result.status not in STATUSES:

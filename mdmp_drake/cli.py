@@ -201,7 +201,7 @@ def cmd_solve(args) -> int:
             interrupts.staging = staging = prepare_out(out)
         except (SceneError, BadInput) as e:
             return _bad_input(str(e))
-        from mdmp_drake.solve import solve
+        from mdmp_drake.pipeline import solve
 
         bar, progress = _progress(scene, args.quiet)
         try:

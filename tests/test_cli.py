@@ -425,12 +425,12 @@ def _unwritable_outs(tmp_path: Path) -> dict[str, Path]:
 @pytest.mark.parametrize("case", ["under_a_file", "in_proc", "result_json_is_a_folder",
                                   "plan_html_is_a_folder"])
 def test_unwritable_out_refused_before_solving(tmp_path, capsys, monkeypatch, case):
-    import mdmp_drake.solve
+    import mdmp_drake.pipeline
 
     def no_solve(*a, **k):
         raise AssertionError("solve ran although --out is unusable")
 
-    monkeypatch.setattr(mdmp_drake.solve, "solve", no_solve)
+    monkeypatch.setattr(mdmp_drake.pipeline, "solve", no_solve)
     out = _unwritable_outs(tmp_path)[case]
     rc, _, err = _run_main(["solve", "one_obstacle", "--out", str(out)], capsys)
     assert rc == cli.EXIT_BAD_INPUT

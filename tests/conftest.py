@@ -2,7 +2,8 @@
 
 import pytest
 
-from mdmp_drake.scene import Scene, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Scene
 
 
 def build_scene(robot: str = "[!Disc {radius: 0.2}]", obstacles: str = "  []", *,

@@ -7,7 +7,6 @@ import pytest
 
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
-from mdmp_drake.loader import load_scene_string
 from mdmp_drake.overlap import OverlapPenalty
 from mdmp_drake.world import World
 

@@ -227,12 +227,17 @@ class Result:
     def from_dict(cls, data: dict[str, Any]) -> "Result":
         """Build a Result from its JSON form; ValueError names what is malformed.
 
-        Every field is checked against its type hint (nested records included: numbers,
-        integers, strings, lists and mappings where they belong), then the obstacles' modes,
-        names and displacement sizes. The trajectory's contents are the verifier's to judge.
+        First the shipped JSON schema (all but the solution: trajectory and displacements),
+        then every field against its type hint (nested records included: numbers, integers,
+        strings, lists and mappings where they belong, the solution too), then the obstacles'
+        modes, names and displacement sizes. The solution's values are the verifier's to judge.
         """
-        if isinstance(data, dict) and data.get("refinement") == {}:
-            data = {**data, "refinement": None}  # the JSON form of "no refinement record"
+        from mdmp_drake import schemas
+
+        if isinstance(data, dict):
+            schemas.check("result", _without_solution(data))
+            if data.get("refinement") == {}:
+                data = {**data, "refinement": None}  # the JSON form of "no refinement record"
         result = from_json(cls, data, "result")
         _check_obstacle_records(result.obstacles)
         if result.status not in STATUSES:
@@ -385,6 +390,15 @@ def _record_from_json(cls: type, value: Any, path: str) -> Any:
         raise ValueError(f"{path}: missing fields {missing}")
     hints = typing.get_type_hints(cls)
     return cls(**{k: from_json(hints[k], v, f"{path}.{k}") for k, v in value.items()})
+
+
+def _without_solution(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` less the trajectory and the obstacles' displacements."""
+    out = {k: v for k, v in data.items() if k != "trajectory"}
+    if isinstance(out.get("obstacles"), list):
+        out["obstacles"] = [{k: v for k, v in o.items() if k != "displacement"}
+                            if isinstance(o, dict) else o for o in out["obstacles"]]
+    return out
 
 
 def json_safe(value):

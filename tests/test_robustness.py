@@ -586,23 +586,24 @@ def test_from_dict_round_trip(solved_dict):
     assert Result.from_dict(solved_dict).to_dict() == solved_dict
 
 
-@pytest.mark.parametrize(("change", "words"), [
-    (lambda d: d["obstacles"][0].update(displacement=0.25), "expected a list"),
-    (lambda d: d["obstacles"][0].update(name=["crate"]), "expected a string"),
-    (lambda d: d.update(trajectory=[1.0, 2.0]), "expected a list"),
-    (lambda d: d["timings"].update(steps=2.5), "expected an integer"),
-    (lambda d: d.update(feasible=1), "expected true or false"),
-    (lambda d: d["obstacles"][0].update(mode="rotate"), "takes 0 or 1 entries"),
-    (lambda d: d["obstacles"].append(dict(d["obstacles"][0])), "repeated obstacle name"),
-    (lambda d: d["obstacles"][0].pop("name"), "missing fields ['name']"),
+@pytest.mark.parametrize(("change", "field"), [
+    (lambda d: d["obstacles"][0].update(displacement=0.25), "obstacles[0].displacement"),
+    (lambda d: d["obstacles"][0].update(name=["crate"]), "obstacles[0].name"),
+    (lambda d: d.update(trajectory=[1.0, 2.0]), "trajectory[0]"),
+    (lambda d: d["timings"].update(steps=2.5), "timings.steps"),
+    (lambda d: d.update(feasible=1), "feasible"),
+    (lambda d: d["obstacles"][0].update(mode="rotate"), "obstacles[0].displacement"),
+    (lambda d: d["obstacles"].append(dict(d["obstacles"][0])), "obstacles[1].name"),
+    (lambda d: d["obstacles"][0].pop("name"), "obstacles[0]"),
 ])
-def test_from_dict_names_the_problem(solved_dict, change, words):
+def test_from_dict_names_the_problem(solved_dict, change, field):
     import copy
 
     data = copy.deepcopy(solved_dict)
     change(data)
-    with pytest.raises(ValueError, match=re.escape(words)):
+    with pytest.raises(ValueError) as info:
         Result.from_dict(data)
+    assert field in str(info.value)
 
 
 def test_load_refuses_special_and_huge_files(tmp_path, monkeypatch):

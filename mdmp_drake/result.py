@@ -235,6 +235,7 @@ class Result:
         from mdmp_drake import schemas
 
         if isinstance(data, dict):
+            _check_depth(data)  # before the schema walk, which recurses
             schemas.check("result", _without_solution(data))
             if data.get("refinement") == {}:
                 data = {**data, "refinement": None}  # the JSON form of "no refinement record"

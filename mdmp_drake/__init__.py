@@ -14,8 +14,9 @@ that a later ``import mdmp_drake.verify`` cannot rebind the package attribute to
 """
 
 from mdmp_drake import scenes
+from mdmp_drake.loader import load_scene, load_scene_string
 from mdmp_drake.result import Result
-from mdmp_drake.scene import Scene, SceneError, load_scene, load_scene_string
+from mdmp_drake.scene import Scene, SceneError
 from mdmp_drake.verify import verify
 
 __all__ = [

@@ -176,7 +176,17 @@ def fixed_clearance(scene: Scene, reach: float) -> float:
 
 
 def _fixed_obstacles(scene: Scene) -> list:
-    return [o for o in scene.obstacles if o.mode == "fixed"]
+    """The fixed obstacles the robot can touch: those wholly outside the workspace are pruned
+    (a far one would otherwise add the fixed-geometry constraint and change the plan)."""
+    return [o for o in scene.obstacles if o.mode == "fixed" and _reaches_workspace(o, scene)]
+
+
+def _reaches_workspace(ob, scene: Scene) -> bool:
+    """Whether obstacle ``ob``'s bounding circle meets the workspace rectangle."""
+    xmin, xmax, ymin, ymax = scene.workspace
+    x, y = ob.pose[0], ob.pose[1]
+    gap = math.hypot(max(xmin - x, 0.0, x - xmax), max(ymin - y, 0.0, y - ymax))
+    return gap < geometry_extent(ob.geometry)
 
 
 def _pseudo_huber(sq, delta: float, m: float):
@@ -223,6 +233,7 @@ class RecedingHorizonProgram:
         prog.AddBoundingBoxConstraint(np.tile(self.u_lower, L), np.tile(self.u_upper, L),
                                       self.U.reshape(-1))
         disc_radius = centred_disc_radius(scene.robot.geometry)
+        self.disc_robot = disc_radius is not None
         self._add_workspace_bounds(disc_radius)
         self._add_costs()
         self._add_overlap_penalty()
@@ -352,9 +363,15 @@ class RecedingHorizonProgram:
         d = self.goal[:2] - x[:2]
         dist = float(np.hypot(*d))
         X = np.tile(x, (L + 1, 1))
-        if dist > 0 and self.fixed_constraint is None:
+        line = X.copy()
+        if dist > 0:
             s = np.minimum(np.arange(L + 1) * reach, dist) / dist
-            X[:, :2] = x[:2] + s[:, None] * d
+            line[:, :2] = x[:2] + s[:, None] * d
+        # For a disc robot, stay only when the line itself runs into fixed geometry: fixed
+        # obstacles away from it must not change the guess (nor, through it, the plan).
+        if dist > 0 and (self.fixed_constraint is None or (
+                self.disc_robot and all(self.admissible(p) for p in line))):
+            X = line
             # Bend the line slightly to the left: a scene with an obstacle centred exactly on
             # the straight line is a saddle of the overlap penalty (no lateral gradient), and
             # the solver would drive through its centre.

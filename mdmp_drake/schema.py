@@ -26,6 +26,7 @@ from mdmp_drake import schemas
 from mdmp_drake.result import Result
 from mdmp_drake.scene import (
     OBSTACLE_MODES,
+    PLANNER_SOLVERS,
     ROBOT_MODELS,
     SHAPE_TYPES,
     Scene,
@@ -38,7 +39,7 @@ DIALECT = "https://json-schema.org/draft/2020-12/schema"
 ENUMS = {
     ("Robot", "model"): ROBOT_MODELS,
     ("Obstacle", "mode"): OBSTACLE_MODES,
-    ("Planner", "solver"): ("snopt", "ipopt"),
+    ("Planner", "solver"): PLANNER_SOLVERS,
     ("ObstacleResult", "mode"): OBSTACLE_MODES,
 }
 

@@ -17,7 +17,8 @@ import traceback
 import typing
 from typing import Any
 
-from mdmp_drake.scene import Scene, SceneError, load_scene_string
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.scene import Scene, SceneError
 
 #: Status of a task that did not produce a Result (it raised, or hit a limit).
 ERROR = "error"

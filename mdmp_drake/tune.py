@@ -19,8 +19,9 @@ from typing import Any
 
 import yaml
 
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import FEASIBLE, write_atomic
-from mdmp_drake.scene import Weights, load_scene_string
+from mdmp_drake.scene import Weights
 from mdmp_drake.sweep import Limits, Task, run_limited
 
 #: Each weight ranges over its scene value times [1 / FACTOR_RANGE, FACTOR_RANGE].

@@ -6,7 +6,7 @@ import pytest
 
 import mdmp_drake.active as mut
 from mdmp_drake.generate import clutter_scene
-from mdmp_drake.scene import load_scene_string
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.world import GHOST, OBSTACLE, World
 
 #: The refinement's largest required clearance: ghost spacing / 2 + obstacle margin (m).

@@ -15,8 +15,9 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 import mdmp_drake.importers.namosim as mut
 from mdmp_drake import cli, scenes
+from mdmp_drake.loader import load_scene
 from mdmp_drake.pipeline import solve
-from mdmp_drake.scene import Box, Disc, Polygon, SceneError, load_scene
+from mdmp_drake.scene import Box, Disc, Polygon, SceneError
 from mdmp_drake.verify import verify
 from mdmp_drake.world import shape_vertices
 

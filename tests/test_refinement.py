@@ -9,10 +9,10 @@ import pytest
 import mdmp_drake.refinement as mut
 from mdmp_drake import pipeline, scenes
 from mdmp_drake.joint import JointResult
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.pipeline import solve
 from mdmp_drake.planning import plan
 from mdmp_drake.result import Result
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.verify import verify
 
 #: The polish stops at a clearance of OBSTACLE_MARGIN (2e-4 m) from the path and SNOPT's

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import mdmp_drake.scene as mut
+from mdmp_drake import loader
 
 # A billion-laughs document must be refused in well under this many seconds: the node count stops
 # at MAX_YAML_NODES (about 0.1 s of work), while expanding the document would never finish.
@@ -57,7 +58,7 @@ def edit(old: str, new: str, text: str = BASE) -> str:
 
 def load_error(text: str, **kwargs) -> mut.SceneError:
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene_string(text, source="case.yaml", **kwargs)
+        loader.load_scene_string(text, source="case.yaml", **kwargs)
     return info.value
 
 
@@ -74,7 +75,7 @@ def billion_laughs(levels: int = 9, width: int = 9) -> str:
 
 
 def test_base_loads():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     assert [o.name for o in scene.obstacles] == ["crate", "table", "wedge", "pillar"]
     assert [o.mode for o in scene.obstacles] == ["translate", "rotate", "translate", "fixed"]
     assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
@@ -84,7 +85,7 @@ def test_base_loads():
 
 
 ROUND_TRIP_SCENES = {
-    "base": mut.load_scene_string(BASE),
+    "base": loader.load_scene_string(BASE),
     "defaults": mut.Scene(robot=mut.Robot(geometry=[mut.Disc(radius=0.1)])),
     "everything": mut.Scene(
         name="everything",
@@ -126,27 +127,27 @@ def test_round_trip(name):
     scene = ROUND_TRIP_SCENES[name]
     mut.validate_scene(scene)
     text = scene.to_yaml()
-    back = mut.load_scene_string(text)
+    back = loader.load_scene_string(text)
     assert back == scene
     assert back.to_yaml() == text
     assert back.content_hash() == scene.content_hash()
 
 
 def test_round_trip_keeps_shape_types():
-    back = mut.load_scene_string(ROUND_TRIP_SCENES["everything"].to_yaml())
+    back = loader.load_scene_string(ROUND_TRIP_SCENES["everything"].to_yaml())
     assert [type(s) for s in back.robot.geometry] == [mut.Box, mut.Box, mut.Disc, mut.Polygon]
     assert [type(o.geometry[0]) for o in back.obstacles] == [mut.Box, mut.Box, mut.Polygon]
 
 
 def test_content_hash_changes_with_content():
-    a = mut.load_scene_string(BASE)
-    b = mut.load_scene_string(edit("radius: 0.25", "radius: 0.26"))
+    a = loader.load_scene_string(BASE)
+    b = loader.load_scene_string(edit("radius: 0.25", "radius: 0.26"))
     assert a.content_hash() != b.content_hash()
     assert len(a.content_hash()) == 64
 
 
 def test_defaults_filled():
-    scene = mut.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
+    scene = loader.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
     default = mut.Scene()
     assert scene.name == "scene"
     assert scene.robot.model == "dct"
@@ -162,52 +163,55 @@ def test_defaults_filled():
 
 
 def test_obstacle_defaults_filled():
-    scene = mut.load_scene_string(edit("    mode: fixed\n", ""))
+    scene = loader.load_scene_string(edit("    mode: fixed\n", ""))
     pillar = scene.obstacles[3]
     assert (pillar.mode, pillar.weight, pillar.M) == ("translate", 1.0, None)
-    scene = mut.load_scene_string(edit("    pose: [0.0, 0.5, 0.0]\n", "").replace(
+    scene = loader.load_scene_string(edit("    pose: [0.0, 0.5, 0.0]\n", "").replace(
         "{radius: 0.25}", "{radius: 0.25, offset: [0.0, 0.5, 0.0]}"))
     assert scene.obstacles[0].pose == [0.0, 0.0, 0.0]
 
 
 def test_control_limits_and_overlap_weight():
-    scene = mut.load_scene_string(edit("  limits: {lower: [-0.1, -0.05, -0.3], upper: "
+    scene = loader.load_scene_string(edit("  limits: {lower: [-0.1, -0.05, -0.3], upper: "
                                        "[0.1, 0.05, 0.3]}\n", ""))
     lo, hi = scene.control_limits()
     np.testing.assert_array_equal(lo, mut.DEFAULT_LIMITS["dct"][0])
     np.testing.assert_array_equal(hi, mut.DEFAULT_LIMITS["dct"][1])
-    scene = mut.load_scene_string(edit("weight: 1.0", "weight: 1.0\n    M: 7.0"))
+    scene = loader.load_scene_string(edit("weight: 1.0", "weight: 1.0\n    M: 7.0"))
     assert scene.overlap_weight(scene.obstacles[0]) == 7.0
     assert scene.overlap_weight(scene.obstacles[1]) == scene.weights.M_i
 
 
 def test_untagged_mapping_is_a_disc():
     """As in yaml_load_typed (and in to_yaml's output), an untagged shape mapping is a Disc."""
-    scene = mut.load_scene_string(edit("!Disc {radius: 0.25}", "{radius: 0.25}"))
+    scene = loader.load_scene_string(edit("!Disc {radius: 0.25}", "{radius: 0.25}"))
     assert scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
 
 
 def test_collinear_polygon_vertices_accepted():
-    scene = mut.load_scene_string(edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
+    scene = loader.load_scene_string(edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]",
                                        "[[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [0.0, 0.3]]"))
     assert len(scene.obstacles[2].geometry[0].vertices) == 4
 
 
-def test_infinite_control_limit_accepted():
-    """Limits may be unbounded (only NaN is refused)."""
-    scene = mut.load_scene_string(edit("upper: [0.1, 0.05, 0.3]", "upper: [.inf, 0.05, 0.3]"))
-    assert scene.robot.limits.upper[0] == math.inf
+def test_infinite_control_limit_refused():
+    """An unbounded limit once passed and then crashed the planner: limits are finite and at most
+    MAX_CONTROL."""
+    err = load_error(edit("upper: [0.1, 0.05, 0.3]", "upper: [.inf, 0.05, 0.3]"))
+    assert err.field == "robot.limits.upper[0]"
+    err = load_error(edit("lower: [-0.1, -0.05, -0.3]", "lower: [-0.1, -2000.0, -0.3]"))
+    assert err.field == "robot.limits.lower[1]"
 
 
 def test_start_in_a_movable_obstacle_accepted():
     """The robot may start inside a movable obstacle: the planner pushes it away."""
-    mut.load_scene_string(edit("start: [-1.5, 0.0, 0.0]", "start: [0.0, 0.5, 0.0]"))
+    loader.load_scene_string(edit("start: [-1.5, 0.0, 0.0]", "start: [0.0, 0.5, 0.0]"))
 
 
 def test_check_geometry_off():
     text = edit("start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]")  # inside the pillar
     assert load_error(text).field == "start"
-    mut.load_scene_string(text, check_geometry=False)
+    loader.load_scene_string(text, check_geometry=False)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -377,7 +381,7 @@ def test_unknown_tag_message():
 
 
 def test_validate_scene_directly():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     scene.obstacles[1].geometry[0].size[0] = -1.0
     with pytest.raises(mut.SceneError) as info:
         mut.validate_scene(scene, source="direct")
@@ -386,7 +390,7 @@ def test_validate_scene_directly():
 
 
 def test_validate_scene_returns_the_scene():
-    scene = mut.load_scene_string(BASE)
+    scene = loader.load_scene_string(BASE)
     assert mut.validate_scene(scene) is scene
 
 
@@ -422,7 +426,7 @@ def test_syntax_error_names_the_line():
 
 def test_not_text():
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene_string(BASE.encode())  # bytes, not str
+        loader.load_scene_string(BASE.encode())  # bytes, not str
     assert info.value.field is None
 
 
@@ -445,7 +449,7 @@ def test_small_aliases_allowed():
     text = edit("    geometry:\n      - !Disc {radius: 0.25}",
                 "    geometry: &bin\n      - !Disc {radius: 0.25}")
     text += "  - {name: crate2, pose: [1.0, 0.6, 0.0], geometry: *bin}\n"
-    scene = mut.load_scene_string(text)
+    scene = loader.load_scene_string(text)
     assert scene.obstacles[4].geometry == scene.obstacles[0].geometry == [mut.Disc(radius=0.25)]
 
 
@@ -457,15 +461,15 @@ def test_small_aliases_allowed():
 def test_load_scene_file(tmp_path):
     path = tmp_path / "base.yaml"
     path.write_text(BASE)
-    assert mut.load_scene(path) == mut.load_scene_string(BASE)
-    assert mut.load_scene(str(path)) == mut.load_scene_string(BASE)
+    assert loader.load_scene(path) == loader.load_scene_string(BASE)
+    assert loader.load_scene(str(path)) == loader.load_scene_string(BASE)
 
 
 def test_file_errors_name_the_file(tmp_path):
     path = tmp_path / "bad radius.yaml"
     path.write_text(edit("radius: 0.25", "radius: -1"))
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert info.value.source == str(path)
     assert str(info.value).startswith(f"{path}: {SHAPE0}.radius: ")
 
@@ -473,14 +477,14 @@ def test_file_errors_name_the_file(tmp_path):
 def test_missing_file(tmp_path):
     path = tmp_path / "missing.yaml"
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert info.value.field is None
 
 
 def test_directory(tmp_path):
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(tmp_path)
+        loader.load_scene(tmp_path)
     assert str(tmp_path) in str(info.value)
     assert "not a file" in info.value.reason
 
@@ -495,7 +499,7 @@ def test_binary_file(tmp_path, data):
     path = tmp_path / "scene.bin"
     path.write_bytes(data)
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert info.value.field is None
 
@@ -506,7 +510,7 @@ def test_oversized_file(tmp_path):
         f.write(BASE)
         f.write(("#" * 999 + "\n") * (mut.MAX_SCENE_BYTES // 1000 + 1))
     with pytest.raises(mut.SceneError) as info:
-        mut.load_scene(path)
+        loader.load_scene(path)
     assert str(path) in str(info.value)
     assert "larger than" in info.value.reason
 
@@ -518,7 +522,7 @@ def test_oversized_file(tmp_path):
 
 @pytest.mark.parametrize("number", ["5e-1", "0.05e1", "25E-2"])
 def test_exponent_notation_accepted(number):
-    scene = mut.load_scene_string(edit("radius: 0.25", f"radius: {number}"))
+    scene = loader.load_scene_string(edit("radius: 0.25", f"radius: {number}"))
     assert scene.obstacles[0].geometry[0].radius == float(number)
 
 
@@ -528,3 +532,259 @@ def test_huge_integer_names_the_field():
 
 def test_tagged_document_has_no_field():
     assert load_error("!Disc {radius: 1.0}\n").field is None
+
+
+# ------------------------------------------------------------------------------------------------
+# Polygons: simple, convex, counter-clockwise (a star passes every left-turn test)
+# ------------------------------------------------------------------------------------------------
+
+
+def star(points: int, step: int, radius: float = 0.1) -> list[list[float]]:
+    """The regular star polygon {points/step}: every turn a left turn, winding ``step`` times."""
+    return [[radius * math.cos(2 * math.pi * step * k / points + math.pi / 2),
+             radius * math.sin(2 * math.pi * step * k / points + math.pi / 2)]
+            for k in range(points)]
+
+
+def with_wedge(vertices) -> str:
+    return edit("[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]", str(vertices))
+
+
+@pytest.mark.parametrize(("points", "step"), [(5, 2), (7, 2), (7, 3), (8, 3), (9, 4), (12, 5)])
+def test_star_polygons_refused(points, step):
+    """Each star {p/q} makes only left turns; its total turning is q turns."""
+    err = load_error(with_wedge(star(points, step)))
+    assert err.field == f"{POLY}.vertices"
+    assert f"winds {step} times" in err.reason
+
+
+@pytest.mark.parametrize(("vertices", "words"), [
+    ([[0, 0], [0.3, 0], [0.3, 0.3], [0, 0], [0, 0.3]], "repeats"),  # a vertex visited twice
+    ([[0, 0], [0.3, 0], [0.3, 0], [0, 0.3]], "repeats"),  # consecutive duplicate
+    ([[0, 0], [0.3, 0], [0.6, 0], [0.45, 0], [0, 0.3]], "doubles back"),  # a spike along an edge
+    ([[0, 0], [0.4, 0], [0, 0.3], [0.2, 0.3]], "convex"),  # a bow tie, edges crossing
+    ([[0, 0], [0.1, 0], [0.2, 0]], "degenerate"),  # all on one line
+])
+def test_degenerate_polygons_refused(vertices, words):
+    err = load_error(with_wedge(vertices))
+    assert err.field == f"{POLY}.vertices" and words in err.reason
+
+
+@pytest.mark.parametrize("vertices", [
+    star(6, 1), star(40, 1),  # regular polygons turn exactly once
+    [[0, 0], [0.15, 0], [0.3, 0], [0.3, 0.3], [0, 0.3]],  # a collinear vertex on an edge
+])
+def test_simple_convex_polygons_accepted(vertices):
+    scene = loader.load_scene_string(with_wedge(vertices))
+    assert mut.polygon_defect(scene.obstacles[2].geometry[0].vertices) is None
+
+
+# ------------------------------------------------------------------------------------------------
+# The YAML layer: duplicate keys, nesting, YAML 1.1 readings
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("goal: [1.5, 0.0, 0.0]\n", "goal: [1.5, 0.0, 0.0]\ngoal: [1.0, 0.0, 0.0]\n", "goal"),
+    ("  model: dct\n", "  model: dct\n  model: point\n", "robot.model"),
+    ("    weight: 1.0\n", "    weight: 1.0\n    weight: 2.0\n", "obstacles[0].weight"),
+    ("!Disc {radius: 0.25}", "!Disc {radius: 0.25, radius: 0.3}", f"{SHAPE0}.radius"),
+    ("name: base\n", "name: base\nname: other\n", "name"),
+])
+def test_duplicate_keys_refused(old, new, field):
+    err = load_error(edit(old, new))
+    assert err.field == field and "duplicate key" in err.reason
+
+
+@pytest.mark.parametrize("nested", [
+    "[" * 500 + "]" * 500,
+    "{a: " * 300 + "1" + "}" * 300,
+    "\n" + "".join("  " * k + "- \n" for k in range(1, 200)),  # block sequences
+])
+def test_deep_nesting_is_a_scene_error(nested):
+    err = load_error(edit("name: base\n", f"name: base\nextra: {nested}\n"))
+    assert "nested" in err.reason
+
+
+def test_aliases_cannot_nest_past_the_limit():
+    """Anchors re-used inside each other: shallow as written, deep once expanded."""
+    lines = ["a0: &a0 [1]"] + [f"a{k}: &a{k} [[*a{k - 1}]]" for k in range(1, 40)]
+    err = load_error("\n".join(lines) + "\n")
+    assert "nested" in err.reason
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("time_step: 0.1", "time_step: 3:20", "robot.time_step"),  # YAML 1.1: 200
+    ("weight: 1.0", "weight: 010", "obstacles[0].weight"),  # YAML 1.1: 8
+    ("weight: 1.0", "weight: 0x1F", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 0o17", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 1_0.0", "obstacles[0].weight"),
+    ("weight: 1.0", "weight: 0b11", "obstacles[0].weight"),
+    ("radius: 0.25", "radius: 1:30.5", f"{SHAPE0}.radius"),  # YAML 1.1: 90.5
+])
+def test_yaml11_numbers_refused(old, new, field):
+    err = load_error(edit(old, new))
+    assert err.field == field and "decimal" in err.reason
+
+
+@pytest.mark.parametrize("word", ["yes", "no", "on", "off", "y", "n"])
+def test_yaml11_booleans_refused(word):
+    err = load_error(BASE + f"refinement: {{polish: {word}}}\n")
+    assert err.field == "refinement.polish"
+
+
+@pytest.mark.parametrize(("text", "value"), [("-2", -2), ("+3", 3), ("0", 0), (".5", 0.5),
+                                             ("1e3", 1000.0), ("-1.5E-1", -0.15), ("7.", 7.0)])
+def test_yaml12_numbers_accepted(text, value):
+    scene = loader.load_scene_string(edit("pose: [0.0, 0.5, 0.0]", f"pose: [0.0, 0.5, {text}]"))
+    assert scene.obstacles[0].pose[2] == value
+
+
+# ------------------------------------------------------------------------------------------------
+# Ranges: every numeric field, with sane upper bounds
+# ------------------------------------------------------------------------------------------------
+
+RANGE_CASES = [
+    (BASE + "refinement: {seed: -1}\n", "refinement.seed"),
+    (BASE + "refinement: {seed: 4294967296}\n", "refinement.seed"),
+    (BASE + "refinement: {samples: 100000000}\n", "refinement.samples"),
+    (BASE + "refinement: {max_increments: 0}\n", "refinement.max_increments"),
+    (BASE + "refinement: {delta: 0.0}\n", "refinement.delta"),
+    (BASE + "planner: {horizon: 1000000}\n", "planner.horizon"),
+    (BASE + "planner: {horizon: 0}\n", "planner.horizon"),
+    (BASE + "planner: {max_steps: 10000000}\n", "planner.max_steps"),
+    (BASE + "planner: {goal_angle_tolerance: -1.0}\n", "planner.goal_angle_tolerance"),
+    (BASE + "weights: {M_i: 1.0e+300}\n", "weights.M_i"),
+    (BASE + "weights: {M_g: [1.0, -1.0, 1.0]}\n", "weights.M_g[1]"),
+    (BASE + "weights: {huber_delta: 0.0}\n", "weights.huber_delta"),
+    (edit("radius: 0.25", "radius: 1.0e+308"), f"{SHAPE0}.radius"),
+    (edit("radius: 0.25", "radius: 1.0e-9"), f"{SHAPE0}.radius"),
+    (edit("size: [0.6, 0.3]", "size: [0.6, 1.0e+5]"), f"{BOX}.size[1]"),
+    (edit("workspace: [-2.0, 2.0, -1.0, 1.0]", "workspace: [-1.0e+308, 2.0, -1.0, 1.0]"),
+     "workspace[0]"),
+    (edit("pose: [0.0, 0.5, 0.0]", "pose: [0.0, 0.5, 1.0e+6]"), "obstacles[0].pose[2]"),
+    (edit("offset: [0.05, 0.0, 0.1]", "offset: [2.0e+4, 0.0, 0.1]"), f"{BOX}.offset[0]"),
+    (edit("upper: [0.1, 0.05, 0.3]", "upper: [0.1, 0.05, 5000.0]"), "robot.limits.upper[2]"),
+    (edit("time_step: 0.1", "time_step: 0.0"), "robot.time_step"),
+    (edit("weight: 1.0", "weight: 0.0"), "obstacles[0].weight"),
+    (edit("weight: 1.0", "weight: 1.0\n    M: -5.0"), "obstacles[0].M"),
+]
+
+
+@pytest.mark.parametrize(("text", "field"), RANGE_CASES,
+                         ids=[f for _, f in RANGE_CASES])
+def test_out_of_range_refused(text, field):
+    err = load_error(text)
+    assert err.field == field and "must be in" in err.reason
+
+
+@pytest.mark.parametrize(("extra", "attr", "value"), [
+    ("refinement: {seed: 4294967295}\n", ("refinement", "seed"), 2**32 - 1),
+    ("planner: {horizon: 200}\n", ("planner", "horizon"), 200),
+    ("weights: {huber_delta: .inf}\n", ("weights", "huber_delta"), math.inf),
+    ("refinement: {seed: 0}\n", ("refinement", "seed"), 0),
+])
+def test_range_bounds_accepted(extra, attr, value):
+    scene = loader.load_scene_string(BASE + extra)
+    assert getattr(getattr(scene, attr[0]), attr[1]) == value
+
+
+def test_every_numeric_field_has_a_range():
+    """FIELD_RANGES covers every float and int field of the schema (bool aside)."""
+    import dataclasses as dc
+    import typing
+
+    missing = []
+    for cls in (mut.Disc, mut.Box, mut.Polygon, mut.Limits, mut.Robot, mut.Obstacle,
+                mut.Weights, mut.Planner, mut.Refinement, mut.Scene):
+        hints = typing.get_type_hints(cls)
+        for f in dc.fields(cls):
+            text = str(hints[f.name])
+            numeric = hints[f.name] in (int, float) or "float" in text or "int" in text
+            if numeric and f.name not in mut.FIELD_RANGES.get(cls, {}) and \
+                    f.name != "vertices":  # vertices: each coordinate within MAX_COORD
+                missing.append(f"{cls.__name__}.{f.name}")
+    assert missing == []
+
+
+# ------------------------------------------------------------------------------------------------
+# Defaults that follow the robot model
+# ------------------------------------------------------------------------------------------------
+
+POINT = edit("  model: dct\n", "  model: point\n").replace(
+    "limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}",
+    "limits: {lower: [-0.1, -0.1], upper: [0.1, 0.1]}")
+
+
+def test_point_robot_without_weights_loads():
+    scene = loader.load_scene_string(POINT)
+    assert scene.weights.M_u == [1.0, 1.0]
+    assert loader.load_scene_string(BASE).weights.M_u == [1.0, 1.0, 1.0]
+
+
+def test_point_robot_with_other_weights_but_no_M_u():
+    scene = loader.load_scene_string(POINT + "weights: {M_i: 50.0}\n")
+    assert scene.weights.M_u == [1.0, 1.0] and scene.weights.M_i == 50.0
+
+
+def test_point_robot_round_trips():
+    scene = loader.load_scene_string(POINT)
+    assert loader.load_scene_string(scene.to_yaml()) == scene
+
+
+def test_point_robot_given_three_M_u_refused():
+    assert load_error(POINT + "weights: {M_u: [1.0, 1.0, 1.0]}\n").field == "weights.M_u"
+
+
+# ------------------------------------------------------------------------------------------------
+# The layering: scene parses, the loader adds the world's checks
+# ------------------------------------------------------------------------------------------------
+
+
+def test_scene_module_does_not_import_the_world():
+    """No import of the world or the loader anywhere in scene.py, lazy ones included (the
+    scene <-> world cycle)."""
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse(Path(mut.__file__).read_text())
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            imported.add(node.module or "")
+            imported.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+    assert not {m for m in imported if m.startswith(("mdmp_drake.world", "mdmp_drake.loader"))}
+    assert "pydrake.common.yaml" in imported  # control: the walk sees the imports
+
+
+def test_load_scene_importable_where_users_import_it():
+    import mdmp_drake
+
+    inside = edit("start: [-1.5, 0.0, 0.0]", "start: [-0.8, -0.6, 0.0]")  # in the pillar
+    for load in (mdmp_drake.load_scene_string, loader.load_scene_string):
+        with pytest.raises(mut.SceneError) as info:
+            load(inside)
+        assert info.value.field == "start"
+    assert mut.parse_scene_string(inside).start == [-0.8, -0.6, 0.0]  # no world checks there
+
+
+#: Longest function allowed in the modules this suite covers.
+MAX_FUNCTION_LINES = 60
+
+
+def test_functions_fit_on_a_screen():
+    import ast
+    from pathlib import Path
+
+    root = Path(mut.__file__).parent
+    long = []
+    for rel in ("scene.py", "loader.py", "cli.py", "visualization/meshcat_view.py"):
+        tree = ast.parse((root / rel).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{rel}:{node.name} ({n} lines)")
+    assert long == []

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mdmp_drake.generate import weave_case
-from mdmp_drake.scene import load_scene_string
+from mdmp_drake.loader import load_scene_string
 
 # The module, not the package's ``mdmp_drake.verify`` function of the same name.
 mut = importlib.import_module("mdmp_drake.verify")

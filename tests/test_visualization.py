@@ -14,8 +14,8 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import ObstacleResult, Result
-from mdmp_drake.scene import load_scene_string
 from mdmp_drake.visualization import (
     PlanView,
     make_meshcat,
@@ -204,10 +204,10 @@ def test_library_imports_no_pyplot_nor_planner():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out[0] == "False"
-    # The package imports its verifier and bundled scenes (the public API), and the scene its
-    # robot models' names and limits (systems); none of them is the planner.
-    allowed = {"mdmp_drake", "mdmp_drake.scene", "mdmp_drake.world", "mdmp_drake.geometry",
-               "mdmp_drake.result",
+    # The package imports its verifier and bundled scenes (the public API), the loader, and the
+    # scene its robot models' names and limits (systems); none of them is the planner.
+    allowed = {"mdmp_drake", "mdmp_drake.loader", "mdmp_drake.scene", "mdmp_drake.world",
+               "mdmp_drake.geometry", "mdmp_drake.result",
                "mdmp_drake.verify", "mdmp_drake.scenes", "mdmp_drake.systems",
                "mdmp_drake.systems.robots",
                "mdmp_drake.visualization", "mdmp_drake.visualization.figures",

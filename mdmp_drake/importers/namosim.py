@@ -32,6 +32,7 @@ import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry.polygon import orient
 
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import write_atomic
 from mdmp_drake.scene import (
     Box,
@@ -43,7 +44,6 @@ from mdmp_drake.scene import (
     Robot,
     Scene,
     SceneError,
-    load_scene_string,
 )
 from mdmp_drake.scene import Polygon as PolygonShape
 

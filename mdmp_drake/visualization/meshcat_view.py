@@ -20,8 +20,9 @@ Library functions take a ``meshcat`` argument and never create one; ``make_meshc
 bound to localhost.
 """
 
+import gc
+import logging
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,13 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mdmp_drake.result import Result, write_atomic
 from mdmp_drake.scene import Obstacle, Scene
-from mdmp_drake.world import ILLUSTRATION_HEIGHT, OBSTACLE, World, geometry_extent
+from mdmp_drake.world import (
+    ILLUSTRATION_HEIGHT,
+    OBSTACLE,
+    World,
+    geometry_extent,
+    internal_name,
+)
 
 from .figures import is_moved, matched_obstacles
 
@@ -86,12 +93,12 @@ def make_meshcat(host: str = "localhost", port: int | None = None) -> Meshcat:
 
 def obstacle_path(name: str, *, displaced: bool = True) -> str:
     """Meshcat path of an obstacle's body in the displaced (or original) World."""
-    return f"{DISPLACED_PATH if displaced else ORIGINAL_PATH}/obstacle_{name}"
+    return f"{DISPLACED_PATH if displaced else ORIGINAL_PATH}/obstacle_{internal_name(name)}"
 
 
 def _path_name(name: str) -> str:
-    """A name made safe as one meshcat path element."""
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "_"
+    """A name made safe as one meshcat path element (distinct names stay distinct)."""
+    return internal_name(name) or "_"
 
 
 def _smoothstep(a: float) -> float:
@@ -381,6 +388,25 @@ def save_plan_html(scene: Scene, result: Result, path: str | Path, *, meshcat: M
     return write_atomic(path, meshcat.StaticHtml())
 
 
+def write_plan_html(scene: Scene, result: Result, path: str | Path, *, host: str = "localhost"
+                    ) -> Path:
+    """``save_plan_html`` without a server left behind: Drake's Meshcat always serves, so this
+    one listens on an ephemeral port of ``host`` only while the HTML is drawn, is shut down
+    before returning, and keeps its "Meshcat listening" line out of the log."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        meshcat = make_meshcat(host=host, port=0)
+    finally:
+        drake_log.setLevel(level)
+    try:
+        return save_plan_html(scene, result, path, meshcat=meshcat)
+    finally:
+        del meshcat
+        gc.collect()  # the server thread stops when the last reference goes
+
+
 __all__ = [
     "DISPLACED_PATH",
     "ORIGINAL_PATH",
@@ -391,4 +417,5 @@ __all__ = [
     "obstacle_path",
     "save_plan_html",
     "slide_windows",
+    "write_plan_html",
 ]

@@ -57,6 +57,7 @@ from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
 from mdmp_drake.scene import Scene
 from mdmp_drake.systems import RobotParams, make_robot, step
+from mdmp_drake.terminal import final_turn, heading_fixed
 from mdmp_drake.transcription import (
     add_dynamics,
     add_interpolated_pose,
@@ -511,7 +512,7 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     ladder = attempt_ladder(options.solver or scene.planner.solver)
     x0 = np.asarray(scene.start, float)
     loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()])
-    for k in range(scene.planner.max_steps):
+    for k in range(scene.planner.max_steps if _heading_reachable(rhp, loop) else 0):
         if goal_reached(scene, loop.x):
             loop.status = "reached"
             break
@@ -592,6 +593,8 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     now = np.hypot(*(loop.x[:2] - goal[:2]))
     if before - now >= options.stall_progress:
         return False
+    if now <= rhp.scene.planner.goal_tolerance:
+        return _turn_at_goal(rhp, loop, scale)
     if rhp.overlap is None or scale == 0.0:
         loop.status = "stalled"
         loop.message = (f"no progress towards the goal for {w} steps at "
@@ -611,4 +614,57 @@ def _final_message(scene: Scene, loop: _Loop) -> None:
                         f"at {np.round(loop.x, 3).tolist()}, "
                         f"{np.hypot(*(loop.x[:2] - goal[:2])):.3f} m from the goal")
     elif loop.status == "reached":
-        loop.message = f"reached the goal in {len(loop.controls)} steps"
+        note = f" ({loop.message})" if loop.message else ""
+        loop.message = f"reached the goal in {len(loop.controls)} steps{note}"
+
+
+def _heading_reachable(rhp: RecedingHorizonProgram, loop: _Loop) -> bool:
+    """False (with the cause in ``loop``) when the goal's heading is out of tolerance of the
+    start's and no input of the robot system changes the heading (the point model)."""
+    p, x = rhp.scene.planner, loop.x
+    err = abs(wrap_angle(x[2] - rhp.goal[2]))
+    if p.goal_angle_tolerance >= math.pi or err <= p.goal_angle_tolerance:
+        return True
+    if not heading_fixed(rhp.system, x):
+        return True
+    loop.status = "stalled"
+    loop.message = (f"the goal's heading is out of reach: the robot model keeps its heading "
+                    f"({x[2]:.4f} rad at the start, {err:.4f} rad from the goal's, tolerance "
+                    f"planner.goal_angle_tolerance={p.goal_angle_tolerance:g})")
+    return False
+
+
+#: Largest motion (m) of a robot point between two fixed-geometry checks of a final turn.
+TURN_CHECK_SPACING = FIXED_MARGIN
+
+
+def _turn_clear(rhp: RecedingHorizonProgram, x: np.ndarray) -> bool:
+    """Whether the robot at x keeps FIXED_MARGIN from fixed geometry and the walls."""
+    if rhp.fixed_constraint is None:
+        return True  # a centred disc: the workspace bounds are exact and turning moves nothing
+    rhp.fixed_world.set_robot_pose(x)
+    return all(c.distance >= FIXED_MARGIN for c in rhp.fixed_world.robot_contacts(FIXED_MARGIN))
+
+
+def _turn_at_goal(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:
+    """The robot stands at the goal's position with its heading off: finish with a final turn
+    in place (``mdmp_drake.terminal``). Ends planning (True), reached or with the cause."""
+    scene, x = rhp.scene, loop.x
+    t0 = time.perf_counter()
+    extent = max(geometry_extent(scene.robot.geometry), 1e-6)
+    turn = final_turn(rhp.system, x, float(rhp.goal[2]),
+                      max_steps=scene.planner.max_steps - len(loop.controls),
+                      spacing=TURN_CHECK_SPACING / extent, clear=lambda q: _turn_clear(rhp, q))
+    wall_ms = (time.perf_counter() - t0) * 1e3 / max(1, len(turn.states))
+    for xs, u in zip(turn.states, turn.controls, strict=True):
+        loop.records.append(StepRecord(len(loop.controls), "turn", "final turn in place", 0,
+                                       wall_ms, 0, [], scale))
+        loop.traj.append(xs)
+        loop.controls.append(u)
+    loop.x = loop.traj[-1]
+    loop.status = "reached" if turn.ok and goal_reached(scene, loop.x) else "stalled"
+    dist = math.hypot(*(loop.x[:2] - rhp.goal[:2]))
+    loop.message = (turn.message if loop.status == "reached" else
+                    f"at the goal's position ({dist:.3f} m away) with the heading "
+                    f"{abs(wrap_angle(loop.x[2] - rhp.goal[2])):.4f} rad off: {turn.message}")
+    return True

@@ -36,6 +36,7 @@ from mdmp_drake.result import (
     Result,
     SolverRecord,
 )
+from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scene import Scene
 from mdmp_drake.verify import verify
 from mdmp_drake.world import displaced_pose
@@ -86,7 +87,8 @@ def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
 def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
-          program: RecedingHorizonProgram | None = None, joint: bool | None = None) -> Result:
+          program: RecedingHorizonProgram | None = None, joint: bool | None = None,
+          rounds: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -100,12 +102,20 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
             refinement.joint); kept only when the verifier passes and sum d drops.
         program: a prebuilt (possibly customised) receding-horizon program, for example one
             built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
+            Its costs belong to this scene, so it runs one round (no closed loop).
+        rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
+            the scene's planner.rounds, 1 for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
         and displacements, "infeasible" when the planner finished but no verified plan came out,
         "failed" when the planning phase did not reach the goal.
     """
+    n_rounds = scene.planner.rounds if rounds is None else int(rounds)
+    if n_rounds > 1 and program is None:
+        return closed_loop(scene, lambda s: solve(
+            s, seed=seed, solver=solver, polish_result=polish_result, joint=joint,
+            planning_options=planning_options, progress=progress, rounds=1), n_rounds)
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),

@@ -119,6 +119,31 @@ def _record(cls, value: dict, where: str):
 
 
 @dc.dataclass
+class RoundRecord:
+    """One round of the closed loop between the phases (``mdmp_drake.rounds``).
+
+    Attributes:
+        round: 1 for the scene as given, then 2, 3, ...
+        changed: what this round changed from the scene as given, one line per obstacle.
+        conflicts: movable obstacles the verifier found in conflict after this round.
+        sum_y: the planning phase's total overlap.
+        sum_d: the final weighted sum of |d_i|.
+        status: the round's status (feasible, infeasible or failed).
+        wall_s: the round's wall time (s).
+        kept: whether this round's plan is the Result's.
+    """
+
+    round: int
+    changed: list[str]
+    conflicts: list[str]
+    sum_y: float
+    sum_d: float
+    status: str
+    wall_s: float
+    kept: bool = False
+
+
+@dc.dataclass
 class ObstacleResult:
     """Per-obstacle outcome.
 
@@ -192,6 +217,8 @@ class Result:
     steps: list[StepRecord] = dc.field(default_factory=list)
     #: None when the planning phase did not reach the goal (no refinement ran).
     refinement: RefinementRecord | None = None
+    #: the closed loop's rounds (empty when it did not run).
+    rounds: list[RoundRecord] = dc.field(default_factory=list)
     scene: dict = dc.field(default_factory=dict)
     seed: int = 0
     version: str = ""
@@ -205,6 +232,8 @@ class Result:
                                if self.refinement else None)
         self.steps = [_record(StepRecord, s, f"steps[{k}]") if isinstance(s, dict) else s
                       for k, s in enumerate(self.steps)]
+        self.rounds = [_record(RoundRecord, r, f"rounds[{k}]") if isinstance(r, dict) else r
+                       for k, r in enumerate(self.rounds)]
 
     def displacements(self) -> dict[str, list[float]]:
         """Obstacle name -> displacement, as the verifier takes them."""
@@ -232,7 +261,7 @@ class Result:
         for key, kind in (("scene", dict), ("refinement", dict), ("solver", dict),
                           ("timings", dict), ("obstacles", list), ("trajectory", list),
                           ("controls", list), ("times", list), ("violations", list),
-                          ("steps", list)):
+                          ("steps", list), ("rounds", list)):
             if key in data and not isinstance(data[key], kind):
                 raise ValueError(f"field {key!r} must be a {kind.__name__}, "
                                  f"got {type(data[key]).__name__}")

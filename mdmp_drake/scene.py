@@ -169,6 +169,10 @@ class Planner:
     goal_angle_tolerance: float = 0.2
     # NLP solver: snopt or ipopt.
     solver: str = "snopt"
+    # Rounds of the closed loop between the phases (1 to 10; 1 turns it off): when a round's
+    # plan is not verified, the obstacles in conflict get a higher overlap weight, then are
+    # treated as fixed, and the scene is planned and refined again (mdmp_drake.rounds).
+    rounds: int = 3
 
 
 @dc.dataclass
@@ -552,6 +556,9 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
                          field="planner.max_steps")
     _positive(p.goal_tolerance, "planner.goal_tolerance", source)
     _positive(p.goal_angle_tolerance, "planner.goal_angle_tolerance", source)
+    if not 1 <= p.rounds <= 10:
+        raise SceneError(f"must be 1 to 10, got {p.rounds}", source=source,
+                         field="planner.rounds")
     if p.solver not in ("snopt", "ipopt"):
         raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt)", source=source,
                          field="planner.solver")

@@ -52,6 +52,7 @@ from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import wrap_angle
+from mdmp_drake.guide import Guide
 from mdmp_drake.overlap import OverlapPenalty
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
@@ -253,13 +254,34 @@ class RecedingHorizonProgram:
         for k in range(L):
             prog.AddQuadraticCost(2.0 * Mu, np.zeros(n_u), U[k], is_convex=True)
         self.goal = goal = np.asarray(self.scene.goal, float)
+        self._add_pull(goal[:2])
+        for k in range(1, L + 1):
+            M = np.asarray(w.M_g if k == L else w.M_x, float)
+            if M[2] > 0:
+                prog.AddCost(2.0 * M[2] * (1.0 - sym_cos(X[k, 2] - goal[2])))
+
+    def _add_pull(self, target: np.ndarray) -> None:
+        """The position terms of the goal pull, towards ``target`` (x, y): the goal, or the
+        guide route's carrot (``set_target``)."""
+        w, X, L = self.scene.weights, self.X, self.L
+        self.target = np.array(target, float)
+        self._pull = []
         for k in range(1, L + 1):
             M = np.asarray(w.M_g if k == L else w.M_x, float)
             if M[0] > 0 or M[1] > 0:
-                sq = M[0] * (X[k, 0] - goal[0]) ** 2 + M[1] * (X[k, 1] - goal[1]) ** 2
-                prog.AddCost(_pseudo_huber(sq, w.huber_delta, max(M[0], M[1])))
-            if M[2] > 0:
-                prog.AddCost(2.0 * M[2] * (1.0 - sym_cos(X[k, 2] - goal[2])))
+                sq = (M[0] * (X[k, 0] - self.target[0]) ** 2
+                      + M[1] * (X[k, 1] - self.target[1]) ** 2)
+                self._pull.append(self.prog.AddCost(_pseudo_huber(sq, w.huber_delta,
+                                                                  max(M[0], M[1]))))
+
+    def set_target(self, target: np.ndarray) -> None:
+        """Aim the goal pull's position terms at ``target`` (x, y); unchanged when it is the
+        current one."""
+        if np.array_equal(np.asarray(target[:2], float), self.target):
+            return
+        for binding in self._pull:
+            self.prog.RemoveCost(binding)
+        self._add_pull(np.asarray(target[:2], float))
 
     def _add_overlap_penalty(self) -> None:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
@@ -487,6 +509,8 @@ class _Loop:
     plan_U: np.ndarray | None = None
     status: PlanningStatus = "step_cap"
     message: str = ""
+    #: the global guide route (``mdmp_drake.guide``).
+    guide: Guide | None = None
 
 
 def plan(scene: Scene, *, options: PlanningOptions | None = None,
@@ -511,11 +535,13 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     rhp = program if program is not None else RecedingHorizonProgram(scene, options=options)
     ladder = attempt_ladder(options.solver or scene.planner.solver)
     x0 = np.asarray(scene.start, float)
-    loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()])
-    for k in range(scene.planner.max_steps if _heading_reachable(rhp, loop) else 0):
+    loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()], guide=Guide.build(scene))
+    lookahead = rhp.L * rhp._reach()
+    for k in range(scene.planner.max_steps if _reachable(rhp, loop) else 0):
         if goal_reached(scene, loop.x):
             loop.status = "reached"
             break
+        rhp.set_target(loop.guide.target(loop.x, lookahead))
         sol = solve_step(rhp, k, loop.x, loop.guess, ladder)
         loop.records.append(sol.record)
         if not _apply(rhp, loop, sol, options):
@@ -588,9 +614,7 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     w = options.stall_window
     if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
         return False
-    goal = rhp.goal
-    before = np.hypot(*(loop.traj[-1 - w][:2] - goal[:2]))
-    now = np.hypot(*(loop.x[:2] - goal[:2]))
+    before, now = loop.guide.distance(loop.traj[-1 - w], loop.x)
     if before - now >= options.stall_progress:
         return False
     if now <= rhp.scene.planner.goal_tolerance:
@@ -599,8 +623,7 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
         loop.status = "stalled"
         loop.message = (f"no progress towards the goal for {w} steps at "
                         f"{np.round(loop.x, 3).tolist()}, {now:.3f} m from the goal, with no "
-                        "overlap penalty left; the goal is unreachable (fixed geometry or "
-                        "control limits)")
+                        f"overlap penalty left; {_route_note(loop)}")
         return True
     half = scale * 0.5
     rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
@@ -616,6 +639,26 @@ def _final_message(scene: Scene, loop: _Loop) -> None:
     elif loop.status == "reached":
         note = f" ({loop.message})" if loop.message else ""
         loop.message = f"reached the goal in {len(loop.controls)} steps{note}"
+
+
+def _route_note(loop: _Loop) -> str:
+    """What the guide's search says of the goal from the robot's state."""
+    if not loop.guide.reachable(loop.x):
+        return ("the goal is unreachable: no route through the fixed geometry and the walls "
+                "joins the robot to it (guide grid search)")
+    return (f"a route of {loop.guide.route_length(loop.x):.2f} m (cost) through the fixed "
+            "geometry exists, but the planner could not follow it (control limits or a "
+            "passage narrower than the robot's turning needs)")
+
+
+def _reachable(rhp: RecedingHorizonProgram, loop: _Loop) -> bool:
+    """False (with the cause in ``loop``) when the guide proves the goal unreachable from the
+    start, or the goal's heading is out of the robot model's reach."""
+    if not loop.guide.reachable(loop.x):
+        loop.status = "stalled"
+        loop.message = _route_note(loop)
+        return False
+    return _heading_reachable(rhp, loop)
 
 
 def _heading_reachable(rhp: RecedingHorizonProgram, loop: _Loop) -> bool:

@@ -114,8 +114,9 @@ def test_step_cap_is_an_explicit_failure(make_scene):
     assert len(p.trajectory) == 6
 
 
-def test_unreachable_goal_stalls_with_a_cause(make_scene):
-    # A fixed wall closes the corridor: no displacement can free it.
+def test_unreachable_goal_fails_with_a_cause(make_scene):
+    # A fixed wall closes the corridor: no displacement can free it, and the guide's grid
+    # search proves it before any step is planned.
     scene = make_scene(
         ROBOTS["disc"],
         "  - {name: wall, mode: fixed, pose: [0, 0, 0], geometry: [!Box {size: [0.2, 2.0]}]}\n"
@@ -124,8 +125,8 @@ def test_unreachable_goal_stalls_with_a_cause(make_scene):
     p = mut.plan(scene, options=mut.PlanningOptions(stall_window=10))
     assert not p.reached_goal
     assert p.status == "stalled", p.message
-    assert "no progress towards the goal for 10 steps" in p.message, p.message
-    assert "the goal is unreachable (fixed geometry or control limits)" in p.message, p.message
+    assert "the goal is unreachable: no route through the fixed geometry" in p.message
+    assert len(p.trajectory) == 1
 
 
 def test_higher_overlap_weight_gives_smaller_sum_y():

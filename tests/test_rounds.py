@@ -85,3 +85,16 @@ def test_rounds_survive_the_json_round_trip():
 def test_rounds_out_of_range_is_a_scene_error(value, make_scene):
     with pytest.raises(SceneError, match=r"planner\.rounds"):
         make_scene(extra=f"planner: {{rounds: {value}}}")
+
+
+def test_pivot_square_across_the_path_is_planned_round_as_fixed(make_scene):
+    """A bar square across the path, pivot on it: a raised weight does not keep the planning
+    phase off the pivot; treated as fixed, the guide route takes the robot round its end."""
+    scene = make_scene(start="[-2, 0, 0]", goal="[2, 0, 0]", workspace="[-3, 3, -2, 2]",
+                       obstacles=PIVOT.replace("0.8]", "0]").replace("2.0]", "2.4]"))
+    r = solve(scene)
+    assert r.status == FEASIBLE, r.message
+    assert [k.status for k in r.rounds] == [INFEASIBLE, INFEASIBLE, FEASIBLE]
+    assert r.rounds[-1].changed == ["pivot treated as fixed"]
+    assert r.obstacles[0].displacement == [0.0]
+    assert verify(scene, r.trajectory, r.displacements()).feasible

@@ -28,8 +28,6 @@ from mdmp_drake.polish_program import magnitude
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import (
     FAILED,
-    FEASIBLE,
-    INFEASIBLE,
     ObstacleResult,
     PolishRecord,
     RefinementRecord,
@@ -38,6 +36,7 @@ from mdmp_drake.result import (
 )
 from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scene import Scene
+from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import verify
 from mdmp_drake.world import displaced_pose
 
@@ -281,12 +280,7 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     result.moved = sum(1 for o in result.obstacles if o.d > 0)
     result.feasible = False
     if verify_now:
-        t = time.perf_counter()
-        check = verify(scene, np.asarray(result.trajectory), result.displacements())
-        result.timings.verify_s += time.perf_counter() - t
-        result.violations = [v.to_dict() for v in check.violations]
-        result.feasible = bool(check.feasible)
-        result.status = FEASIBLE if check.feasible else INFEASIBLE
+        check = record_verdict(scene, result)
         if not check.feasible:
             what = "refinement failed" if not refined else "the verifier rejected the plan"
             result.message = (f"{what}: {len(check.violations)} violation(s); "

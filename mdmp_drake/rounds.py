@@ -19,12 +19,10 @@ import dataclasses as dc
 import time
 from collections.abc import Callable
 
-import numpy as np
-
 from mdmp_drake.geometry import zero_displacement
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, Result, RoundRecord
 from mdmp_drake.scene import Obstacle, Scene
-from mdmp_drake.verify import verify
+from mdmp_drake.verdict import record_verdict
 
 #: Factor on an obstacle's overlap weight M_i when it is first found in conflict.
 RAISE = 10.0
@@ -91,12 +89,7 @@ def in_scene(scene: Scene, result: Result) -> Result:
             ob_res.pose = [float(v) for v in ob.pose]
     if result.status == FAILED:
         return result
-    t = time.perf_counter()
-    check = verify(scene, np.asarray(result.trajectory), result.displacements())
-    result.timings.verify_s += time.perf_counter() - t
-    result.violations = [v.to_dict() for v in check.violations]
-    result.feasible = bool(check.feasible)
-    result.status = FEASIBLE if check.feasible else INFEASIBLE
+    record_verdict(scene, result)
     return result
 
 

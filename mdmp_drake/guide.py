@@ -55,7 +55,13 @@ def _shape_geometry(shape: Shape, pose) -> shapely.Geometry:
 
 
 def obstacle_geometry(ob: Obstacle) -> shapely.Geometry:
+    """The obstacle at its original pose, in the world."""
     return shapely.union_all([_shape_geometry(s, ob.pose) for s in ob.geometry])
+
+
+def robot_footprint(scene: Scene, pose) -> shapely.Geometry:
+    """The robot at ``pose`` (x, y, theta), in the world."""
+    return shapely.union_all([_shape_geometry(s, pose) for s in scene.robot.geometry])
 
 
 def blocking_radius(shapes: list[Shape]) -> float:

@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 
 from mdmp_drake.geometry import zero_displacement
+from mdmp_drake.guide import obstacle_geometry, robot_footprint
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, Result, RoundRecord
 from mdmp_drake.scene import Obstacle, Scene
 from mdmp_drake.verdict import record_verdict
@@ -40,10 +41,12 @@ class Escalation:
         treat it as fixed."""
         by_name = {o.name: o for o in scene.obstacles}
         for name in conflicts:
-            if name in self.raised:
-                self.fixed.add(name)
-            else:
+            if name not in self.raised:
                 self.raised[name] = RAISE * _overlap_weight(scene, by_name[name])
+            elif not at_endpoints(scene, by_name[name]):
+                self.fixed.add(name)
+            else:  # fixed, it would wall in the start or the goal: raise the weight again
+                self.raised[name] *= RAISE
 
     def changes(self, scene: Scene) -> list[str]:
         by_name = {o.name: o for o in scene.obstacles}
@@ -65,6 +68,12 @@ class Escalation:
                 return dc.replace(o, M=self.raised[o.name])
             return o
         return dc.replace(scene, obstacles=[change(o) for o in scene.obstacles])
+
+
+def at_endpoints(scene: Scene, ob: Obstacle) -> bool:
+    """Whether the obstacle overlaps the robot at the start or at the goal."""
+    body = obstacle_geometry(ob)
+    return any(body.intersects(robot_footprint(scene, pose)) for pose in (scene.start, scene.goal))
 
 
 def _overlap_weight(scene: Scene, ob: Obstacle) -> float:

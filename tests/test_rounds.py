@@ -98,3 +98,13 @@ def test_pivot_square_across_the_path_is_planned_round_as_fixed(make_scene):
     assert r.rounds[-1].changed == ["pivot treated as fixed"]
     assert r.obstacles[0].displacement == [0.0]
     assert verify(scene, r.trajectory, r.displacements()).feasible
+
+
+def test_an_obstacle_on_the_goal_is_never_treated_as_fixed(make_scene):
+    scene = make_scene(obstacles="  - {name: g, pose: [1.5, 0.3, 0], "
+                                 "geometry: [!Disc {radius: 0.2}]}")
+    esc = Escalation()
+    for _ in range(3):
+        esc.escalate(scene, ["g"])
+    assert esc.fixed == set()
+    assert esc.raised["g"] == RAISE ** 3 * scene.weights.M_i

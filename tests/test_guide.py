@@ -5,32 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from mdmp_drake import verify
+from mdmp_drake import hard_scenes, verify
 from mdmp_drake.guide import Guide, blocking_radius
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import FAILED, FEASIBLE
 from mdmp_drake.scene import Box, Disc
 
-#: A 12 m x 8 m floor: two walls of 6.5 m (three times the receding horizon's ~2 m reach) split
-#: it into three rooms joined by a corridor that doubles back: up from the start's room over the
-#: first wall, down between the walls, under the second wall and up to the goal.
-BUILDING = dict(
-    start="[2, 2, 0]", goal="[10.5, 6, 0]", workspace="[0, 12, 0, 8]",
-    obstacles="\n".join(
-        f"  - {{name: {n}, mode: fixed, pose: [{x}, {y}, 0], "
-        "geometry: [!Box {size: [0.2, 6.5]}]}"
-        for n, x, y in [("w1", 6, 3.25), ("w2", 8.5, 4.75)]))
-#: The goal's room closed by four walls.
-WALLED_OFF = dict(
-    start="[2, 2, 0]", goal="[9, 4, 0]", workspace="[0, 12, 0, 8]",
-    obstacles="\n".join(
-        f"  - {{name: {n}, mode: fixed, pose: [{x}, {y}, 0], geometry: [!Box {{size: {s}}}]}}"
-        for n, x, y, s in [("n", 9, 5.5, "[3.2, 0.2]"), ("s", 9, 2.5, "[3.2, 0.2]"),
-                           ("e", 10.5, 4, "[0.2, 3.2]"), ("w", 7.5, 4, "[0.2, 3.2]")]))
 
-
-def test_building_map_with_walls_longer_than_the_horizon_solves_feasible(make_scene):
-    scene = make_scene(**BUILDING)
+def test_building_map_with_walls_longer_than_the_horizon_solves_feasible():
+    scene = hard_scenes.building_scene()
     guide = Guide.build(scene)
     straight = math.dist(scene.start[:2], scene.goal[:2])
     assert guide.route_length(scene.start) > 1.5 * straight, "the route doubles back"
@@ -41,8 +24,8 @@ def test_building_map_with_walls_longer_than_the_horizon_solves_feasible(make_sc
     assert T[:, 1].max() > 6.5 and T[:, 1].min() < 1.5, "over the first wall, under the second"
 
 
-def test_walled_off_goal_is_reported_unreachable_with_the_cause(make_scene):
-    scene = make_scene(**WALLED_OFF)
+def test_walled_off_goal_is_reported_unreachable_with_the_cause():
+    scene = hard_scenes.walled_off_scene()
     assert not Guide.build(scene).reachable(scene.start)
     r = solve(scene)
     assert r.status == FAILED
@@ -66,7 +49,7 @@ def test_target_is_the_goal_in_sight_and_a_carrot_on_the_route_otherwise(make_sc
     open_floor = Guide.build(make_scene(start="[2, 2, 0]", goal="[10.5, 6, 0]",
                                         workspace="[0, 12, 0, 8]"))
     assert np.array_equal(open_floor.target([2, 2, 0], 2.0), [10.5, 6])
-    guide = Guide.build(make_scene(**BUILDING))
+    guide = Guide.build(hard_scenes.building_scene())
     carrot = guide.target([2, 2, 0], 2.0)
     assert not np.array_equal(carrot, guide.goal)
     assert guide.in_sight([2, 2], carrot)

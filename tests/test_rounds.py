@@ -3,23 +3,16 @@
 import numpy as np
 import pytest
 
-from mdmp_drake import verify
+from mdmp_drake import hard_scenes, verify
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import FEASIBLE, INFEASIBLE, ObstacleResult, Result, RoundRecord
 from mdmp_drake.rounds import RAISE, Escalation, conflicts, in_scene
 from mdmp_drake.scene import SceneError
 
-#: A rotate-only bar across the straight path, pivoting on it, with a low overlap weight: the
-#: planning phase drives through the bar's pivot, which no rotation clears (the held-out case of
-#: issue 13), while there is room to pass the bar's ends.
-PIVOT = ("  - {name: pivot, mode: rotate, pose: [0, 0, 0.8], M: 10, "
-         "geometry: [!Box {size: [0.3, 2.0]}]}")
-
 
 @pytest.fixture
-def pivot_scene(make_scene):
-    return make_scene(start="[-2, 0, 0]", goal="[2, 0, 0]", workspace="[-3, 3, -2, 2]",
-                      obstacles=PIVOT)
+def pivot_scene():
+    return hard_scenes.pivot_scene()
 
 
 def test_straddled_pivot_is_infeasible_without_the_closed_loop(pivot_scene):
@@ -87,11 +80,10 @@ def test_rounds_out_of_range_is_a_scene_error(value, make_scene):
         make_scene(extra=f"planner: {{rounds: {value}}}")
 
 
-def test_pivot_square_across_the_path_is_planned_round_as_fixed(make_scene):
+def test_pivot_square_across_the_path_is_planned_round_as_fixed():
     """A bar square across the path, pivot on it: a raised weight does not keep the planning
     phase off the pivot; treated as fixed, the guide route takes the robot round its end."""
-    scene = make_scene(start="[-2, 0, 0]", goal="[2, 0, 0]", workspace="[-3, 3, -2, 2]",
-                       obstacles=PIVOT.replace("0.8]", "0]").replace("2.0]", "2.4]"))
+    scene = hard_scenes.pivot_scene(square=True)
     r = solve(scene)
     assert r.status == FEASIBLE, r.message
     assert [k.status for k in r.rounds] == [INFEASIBLE, INFEASIBLE, FEASIBLE]

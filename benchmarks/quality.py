@@ -1,0 +1,71 @@
+"""Quality benchmark: the whole solve with and without the closed loop between the phases.
+
+Per scene and per planner.rounds setting (1: the paper's two phases once; the scene's default:
+the closed loop): status, sum y, the final sum d, obstacles moved, the rounds run and the solve
+time. Scenes are bundled ones, generated clutter (``clutter<N>``) or the scenes of
+``mdmp_drake.hard_scenes`` (pivot, pivot_square, building, walled_off). Prints a table, writes
+JSON (default benchmarks/out/quality.json).
+
+    python benchmarks/quality.py
+    python benchmarks/quality.py --scenes ias clutter35 pivot --rounds 1 3
+"""
+
+import argparse
+import dataclasses as dc
+import json
+import platform
+import time
+
+from mdmp_drake import hard_scenes, scenes
+from mdmp_drake.generate import clutter_scene
+from mdmp_drake.pipeline import solve
+from mdmp_drake.result import write_atomic
+
+DEFAULT_SCENES = ["pivot", "pivot_square", "building", "walled_off", "doorway", "clutter35"]
+
+
+def load(name: str, seed: int):
+    if name in hard_scenes.SCENES:
+        return hard_scenes.SCENES[name]()
+    if name.startswith("clutter"):
+        return clutter_scene(int(name[len("clutter"):]), seed=seed)
+    return scenes.load(name)
+
+
+def run(name: str, rounds: int, seed: int) -> dict:
+    scene = load(name, seed)
+    scene = dc.replace(scene, planner=dc.replace(scene.planner, rounds=rounds))
+    t = time.perf_counter()
+    r = solve(scene, seed=seed)
+    return {"scene": name, "rounds_cap": rounds, "status": r.status, "sum_y": r.sum_y,
+            "sum_d": r.sum_d, "moved": r.moved, "rounds_run": max(1, len(r.rounds)),
+            "kept_round": next((k.round for k in r.rounds if k.kept), 1),
+            "time_s": time.perf_counter() - t, "message": r.message}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", nargs="*", default=DEFAULT_SCENES)
+    ap.add_argument("--rounds", nargs="*", type=int, default=[1, 3])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="benchmarks/out/quality.json")
+    args = ap.parse_args()
+    header = (f"{'scene':<16}{'rounds':>7}{'status':>12}{'sum y':>8}{'sum d':>8}{'moved':>6}"
+              f"{'run':>5}{'kept':>5}{'time s':>8}")
+    print(header)
+    print("-" * len(header))
+    rows = []
+    for name in args.scenes:
+        for rounds in args.rounds:
+            row = run(name, rounds, args.seed)
+            rows.append(row)
+            print(f"{name:<16}{rounds:>7}{row['status']:>12}{row['sum_y']:>8.3f}"
+                  f"{row['sum_d']:>8.3f}{row['moved']:>6}{row['rounds_run']:>5}"
+                  f"{row['kept_round']:>5}{row['time_s']:>8.2f}", flush=True)
+    out = {"machine": platform.platform(), "seed": args.seed, "rows": rows}
+    write_atomic(args.out, json.dumps(out, indent=1) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

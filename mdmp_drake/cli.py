@@ -1,4 +1,4 @@
-"""The ``mdmp`` command: solve, verify, show.
+"""The ``mdmp`` command: solve, verify, show (and sweep, tune, import from ``sweep_cli``).
 
 Exit codes: 0 feasible (verified), 1 the planner finished without a feasible plan (or verify
 found violations), 2 bad input (one line on stderr naming the file and field).
@@ -18,6 +18,8 @@ def _load_scene(spec: str):
     from mdmp_drake import scenes
     from mdmp_drake.scene import load_scene
 
+    if spec in scenes.names("namosim"):  # converted namosim maps, "namosim/NAME"
+        return scenes.load(spec)
     path = Path(spec)
     if path.suffix in (".yaml", ".yml") or path.exists() or "/" in spec:
         return load_scene(path)
@@ -186,6 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--port", type=int, default=None)
     w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
     w.set_defaults(func=cmd_show)
+    from mdmp_drake import sweep_cli  # sweep, tune, import
+
+    sweep_cli.add_parsers(sub)
     return p
 
 

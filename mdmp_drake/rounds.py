@@ -24,6 +24,7 @@ from mdmp_drake.guide import obstacle_geometry, robot_footprint
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, Result, RoundRecord
 from mdmp_drake.scene import Obstacle, Scene
 from mdmp_drake.verdict import record_verdict
+from mdmp_drake.verify import Verifier
 
 #: Factor on an obstacle's overlap weight M_i when it is first found in conflict.
 RAISE = 10.0
@@ -98,7 +99,7 @@ def in_scene(scene: Scene, result: Result) -> Result:
             ob_res.pose = [float(v) for v in ob.pose]
     if result.status == FAILED:
         return result
-    record_verdict(scene, result)
+    record_verdict(result, Verifier(scene).verify)
     return result
 
 

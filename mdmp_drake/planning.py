@@ -53,9 +53,10 @@ from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.guide import Guide
-from mdmp_drake.overlap import OverlapPenalty
+from mdmp_drake.overlap import OverlapPenalty, overlap_world
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
+from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scene import Scene
 from mdmp_drake.systems import RobotParams, make_robot, step
 from mdmp_drake.terminal import final_turn, heading_fixed
@@ -93,7 +94,8 @@ class PlanningOptions:
     """Solver settings of the planning phase (scene-independent).
 
     Attributes:
-        solver: "snopt" or "ipopt"; None takes the scene's planner.solver.
+        solver: "snopt", "ipopt" or "rti" (Gauss-Newton QPs, ``mdmp_drake.rti``); None takes
+            the scene's planner.solver.
         major_iterations: SNOPT major iteration limit per step (IPOPT: max_iter). A small limit
             with the warm start is a real-time-iteration scheme: the plan is refined over steps.
         optimality_tolerance: SNOPT major optimality tolerance (IPOPT: tol).
@@ -101,6 +103,7 @@ class PlanningOptions:
         stall_progress: least progress (m) over the window before the overlap weights are halved.
         min_overlap_scale: below this overlap-weight scale the penalty is dropped altogether.
         max_failed_steps: consecutive failed solves before giving up.
+        rti: settings of the rti solver.
     """
 
     solver: str | None = None
@@ -110,6 +113,7 @@ class PlanningOptions:
     stall_progress: float = 0.05
     min_overlap_scale: float = 1e-3
     max_failed_steps: int = 10
+    rti: RtiOptions = dc.field(default_factory=RtiOptions)
 
 
 #: How the planning phase ended: the goal reached, the step cap hit, no progress with no overlap
@@ -231,6 +235,9 @@ class RecedingHorizonProgram:
             self._add_fixed_constraint()
         self._snopt = SnoptSolver()
         self._ipopt = IpoptSolver()
+        # Bindings added after these are the user's (the rti solver takes the linear ones).
+        self.base_bindings = binding_counts(prog)
+        self._rti: RtiSolver | None = None
 
     def _add_workspace_bounds(self, disc_radius: float | None) -> None:
         """Bounds on the robot origin; exact for a centred disc robot, and a necessary condition
@@ -287,8 +294,11 @@ class RecedingHorizonProgram:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
         if self.scene.movable():
-            self.overlap_world = World(self.scene, robot_copies=self.L, obstacle_pairs=False,
-                                       robot_fixed_pairs=False)
+            if (self.options.solver or self.scene.planner.solver) == "rti":
+                self.overlap_world = overlap_world(self.scene, self.L)
+            else:  # SNOPT's and IPOPT's plans as before (welding changes their round-off)
+                self.overlap_world = World(self.scene, robot_copies=self.L,
+                                           obstacle_pairs=False, robot_fixed_pairs=False)
             self.overlap = OverlapPenalty(self.scene, self.overlap_world)
             self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 
@@ -339,6 +349,12 @@ class RecedingHorizonProgram:
             opts.SetOption(sid, "hessian_approximation", "limited-memory")
         return opts
 
+    def rti_solver(self) -> RtiSolver:
+        """The Gauss-Newton QP solver of this program (built on first use)."""
+        if self._rti is None:
+            self._rti = RtiSolver(self, self.options.rti)
+        return self._rti
+
     def set_initial_state(self, x: np.ndarray) -> None:
         self.initial_state.evaluator().set_bounds(x, x)
 
@@ -379,11 +395,15 @@ class RecedingHorizonProgram:
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
+        if solver == "rti":
+            return self.rti_solver().solve(guess, cold=cold)
         s = self._snopt if solver == "snopt" else self._ipopt
         return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
 
     def usable(self, result: MathematicalProgramResult, solver: str) -> tuple[bool, str, int]:
         """Whether a solve gives a usable plan: an accepted status and satisfied constraints."""
+        if solver == "rti":
+            return result.is_success(), result.status, result.iterations
         if solver == "snopt":
             info = int(result.get_solver_details().info)
             ok = info in SNOPT_ACCEPT
@@ -444,6 +464,8 @@ class Attempt:
 def attempt_ladder(primary: str) -> tuple[Attempt, ...]:
     """The solves tried at one step, in order, until one is usable: warm, cold and staying
     starts with the primary solver, then a staying start with the other one."""
+    if primary == "rti":  # then SNOPT (warm, cold, from rest), then IPOPT from rest
+        return (Attempt("rti", Start.WARM), *attempt_ladder("snopt"))
     other = "ipopt" if primary == "snopt" else "snopt"
     return (Attempt(primary, Start.WARM), Attempt(primary, Start.COLD),
             Attempt(primary, Start.STAY), Attempt(other, Start.STAY))
@@ -534,6 +556,8 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     options = options or PlanningOptions()
     rhp = program if program is not None else RecedingHorizonProgram(scene, options=options)
     ladder = attempt_ladder(options.solver or scene.planner.solver)
+    if ladder[0].solver == "rti":
+        rhp.rti_solver()
     x0 = np.asarray(scene.start, float)
     loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()], guide=Guide.build(scene))
     lookahead = rhp.L * rhp._reach()

@@ -167,7 +167,7 @@ class Planner:
     goal_tolerance: float = 0.05
     # ... and the heading within this angle, in radians (pi or more ignores the heading).
     goal_angle_tolerance: float = 0.2
-    # NLP solver: snopt or ipopt.
+    # NLP solver: snopt, ipopt or rti (Gauss-Newton QPs).
     solver: str = "snopt"
     # Rounds of the closed loop between the phases (1 to 10; 1 turns it off): when a round's
     # plan is not verified, the obstacles in conflict get a higher overlap weight, then are
@@ -559,8 +559,8 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
     if not 1 <= p.rounds <= 10:
         raise SceneError(f"must be 1 to 10, got {p.rounds}", source=source,
                          field="planner.rounds")
-    if p.solver not in ("snopt", "ipopt"):
-        raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt)", source=source,
+    if p.solver not in ("snopt", "ipopt", "rti"):
+        raise SceneError(f"unknown solver {p.solver!r} (allowed: snopt, ipopt, rti)", source=source,
                          field="planner.solver")
     r = scene.refinement
     _positive(r.delta, "refinement.delta", source)

@@ -107,7 +107,10 @@ class Guide:
         origin = np.array([xmin + cell / 2, ymin + cell / 2])
         gx, gy = np.meshgrid(origin[0] + cell * np.arange(nx), origin[1] + cell * np.arange(ny),
                              indexing="ij")
-        pts = shapely.points(gx.ravel(), gy.ravel())
+        with np.errstate(invalid="ignore"):
+            # The coordinates are finite (a validated workspace); symbolic arithmetic elsewhere
+            # can leave the FE_INVALID flag set, which the ufunc would report as a warning.
+            pts = shapely.points(gx.ravel(), gy.ravel())
         fixed = shapely.union_all([obstacle_geometry(o) for o in scene.obstacles
                                    if o.mode == "fixed"])
         slack = r - cell / math.sqrt(2)

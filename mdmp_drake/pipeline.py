@@ -28,15 +28,15 @@ from mdmp_drake.polish_program import magnitude
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import (
     FAILED,
-    FEASIBLE,
-    INFEASIBLE,
     ObstacleResult,
     PolishRecord,
     RefinementRecord,
     Result,
     SolverRecord,
 )
+from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scene import Scene
+from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
 from mdmp_drake.world import displaced_pose
 
@@ -92,7 +92,8 @@ def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
 def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
-          program: RecedingHorizonProgram | None = None, joint: bool | None = None) -> Result:
+          program: RecedingHorizonProgram | None = None, joint: bool | None = None,
+          rounds: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -106,12 +107,20 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
             refinement.joint); kept only when the verifier passes and sum d drops.
         program: a prebuilt (possibly customised) receding-horizon program, for example one
             built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
+            Its costs belong to this scene, so it runs one round (no closed loop).
+        rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
+            the scene's planner.rounds, 1 for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
         and displacements, "infeasible" when the planner finished but no verified plan came out,
         "failed" when the planning phase did not reach the goal.
     """
+    n_rounds = scene.planner.rounds if rounds is None else int(rounds)
+    if n_rounds > 1 and program is None:
+        return closed_loop(scene, lambda s: solve(
+            s, seed=seed, solver=solver, polish_result=polish_result, joint=joint,
+            planning_options=planning_options, progress=progress, rounds=1), n_rounds)
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
@@ -277,12 +286,7 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     result.moved = sum(1 for o in result.obstacles if o.d > 0)
     result.feasible = False
     if verify_now:
-        t = time.perf_counter()
-        check = run.verify(result.trajectory, result.displacements())
-        result.timings.verify_s += time.perf_counter() - t
-        result.violations = [v.to_dict() for v in check.violations]
-        result.feasible = bool(check.feasible)
-        result.status = FEASIBLE if check.feasible else INFEASIBLE
+        check = record_verdict(result, run.verify)
         if not check.feasible:
             what = "refinement failed" if not refined else "the verifier rejected the plan"
             result.message = (f"{what}: {len(check.violations)} violation(s); "

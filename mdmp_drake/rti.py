@@ -427,7 +427,7 @@ class RtiSolver:
     def _goal_terms(self, X: np.ndarray):
         """The goal pull over knots 1..L: value, gradient (L x 3), Gauss-Newton Hessian."""
         P, g, M = X[1:], self.rhp.goal, self._Mg
-        e = P[:, :2] - g[:2]
+        e = P[:, :2] - self.rhp.target[:2]  # the goal, or the guide route's carrot
         hess = np.zeros((self.L, 3, 3))
         grad = np.zeros((self.L, 3))
         value = 0.0

@@ -172,6 +172,10 @@ class Planner:
     goal_angle_tolerance: float = 0.2
     # NLP solver: snopt, ipopt or rti (Gauss-Newton QPs).
     solver: str = "snopt"
+    # Rounds of the closed loop between the phases (1 to 10; 1 turns it off): when a round's
+    # plan is not verified, the obstacles in conflict get a higher overlap weight, then are
+    # treated as fixed, and the scene is planned and refined again (mdmp_drake.rounds).
+    rounds: int = 3
 
 
 @dc.dataclass
@@ -491,7 +495,7 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
               "huber_delta": (1e-6, math.inf)},
     # A horizon of 200 samples is ten times the default; 100,000 steps is hours of planning.
     Planner: {"horizon": (1, 200), "max_steps": (1, 100_000), "goal_tolerance": (1e-6, 1e3),
-              "goal_angle_tolerance": (1e-6, 100.0)},
+              "goal_angle_tolerance": (1e-6, 100.0), "rounds": (1, 10)},
     # The sampling seed is a numpy seed (0 .. 2**32 - 1).
     Refinement: {"delta": (1e-6, 10.0), "samples": (1, 10_000), "max_increments": (1, 100_000),
                  "seed": (0, 2**32 - 1)},

@@ -8,7 +8,6 @@ per file); a handful of files also run as real subprocesses, which proves the sa
 """
 
 import hashlib
-import importlib.util
 import json
 import os
 import shutil
@@ -23,32 +22,11 @@ import pytest
 
 from mdmp_drake import cli, scenes
 
-# The corpus helpers live in test_bad_scenes.py; load them from the file (tests/ is no package).
-_spec = importlib.util.spec_from_file_location(
-    "_bad_scenes_corpus", Path(__file__).with_name("test_bad_scenes.py"))
-_corpus = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_corpus)
-corpus_files = _corpus.corpus_files
-expected_field = _corpus.expected_field
-write_huge_scene = _corpus.write_huge_scene
-
-HUGE = "huge"
 #: Wall-clock limit of one subprocess run, in seconds.
 SUBPROCESS_TIMEOUT = 120
 #: Corpus files that also run as real subprocesses: a syntax error, a schema error, a check that
 #: builds the Drake world, a binary file.
 SUBPROCESS_FILES = ("syntax_error", "nan_radius", "goal_inside_fixed", "binary")
-
-
-def _corpus_params():
-    return [*(pytest.param(p.stem, id=p.stem) for p in corpus_files()),
-            pytest.param(HUGE, id=HUGE)]
-
-
-def _corpus_path(stem: str, tmp_path: Path) -> Path:
-    if stem == HUGE:
-        return write_huge_scene(tmp_path)
-    return _corpus.CORPUS / f"{stem}.yaml"
 
 
 def _run_main(argv: list[str], capsys) -> tuple[int, str, str]:
@@ -73,13 +51,13 @@ def _wait(proc: subprocess.Popen) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
-def _check_bad_input(rc, err: str, path: Path, out_dir: Path) -> None:
+def _check_bad_input(rc, err: str, path: Path, out_dir: Path, corpus) -> None:
     assert rc == cli.EXIT_BAD_INPUT, err
     assert "Traceback" not in err
     lines = err.splitlines()
     assert len(lines) == 1 and err.endswith("\n"), f"expected one line on stderr, got {err!r}"
     assert path.name in lines[0]
-    field = expected_field(path)
+    field = corpus.expected_field(path)
     if field is not None:
         assert field in lines[0]
     assert not out_dir.exists() or not any(out_dir.iterdir()), "output written for bad input"
@@ -90,31 +68,30 @@ def _check_bad_input(rc, err: str, path: Path, out_dir: Path) -> None:
 # ------------------------------------------------------------------------------------------------
 
 
-def test_corpus_is_covered():
-    assert len(corpus_files()) >= _corpus.MIN_CORPUS_FILES
-    assert set(SUBPROCESS_FILES) <= {p.stem for p in corpus_files()}
+def test_corpus_is_covered(bad_scenes):
+    assert len(bad_scenes.files()) >= bad_scenes.MIN_FILES
+    assert set(SUBPROCESS_FILES) <= {p.stem for p in bad_scenes.files()}
 
 
-@pytest.mark.parametrize("stem", _corpus_params())
-def test_solve_bad_scene(stem, tmp_path, capsys):
-    path = _corpus_path(stem, tmp_path)
+def test_solve_bad_scene(bad_scene_stem, bad_scenes, tmp_path, capsys):
+    path = bad_scenes.path(bad_scene_stem, tmp_path)
     out_dir = tmp_path / "out"
     rc, out, err = _run_main(["solve", str(path), "--out", str(out_dir)], capsys)
-    _check_bad_input(rc, err, path, out_dir)
+    _check_bad_input(rc, err, path, out_dir, bad_scenes)
     assert out == ""
 
 
-def test_solve_bad_scene_subprocess(tmp_path):
+def test_solve_bad_scene_subprocess(tmp_path, bad_scenes):
     """A few corpus files, and the huge file, through a real interpreter: no traceback."""
-    paths = [_corpus.CORPUS / f"{stem}.yaml" for stem in SUBPROCESS_FILES]
-    paths.append(write_huge_scene(tmp_path))
+    paths = [bad_scenes.DIR / f"{stem}.yaml" for stem in SUBPROCESS_FILES]
+    paths.append(bad_scenes.write_huge(tmp_path))
     runs = []
     for j, path in enumerate(paths):
         out_dir = tmp_path / f"out{j}"
         runs.append((path, out_dir, _mdmp("solve", str(path), "--out", str(out_dir))))
     for path, out_dir, proc in runs:
         rc, _, err = _wait(proc)
-        _check_bad_input(rc, err, path, out_dir)
+        _check_bad_input(rc, err, path, out_dir, bad_scenes)
 
 
 def test_solve_unknown_bundled_scene(tmp_path, capsys):

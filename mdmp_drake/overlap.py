@@ -20,7 +20,6 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
     d phi / d(x, y) = n,     d phi / d theta = n . (z x r) = n_y r_x - n_x r_y.
 """
 
-import dataclasses as dc
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
@@ -135,10 +134,10 @@ def overlap_world(scene: Scene, robot_copies: int) -> World:
     """The world of the overlap penalty: ``robot_copies`` robot copies and the obstacles at
     their poses, welded (the planning phase does not move them; a plant with every obstacle on
     its joints recomputes all their poses whenever a robot copy moves: 1.4 ms a query at 1,000
-    obstacles against 0.03 ms welded). Only robot pairs are reported; ``OverlapPenalty`` keeps
-    those with the movable obstacles."""
-    welded = dc.replace(scene, obstacles=[dc.replace(o, mode="fixed") for o in scene.obstacles])
-    return World(welded, robot_copies=robot_copies, obstacle_pairs=False)
+    obstacles against 0.03 ms welded): ``World(anchored=True)``, with robot-fixed and
+    obstacle-obstacle pairs filtered, so a query reports only robot-movable pairs."""
+    return World(scene, robot_copies=robot_copies, obstacle_pairs=False, robot_fixed_pairs=False,
+                 anchored=True)
 
 
 class OverlapPenalty:

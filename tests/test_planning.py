@@ -201,9 +201,11 @@ def test_overlap_world_with_welded_obstacles_gives_the_same_penalty(make_scene):
     value, grad = joints.value_and_gradient(poses)
     assert value > 0
     v2, g2 = welded.value_and_gradient(poses)
-    # The welded world reports the robot's pairs with the fixed box and the wall as well.
+    # The poses press into the fixed box and the wall too, yet the welded world's query reports
+    # only the robot's pairs with movable obstacles, as the joint world does: the fixed pairs are
+    # filtered in SceneGraph, not read and dropped.
     assert (len(welded.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0))
-            >= len(joints.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)) + 2)
+            == len(joints.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)))
     # The same SceneGraph pairs on the same shapes: equal to round-off.
     np.testing.assert_allclose(v2, value, rtol=1e-12)
     np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)

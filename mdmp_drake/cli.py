@@ -209,7 +209,8 @@ def cmd_solve(args) -> int:
         try:
             result = solve(scene, seed=args.seed, solver=args.solver,
                            polish_result=False if args.no_polish else None,
-                           joint=False if args.no_joint else None, progress=progress)
+                           joint=False if args.no_joint else None, progress=progress,
+                           starts=args.starts)
             _write_outputs(args, scene, result, staging)
             with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
@@ -322,6 +323,8 @@ def _ranged_int(lo: int, hi: int, what: str, *, also: tuple[int, ...] = ()):
 PORT_RANGE = (1024, 65535)
 #: Sampling seeds (numpy seeds): 0 to 2**32 - 1, as in the scene's refinement.seed.
 SEED_RANGE = (0, 2**32 - 1)
+#: Starts of the multi-start solve, as planner.starts in ``scene.FIELD_RANGES``.
+STARTS_RANGE = (1, 16)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -336,6 +339,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_ranged_int(*SEED_RANGE, "--seed"), default=None,
                    help="refinement sampling seed")
     s.add_argument("--solver", choices=("snopt", "ipopt", "rti"), default=None)
+    s.add_argument("--starts", type=_ranged_int(*STARTS_RANGE, "--starts"), default=None,
+                   metavar="K", help="solve once per guide route, up to K routes, in worker "
+                                     "processes; keep the best verified (default: the scene's "
+                                     "planner.starts)")
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")

@@ -16,14 +16,26 @@ Two uses:
 * ``reachable``: a blocked cell is surely blocked and a robot path passes through a chain of
   8-adjacent cells, so when the robot's cell has no route to the goal's cell the goal is
   unreachable: a proof, not a guess.
+
+Several routes (``Guide.routes``, for the planner's multi-starts, ``mdmp_drake.starts``): route 1
+is the shortest start-to-goal chain of cells on the field; each next one is the shortest on the
+field re-computed with the cells near the routes found so far made dearer (``ROUTE_PENALTY``
+within ``ROUTE_WIDTH`` of them), so it takes other gaps where the detour is cheap; a route is
+dropped as a repeat unless, with each earlier route, it encloses an obstacle (some fixed
+geometry or a point of a movable obstacle lies between the two). ``RouteFollower`` makes the
+planner's carrot follow one such route all the way, also where the goal is in sight.
+``guide_for`` builds a scene's field once per process and robot (``Guide.build`` takes 0.05-0.5
+s).
 """
 
 import dataclasses as dc
 import heapq
 import math
+from collections import OrderedDict
 
 import numpy as np
 import shapely
+import shapely.ops
 
 from mdmp_drake.discs import shape_polygon
 from mdmp_drake.geometry import rotation_2d
@@ -41,6 +53,15 @@ CELL_MIN, CELL_MAX = 0.05, 0.25
 SIGHT_MARGIN = 0.1
 #: Most grid cells along the workspace's longer side (caps the search on large maps).
 MAX_CELLS_PER_SIDE = 400
+#: Extra cost per meter, relative to free space, of the cells within ROUTE_WIDTH of a route
+#: already found, when the next route is searched: a detour of up to that much is preferred to
+#: running beside an earlier route.
+ROUTE_PENALTY = 2.0
+#: Half-width (in blocking radii of the robot) of the band about a route whose cells are made
+#: dearer for the next routes: a robot passing within it uses the same gap.
+ROUTE_WIDTH = 1.5
+#: Scenes whose guide fields ``guide_for`` keeps per process (least recently used dropped).
+CACHE_SIZE = 8
 _NEIGHBOURS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
 
 
@@ -95,6 +116,12 @@ class Guide:
     radius: float           # the robot's blocking radius (m)
     workspace: tuple[float, float, float, float]
     goal: np.ndarray
+    #: (nx, ny) cost per meter of each cell (1 in free space, more inside movable obstacles).
+    weight: np.ndarray = dc.field(default_factory=lambda: np.empty(0))
+    #: a point inside each movable obstacle (what tells routes' gaps apart).
+    movable_points: list = dc.field(default_factory=list)
+    #: routes from a start, computed once by ``routes``: start (x, y) -> polylines.
+    _routes: dict = dc.field(default_factory=dict, repr=False)
 
     @classmethod
     def build(cls, scene: Scene) -> "Guide":
@@ -124,8 +151,9 @@ class Guide:
             inside = shapely.distance(pts, shapely.union_all(movable)).reshape(nx, ny) < r
             weight += MOVABLE_COST * inside
         guide = cls(origin, cell, blocked, np.empty(0), np.empty(0), fixed, r,
-                    tuple(scene.workspace), np.asarray(scene.goal[:2], float))
+                    tuple(scene.workspace), np.asarray(scene.goal[:2], float), weight)
         goal = guide.index(guide.goal)
+        guide.movable_points = [g.point_on_surface() for g in movable]
         guide.cost_to_go = _dijkstra(blocked, weight, goal, cell)
         guide.geodesic = (guide.cost_to_go if not movable else
                           _dijkstra(blocked, np.ones_like(weight), goal, cell))
@@ -165,19 +193,70 @@ class Guide:
 
     def route(self, x, length: float) -> list[np.ndarray]:
         """Cell centres from x's cell down the cost-to-go field, about ``length`` m of route."""
-        ij = self.index(x)
-        out = [self.centre(ij)]
-        steps = max(1, int(length / self.cell))
-        for _ in range(steps):
-            nxt = min(((ij[0] + di, ij[1] + dj) for di, dj in _NEIGHBOURS
-                       if 0 <= ij[0] + di < self.blocked.shape[0]
-                       and 0 <= ij[1] + dj < self.blocked.shape[1]),
-                      key=lambda c: self.cost_to_go[c])
-            if not self.cost_to_go[nxt] < self.cost_to_go[ij]:
+        cells = _descend(self.cost_to_go, self.index(x), max(1, int(length / self.cell)))
+        return [self.centre(ij) for ij in cells]
+
+    def routes(self, start, k: int) -> list[shapely.LineString]:
+        """Up to ``k`` start-to-goal routes that differ in the gaps they take (see the module
+        docstring), as polylines from ``start`` (x, y) to the goal; none when the goal is
+        unreachable. Computed once per start and kept."""
+        key = (float(start[0]), float(start[1]))
+        found = self._routes.get(key)
+        if found is not None and (len(found[0]) >= k or found[1]):
+            return found[0][:k]
+        if not self.reachable(start):
+            return []
+        lines: list[shapely.LineString] = []
+        width = ROUTE_WIDTH * max(self.radius, self.cell)
+        # Every route leaves the start and reaches the goal: no penalty there, or the next
+        # routes would loop round the start to leave it.
+        ends = shapely.union_all([shapely.Point(p).buffer(2 * width) for p in
+                                  (np.asarray(start[:2], float), self.goal)])
+        pts = self._points()
+        free_ends = (shapely.distance(pts, ends) > 0).reshape(self.weight.shape)
+        weight = self.weight.copy()
+        field = self.cost_to_go
+        exhausted = False
+        for _ in range(k * 2):  # repeats are skipped; give up after as many more searches
+            line = self._polyline(start, field)
+            if all(self._separated(line, other) for other in lines):
+                lines.append(line)
+            else:
+                exhausted = True
+            if len(lines) >= k:
                 break
-            ij = nxt
-            out.append(self.centre(ij))
-        return out
+            near = shapely.distance(pts, line).reshape(weight.shape) < width
+            weight = weight + ROUTE_PENALTY * (near & free_ends)
+            field = _dijkstra(self.blocked, weight, self.index(self.goal), self.cell)
+        self._routes[key] = (lines, exhausted and len(lines) < k)
+        return lines[:k]
+
+    def _separated(self, a: shapely.LineString, b: shapely.LineString) -> bool:
+        """Whether an obstacle lies between two routes (in a region they enclose together):
+        they take different gaps. A movable obstacle counts when a point of it lies there,
+        fixed geometry when more than a cell's area of it does."""
+        faces = shapely.union_all(list(shapely.polygonize([a.union(b)]).geoms))
+        if faces.is_empty:
+            return False
+        if faces.intersection(self.fixed).area > self.cell ** 2:
+            return True
+        return any(faces.contains(p) for p in self.movable_points)
+
+    def _points(self) -> np.ndarray:
+        nx, ny = self.blocked.shape
+        gx, gy = np.meshgrid(self.origin[0] + self.cell * np.arange(nx),
+                             self.origin[1] + self.cell * np.arange(ny), indexing="ij")
+        with np.errstate(invalid="ignore"):  # see build
+            return shapely.points(gx.ravel(), gy.ravel())
+
+    def _polyline(self, start, field: np.ndarray) -> shapely.LineString:
+        """The route down ``field`` from start's cell, from start to the goal exactly."""
+        cells = _descend(field, self.index(start), field.size)
+        pts = [np.asarray(start[:2], float)] + [self.centre(ij) for ij in cells[1:-1]]
+        pts.append(self.goal)
+        if len(pts) == 2 and np.allclose(pts[0], pts[1]):
+            pts[1] = pts[1] + 1e-9  # start on the goal: a route of no length
+        return shapely.LineString(pts)
 
     def target(self, x, lookahead: float) -> np.ndarray:
         """Where the goal pull aims from x: the goal when in sight, else the farthest point of
@@ -189,6 +268,106 @@ class Guide:
             if self.in_sight(x, p):
                 return p
         return pts[min(1, len(pts) - 1)]
+
+
+@dc.dataclass
+class RouteFollower:
+    """The planner's carrot along one route (a polyline to the goal) of a ``Guide``, all the way,
+    also where the goal is in sight; the guide's field for reachability and proofs.
+
+    Attributes:
+        guide: the scene's guide.
+        path: the route, from the start to the goal.
+        s: how far along the route (m) the robot has come; never decreases.
+    """
+
+    guide: Guide
+    path: shapely.LineString
+    s: float = 0.0
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.guide.goal
+
+    def reachable(self, x) -> bool:
+        return self.guide.reachable(x)
+
+    def route_length(self, x) -> float:
+        return self.guide.route_length(x)
+
+    def in_sight(self, a, b) -> bool:
+        return self.guide.in_sight(a, b)
+
+    def remaining(self, x) -> float:
+        """Route length from x's nearest point on the route to the goal, plus x's distance to
+        that point (m)."""
+        p = shapely.Point(np.asarray(x[:2], float))
+        s = self.path.project(p)
+        return self.path.length - s + p.distance(self.path.interpolate(s))
+
+    def distance(self, a, b) -> tuple[float, float]:
+        """How far a and b are from the goal along the route (``remaining``)."""
+        return self.remaining(a), self.remaining(b)
+
+    def target(self, x, lookahead: float) -> np.ndarray:
+        """The farthest point of the route at most ``lookahead`` m ahead of the robot's progress
+        that is in sight of x (the goal at the route's end)."""
+        if not self.guide.reachable(x):
+            return self.guide.goal.copy()
+        p = shapely.Point(np.asarray(x[:2], float))
+        length = self.path.length
+        window = shapely.ops.substring(self.path, self.s, min(length, self.s + 2 * lookahead))
+        if window.geom_type == "LineString":  # a Point at the route's end
+            self.s = min(length, self.s + window.project(p))
+        ahead = self.s + lookahead
+        if ahead >= length and self.guide.in_sight(x, self.guide.goal):
+            return self.guide.goal.copy()
+        step = self.guide.cell
+        for t in np.arange(min(ahead, length), self.s, -step):
+            q = np.asarray(self.path.interpolate(t).coords[0])
+            if self.guide.in_sight(x, q):
+                return q
+        return np.asarray(self.path.interpolate(min(length, self.s + step)).coords[0])
+
+
+_CACHE: OrderedDict[str, Guide] = OrderedDict()
+
+
+def _cache_key(scene: Scene) -> str:
+    """What a scene's guide field depends on: the workspace, the robot's shapes, the obstacles'
+    modes, shapes and poses, and the goal."""
+    return repr((scene.workspace, scene.robot.geometry, scene.goal[:2],
+                 [(o.mode, o.geometry, o.pose) for o in scene.obstacles]))
+
+
+def guide_for(scene: Scene, route: int = 1) -> Guide | RouteFollower:
+    """The scene's guide (built once per process and kept for CACHE_SIZE scenes); for
+    ``route`` r > 1 a ``RouteFollower`` along route r - 1 of ``Guide.routes`` from the start,
+    or the guide itself when the scene has fewer routes."""
+    key = _cache_key(scene)
+    guide = _CACHE.pop(key, None) or Guide.build(scene)
+    _CACHE[key] = guide
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    if route <= 1:
+        return guide
+    lines = guide.routes(scene.start, route - 1)
+    return RouteFollower(guide, lines[route - 2]) if len(lines) >= route - 1 else guide
+
+
+def _descend(field: np.ndarray, ij: tuple[int, int], steps: int) -> list[tuple[int, int]]:
+    """Cells from ij down ``field`` (strictly decreasing), at most ``steps`` moves."""
+    out = [ij]
+    nx, ny = field.shape
+    for _ in range(steps):
+        nxt = min(((ij[0] + di, ij[1] + dj) for di, dj in _NEIGHBOURS
+                   if 0 <= ij[0] + di < nx and 0 <= ij[1] + dj < ny),
+                  key=lambda c: field[c])
+        if not field[nxt] < field[ij]:
+            break
+        ij = nxt
+        out.append(ij)
+    return out
 
 
 def _dijkstra(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],

@@ -9,6 +9,7 @@ only when the verifier accepts it and its weighted sum of |d_i| is lower.
 """
 
 import dataclasses as dc
+import functools
 import time
 from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
@@ -36,6 +37,7 @@ from mdmp_drake.result import (
 )
 from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scene import Scene
+from mdmp_drake.starts import multi_start
 from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
 from mdmp_drake.world import displaced_pose
@@ -93,7 +95,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
-          rounds: int | None = None) -> Result:
+          rounds: int | None = None, starts: int | None = None,
+          workers: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -110,26 +113,25 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
             Its costs belong to this scene, so it runs one round (no closed loop).
         rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
             the scene's planner.rounds, 1 for none).
+        starts: starts of the multi-start, one per guide route (``mdmp_drake.starts``; default
+            the scene's planner.starts, 1 for none); ``progress`` is not called then.
+        workers: its worker processes (``starts.multi_start``); the result does not depend on it.
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
         and displacements, "infeasible" when the planner finished but no verified plan came out,
         "failed" when the planning phase did not reach the goal.
     """
-    n_rounds = scene.planner.rounds if rounds is None else int(rounds)
-    if n_rounds > 1 and program is None:
-        return closed_loop(scene, lambda s: solve(
-            s, seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-            planning_options=planning_options, progress=progress, rounds=1), n_rounds)
+    once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
+                planning_options=planning_options)
+    outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
+    if outer is not None:
+        return outer
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
-    run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
-                             seed=seed, version=package_version()))
-    run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
-                                     major_iterations=options.major_iterations,
-                                     optimality_tolerance=options.optimality_tolerance)
+    run = _new_run(scene, seed, options)
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
@@ -148,6 +150,41 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int | None,
+           workers: int | None) -> Result | None:
+    """The multi-start (``mdmp_drake.starts``) or the closed loop (``mdmp_drake.rounds``)
+    around single solves with the settings ``once``; None when neither runs."""
+    n_starts = scene.planner.starts if starts is None else int(starts)
+    if n_starts < 1:
+        raise ValueError(f"starts must be 1 or more, got {starts}")
+    if n_starts > 1:
+        return multi_start(scene, functools.partial(_solve_route, rounds=rounds, **once),
+                           n_starts, workers=workers)
+    n_rounds = scene.planner.rounds if rounds is None else int(rounds)
+    if n_rounds > 1:
+        return closed_loop(scene, lambda s: solve(s, progress=progress, rounds=1, **once),
+                           n_rounds)
+    return None
+
+
+def _new_run(scene: Scene, seed: int, options: PlanningOptions) -> _Run:
+    """A solve's state with its Result's scene, seed, version and solver records."""
+    run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
+                             seed=seed, version=package_version()))
+    run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
+                                     major_iterations=options.major_iterations,
+                                     optimality_tolerance=options.optimality_tolerance)
+    return run
+
+
+def _solve_route(scene: Scene, route: int, *, planning_options: PlanningOptions | None,
+                 **kwargs) -> Result:
+    """One start of the multi-start: the whole solve with the goal pull on guide route
+    ``route`` (module-level, so that it travels to worker processes)."""
+    options = dc.replace(planning_options or PlanningOptions(), route=route)
+    return solve(scene, planning_options=options, starts=1, **kwargs)
 
 
 def _flag(value: bool | None, default: bool) -> bool:

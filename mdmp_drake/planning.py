@@ -52,7 +52,7 @@ from pydrake.symbolic import cos as sym_cos
 from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import wrap_angle
-from mdmp_drake.guide import Guide
+from mdmp_drake.guide import Guide, RouteFollower, guide_for
 from mdmp_drake.overlap import OverlapPenalty, overlap_world
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
@@ -104,6 +104,9 @@ class PlanningOptions:
         min_overlap_scale: below this overlap-weight scale the penalty is dropped altogether.
         max_failed_steps: consecutive failed solves before giving up.
         rti: settings of the rti solver.
+        route: which guide route the goal pull follows (``mdmp_drake.guide.guide_for``): 1 the
+            cost-to-go field's carrot where fixed geometry hides the goal, r > 1 route r all the
+            way (the multi-starts of ``mdmp_drake.starts``).
     """
 
     solver: str | None = None
@@ -114,6 +117,7 @@ class PlanningOptions:
     min_overlap_scale: float = 1e-3
     max_failed_steps: int = 10
     rti: RtiOptions = dc.field(default_factory=RtiOptions)
+    route: int = 1
 
 
 #: How the planning phase ended: the goal reached, the step cap hit, no progress with no overlap
@@ -549,7 +553,7 @@ class _Loop:
     status: PlanningStatus = "step_cap"
     message: str = ""
     #: the global guide route (``mdmp_drake.guide``).
-    guide: Guide | None = None
+    guide: Guide | RouteFollower | None = None
 
 
 def plan(scene: Scene, *, options: PlanningOptions | None = None,
@@ -576,7 +580,8 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
     if ladder[0].solver == "rti":
         rhp.rti_solver()
     x0 = np.asarray(scene.start, float)
-    loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()], guide=Guide.build(scene))
+    loop = _Loop(x=x0, guess=rhp.cold_guess(x0), traj=[x0.copy()],
+                 guide=guide_for(scene, options.route))
     lookahead = rhp.L * rhp._reach()
     for k in range(scene.planner.max_steps if _reachable(rhp, loop) else 0):
         if goal_reached(scene, loop.x):

@@ -148,6 +148,30 @@ class RoundRecord:
 
 
 @dc.dataclass
+class StartRecord:
+    """One start of the multi-start solve (``mdmp_drake.starts``): the whole pipeline with the
+    planner's goal pull following one guide route.
+
+    Attributes:
+        route: 1 for the guide as in a single solve, r > 1 for the guide's route r.
+        sum_y: the planning phase's total overlap.
+        sum_d: the final weighted sum of |d_i|.
+        moved: obstacles displaced.
+        status: the start's status (feasible, infeasible or failed).
+        wall_s: the start's solve time (s), in its worker.
+        kept: whether this start's plan is the Result's.
+    """
+
+    route: int
+    sum_y: float
+    sum_d: float
+    moved: int
+    status: str
+    wall_s: float
+    kept: bool = False
+
+
+@dc.dataclass
 class ObstacleResult:
     """Per-obstacle outcome.
 
@@ -223,6 +247,8 @@ class Result:
     refinement: RefinementRecord | None = None
     #: the closed loop's rounds (empty when it did not run).
     rounds: list[RoundRecord] = dc.field(default_factory=list)
+    #: the multi-start's starts, one per guide route (empty for a single start).
+    starts: list[StartRecord] = dc.field(default_factory=list)
     scene: dict = dc.field(default_factory=dict)
     seed: int = 0
     version: str = ""
@@ -238,6 +264,8 @@ class Result:
                       for k, s in enumerate(self.steps)]
         self.rounds = [_record(RoundRecord, r, f"rounds[{k}]") if isinstance(r, dict) else r
                        for k, r in enumerate(self.rounds)]
+        self.starts = [_record(StartRecord, r, f"starts[{k}]") if isinstance(r, dict) else r
+                       for k, r in enumerate(self.starts)]
 
     def displacements(self) -> dict[str, list[float]]:
         """Obstacle name -> displacement, as the verifier takes them."""

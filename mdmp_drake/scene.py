@@ -176,6 +176,10 @@ class Planner:
     # plan is not verified, the obstacles in conflict get a higher overlap weight, then are
     # treated as fixed, and the scene is planned and refined again (mdmp_drake.rounds).
     rounds: int = 3
+    # Starts of the multi-start solve (1 to 16; 1 turns it off): the whole pipeline once per
+    # guide route that differs in the gaps it takes, in worker processes, keeping the best
+    # verified sum d (mdmp_drake.starts).
+    starts: int = 1
 
 
 @dc.dataclass
@@ -495,7 +499,8 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
               "huber_delta": (1e-6, math.inf)},
     # A horizon of 200 samples is ten times the default; 100,000 steps is hours of planning.
     Planner: {"horizon": (1, 200), "max_steps": (1, 100_000), "goal_tolerance": (1e-6, 1e3),
-              "goal_angle_tolerance": (1e-6, 100.0), "rounds": (1, 10)},
+              "goal_angle_tolerance": (1e-6, 100.0), "rounds": (1, 10),
+              "starts": (1, 16)},
     # The sampling seed is a numpy seed (0 .. 2**32 - 1).
     Refinement: {"delta": (1e-6, 10.0), "samples": (1, 10_000), "max_increments": (1, 100_000),
                  "seed": (0, 2**32 - 1)},

@@ -1,0 +1,107 @@
+"""Multi-start solve: the whole pipeline once per guide route, keeping the best verified plan.
+
+The receding-horizon planning phase is local: it commits to the corridor that its warm start and
+the goal pull first find, and the refinement and the polishes only improve the displacements
+along that corridor. Here the planner's goal pull follows, in each start, another route of the
+guide (``mdmp_drake.guide.Guide.routes``: routes that differ in the gaps they take); start 1 is
+the single solve (the guide's field, the goal when in sight). Each start is a whole solve
+(planning, refinement, polishes, the closed loop) in a worker process, given the scene's text
+and its route index, so it depends on nothing but those and the seed: the result is the same for
+any number of workers and any finishing order. The plan kept is the verified one with the lowest
+sum d (ties: fewer obstacles moved, then the lower route index), else start 1's; every start is
+recorded in ``Result.starts`` and the message says which was kept and why.
+"""
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+
+from mdmp_drake.guide import guide_for
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.result import FEASIBLE, Result, StartRecord
+from mdmp_drake.scene import Scene
+
+#: A whole solve of a scene with the goal pull on a route: (scene, route) -> Result. It travels
+#: to the worker processes, so it must pickle (a module-level function or a partial of one).
+SolveRoute = Callable[[Scene, int], Result]
+
+
+def route_count(scene: Scene, starts: int) -> int:
+    """How many of ``starts`` starts the scene has distinct routes for (at least 1)."""
+    guide = guide_for(scene)
+    if starts <= 1 or not guide.reachable(scene.start):
+        return 1
+    return 1 + len(guide.routes(scene.start, starts - 1))
+
+
+def default_workers(n: int) -> int:
+    """Worker processes for n starts: one per start, at most one per CPU this process may use."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(n, cpus))
+
+
+def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
+                workers: int | None = None) -> Result:
+    """Solve ``scene`` once per route, up to ``starts`` routes (see the module docstring).
+
+    Args:
+        scene: a validated scene.
+        solve_route: the whole solve of one start (picklable).
+        starts: how many starts (routes) at most.
+        workers: worker processes (default ``default_workers``); 1 solves the starts one after
+            another in this process.
+
+    Returns:
+        the kept start's Result, with every start in ``Result.starts``.
+    """
+    t0 = time.perf_counter()
+    n = route_count(scene, starts)
+    routes = list(range(1, n + 1))
+    text = scene.to_yaml()
+    workers = default_workers(n) if workers is None else max(1, int(workers))
+    if workers == 1 or n == 1:
+        done = [_solve_start(solve_route, text, r) for r in routes]
+    else:
+        context = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=min(workers, n), mp_context=context) as pool:
+            done = list(pool.map(_solve_start, [solve_route] * n, [text] * n, routes))
+    return _keep(done, starts, time.perf_counter() - t0)
+
+
+def _solve_start(solve_route: SolveRoute, text: str, route: int) -> tuple[Result, float]:
+    """One start, from the scene's text (in a worker process, or in this one)."""
+    scene = load_scene_string(text, source="<multi-start scene>")
+    t = time.perf_counter()
+    result = solve_route(scene, route)
+    return result, time.perf_counter() - t
+
+
+def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float) -> Result:
+    """The verified start with the lowest sum d (ties: fewer moved, then the lower route),
+    else start 1's; the message says which and why."""
+    results = [r for r, _ in done]
+    records = [StartRecord(k + 1, r.sum_y, r.sum_d, r.moved, r.status, w)
+               for k, (r, w) in enumerate(done)]
+    verified = [k for k, r in enumerate(results) if r.status == FEASIBLE]
+    if verified:
+        best = min(verified, key=lambda k: (results[k].sum_d, results[k].moved, k))
+        why = (f"the lowest verified sum d, {results[best].sum_d:.4f}" if len(verified) > 1
+               else "the only verified plan")
+        if best > 0 and results[0].status == FEASIBLE:
+            why += f", against route 1's {results[0].sum_d:.4f}"
+    else:
+        best = 0
+        why = "no start gave a verified plan; route 1's"
+    kept = results[best]
+    records[best].kept = True
+    kept.starts = records
+    kept.timings.total_s = wall_s
+    of = f"{len(records)}" + (f" (of {starts} asked: the guide found no more distinct routes)"
+                              if len(records) < starts else "")
+    kept.message = f"starts: route {best + 1} of {of} kept ({why}); {kept.message}"
+    return kept

@@ -1,13 +1,16 @@
-"""Quality benchmark: the whole solve with and without the closed loop between the phases.
+"""Quality benchmark: the whole solve with and without the closed loop, at K starts.
 
-Per scene and per planner.rounds setting (1: the paper's two phases once; the scene's default:
-the closed loop): status, sum y, the final sum d, obstacles moved, the rounds run and the solve
-time. Scenes are bundled ones, generated clutter (``clutter<N>``) or the scenes of
-``mdmp_drake.hard_scenes`` (pivot, pivot_square, building, walled_off). Prints a table, writes
-JSON (default benchmarks/out/quality.json).
+Per scene, per planner.rounds setting (1: the paper's two phases once; the scene's default: the
+closed loop) and per planner.starts K (1: one route; K: the multi-start over up to K guide
+routes, ``mdmp_drake.starts``): status, sum y, the final sum d, obstacles moved, the rounds run,
+the starts run and the kept one, and the solve time (wall, all starts together). Scenes are
+bundled ones, generated clutter (``clutter<N>``) or the scenes of ``mdmp_drake.hard_scenes``
+(pivot, pivot_square, building, walled_off). Prints a table, writes JSON (default
+benchmarks/out/quality.json).
 
     python benchmarks/quality.py
     python benchmarks/quality.py --scenes ias clutter35 pivot --rounds 1 3
+    python benchmarks/quality.py --scenes ias clutter35 --rounds 3 --starts 1 2 4 8
 """
 
 import argparse
@@ -32,14 +35,18 @@ def load(name: str, seed: int):
     return scenes.load(name)
 
 
-def run(name: str, rounds: int, seed: int) -> dict:
+def run(name: str, rounds: int, seed: int, starts: int = 1, workers: int | None = None) -> dict:
     scene = load(name, seed)
-    scene = dc.replace(scene, planner=dc.replace(scene.planner, rounds=rounds))
+    scene = dc.replace(scene, planner=dc.replace(scene.planner, rounds=rounds, starts=starts))
     t = time.perf_counter()
-    r = solve(scene, seed=seed)
-    return {"scene": name, "rounds_cap": rounds, "status": r.status, "sum_y": r.sum_y,
-            "sum_d": r.sum_d, "moved": r.moved, "rounds_run": max(1, len(r.rounds)),
+    r = solve(scene, seed=seed, workers=workers)
+    return {"scene": name, "rounds_cap": rounds, "starts_cap": starts, "status": r.status,
+            "sum_y": r.sum_y, "sum_d": r.sum_d, "moved": r.moved,
+            "rounds_run": max(1, len(r.rounds)),
             "kept_round": next((k.round for k in r.rounds if k.kept), 1),
+            "starts_run": max(1, len(r.starts)),
+            "kept_start": next((s.route for s in r.starts if s.kept), 1),
+            "starts": [dc.asdict(s) for s in r.starts],
             "time_s": time.perf_counter() - t, "message": r.message}
 
 
@@ -47,21 +54,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", nargs="*", default=DEFAULT_SCENES)
     ap.add_argument("--rounds", nargs="*", type=int, default=[1, 3])
+    ap.add_argument("--starts", nargs="*", type=int, default=[1])
+    ap.add_argument("--workers", type=int, default=None,
+                    help="worker processes of a multi-start (default: one per start and CPU)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="benchmarks/out/quality.json")
     args = ap.parse_args()
-    header = (f"{'scene':<16}{'rounds':>7}{'status':>12}{'sum y':>8}{'sum d':>8}{'moved':>6}"
-              f"{'run':>5}{'kept':>5}{'time s':>8}")
+    header = (f"{'scene':<16}{'rounds':>7}{'K':>3}{'status':>12}{'sum y':>8}{'sum d':>8}"
+              f"{'moved':>6}{'run':>5}{'kept':>5}{'starts':>7}{'kept':>5}{'time s':>8}")
     print(header)
     print("-" * len(header))
     rows = []
     for name in args.scenes:
         for rounds in args.rounds:
-            row = run(name, rounds, args.seed)
-            rows.append(row)
-            print(f"{name:<16}{rounds:>7}{row['status']:>12}{row['sum_y']:>8.3f}"
-                  f"{row['sum_d']:>8.3f}{row['moved']:>6}{row['rounds_run']:>5}"
-                  f"{row['kept_round']:>5}{row['time_s']:>8.2f}", flush=True)
+            for k in args.starts:
+                row = run(name, rounds, args.seed, k, args.workers)
+                rows.append(row)
+                print(f"{name:<16}{rounds:>7}{k:>3}{row['status']:>12}{row['sum_y']:>8.3f}"
+                      f"{row['sum_d']:>8.3f}{row['moved']:>6}{row['rounds_run']:>5}"
+                      f"{row['kept_round']:>5}{row['starts_run']:>7}{row['kept_start']:>5}"
+                      f"{row['time_s']:>8.2f}", flush=True)
     out = {"machine": platform.platform(), "seed": args.seed, "rows": rows}
     write_atomic(args.out, json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -164,8 +164,8 @@ def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int |
                            n_starts, workers=workers)
     n_rounds = scene.planner.rounds if rounds is None else int(rounds)
     if n_rounds > 1:
-        return closed_loop(scene, lambda s: solve(s, progress=progress, rounds=1, **once),
-                           n_rounds)
+        return closed_loop(scene, lambda s: solve(s, progress=progress, rounds=1, starts=1,
+                                                  **once), n_rounds)
     return None
 
 

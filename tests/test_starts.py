@@ -153,3 +153,22 @@ def test_starts_field_and_flag_ranges(make_scene, capsys):
         main(["solve", "one_obstacle", "--starts", "0"])
     assert e.value.code == 2
     assert "--starts must be 1 to 16, got 0" in capsys.readouterr().err
+
+
+def test_scene_starts_run_one_multi_start_around_the_closed_loop(monkeypatch):
+    """planner.starts in the scene: one multi-start, whose starts each run the closed loop
+    with single solves inside (no multi-start within a start or a round)."""
+    import mdmp_drake.pipeline as pipeline
+
+    calls = []
+
+    def counted(scene, solve_route, starts, *, workers=None):
+        calls.append(starts)
+        return mut.multi_start(scene, solve_route, starts, workers=1)
+
+    monkeypatch.setattr(pipeline, "multi_start", counted)
+    scene = two_gaps(UPPER_DISC)
+    scene = dc.replace(scene, planner=dc.replace(scene.planner, starts=2))
+    r = solve(scene)
+    assert calls == [2]
+    assert [s.route for s in r.starts] == [1, 2]

@@ -651,17 +651,26 @@ def _apply(rhp: RecedingHorizonProgram, loop: _Loop, sol: StepSolve,
     return True
 
 
+#: How many times shorter the stall window is once the overlap penalty has been halved.
+STALL_RECHECK = 4
+
+
 def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOptions,
                  scale: float) -> bool:
     """Stall detection: too little progress towards the goal over the window. The overlap
     penalty is a preference, not a constraint: halve it, and at last drop it; only when the
     robot stalls with no penalty at all (fixed geometry, control limits) is it a failure (True).
+    Once halved, the penalty is looked at again over a window STALL_RECHECK times shorter (the
+    same least progress per step) and cut by that factor: a robot held off a goal that lies in
+    a movable obstacle would otherwise wait a whole window per halving.
     """
     w = options.stall_window
+    if 0.0 < scale < 1.0:
+        w = max(1, w // STALL_RECHECK)
     if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
         return False
     before, now = loop.guide.distance(loop.traj[-1 - w], loop.x)
-    if before - now >= options.stall_progress:
+    if before - now >= options.stall_progress * w / options.stall_window:
         return False
     if now <= rhp.scene.planner.goal_tolerance:
         return _turn_at_goal(rhp, loop, scale)
@@ -671,7 +680,7 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
                         f"{np.round(loop.x, 3).tolist()}, {now:.3f} m from the goal, with no "
                         f"overlap penalty left; {_route_note(loop)}")
         return True
-    half = scale * 0.5
+    half = scale * (0.5 if scale == 1.0 else 1.0 / STALL_RECHECK)
     rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
     return False
 

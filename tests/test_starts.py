@@ -172,3 +172,25 @@ def test_scene_starts_run_one_multi_start_around_the_closed_loop(monkeypatch):
     r = solve(scene)
     assert calls == [2]
     assert [s.route for s in r.starts] == [1, 2]
+
+
+#: The fuzz benchmark's commonest failure: the goal inside a movable obstacle. The overlap
+#: penalty holds the robot at the obstacle's edge until the stall handling lowers it; with one
+#: halving per 20-step window this scene hit its 80-step cap 0.38 m from the goal.
+GOAL_IN_MOVABLE = """
+name: goal_in_movable
+robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
+start: [-1.0, 0, 0]
+goal: [0.5, 0, 0]
+workspace: [-1.5, 1.5, -1, 1]
+planner: {max_steps: 80}
+obstacles:
+  - {name: disc, pose: [0.5, 0, 0], geometry: [!Disc {radius: 0.2}]}
+"""
+
+
+def test_goal_inside_a_movable_obstacle_is_reached_within_a_small_step_cap():
+    p = plan(load_scene_string(GOAL_IN_MOVABLE))
+    assert p.reached_goal, p.message
+    scales = [r.overlap_scale for r in p.steps]
+    assert scales[0] == 1.0 and min(scales) < 0.5  # it got there by lowering the penalty

@@ -87,19 +87,23 @@ def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float) -> Resul
     results = [r for r, _ in done]
     records = [StartRecord(k + 1, r.sum_y, r.sum_d, r.moved, r.status, w)
                for k, (r, w) in enumerate(done)]
-    verified = [k for k, r in enumerate(results) if r.status == FEASIBLE]
-    if verified:
-        best = min(verified, key=lambda k: (results[k].sum_d, results[k].moved, k))
-        why = (f"the lowest verified sum d, {results[best].sum_d:.4f}" if len(verified) > 1
-               else "the only verified plan")
+    def rank(k: int) -> tuple:
+        r = results[k]
+        return (0, r.sum_d, r.moved, k) if r.status == FEASIBLE else (1, 0.0, 0, k)
+
+    best = min(range(len(results)), key=rank)
+    n_verified = sum(r.status == FEASIBLE for r in results)
+    if not n_verified:
+        why = "no start gave a verified plan; route 1's"
+    elif n_verified == 1:
+        why = "the only verified plan"
+    else:
+        why = f"the lowest verified sum d, {results[best].sum_d:.4f}"
         if best > 0 and results[0].status == FEASIBLE:
             why += f", against route 1's {results[0].sum_d:.4f}"
-    else:
-        best = 0
-        why = "no start gave a verified plan; route 1's"
-    kept = results[best]
+    results[best].starts = records
     records[best].kept = True
-    kept.starts = records
+    kept = results[best]
     kept.timings.total_s = wall_s
     of = f"{len(records)}" + (f" (of {starts} asked: the guide found no more distinct routes)"
                               if len(records) < starts else "")

@@ -53,8 +53,8 @@ def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
         scene: a validated scene.
         solve_route: the whole solve of one start (picklable).
         starts: how many starts (routes) at most.
-        workers: worker processes (default ``default_workers``); 1 solves the starts one after
-            another in this process.
+        workers: processes solving starts at once, this one included (default
+            ``default_workers``); 1 solves the starts one after another in this process.
 
     Returns:
         the kept start's Result, with every start in ``Result.starts``.
@@ -67,9 +67,12 @@ def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
     if workers == 1 or n == 1:
         done = [_solve_start(solve_route, text, r) for r in routes]
     else:
+        # This process is one of the workers: it solves route 1 while the pool (started
+        # first, since starting its processes takes seconds) solves the others.
         context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(workers, n), mp_context=context) as pool:
-            done = list(pool.map(_solve_start, [solve_route] * n, [text] * n, routes))
+        with cf.ProcessPoolExecutor(max_workers=min(workers, n) - 1, mp_context=context) as pool:
+            rest = pool.map(_solve_start, [solve_route] * (n - 1), [text] * (n - 1), routes[1:])
+            done = [_solve_start(solve_route, text, 1), *rest]
     return _keep(done, starts, time.perf_counter() - t0)
 
 

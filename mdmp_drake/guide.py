@@ -118,6 +118,9 @@ class Guide:
     goal: np.ndarray
     #: (nx, ny) cost per meter of each cell (1 in free space, more inside movable obstacles).
     weight: np.ndarray = dc.field(default_factory=lambda: np.empty(0))
+    #: whether the robot's blocking disc at the goal overlaps a movable obstacle: the robot
+    #: cannot reach the goal without overlap.
+    goal_in_movable: bool = False
     #: a point inside each movable obstacle (what tells routes' gaps apart).
     movable_points: list = dc.field(default_factory=list)
     #: routes from a start, computed once by ``routes``: start (x, y) -> polylines.
@@ -154,6 +157,7 @@ class Guide:
                     tuple(scene.workspace), np.asarray(scene.goal[:2], float), weight)
         goal = guide.index(guide.goal)
         guide.movable_points = [g.point_on_surface() for g in movable]
+        guide.goal_in_movable = any(shapely.Point(guide.goal).distance(g) < r for g in movable)
         guide.cost_to_go = _dijkstra(blocked, weight, goal, cell)
         guide.geodesic = (guide.cost_to_go if not movable else
                           _dijkstra(blocked, np.ones_like(weight), goal, cell))
@@ -288,6 +292,10 @@ class RouteFollower:
     @property
     def goal(self) -> np.ndarray:
         return self.guide.goal
+
+    @property
+    def goal_in_movable(self) -> bool:
+        return self.guide.goal_in_movable
 
     def reachable(self, x) -> bool:
         return self.guide.reachable(x)

@@ -660,12 +660,14 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     """Stall detection: too little progress towards the goal over the window. The overlap
     penalty is a preference, not a constraint: halve it, and at last drop it; only when the
     robot stalls with no penalty at all (fixed geometry, control limits) is it a failure (True).
-    Once halved, the penalty is looked at again over a window STALL_RECHECK times shorter (the
-    same least progress per step) and cut by that factor: a robot held off a goal that lies in
-    a movable obstacle would otherwise wait a whole window per halving.
+    When the goal lies in a movable obstacle (the robot must overlap it there), the penalty once
+    halved is looked at again over a window STALL_RECHECK times shorter (the same least
+    progress per step) and cut by that factor: the robot held at the obstacle's edge would
+    otherwise wait a whole window per halving.
     """
     w = options.stall_window
-    if 0.0 < scale < 1.0:
+    recheck = 0.0 < scale < 1.0 and loop.guide.goal_in_movable
+    if recheck:
         w = max(1, w // STALL_RECHECK)
     if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
         return False
@@ -680,7 +682,7 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
                         f"{np.round(loop.x, 3).tolist()}, {now:.3f} m from the goal, with no "
                         f"overlap penalty left; {_route_note(loop)}")
         return True
-    half = scale * (0.5 if scale == 1.0 else 1.0 / STALL_RECHECK)
+    half = scale / (STALL_RECHECK if recheck else 2.0)
     rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
     return False
 

@@ -141,6 +141,7 @@ def test_multi_start_keeps_the_free_gap_and_does_not_depend_on_workers():
     assert serial.sum_d == 0.0 and serial.moved == 0
     single = solve(scene)
     assert serial.starts[0].sum_d == single.sum_d and serial.starts[0].sum_y == single.sum_y
+    assert Result.from_dict(serial.to_dict()).starts == serial.starts  # through the schema
 
 
 def test_starts_field_and_flag_ranges(make_scene, capsys):

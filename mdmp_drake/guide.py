@@ -208,8 +208,8 @@ class Guide:
         found = self._routes.get(key)
         if found is not None and (len(found[0]) >= k or found[1]):
             return found[0][:k]
-        if not self.reachable(start):
-            return []
+        if not self.reachable(start) or self.index(start) == self.index(self.goal):
+            return []  # no route, or none with a gap to choose
         lines: list[shapely.LineString] = []
         width = ROUTE_WIDTH * max(self.radius, self.cell)
         # Every route leaves the start and reaches the goal: no penalty there, or the next

@@ -57,6 +57,16 @@ def test_routes_take_different_gaps_and_no_repeats():
     assert mut.route_count(scene, 4) == 3  # the field's carrot, then the two routes
 
 
+def test_no_routes_when_start_is_goal_or_goal_unreachable(make_scene):
+    at_goal = make_scene(start="[1.5, 0, 0]")
+    assert mut_guide.guide_for(at_goal).routes(at_goal.start, 3) == []
+    assert mut.route_count(at_goal, 3) == 1
+    walled = make_scene(obstacles="  - {name: w, mode: fixed, pose: [0, 0, 0], "
+                                  "geometry: [!Box {size: [0.2, 2.0]}]}")
+    assert mut_guide.guide_for(walled).routes(walled.start, 3) == []
+    assert mut.route_count(walled, 3) == 1
+
+
 def test_first_route_avoids_the_movable_obstacle():
     """Route cost is higher inside movable obstacles, so the cheapest route takes the free gap."""
     scene = two_gaps(UPPER_DISC)

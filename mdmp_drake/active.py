@@ -31,7 +31,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 
 import numpy as np
 
-from mdmp_drake.geometry import segment_distances
+from mdmp_drake.geometry import TRANSLATING, segment_distances
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 
@@ -83,7 +83,7 @@ class ActiveSet:
         self.centres = np.array([ob.pose[:2] for ob in obs], float).reshape(-1, 2)
         self.radii = np.array([geometry_extent(ob.geometry) for ob in obs], float)
         self.movable = np.array([ob.mode != "fixed" for ob in obs], bool)
-        self.translates = np.array([ob.mode == "translate" for ob in obs], bool)
+        self.translates = np.array([ob.mode in TRANSLATING for ob in obs], bool)
         traj = np.asarray(trajectory, float).reshape(-1, 3)
         extent = geometry_extent(scene.robot.geometry) * (1.0 + HULL_GROWTH)
         near_path = (_chord_distances(self.centres, traj)

@@ -6,10 +6,11 @@ One generator, two sources of randomness: ``RandomSource`` (a seeded ``random.Ra
 asks its source for integers, reals in a range and choices, so both give the same kind of scenes.
 
 Every scene is valid by construction: a dct robot with one centred disc, 0-8 obstacles (discs,
-boxes, convex polygons, sometimes two shapes in one obstacle) that translate, rotate or stay fixed,
-each inside the workspace (checked with its bounding circle), fixed obstacles clear of the robot
-at the start and the goal (a fixed obstacle that would overlap either becomes a translating one).
-Movable obstacles may overlap each other, the start and the goal. The special cases the planner
+boxes, convex polygons, sometimes two shapes in one obstacle) that translate, rotate, do both
+(planar) or stay fixed, each inside the workspace (checked with its bounding circle), fixed
+obstacles clear of the robot at the start and the goal (a fixed obstacle that would overlap
+either becomes a translating one). Movable obstacles may overlap each other, the start and the
+goal. The special cases the planner
 must survive are drawn on purpose: no obstacles, start == goal, the goal inside a movable obstacle,
 a disc that rotates about its own centre (a rotation that frees nothing).
 
@@ -39,7 +40,7 @@ DECIMALS = 4
 MARGIN = 1e-3
 
 SHAPES = ("disc", "box", "polygon")
-MODES = ("translate", "rotate", "fixed")
+MODES = ("translate", "rotate", "planar", "fixed")
 #: How the start and goal are placed.
 LAYOUTS = ("random", "across", "start_is_goal", "goal_in_movable")
 

@@ -24,6 +24,7 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
+from mdmp_drake.geometry import ROTATING, rotation_length
 from mdmp_drake.scene import Disc, Scene
 from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, shape_pose
 
@@ -165,7 +166,11 @@ class OverlapPenalty:
         movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
         self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
-        self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
+        # Overlaps measured through the lever: rotate (md / lever, rad) and planar (md / max(
+        # lever / rho, 1), m: the cheaper first-order clearing, ``mdmp_drake.path._push``).
+        self._rotate = np.array([o.mode in ROTATING for o in scene.obstacles] or [False])
+        self._rho = np.array([rotation_length(o) if o.mode == "planar" else 0.0
+                              for o in scene.obstacles] or [0.0])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
 
     # --------------------------------------------------------------------------------------------
@@ -182,7 +187,8 @@ class OverlapPenalty:
 
     def _lever(self, poses: np.ndarray, k, i, phi, n, r):
         """A rotate obstacle's overlap is measured as the rotation that clears it to first
-        order, md / lever (radians, like its displacement). The lever l = n . (z x a), a the
+        order, md / lever (radians, like its displacement); a planar one's as the cheaper of
+        a shift and a turn, md / max(lever / rho, 1) (meters). The lever l = n . (z x a), a the
         obstacle witness point about the pivot, changes as the robot slides along the obstacle's
         face (the witness point follows it tangentially): dl/dp = sign(l) t with t = (n_y, -n_x).
         This steers the robot away from the pivot, where no rotation clears the way.
@@ -196,6 +202,13 @@ class OverlapPenalty:
         lever = np.maximum(np.abs(lever_signed), MIN_LEVER)
         t = np.sign(lever_signed)[:, None] * np.stack([n[:, 1], -n[:, 0]], axis=1)
         t = np.where((np.abs(lever_signed) > MIN_LEVER)[:, None], t, 0.0)
+        rho = self._rho[i]
+        planar = rho > 0
+        if np.any(planar):  # lever / rho where a turn clears for less than a shift, else 1
+            safe = np.where(planar, rho, 1.0)
+            ratio = np.abs(lever_signed) / safe
+            t = t * np.where(planar, np.where(ratio > 1.0, 1.0 / safe, 0.0), 1.0)[:, None]
+            lever = np.where(planar, np.maximum(ratio, 1.0), lever)
         return lever, pose_gradient(t, self._arm)
 
     def residuals(self, poses: np.ndarray, only=None

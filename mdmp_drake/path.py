@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from mdmp_drake.active import ActiveSet
+from mdmp_drake.geometry import rotation_length
 from mdmp_drake.overlap import MIN_LEVER
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
@@ -32,9 +33,11 @@ class ObstacleOverlap:
 
     Attributes:
         name: the obstacle's name (scene.obstacles[i].name).
-        y: max |md| (m); for a rotate obstacle, the rotation (rad) clearing it to first order.
+        y: max |md| (m); for a rotate obstacle, the rotation (rad) clearing it to first order;
+            for a planar one the cheaper first-order clearing, |(dx, dy)| + rho |dtheta| (m).
         depth: max |md| in meters (for every mode).
-        direction: unit push direction (x, y) at the deepest overlap; for rotate, [sign].
+        direction: unit push direction (x, y) at the deepest overlap; for rotate, [sign]; for
+            planar (dx, dy, dtheta) per meter of y: [x, y, 0] or [0, 0, sign / rho].
         state: robot state at the deepest overlap.
         s: path parameter (fractional state index) of the deepest overlap.
         profile: [(s, md)] at every sample where the robot touches the obstacle.
@@ -137,13 +140,21 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
 def _push(ob, depth: float, n: np.ndarray, p_b: np.ndarray) -> tuple[float, list[float]]:
     """(y, direction) of an obstacle overlapped ``depth`` deep with contact normal ``n`` at its
     point ``p_b``: the depth and the normal for translation; for rotation, the first-order
-    rotation that clears it and its sign."""
-    if ob.mode != "rotate":
+    rotation that clears it and its sign; for planar, the cheaper of the two at first order
+    (a shift costs 1 per meter of overlap, a turn rho / lever): y in meters and the direction
+    (dx, dy, dtheta) per meter of y."""
+    if ob.mode == "translate":
         return depth, [float(n[0]), float(n[1])]
     r = p_b - np.asarray(ob.pose[:2])
     lever = n[1] * r[0] - n[0] * r[1]  # n . (z x r): push along n per unit rotation
+    sign = 1.0 if lever >= 0 else -1.0
+    if ob.mode == "planar":
+        rho = rotation_length(ob)
+        if abs(lever) > rho:  # only when rho is set below the circumradius
+            return depth * rho / abs(lever), [0.0, 0.0, sign / rho]
+        return depth, [float(n[0]), float(n[1]), 0.0]
     # A push through the pivot (lever ~ 0) has no first-order rotation: start from a quarter
     # turn (the refinement grows it up to half a turn, beyond which angles repeat, and the
     # polish shrinks it).
     y = min(depth / max(abs(lever), MIN_LEVER), math.pi / 2)
-    return y, [1.0 if lever >= 0 else -1.0]
+    return y, [sign]

@@ -15,7 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from mdmp_drake.geometry import zero_displacement
+from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
     PlanningOptions,
@@ -81,8 +81,8 @@ class _Run:
 
 def weighted_sum(scene: Scene, displacements: dict[str, np.ndarray]) -> float:
     """sum_i c_i |d_i| over ``displacements`` (by obstacle name)."""
-    weight = {o.name: o.weight for o in scene.obstacles}
-    return float(sum(weight[n] * magnitude(d) for n, d in displacements.items()))
+    by_name = {o.name: o for o in scene.obstacles}
+    return float(sum(displacement_cost(by_name[n], d) for n, d in displacements.items()))
 
 
 def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
@@ -279,8 +279,9 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
             continue
         d = np.asarray(final.displacements.get(ob.name, zero_displacement(ob.mode)), float)
         ob_res.displacement = [float(v) for v in d]
-        ob_res.d = magnitude(d)
-        ob_res.d_sampling = magnitude(sampled[ob.name]) if ob.name in sampled else 0.0
+        ob_res.d = displacement_size(ob, d)
+        ob_res.d_sampling = (displacement_size(ob, sampled[ob.name]) if ob.name in sampled
+                             else 0.0)
         ob_res.pose = [float(v) for v in displaced_pose(ob, d)]
     result.sum_d = weighted_sum(scene, final.displacements)
     result.moved = sum(1 for o in result.obstacles if o.d > 0)

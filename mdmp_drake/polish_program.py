@@ -1,6 +1,7 @@
 """The displacement-polish program: pieces shared by the polish and the joint polish.
 
-Both minimise sum_i c_i sqrt(|d_i|^2 + eps^2) (a smooth sum of weighted displacement magnitudes)
+Both minimise sum_i c_i sqrt(|d_i|^2 + eps^2) (a smooth sum of weighted displacement magnitudes;
+a planar obstacle's shift and turn are smoothed apart, ``add_displacement_cost``)
 over the displaced obstacles' joint positions d_i, with the translated obstacles' origins kept
 inside the workspace, one ``DistanceConstraint`` per geometry pair within reach (an aggregate
 minimum-distance constraint smooths the maximum over all its pairs and, with many pairs near the
@@ -12,6 +13,7 @@ from pydrake.multibody.inverse_kinematics import DistanceConstraint
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from pydrake.symbolic import sqrt as sym_sqrt
 
+from mdmp_drake.geometry import displacement_parts, rotation_length
 from mdmp_drake.scene import Obstacle, Scene
 
 #: Clearance kept between obstacles and from fixed geometry and walls, in meters: well above
@@ -32,13 +34,18 @@ def magnitude(d) -> float:
 
 
 def add_displacement_cost(prog: MathematicalProgram, scene: Scene, ob: Obstacle, d) -> None:
-    """c_i sqrt(|d|^2 + eps^2) for obstacle ``ob`` with displacement variables ``d``, and, for a
-    translated obstacle, bounds that keep its origin inside the workspace."""
-    prog.AddCost(float(ob.weight) * sym_sqrt(sum(v * v for v in d) + POLISH_EPS**2))
-    if ob.mode == "translate":
+    """c_i sqrt(|d|^2 + eps^2) for obstacle ``ob`` with displacement variables ``d`` (a planar
+    one's c_i (sqrt(|(dx, dy)|^2 + eps^2) + rho_i sqrt(dtheta^2 + eps^2))), and, for a translated
+    obstacle, bounds that keep its origin inside the workspace."""
+    shift, turn = displacement_parts(ob.mode, d)
+    c = float(ob.weight)
+    for part, scale in ((shift, 1.0), (turn, rotation_length(ob))):
+        if part:
+            prog.AddCost(c * scale * sym_sqrt(sum(v * v for v in part) + POLISH_EPS**2))
+    if shift:
         xmin, xmax, ymin, ymax = scene.workspace
         prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
-                                      [xmax - ob.pose[0], ymax - ob.pose[1]], d)
+                                      [xmax - ob.pose[0], ymax - ob.pose[1]], shift)
 
 
 def add_pair_constraint(prog: MathematicalProgram, world, pair, required: float,

@@ -15,12 +15,14 @@ Sample-Displacement (paper section "Refinement Phase"). Each touched obstacle st
 y_i along its push direction. While some obstacle collides (with the path, another obstacle,
 fixed geometry or a wall), each colliding obstacle grows y_i by Delta and tries candidate poses
 at distance y_i from its original pose (translation: points on the circle, ordered by angle from
-the push direction, with a seeded random phase; rotation: +-y_i), keeping the first collision-free
-one. Obstacle chains: an untouched obstacle that a displaced one runs into stays put at first;
-if the pair still collides after ``chain_after`` increments of the displaced one, the untouched
-obstacle joins the displaced set (y = 0) and is sampled the same way, so a push can propagate
-through a row of obstacles. The loop ends when nothing collides, or when an obstacle reaches
-``max_increments`` (an explicit failure that names the obstacles left in collision).
+the push direction, with a seeded random phase; rotation: +-y_i; planar: turns that are multiples
+of Delta rad, each with the shift of the budget |(dx, dy)| + rho_i |dtheta| = y_i it leaves, on
+the circle), keeping the first collision-free one. Obstacle chains: an untouched obstacle that
+a displaced one runs into stays put at first; if the pair still collides after ``chain_after``
+increments of the displaced one, the untouched obstacle joins the displaced set (y = 0) and is
+sampled the same way, so a push can propagate through a row of obstacles. The loop ends when
+nothing collides, or when an obstacle reaches ``max_increments`` (an explicit failure that names
+the obstacles left in collision).
 
 Polish (beyond the paper). A MathematicalProgram over the displaced obstacles' joint positions
 (``mdmp_drake.polish_program``): minimise sum_i c_i sqrt(|d_i|^2 + eps^2) subject to one
@@ -41,6 +43,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.active import ActiveSet
+from mdmp_drake.geometry import rotation_length
 from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
@@ -59,9 +62,11 @@ POLISH_PAIR_DISTANCE = 0.3
 POLISH_ROUNDS = 3
 #: Movable obstacles this close (m) to a displaced one are free in the polish too.
 NEIGHBOUR_DISTANCE = 0.1
+#: Most turn magnitudes (none included) a planar obstacle's candidates take per increment.
+PLANAR_TURNS = 5
 
 #: Displacements by obstacle name: (dx, dy) in meters for translation, (dtheta,) in radians for
-#: rotation.
+#: rotation, (dx, dy, dtheta) for planar.
 Displacements = dict[str, np.ndarray]
 
 
@@ -282,13 +287,22 @@ def _shape_radius(shape) -> float:
     return math.inf
 
 
-def _candidates(ob, y: float, direction, n: int, rng: np.random.Generator) -> list[np.ndarray]:
+def _candidates(ob, y: float, direction, n: int, rng: np.random.Generator,
+                delta: float = 0.0) -> list[np.ndarray]:
     """Candidate displacements of magnitude y: for translation, n points on the circle of radius
     y ordered by angle from ``direction`` (alternating sides) after a seeded random phase; for
-    rotation, +-y (the preferred sign first)."""
+    rotation, +-y (the preferred sign first); for planar, ``_planar_candidates``."""
     if ob.mode == "rotate":
         sign = 1.0 if (not direction or direction[0] >= 0) else -1.0
         return [np.array([sign * y]), np.array([-sign * y])]
+    if ob.mode == "planar":
+        return _planar_candidates(ob, y, direction, n, rng, delta)
+    return [np.array(v) for v in _circle(y, direction, n, rng)]
+
+
+def _circle(radius: float, direction, n: int, rng: np.random.Generator) -> list[list[float]]:
+    """n points (dx, dy) on the circle of ``radius``, ordered by angle from ``direction`` (x, y)
+    (alternating sides; a random start without one) after a seeded random phase."""
     base = math.atan2(direction[1], direction[0]) if direction else rng.uniform(0, 2 * math.pi)
     phase = rng.uniform(-0.5, 0.5) * (2 * math.pi / n)
     order = [0]
@@ -296,7 +310,33 @@ def _candidates(ob, y: float, direction, n: int, rng: np.random.Generator) -> li
         order += [j, -j]
     order = order[:n]
     angles = [base + phase + j * 2 * math.pi / n for j in order]
-    return [np.array([y * math.cos(a), y * math.sin(a)]) for a in angles]
+    return [[radius * math.cos(a), radius * math.sin(a)] for a in angles]
+
+
+def _planar_candidates(ob, y: float, direction, n: int, rng: np.random.Generator,
+                       delta: float) -> list[np.ndarray]:
+    """Candidates (dx, dy, dtheta) of a planar obstacle of cost magnitude |(dx, dy)| +
+    rho |dtheta| = y: turns that are multiples of Delta rad (at most PLANAR_TURNS of them, evenly
+    spread from none to the largest within y and half a turn; both signs, the push's first),
+    each with the shift of the budget left on a circle of max(n // turns, 4) points ordered from
+    the push direction. A push that prefers the turn tries the largest turns first."""
+    rho = rotation_length(ob)
+    step = delta if delta > 0 else y
+    top = min(int(y / (rho * step) + 1e-9), int(math.pi / step)) if step > 0 else 0
+    levels = sorted({round(k) for k in np.linspace(0, top, min(top + 1, PLANAR_TURNS))})
+    turn_first = bool(direction) and direction[2] != 0
+    sign = -1.0 if turn_first and direction[2] < 0 else 1.0
+    if turn_first:
+        levels.reverse()
+    turns = [s * k * step for k in levels for s in ((sign, -sign) if k else (1.0,))]
+    shift_dir = list(direction[:2]) if direction and not turn_first else []
+    per = max(n // len(turns), 4)
+    out = []
+    for th in turns:
+        left = max(y - rho * abs(th), 0.0)
+        shifts = _circle(left, shift_dir, per, rng) if left > 0 else [[0.0, 0.0]]
+        out += [np.array([dx, dy, th]) for dx, dy in shifts]
+    return out
 
 
 @dc.dataclass
@@ -388,7 +428,7 @@ def _increment(program: RefinementProgram, st: _Sampling, i: int, *, delta: floa
     st.total += 1
     program.reach(i, st.y[i])
     best, best_short = None, math.inf
-    for cand in _candidates(ob, st.y[i], st.direction[i], samples, rng):
+    for cand in _candidates(ob, st.y[i], st.direction[i], samples, rng, delta):
         program.set(i, cand)
         left = program.conflicts_of(i)
         pose = displaced_pose(ob, cand).tolist()

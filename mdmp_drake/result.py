@@ -153,14 +153,18 @@ class ObstacleResult:
 
     Attributes:
         name: the obstacle's name.
-        mode: translate, rotate or fixed.
+        mode: translate, rotate, planar or fixed.
         y: planning-phase overlap y_i = max_j |md_ij| (m), or for a rotate obstacle the rotation
-            (rad) that clears it to first order.
-        d: final displacement magnitude |d_i| (m for translate, rad for rotate).
-        displacement: [dx, dy] (m) for translate, [dtheta] (rad) for rotate, [] for fixed.
+            (rad) that clears it to first order, for a planar one the cheaper first-order
+            clearing |(dx, dy)| + rho_i |dtheta| (m).
+        d: final displacement magnitude |d_i| (m for translate, rad for rotate, |(dx, dy)| +
+            rho_i |dtheta| in m for planar).
+        displacement: [dx, dy] (m) for translate, [dtheta] (rad) for rotate, [dx, dy, dtheta]
+            for planar (the turn about the pose origin, then the shift), [] for fixed.
         pose: displaced pose [x, y, theta] in the world.
-        direction: unit push direction [x, y] found by the planning phase (translate) or the sign
-            of the rotation ([+-1]) (empty when untouched).
+        direction: unit push direction [x, y] found by the planning phase (translate), the sign
+            of the rotation ([+-1]), or for planar (dx, dy, dtheta) per meter of y (empty when
+            untouched).
         d_sampling: |d_i| after the sampling refinement, before the polish.
         profile: the planning-phase overlap along the path, [[s, md], ...], s the path parameter
             (state index, fractional between states) and md <= 0 the signed distance (m); only
@@ -292,7 +296,7 @@ MAX_RESULT_BYTES = 64_000_000
 #: Deepest nesting of JSON arrays and objects accepted in a result file (it needs 4).
 MAX_JSON_DEPTH = 64
 #: Displacement entries per obstacle mode (none at all is an untouched obstacle).
-DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "fixed": (0,)}
+DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "planar": (0, 3), "fixed": (0,)}
 
 
 def read_json(path: str | Path, *, max_bytes: int) -> Any:
@@ -332,7 +336,8 @@ def _check_obstacle_records(obstacles: list[ObstacleResult]) -> None:
             raise ValueError(f"{path}.name: empty or repeated obstacle name {o.name!r}")
         names.add(o.name)
         if o.mode not in DISPLACEMENT_SIZES:
-            raise ValueError(f"{path}.mode: expected translate, rotate or fixed, got {o.mode!r}")
+            raise ValueError(f"{path}.mode: expected {', '.join(DISPLACEMENT_SIZES)}, got "
+                             f"{o.mode!r}")
         if len(o.displacement) not in DISPLACEMENT_SIZES[o.mode]:
             raise ValueError(f"{path}.displacement: a {o.mode} obstacle takes "
                              f"{' or '.join(map(str, DISPLACEMENT_SIZES[o.mode]))} entries, got "

@@ -28,7 +28,7 @@ from mdmp_drake.systems import DEFAULT_LIMITS, MODEL_INPUTS, MODEL_NAMES
 #: Robot dynamics models known to the planner, and their input counts (``mdmp_drake.systems``).
 ROBOT_MODELS = MODEL_NAMES
 #: Displacement modes of an obstacle.
-OBSTACLE_MODES = ("translate", "rotate", "fixed")
+OBSTACLE_MODES = ("translate", "rotate", "planar", "fixed")
 #: Planning-phase solvers (planner.solver).
 PLANNER_SOLVERS = ("snopt", "ipopt", "rti")
 #: Largest scene file accepted, in bytes (a scene of 10,000 obstacles is about 1.5 MB).
@@ -124,8 +124,9 @@ class Obstacle:
 
     # Unique name.
     name: str = ""
-    # translate (x, y), rotate (about the pose origin) or fixed (a wall: never moves, never
-    # touched).
+    # translate (x, y), rotate (about the pose origin), planar (both: displacement [dx, dy,
+    # dtheta], the turn about the pose origin first, then the shift in world axes) or fixed (a
+    # wall: never moves, never touched).
     mode: str = "translate"
     # Original pose x, y (m), theta (rad) of the obstacle frame in the world.
     pose: list[float] = dc.field(default_factory=_zeros3)
@@ -135,6 +136,10 @@ class Obstacle:
     weight: float = 1.0
     # Overlap penalty weight M_i of the planning phase; None takes weights.M_i.
     M: float | None = None
+    # Planar obstacles only: rho_i (m per radian) in the displacement cost c_i (|(dx, dy)| +
+    # rho_i |dtheta|); None takes the circumradius about the pose origin (the distance the
+    # obstacle's farthest point moves per radian).
+    rho: float | None = None
 
 
 @dc.dataclass
@@ -182,7 +187,9 @@ class Planner:
 class Refinement:
     """Settings of the refinement phase."""
 
-    # Increment Delta of the displacement magnitude (m for translation, rad for rotation).
+    # Increment Delta of the displacement magnitude (m for translation, rad for rotation; a
+    # planar obstacle's |(dx, dy)| + rho |dtheta| grows by Delta m, its candidate turns are
+    # multiples of Delta rad).
     delta: float = 0.01
     # Candidate poses sampled per obstacle per increment.
     samples: int = 32
@@ -490,7 +497,7 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
     # Seconds per control interval.
     Robot: {"time_step": (1e-4, 10.0)},
     Scene: {"start": _POSE, "goal": _POSE, "workspace": _XY},
-    Obstacle: {"pose": _POSE, "weight": (1e-6, 1e6), "M": _WEIGHT},
+    Obstacle: {"pose": _POSE, "weight": (1e-6, 1e6), "M": _WEIGHT, "rho": LENGTH_RANGE},
     Weights: {"M_u": _WEIGHT, "M_x": _WEIGHT, "M_i": _WEIGHT, "M_g": _WEIGHT,
               "huber_delta": (1e-6, math.inf)},
     # A horizon of 200 samples is ten times the default; 100,000 steps is hours of planning.
@@ -657,6 +664,9 @@ def _check_obstacles(scene: Scene, source: str) -> None:
                              field=f"{path}.name")
         names.add(ob.name)
         _check_choice(ob.mode, OBSTACLE_MODES, "mode", f"{path}.mode", source)
+        if ob.rho is not None and ob.mode != "planar":
+            raise SceneError(f"rho applies to planar obstacles only (this one is {ob.mode})",
+                             source=source, field=f"{path}.rho")
         _length(ob.pose, 3, f"{path}.pose", source)
         _check_geometry(ob.geometry, f"{path}.geometry", source)
 

@@ -56,7 +56,13 @@ import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
-from mdmp_drake.geometry import rotation_2d, segment_distances, zero_displacement
+from mdmp_drake.geometry import (
+    DISPLACEMENT_FORM,
+    DISPLACEMENT_SIZE,
+    rotation_2d,
+    segment_distances,
+    zero_displacement,
+)
 from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
 from mdmp_drake.world import (
     FIXED,
@@ -349,10 +355,9 @@ def _parse_displacements(scene: Scene, displacements
         except (TypeError, ValueError, OverflowError):
             problems.append(bad(f"expected numbers, got {value!r}"))
             continue
-        expected = {"translate": (2,), "rotate": (1,), "fixed": (1, 2)}[ob.mode]
+        expected = {"fixed": (1, 2)}.get(ob.mode, (DISPLACEMENT_SIZE[ob.mode],))
         if arr.ndim != 1 or len(arr) not in expected:
-            form = {"translate": "[dx, dy]", "rotate": "[dtheta] or a number",
-                    "fixed": "nothing (it is fixed)"}[ob.mode]
+            form = DISPLACEMENT_FORM[ob.mode]
             problems.append(bad(f"a {ob.mode} obstacle takes {form}, got {value!r}"))
             continue
         if not np.isfinite(arr).all():

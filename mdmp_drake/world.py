@@ -14,6 +14,8 @@ Joints make every displacement part of the plant's q:
   theta);
 - a ``translate`` obstacle on two prismatic joints (dx, dy) at its original pose;
 - a ``rotate`` obstacle on a revolute joint about z at its pose origin (dtheta);
+- a ``planar`` obstacle on both: the two prismatic joints, then the revolute joint (dx, dy,
+  dtheta);
 - ``fixed`` obstacles and the four workspace walls welded to the world.
 
 The planner's overlap penalty and the refinement's collision checks are SceneGraph
@@ -56,8 +58,15 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from mdmp_drake.geometry import rotation_2d
-from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError, Shape
+from mdmp_drake.geometry import (
+    ROTATING,
+    TRANSLATING,
+    displaced_pose,
+    geometry_extent,
+    rotation_2d,
+    shape_vertices,
+)
+from mdmp_drake.scene import Box, Disc, Scene, SceneError, Shape
 
 #: Prism height as a multiple of the shape's in-plane diameter (see the module docstring).
 PRISM_HEIGHT_FACTOR = 1.25
@@ -113,16 +122,6 @@ def planar_transform(pose: Sequence[float]) -> RigidTransform:
                           [float(pose[0]), float(pose[1]), 0.0])
 
 
-def shape_vertices(shape: Shape) -> np.ndarray:
-    """In-plane vertices (n x 2) of a Box or Polygon in the shape frame (before the offset)."""
-    if isinstance(shape, Box):
-        a, b = shape.size[0] / 2, shape.size[1] / 2
-        return np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
-    if isinstance(shape, Polygon):
-        return np.asarray(shape.vertices, float)
-    raise TypeError(f"{type(shape).__name__} has no vertices")
-
-
 def shape_diameter(shape: Shape) -> float:
     """In-plane diameter of a shape (largest distance between two of its points), in meters."""
     if isinstance(shape, Disc):
@@ -130,20 +129,6 @@ def shape_diameter(shape: Shape) -> float:
     v = shape_vertices(shape)
     diff = v[:, None, :] - v[None, :, :]
     return float(np.sqrt((diff**2).sum(-1)).max())
-
-
-def shape_extent(shape: Shape) -> float:
-    """Largest distance from the body origin to a point of the shape (offset included)."""
-    x, y, th = shape.offset
-    if isinstance(shape, Disc):
-        return math.hypot(x, y) + shape.radius
-    v = shape_vertices(shape) @ rotation_2d(th).T + [x, y]
-    return float(np.sqrt((v**2).sum(1)).max())
-
-
-def geometry_extent(shapes: Sequence[Shape]) -> float:
-    """Radius of the smallest origin-centred disc holding every shape of a body."""
-    return max(shape_extent(s) for s in shapes)
 
 
 def drake_shape(shape: Shape, *, label: str, height: float | None = None):
@@ -294,21 +279,31 @@ class World:
             tag = internal_name(ob.name)
             body = plant.AddRigidBody(f"obstacle_{tag}", self._inertia)
             frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
-            if ob.mode == "translate":
-                mid = plant.AddRigidBody(f"obstacle_{tag}_x", self._inertia)
-                # Displacements are world-frame translations: the axes are the world x and y
-                # axes expressed in the obstacle's (possibly rotated) original frame.
-                jx = plant.AddJoint(PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
-                                                   _world_axis_in(X_WO, 0)))
-                jy = plant.AddJoint(PrismaticJoint(f"{tag}_dy", mid.body_frame(),
-                                                   body.body_frame(), _world_axis_in(X_WO, 1)))
-                self._obstacle_joints[i] = [jx, jy]
-            else:
-                jr = plant.AddJoint(RevoluteJoint(f"{tag}_dtheta", frame, body.body_frame(),
-                                                  [0.0, 0.0, 1.0]))
-                self._obstacle_joints[i] = [jr]
+            self._obstacle_joints[i] = self._displacement_joints(tag, ob.mode, frame, body,
+                                                                 X_WO)
             self._obstacle_bodies[i] = body
             self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
+
+    def _displacement_joints(self, tag: str, mode: str, frame, body, X_WO) -> list:
+        """The joints of a movable obstacle, in the order of its displacement: prismatic dx and
+        dy along the world axes (translate, planar), then a revolute dtheta about z at the pose
+        origin (rotate, planar), the turn applied before the shift."""
+        plant, joints, parent = self.plant, [], frame
+        if mode in TRANSLATING:
+            mid = plant.AddRigidBody(f"obstacle_{tag}_x", self._inertia)
+            end = body if mode == "translate" else plant.AddRigidBody(f"obstacle_{tag}_y",
+                                                                      self._inertia)
+            # Displacements are world-frame translations: the axes are the world x and y
+            # axes expressed in the obstacle's (possibly rotated) original frame.
+            joints += [PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
+                                      _world_axis_in(X_WO, 0)),
+                       PrismaticJoint(f"{tag}_dy", mid.body_frame(), end.body_frame(),
+                                      _world_axis_in(X_WO, 1))]
+            parent = end.body_frame()
+        if mode in ROTATING:
+            joints.append(RevoluteJoint(f"{tag}_dtheta", parent, body.body_frame(),
+                                        [0.0, 0.0, 1.0]))
+        return [plant.AddJoint(j) for j in joints]
 
     def _add_walls(self) -> None:
         """The four workspace walls, boxes welded outside the workspace."""
@@ -441,7 +436,8 @@ class World:
         return self._robot_q
 
     def obstacle_q_indices(self, index: int) -> list[int]:
-        """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate)."""
+        """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate,
+        3 for planar: dx, dy, dtheta)."""
         return self._obstacle_q[index]
 
     def geometry_ids(self, kind: str, index: int) -> list[GeometryId]:
@@ -468,7 +464,7 @@ class World:
 
     def set_displacement(self, index: int, d: Sequence[float] | float) -> None:
         """Displace obstacle ``index``: (dx, dy) in meters for translate, (angle,) or an angle
-        in radians for rotate. A wrong length raises ValueError."""
+        in radians for rotate, (dx, dy, angle) for planar. A wrong length raises ValueError."""
         idx, v = self._displacement_vector(index, d)
         self.q[idx] = v
         self._push()
@@ -618,17 +614,6 @@ def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
                     both = (both[:, None, :] + delta * ring[None, :, :]).reshape(-1, 2)
                 out.append(SweptPiece(k, j, points=both))
     return out
-
-
-def displaced_pose(ob: Obstacle, d) -> np.ndarray:
-    """World pose (x, y, theta) of an obstacle displaced by ``d`` ((dx, dy) or dtheta)."""
-    d = np.atleast_1d(np.asarray(d, float))
-    x, y, th = ob.pose
-    if ob.mode == "translate":
-        return np.array([x + d[0], y + d[1], th])
-    if ob.mode == "rotate":
-        return np.array([x, y, th + d[0]])
-    return np.array([x, y, th])
 
 
 def _fixed_offset_frame(name, body, X_BF):

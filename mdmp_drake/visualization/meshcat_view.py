@@ -41,6 +41,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
+from mdmp_drake.geometry import ROTATING
 from mdmp_drake.result import Result, write_atomic
 from mdmp_drake.scene import Obstacle, Scene
 from mdmp_drake.world import (
@@ -324,8 +325,8 @@ class PlanView:
         """Draw the refinement's candidate poses as small spheres under ``/refinement_samples``.
 
         Accepted candidates are green and larger, rejected ones grey. A translate obstacle's
-        candidate is drawn at its position; a rotate obstacle's (all at the same position) on the
-        circle of the obstacle's extent, in the direction of its heading. At most
+        candidate is drawn at its position; a rotate or planar obstacle's on the circle of the
+        obstacle's extent about its position, in the direction of its heading. At most
         ``max_per_obstacle`` spheres are drawn per obstacle (accepted ones first; evenly thinned).
 
         Returns:
@@ -372,7 +373,7 @@ def _thin(rows: list, limit: int) -> list:
 
 def _sample_point(ob: Obstacle, row) -> tuple[float, float]:
     x, y, th = float(row[0]), float(row[1]), float(row[2])
-    if ob.mode == "rotate":
+    if ob.mode in ROTATING:  # its heading shows the turn (all of a rotate one's share x, y)
         r = geometry_extent(ob.geometry)
         return x + r * math.cos(th), y + r * math.sin(th)
     return x, y

@@ -36,7 +36,7 @@ def test_schema_follows_the_fields():
     assert set(scene["properties"]) == {f.name for f in dc.fields(Scene)}
     obstacle = scene["$defs"]["Obstacle"]
     assert set(obstacle["properties"]) == {f.name for f in dc.fields(Obstacle)}
-    assert obstacle["properties"]["mode"]["enum"] == ["translate", "rotate", "fixed"]
+    assert obstacle["properties"]["mode"]["enum"] == ["translate", "rotate", "planar", "fixed"]
     # Descriptions come from the comments above the fields and the docstrings' Attributes.
     assert "c_i" in obstacle["properties"]["weight"]["description"]
     assert obstacle["properties"]["M"]["anyOf"] == [{"type": "number"}, {"type": "null"}]

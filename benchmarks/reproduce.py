@@ -1,7 +1,8 @@
 """Reproduce the examples of the paper and write REPRODUCTION.md with its figures.
 
 Solves every example of the paper's "Examples and Applications" section (bundled as scenes of
-``mdmp_drake.scenes``), plus the default IAS scene and the rotate_bar turnstile, and writes
+``mdmp_drake.scenes``), plus the default IAS scene, the rotate_bar turnstile and the planar_bar
+scene, and writes
 
 - ``REPRODUCTION.md`` at the repository root: per example, the paper's numbers beside ours (sum y,
   sum d, obstacles moved, planning steps, times), whether the independent verifier passed, the
@@ -126,6 +127,15 @@ EXAMPLES = [
                 "the row of discs, pushes through the middle of the bar near its pivot: no "
                 "rotation clears a path there, so the refinement reaches its cap and the "
                 "verifier rejects the plan.")),
+    Example("planar_bar", "A bar that slides and turns (planar)", "(project scene)",
+            differ=(
+                "Not a figure of the paper, which names obstacles that both translate and rotate "
+                "as future work: the project's planar scene, a tilted bar across a corridor, "
+                "cheap to turn (rho = 0.2 m per rad). Its cheapest clearing turns it level "
+                "(0.3 rad, cost 0.06) and slides it about 1 cm; the same bar as a translate "
+                "obstacle ends at sum d 0.159 m, and as a rotate obstacle has no feasible plan "
+                "(level, it still leaves less than the robot's width on each side); see "
+                "`tests/test_planar.py`.")),
 ]
 
 #: Displacements (m or rad) above which an obstacle counts in the "moved > 1 mm" column: the

@@ -130,7 +130,9 @@ def test_bar_turns_and_slides_to_its_analytic_optimum(make_scene):
     assert verify(scene, result.trajectory, result.displacements()).feasible
     assert result.sum_d == pytest.approx(optimum, rel=OPTIMUM_RTOL)
     dx, dy, dtheta = result.obstacles[0].displacement
-    assert dtheta == pytest.approx(-TILT, abs=OPTIMUM_RTOL)
+    assert dtheta == pytest.approx(-TILT, abs=OPTIMUM_RTOL)  # level
+    assert abs(dy) == pytest.approx(ROBOT_R + BAR_W / 2 + margin, rel=OPTIMUM_RTOL)
+    assert abs(dx) < OPTIMUM_RTOL * optimum  # sliding along the path buys nothing
     translated = solve(_bar_scene(make_scene, "translate"))
     assert translated.status == "feasible", translated.message
     assert translated.sum_d == pytest.approx(translate_optimum, rel=OPTIMUM_RTOL)
@@ -170,13 +172,42 @@ def test_verifier_rejects_a_colliding_planar_displacement():
     assert len(named) == 1 and "[dx, dy, dtheta]" in named[0].message
 
 
-def test_result_of_a_planar_obstacle_round_trips(tmp_path):
+@pytest.fixture(scope="module")
+def solved_bar():
+    """planar_bar solved without the joint polish (the displacement polish on the planned
+    path)."""
     scene = scenes.load("planar_bar")
-    result = solve(dc.replace(scene, refinement=dc.replace(scene.refinement, joint=False)))
+    scene = dc.replace(scene, refinement=dc.replace(scene.refinement, joint=False))
+    result = solve(scene)
     assert result.status == "feasible", result.message
-    path = result.save(tmp_path / "result.json")
-    back = Result.load(path)
+    return scene, result
+
+
+def test_result_of_a_planar_obstacle_round_trips(solved_bar, tmp_path):
+    scene, result = solved_bar
+    back = Result.load(result.save(tmp_path / "result.json"))
     ob = back.obstacles[0]
     assert ob.mode == "planar" and len(ob.displacement) == 3
     assert ob.d == pytest.approx(geometry.displacement_size(scene.obstacles[0], ob.displacement))
     assert back.sum_d == pytest.approx(ob.d)
+    np.testing.assert_allclose(ob.pose, geometry.displaced_pose(scene.obstacles[0],
+                                                                ob.displacement))
+
+
+def test_figures_and_meshcat_draw_the_turned_bar(solved_bar):
+    from mdmp_drake.visualization import PlanView, make_meshcat, plot_plan
+    from mdmp_drake.visualization.figures import shape_patch
+
+    scene, result = solved_bar
+    bar, pose = scene.obstacles[0], result.obstacles[0].pose
+    expected = shape_patch(bar.geometry[0], pose).get_xy()
+    fig = plot_plan(scene, result)
+    drawn = [np.asarray(p.get_xy()) for p in fig.axes[0].patches
+             if isinstance(p, type(shape_patch(bar.geometry[0], pose)))]
+    assert any(xy.shape == expected.shape and np.allclose(xy, expected, atol=POSE_ATOL)
+               for xy in drawn)
+    view = PlanView(scene, make_meshcat())
+    view.show(result)
+    np.testing.assert_allclose(view.displaced.obstacle_pose(0), pose, atol=POSE_ATOL)
+    np.testing.assert_allclose(view.original.obstacle_pose(0), bar.pose, atol=POSE_ATOL)
+    assert view.show_samples(result) > 0

@@ -8,13 +8,15 @@ import numpy as np
 import pytest
 
 from mdmp_drake import geometry, scenes
+from mdmp_drake.active import ActiveSet
+from mdmp_drake.generate import clutter_scene
 from mdmp_drake.overlap import OverlapPenalty
 from mdmp_drake.pipeline import solve
 from mdmp_drake.polish_program import OBSTACLE_MARGIN, POLISH_SLACK
 from mdmp_drake.refinement import _planar_candidates
 from mdmp_drake.result import Result
 from mdmp_drake.verify import BAD_INPUT, verify
-from mdmp_drake.world import OBSTACLE, World, planar_transform, shape_pose
+from mdmp_drake.world import FIXED, OBSTACLE, World, planar_transform, shape_pose
 
 #: The bar of the analytic case: length, width, tilt (rad), rho (m per rad); the robot's radius.
 BAR_L, BAR_W, TILT, RHO, ROBOT_R = 1.0, 0.1, 0.3, 0.2, 0.2
@@ -27,6 +29,8 @@ POSE_ATOL = 1e-12
 #: test_planning: the penalty is piecewise smooth, and central differences of step 1e-6 on
 #: values of order 1 agree to about 1e-6 relative.
 FD_STEP, FD_RTOL, FD_ATOL = 1e-6, 1e-4, 1e-6
+#: The refinement's largest required clearance, as in test_active (m).
+CLEARANCE = 0.0022
 
 
 def _bar_scene(make_scene, mode: str, rho: str = f", rho: {RHO}"):
@@ -73,6 +77,31 @@ def test_world_holds_a_planar_obstacle_on_three_joints():
     X = world.query_object.GetPoseInWorld(gid)
     expected = planar_transform(pose).multiply(shape_pose(scene.obstacles[0].geometry[0]))
     np.testing.assert_allclose(X.GetAsMatrix4(), expected.GetAsMatrix4(), atol=POSE_ATOL)
+
+
+def test_active_set_holds_what_planar_obstacles_reach():
+    """Random walks of planar members' (dx, dy, dtheta), the set re-grown after each: no pair
+    with an obstacle outside the set comes within the clearance (a turn about the pivot stays
+    inside the circumradius the set reasons with; the shift moves it)."""
+    base = clutter_scene(100, seed=2)
+    scene = dc.replace(base, obstacles=[dc.replace(o, mode="planar") for o in base.obstacles])
+    traj = np.linspace(scene.start, scene.goal, 40)
+    active = ActiveSet(scene, traj, clearance=CLEARANCE, margin=0.05, full_fraction=1.0)
+    rng = np.random.default_rng(0)
+    disp: dict[int, np.ndarray] = {}
+    for _ in range(3):
+        for i in rng.choice(sorted(active.members), size=5, replace=False):
+            disp[int(i)] = disp.get(int(i), np.zeros(3)) + rng.normal(0, [0.3, 0.3, 1.0])
+        active.grow(disp)
+        assert all(active.covers(i, d) for i, d in disp.items())
+        world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=traj,
+                      ghost_capsules=True)
+        world.set_displacements(disp)
+        members = active.members
+        assert [c for c in world.signed_distances(CLEARANCE)
+                if any(o.kind in (OBSTACLE, FIXED) and o.index not in members
+                       for o in (c.a, c.b))] == []
+    assert len(active.members) < len(scene.obstacles)
 
 
 def test_planar_candidates_spend_the_whole_budget_in_delta_turns():

@@ -37,6 +37,7 @@ import traceback
 from pathlib import Path
 
 from mdmp_drake.fuzz_scenes import random_scenes
+from mdmp_drake.geometry import TRANSLATING, zero_displacement
 from mdmp_drake.loader import load_scene_string
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import STATUSES, Result, write_atomic
@@ -167,7 +168,7 @@ def breaking_tamper(scene, data: dict, rng: random.Random) -> tuple[str, dict] |
     options = ["start"] if traj else []
     if len(traj) > 2:
         options.append("state_out")
-    movable = [i for i, o in enumerate(d.get("obstacles", [])) if o["mode"] == "translate"]
+    movable = [i for i, o in enumerate(d.get("obstacles", [])) if o["mode"] in TRANSLATING]
     if movable:
         options.append("far_displacement")
     if not options:
@@ -180,7 +181,8 @@ def breaking_tamper(scene, data: dict, rng: random.Random) -> tuple[str, dict] |
         k = rng.randrange(1, len(traj) - 1)
         traj[k][1] = ymax + 1.0  # the robot's origin 1 m beyond the workspace
     else:  # 1 km to the right: outside the workspace (at most MAX_COORD = 10 km wide)
-        d["obstacles"][rng.choice(movable)]["displacement"] = [xmax - xmin + 1000.0, 0.0]
+        ob = d["obstacles"][rng.choice(movable)]
+        ob["displacement"] = [xmax - xmin + 1000.0, *zero_displacement(ob["mode"])[1:]]
     return kind, d
 
 

@@ -6,7 +6,8 @@ the default scene.
     >>> from mdmp_drake import scenes
     >>> scenes.names()
     ['doorway', 'ias', 'ias_dct_few', 'ias_dct_less', 'ias_lshape_heavy', 'ias_lshape_short',
-     'one_obstacle', 'rotate_bar', 'rotation_discs', 'rotation_exact', 'sofa', 'two_side_by_side']
+     'one_obstacle', 'planar_bar', 'rotate_bar', 'rotation_discs', 'rotation_exact', 'sofa',
+     'two_side_by_side']
     >>> scene = scenes.load("ias")
     >>> scenes.names("namosim")       # namosim maps converted by ``mdmp import namosim``
     ['namosim/1_robot_2_obstacles', 'namosim/intersections_base', 'namosim/minimal_stilman_2005']

@@ -209,7 +209,8 @@ def cmd_solve(args) -> int:
         try:
             result = solve(scene, seed=args.seed, solver=args.solver,
                            polish_result=False if args.no_polish else None,
-                           joint=False if args.no_joint else None, progress=progress)
+                           joint=False if args.no_joint else None, progress=progress,
+                           objective=args.objective)
             _write_outputs(args, scene, result, staging)
             with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
@@ -339,6 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")
+    s.add_argument("--objective", choices=("displacement", "moved"), default=None,
+                   help="what the polishes minimise: displacement (sum d) or moved (fewest "
+                        "obstacles moved, ties broken by sum d); default the scene's "
+                        "refinement.objective")
     s.add_argument("--no-html", action="store_true", help="do not write plan.html")
     s.add_argument("--no-png", action="store_true", help="do not write the PNG figures")
     s.add_argument("--host", default="localhost",

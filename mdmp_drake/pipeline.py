@@ -15,6 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake import multistart
 from mdmp_drake.geometry import zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
@@ -72,6 +73,7 @@ class _Run:
     result: Result
     messages: list[str] = dc.field(default_factory=list)
     verifier: Verifier | None = None
+    objective: str = "displacement"
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -93,7 +95,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
-          rounds: int | None = None) -> Result:
+          rounds: int | None = None, objective: str | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -110,6 +112,9 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
             Its costs belong to this scene, so it runs one round (no closed loop).
         rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
             the scene's planner.rounds, 1 for none).
+        objective: "displacement" (lowest sum d) or "moved" (fewest obstacles moved, ties
+            broken by sum d; ``mdmp_drake.multistart``); default the scene's
+            refinement.objective.
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -120,13 +125,18 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     if n_rounds > 1 and program is None:
         return closed_loop(scene, lambda s: solve(
             s, seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-            planning_options=planning_options, progress=progress, rounds=1), n_rounds)
+            planning_options=planning_options, progress=progress, rounds=1,
+            objective=objective), n_rounds)
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
-                             seed=seed, version=package_version()))
+                             seed=seed, version=package_version()),
+               objective=scene.refinement.objective if objective is None else objective)
+    if run.objective not in multistart.OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
+                         f"got {run.objective!r}")
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -141,6 +151,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     refined = run.result.refinement.success
     if refined and sampled and _flag(polish_result, scene.refinement.polish):
         current = polish_displacements(run, refinement, current)
+        current = polish_more(run, refinement, p, current, seed)
     run.result.sum_d_polish = weighted_sum(scene, current.displacements)
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
         current = polish_jointly(run, current)
@@ -188,6 +199,41 @@ def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -
                   label="polish", refused="polish kept the sampling result")
 
 
+def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
+                seed: int) -> Plan:
+    """The polish from other starts when the polished plan overshoots its overlap, and the
+    reweighted rounds of the fewest-moved objective (``mdmp_drake.multistart``); the best
+    verified candidate by the objective replaces the plan."""
+    scene, result = run.scene, run.result
+    overshoot = multistart.overshoots(weighted_sum(scene, current.displacements), result.sum_y)
+    if not (overshoot or run.objective == "moved"):
+        return current
+    t = time.perf_counter()
+
+    def check(displacements) -> bool:
+        return run.verify(current.trajectory, _as_lists(displacements)).feasible
+
+    incumbent = multistart.candidate(program, "incumbent", current.displacements, lambda d: True)
+    found = (multistart.other_starts(program, p.overlaps, set(current.displacements)
+                                     | set(result.refinement.chained), check, seed=seed)
+             if overshoot or run.objective == "moved" else [])
+    chosen = multistart.best(run.objective, incumbent, found)
+    if run.objective == "moved":
+        rounds = multistart.reweighted_rounds(program, chosen, check)
+        found += rounds
+        chosen = multistart.best(run.objective, chosen, rounds)
+    result.timings.polish_s += time.perf_counter() - t
+    result.refinement.starts = [
+        PolishRecord(c.verified, f"{c.label}: {c.moved} moved" + (f"; {c.message}" if
+                                                                 c.message else ""),
+                     kept=c is chosen, sum_d=c.sum_d if c.verified else None) for c in found]
+    if chosen is incumbent:
+        return current
+    run.messages.append(f"polish from {chosen.label}: sum d {incumbent.sum_d:.4f} -> "
+                        f"{chosen.sum_d:.4f}, {incumbent.moved} -> {chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements)
+
+
 def polish_jointly(run: _Run, current: Plan) -> Plan:
     """The joint polish of path and displacements; kept when verified and better."""
     scene, result = run.scene, run.result
@@ -226,11 +272,18 @@ def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incu
     """The candidate when ``_better`` keeps it, else the current plan; notes which in the
     record and the messages."""
     record.kept, record.sum_d, why = _better(run, candidate, incumbent)
+    if record.kept and run.objective == "moved" and _moved(candidate) > _moved(current):
+        record.kept, why = False, "moves more obstacles"
     if not record.kept:
         run.messages.append(f"{refused} ({why})")
         return current
     run.messages.append(f"{label}: sum d {incumbent:.4f} -> {record.sum_d:.4f}")
     return candidate
+
+
+def _moved(plan: Plan) -> int:
+    """Obstacles moved by at least SNAP_TOL (smaller ones the snap drops)."""
+    return sum(1 for d in plan.displacements.values() if magnitude(d) >= SNAP_TOL)
 
 
 def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:

@@ -36,6 +36,7 @@ Every hand-off is keyed by obstacle name (the overlaps in, the displacements out
 import dataclasses as dc
 import math
 import time
+from collections.abc import Iterable
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
@@ -415,16 +416,20 @@ def _sampling_result(program: RefinementProgram, st: _Sampling, success: bool, m
 
 
 def polish(program: RefinementProgram, displacements: Displacements, *,
-           major_iterations: int = 200, neighbours: bool = False) -> PolishResult:
+           major_iterations: int = 200, neighbours: bool = False,
+           free: Iterable[str] = (), weights: dict[str, float] | None = None) -> PolishResult:
     """Minimise sum_i c_i |d_i| subject to clearance (see the module docstring).
 
     The displaced obstacles are free; with ``neighbours``, so is every movable obstacle within
     ``NEIGHBOUR_DISTANCE`` of a displaced one, so that a small nudge of a neighbour can replace
-    a long detour of a displaced obstacle.
+    a long detour of a displaced obstacle. The obstacles named in ``free`` are free too (from
+    the start given, or from their original pose). ``weights`` (obstacle name -> factor)
+    multiply those obstacles' c_i in the objective (reweighted rounds).
     """
     t0 = time.perf_counter()
     start = program.by_index(displacements)
-    free = _free_obstacles(program, start, neighbours)
+    free = sorted(set(_free_obstacles(program, start, neighbours))
+                  | set(program.by_index(dict.fromkeys(free, 0.0))))
     if not free:
         return PolishResult(True, "nothing to polish", dict(displacements), "none",
                             time.perf_counter() - t0)
@@ -432,10 +437,22 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
     for i in free:  # the polish shrinks displacements: cover the way back to each origin
         program.reach(i, magnitude(start.get(i, 0.0)) + POLISH_PAIR_DISTANCE)
     program.frozen = True
+    scene = program.scene
+    program.scene = reweighted(scene, weights or {})  # the costs' c_i only; same geometry
     try:
         return _polish_free(program, displacements, start, free, major_iterations, t0)
     finally:
         program.frozen = False
+        program.scene = scene
+
+
+def reweighted(scene: Scene, factors: dict[str, float]) -> Scene:
+    """The scene with the named obstacles' weights c_i multiplied by their factors."""
+    if not factors:
+        return scene
+    return dc.replace(scene, obstacles=[
+        dc.replace(o, weight=o.weight * factors[o.name]) if o.name in factors else o
+        for o in scene.obstacles])
 
 
 def _polish_free(program: RefinementProgram, displacements: Displacements,

@@ -95,6 +95,8 @@ class RefinementRecord:
         samples: obstacle name -> candidate poses tried, rows (x, y, theta, accepted).
         polish: the displacement polish, when it ran.
         joint: the joint polish, when it ran.
+        starts: the polish from other starts and the fewest-moved rounds
+            (``mdmp_drake.multistart``), one record per candidate, when they ran.
     """
 
     success: bool = False
@@ -106,12 +108,15 @@ class RefinementRecord:
     samples: dict[str, list[list[float]]] = dc.field(default_factory=dict)
     polish: PolishRecord | None = None
     joint: PolishRecord | None = None
+    starts: list[PolishRecord] = dc.field(default_factory=list)
 
     def __post_init__(self):
         for key in ("polish", "joint"):
             value = getattr(self, key)
             if isinstance(value, dict):
                 setattr(self, key, _record(PolishRecord, value, f"refinement.{key}"))
+        self.starts = [_record(PolishRecord, v, f"refinement.starts[{k}]")
+                       if isinstance(v, dict) else v for k, v in enumerate(self.starts)]
 
 
 def _record(cls, value: dict, where: str):

@@ -31,6 +31,8 @@ ROBOT_MODELS = MODEL_NAMES
 OBSTACLE_MODES = ("translate", "rotate", "fixed")
 #: Planning-phase solvers (planner.solver).
 PLANNER_SOLVERS = ("snopt", "ipopt", "rti")
+#: Refinement objectives (refinement.objective): lowest total displacement, or fewest moved.
+REFINEMENT_OBJECTIVES = ("displacement", "moved")
 #: Largest scene file accepted, in bytes (a scene of 10,000 obstacles is about 1.5 MB).
 MAX_SCENE_BYTES = 8_000_000
 #: Largest number of YAML nodes accepted (guards against alias bombs).
@@ -194,6 +196,9 @@ class Refinement:
     polish: bool = True
     # Then the joint polish of path and displacements (kept only when verified and better).
     joint: bool = True
+    # What the polishes minimise: displacement (sum_i c_i |d_i|) or moved (fewest obstacles
+    # moved, ties broken by the displacement; reweighted rounds of the polish).
+    objective: str = "displacement"
 
 
 @dc.dataclass
@@ -682,6 +687,8 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
     _check_obstacles(scene, source)
     _check_weights(scene, source)
     _check_choice(scene.planner.solver, PLANNER_SOLVERS, "solver", "planner.solver", source)
+    _check_choice(scene.refinement.objective, REFINEMENT_OBJECTIVES, "objective",
+                  "refinement.objective", source)
     return scene
 
 

@@ -27,6 +27,7 @@ from mdmp_drake.result import Result
 from mdmp_drake.scene import (
     OBSTACLE_MODES,
     PLANNER_SOLVERS,
+    REFINEMENT_OBJECTIVES,
     ROBOT_MODELS,
     SHAPE_TYPES,
     Scene,
@@ -40,6 +41,7 @@ ENUMS = {
     ("Robot", "model"): ROBOT_MODELS,
     ("Obstacle", "mode"): OBSTACLE_MODES,
     ("Planner", "solver"): PLANNER_SOLVERS,
+    ("Refinement", "objective"): REFINEMENT_OBJECTIVES,
     ("ObstacleResult", "mode"): OBSTACLE_MODES,
 }
 

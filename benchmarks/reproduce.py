@@ -25,6 +25,12 @@ Each example is solved four ways, sequentially:
     python benchmarks/reproduce.py --examples sofa ias  # some examples only
     python benchmarks/reproduce.py --no-discs           # exact shapes only
     python benchmarks/reproduce.py --report-only        # rewrite the report from the JSON
+
+The report's generated sections sit between ``<!-- reproduce.py: KEY -->`` and
+``<!-- reproduce.py: end -->`` lines (the introduction, the summary table, each comparison, each
+example); a run rewrites the blocks of the examples it ran (and the comparisons whose examples
+it ran all), keeps the other blocks as they were, and keeps every line outside the markers: the
+sections written by hand.
 """
 
 import argparse
@@ -35,6 +41,7 @@ import json
 import math
 import os
 import platform
+import re
 import sys
 import time
 from pathlib import Path
@@ -66,6 +73,8 @@ class Example:
     differ: str = ""
     # Said when a run is not verified (the known cause).
     on_failure: str = ""
+    # Also solve with refinement.objective = moved (the fewest obstacles moved).
+    fewest_moved: bool = False
 
 
 EXAMPLES = [
@@ -88,13 +97,14 @@ EXAMPLES = [
                 "M_i; the paper's weights and geometry are not published, so only the trend "
                 "(less displacement than the shortest path) is comparable.")),
     Example("ias_dct_few", "IAS, dct robot: fewer obstacles moved", "Fig. C(a)", 1.19, 1.32, 7,
+            fewest_moved=True,
             differ=(
                 "Our IAS clutter is denser than the paper's (no path exists even for a robot of "
                 "radius 0.15 m): every crossing pushes two obstacles per column of the grid, "
                 "and pushes propagate to neighbours, so more obstacles move and the sums are "
                 "larger. The weights were tuned by hand, as in the paper.")),
     Example("ias_dct_less", "IAS, dct robot: less displacement, more obstacles", "Fig. C(b)",
-            1.01, 1.05, 10,
+            1.01, 1.05, 10, fewest_moved=True,
             differ=(
                 "As for the fewer-obstacles run: a denser layout than the paper's and our own "
                 "weights.")),
@@ -136,6 +146,13 @@ MOVED_TOL = 1e-3
 #: The variants solved per example: (key, on disc covers, polish and joint polish).
 VARIANTS = [("paper", False, False), ("full", False, True), ("discs paper", True, False),
             ("discs full", True, True)]
+#: The variant solved with refinement.objective = moved, for the examples that ask for it.
+FEWEST = "fewest moved"
+#: Row labels of the variants in an example's table.
+LABELS = {"paper": "ours: paper's refinement only", "full": "ours: + polish + joint polish",
+          "discs paper": "ours, bounding discs: refinement only",
+          "discs full": "ours, bounding discs: + polish + joint polish",
+          FEWEST: "ours: full pipeline, objective moved (fewest moved)"}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -180,11 +197,14 @@ def run_example(ex: Example, *, discs: bool, fig_dir: Path, report_dir: Path, lo
     if covered is not None:
         out["discs"] = {"max_error": DEFAULT_MAX_ERROR, "shapes": disc_count(scene),
                         "discs": disc_count(covered)}
-    for key, on_discs, polished in VARIANTS:
+    variants = VARIANTS + ([(FEWEST, False, True)] if ex.fewest_moved else [])
+    for key, on_discs, polished in variants:
         if on_discs and covered is None:
             continue
         sc = covered if on_discs else scene
         kwargs = {} if polished else {"polish_result": False, "joint": False}
+        if key == FEWEST:
+            kwargs = {"objective": "moved"}
         log(f"  {ex.scene:<18} {key:<12} ...")
         t0 = time.perf_counter()
         result = solve(sc, **kwargs)
@@ -197,7 +217,7 @@ def run_example(ex: Example, *, discs: bool, fig_dir: Path, report_dir: Path, lo
         out["variants"][key] = row
         log(f"  {ex.scene:<18} {key:<12} {row['status']:<10} sum y {row['sum_y']:.3f}  "
             f"sum d {row['sum_d']:.3f}  moved {row['moved']}  {wall:.1f} s")
-        if polished:
+        if polished and key != FEWEST:
             name = f"{ex.scene}_discs_plan.png" if on_discs else f"{ex.scene}_plan.png"
             title = (f"{ex.scene}{' (bounding discs)' if on_discs else ''} — "
                      f"Σy = {result.sum_y:.3f}, Σd = {result.sum_d:.3f} {ex.unit}, "
@@ -246,15 +266,12 @@ def _variant_table(entry: dict) -> list[str]:
     if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")):
         lines.append(f"| paper ({ex['figure']}) | {_num(ex['sum_y'], 2)} | {_num(ex['sum_d'], 2)}"
                      f" | {_num(ex['moved'])} | — | — | — | — | — | — | — | — | — | — |")
-    labels = {"paper": "ours: paper's refinement only", "full": "ours: + polish + joint polish",
-              "discs paper": "ours, bounding discs: refinement only",
-              "discs full": "ours, bounding discs: + polish + joint polish"}
     for key, row in entry["variants"].items():
         verified = "yes" if row["feasible"] else f"**no** ({row['status']})"
         if "feasible_exact" in row:
             verified += " (exact: " + ("yes" if row["feasible_exact"] else "**no**") + ")"
         lines.append(
-            f"| {labels[key]} | {_num(row['sum_y'])} | {_num(row['sum_d'])} | {row['moved']} | "
+            f"| {LABELS[key]} | {_num(row['sum_y'])} | {_num(row['sum_d'])} | {row['moved']} | "
             f"{row['moved_1mm']} | {row['touched']} | {row['steps']} | "
             f"{_secs(row['planning_s'])} | "
             f"{_secs(row['refinement_s'])} | {_secs(row['polish_s'])} | "
@@ -268,9 +285,8 @@ def _get(entries: dict, scene: str, variant: str = "full") -> dict | None:
     return None if e is None else e["variants"].get(variant)
 
 
-def _findings(entries: dict) -> list[str]:
-    """Sentences on the comparisons the paper draws, from our numbers (whatever they show)."""
-    out: list[str] = []
+def _lshape(entries: dict) -> list[str]:
+    out = []
     for variant, what in (("paper", "the paper's refinement alone"),
                           ("full", "the full pipeline")):
         s, h = _get(entries, "ias_lshape_short", variant), _get(entries, "ias_lshape_heavy",
@@ -284,6 +300,11 @@ def _findings(entries: dict) -> list[str]:
                 + ("As in the paper, penalising displacement lowers the total displacement."
                    if holds else
                    "Unlike the paper, the heavy-penalty run does not displace less here."))
+    return out
+
+
+def _few_less(entries: dict) -> list[str]:
+    out = []
     for variant, what in (("paper", "the paper's refinement alone"),
                           ("full", "the full pipeline")):
         f, le = _get(entries, "ias_dct_few", variant), _get(entries, "ias_dct_less", variant)
@@ -302,6 +323,30 @@ def _findings(entries: dict) -> list[str]:
                    if shows else
                    "This pair does not show the paper's point (the run that moves more "
                    "obstacles does not displace less in total)."))
+    return out
+
+
+def _fewest(entries: dict) -> list[str]:
+    """The objective moved beside the default objective, on the Fig. C pair."""
+    out = []
+    for name in ("ias_dct_few", "ias_dct_less"):
+        full, few = _get(entries, name), _get(entries, name, FEWEST)
+        if not (full and few):
+            continue
+        out.append(
+            f"- **Fewest moved vs least displacement ({name}, the full pipeline).** Objective "
+            f"displacement: {full['moved']} moved, Σd = {full['sum_d']:.3f} m; objective moved "
+            f"(`--objective moved`): {few['moved']} moved, Σd = {few['sum_d']:.3f} m. "
+            + (f"Asking for the fewest moved moves {full['moved'] - few['moved']} fewer "
+               f"obstacles for {few['sum_d'] - full['sum_d']:+.3f} m of displacement: the "
+               "trade-off of the paper's Fig. C pair, chosen on one path."
+               if few["moved"] < full["moved"] else
+               "On this path the fewest-moved rounds found no plan that moves fewer."))
+    return out
+
+
+def _rotation(entries: dict) -> list[str]:
+    out = []
     for variant, what in (("paper", "the paper's refinement alone"),
                           ("full", "the full pipeline")):
         d, e = _get(entries, "rotation_discs", variant), _get(entries, "rotation_exact", variant)
@@ -321,23 +366,31 @@ def _findings(entries: dict) -> list[str]:
                    "the spheres are a close approximation."
                    if holds else "Here the exact shapes needed more rotation than the spheres."
                    + why))
-    so = _get(entries, "sofa")
-    if so:
-        out.append(f"- **Sofa domain.** {so['moved']} pieces moved (paper: 4), Σd = "
-                   f"{so['sum_d']:.3f} m.")
     return out
 
 
-def write_report(entries: dict, meta: dict, path: Path) -> None:
-    lines = [
+def _sofa(entries: dict) -> list[str]:
+    so = _get(entries, "sofa")
+    return [f"- **Sofa domain.** {so['moved']} pieces moved (paper: 4), Σd = "
+            f"{so['sum_d']:.3f} m."] if so else []
+
+
+#: The comparisons the paper draws: (block key, the examples it needs, its sentences).
+FINDINGS = [("lshape", ("ias_lshape_short", "ias_lshape_heavy"), _lshape),
+            ("few-less", ("ias_dct_few", "ias_dct_less"), _few_less),
+            ("fewest-moved", ("ias_dct_few", "ias_dct_less"), _fewest),
+            ("rotation", ("rotation_discs", "rotation_exact"), _rotation),
+            ("sofa", ("sofa",), _sofa)]
+
+
+def _intro() -> list[str]:
+    return [
         "# Reproduction of the paper's examples",
         "",
         "Thomas & Mastrogiovanni, *Minimum Displacement Motion Planning for Movable Obstacles*: "
-        "every example of the section \"Examples and Applications\", solved with this package. "
-        f"Generated by `python benchmarks/reproduce.py` on {meta['date']} "
-        f"(mdmp_drake {meta['version']}, Drake {meta['drake']}, Python {meta['python']}, "
-        f"{meta['cpus']} CPUs, {meta['machine']}); the raw numbers are in "
-        "`benchmarks/out/reproduce.json`.",
+        "every example of the section \"Examples and Applications\", solved with this package "
+        "by `python benchmarks/reproduce.py` (each example's section says when, and with which "
+        "versions); the raw numbers of a run are in `benchmarks/out/reproduce.json`.",
         "",
         "Σy is the planning phase's total overlap (for a rotation, the first-order rotation that "
         "clears it), Σd the total displacement of the final plan (weights c_i = 1), *moved* the "
@@ -355,7 +408,9 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         "displacements together, each kept only when verified and better (`solve(scene)`); the "
         "*bounding discs* runs solve `scene_with_disc_covers(scene)`, every box and polygon "
         f"replaced by discs that contain it (at most {DEFAULT_MAX_ERROR} m of excess), the "
-        "paper's sphere approximation.",
+        "paper's sphere approximation. On the Fig. C pair, *objective moved* is "
+        "`solve(scene, objective=\"moved\")`: the fewest obstacles moved, ties broken by Σd "
+        "(`mdmp_drake.multistart`).",
         "",
         "The paper publishes neither its scene geometry nor its weights (they were tuned by "
         "trial and error, as ours were), so our scenes are reconstructions from the figures and "
@@ -363,54 +418,138 @@ def write_report(entries: dict, meta: dict, path: Path) -> None:
         "an example pair (shortest path vs heavy penalty, fewer vs less, spheres vs exact) are "
         "the reproducible part.",
         "",
-        "## Summary",
-        "",
-        "Moved counts in parentheses: obstacles displaced by more than 1 mm.",
-        "",
-        "| example | paper | paper Σy → Σd, moved | ours: refinement only Σy → Σd, moved | "
-        "ours: full Σd, moved | verified |",
-        "|---|---|---|---|---|---|",
+        "The sections between `<!-- reproduce.py: ... -->` markers are written by "
+        "`benchmarks/reproduce.py` (a run of some examples rewrites theirs and keeps the "
+        "others'); everything outside the markers is written by hand and kept.",
     ]
+
+
+def _summary_row(name: str, e: dict) -> str:
+    ex = e["example"]
+    paper = (f"{_num(ex['sum_y'], 2)} → {_num(ex['sum_d'], 2)}, {_num(ex['moved'])}"
+             if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")) else "—")
+    p, f = e["variants"].get("paper"), e["variants"].get("full")
+    ours_p = (f"{p['sum_y']:.3f} → {p['sum_d']:.3f}, {p['moved']} ({p['moved_1mm']})"
+              if p else "—")
+    ours_f = (f"{f['sum_d']:.3f}, {f['moved']} ({f['moved_1mm']})" if f else "—")
+    ok = all(v["feasible"] for v in e["variants"].values())
+    return (f"| [{name}](#{name.replace('_', '-')}) | {ex['figure']} | {paper} | "
+            f"{ours_p} | {ours_f} | {'all' if ok else '**not all**'} |")
+
+
+SUMMARY_HEAD = [
+    "## Summary", "", "Moved counts in parentheses: obstacles displaced by more than 1 mm.", "",
+    "| example | paper | paper Σy → Σd, moved | ours: refinement only Σy → Σd, moved | "
+    "ours: full Σd, moved | verified |",
+    "|---|---|---|---|---|---|"]
+
+
+def _summary(entries: dict, old: str | None) -> list[str]:
+    """The summary table: this run's rows, and the earlier rows of the examples not run."""
+    rows = {name: _summary_row(name, e) for name, e in entries.items()}
+    for line in (old or "").splitlines():
+        m = re.match(r"^\| \[([^\]]+)\]\(", line)
+        if m and m.group(1) not in rows:
+            rows[m.group(1)] = line
+    order = [e.scene for e in EXAMPLES]
+    names = sorted(rows, key=lambda n: order.index(n) if n in order else len(order))
+    return SUMMARY_HEAD + [rows[n] for n in names]
+
+
+def _example_section(name: str, e: dict) -> list[str]:
+    ex = e["example"]
+    where = ("not in the paper" if ex["figure"].startswith("(") else f"paper {ex['figure']}")
+    n_shapes, n_obst = e["robot"]["shapes"], e["obstacles"]
+    lines = [f"## {name}", "", f"**{ex['title']}** — {where}. "
+             f"Scene `mdmp_drake/scenes/{name}.yaml`: {e['robot']['model']} robot "
+             f"({n_shapes} shape{'s' if n_shapes != 1 else ''}), "
+             f"{n_obst} obstacle{'s' if n_obst != 1 else ''}. "
+             f"Weights: {_weights_line(e['weights'])}; "
+             f"horizon {e['planner']['horizon']}, Delta {e['refinement']['delta']:g}.", ""]
+    meta = e.get("meta")
+    if meta:
+        lines += [f"Solved on {meta['date']} (mdmp_drake {meta['version']}, Drake "
+                  f"{meta['drake']}, Python {meta['python']}, {meta['cpus']} CPUs, "
+                  f"{meta['machine']}).", ""]
+    if "discs" in e:
+        k = e["discs"]["shapes"]
+        lines += [f"Bounding discs: {k} obstacle shape{'s' if k != 1 else ''} "
+                  f"become{'s' if k == 1 else ''} {e['discs']['discs']} discs.", ""]
+    lines += _variant_table(e)
+    lines += ["", f"Why ours differ: {ex['differ']}", ""]
+    for key, label in (("full", "plan"), ("discs full", "plan on bounding discs")):
+        fig = e["figures"].get(key)
+        if fig:
+            lines += [f"![{name} {label}]({fig})", ""]
+    bad = [k for k, v in e["variants"].items() if not v["feasible"]]
+    for k in bad:
+        lines += [f"Run *{k}* not verified: {e['variants'][k]['message']}", ""]
+    if bad and ex["on_failure"]:
+        lines += [ex["on_failure"], ""]
+    return lines
+
+
+def report_blocks(entries: dict, old: dict[str, str]) -> dict[str, str]:
+    """The generated blocks of the report for ``entries`` (block key -> markdown); ``old``:
+    the blocks of the report as it stands (the summary keeps the rows of examples not run)."""
+    blocks = {"intro": "\n".join(_intro()),
+              "summary": "\n".join(_summary(entries, old.get("summary")))}
+    blocks["findings"] = "## What the comparisons show"
+    for key, needs, sentences in FINDINGS:
+        if all(n in entries for n in needs):
+            blocks[f"findings {key}"] = "\n".join(sentences(entries))
     for name, e in entries.items():
-        ex = e["example"]
-        paper = (f"{_num(ex['sum_y'], 2)} → {_num(ex['sum_d'], 2)}, {_num(ex['moved'])}"
-                 if any(ex[k] is not None for k in ("sum_y", "sum_d", "moved")) else "—")
-        p, f = e["variants"].get("paper"), e["variants"].get("full")
-        ours_p = (f"{p['sum_y']:.3f} → {p['sum_d']:.3f}, {p['moved']} ({p['moved_1mm']})"
-                  if p else "—")
-        ours_f = (f"{f['sum_d']:.3f}, {f['moved']} ({f['moved_1mm']})" if f else "—")
-        ok = all(v["feasible"] for v in e["variants"].values())
-        lines.append(f"| [{name}](#{name.replace('_', '-')}) | {ex['figure']} | {paper} | "
-                     f"{ours_p} | {ours_f} | {'all' if ok else '**not all**'} |")
-    findings = _findings(entries)
-    if findings:
-        lines += ["", "## What the comparisons show", "", *findings]
-    for name, e in entries.items():
-        ex = e["example"]
-        where = ("not in the paper" if ex["figure"].startswith("(") else f"paper {ex['figure']}")
-        n_shapes, n_obst = e["robot"]["shapes"], e["obstacles"]
-        lines += ["", f"## {name}", "", f"**{ex['title']}** — {where}. "
-                  f"Scene `mdmp_drake/scenes/{name}.yaml`: {e['robot']['model']} robot "
-                  f"({n_shapes} shape{'s' if n_shapes != 1 else ''}), "
-                  f"{n_obst} obstacle{'s' if n_obst != 1 else ''}. "
-                  f"Weights: {_weights_line(e['weights'])}; "
-                  f"horizon {e['planner']['horizon']}, Delta {e['refinement']['delta']:g}.", ""]
-        if "discs" in e:
-            k = e["discs"]["shapes"]
-            lines += [f"Bounding discs: {k} obstacle shape{'s' if k != 1 else ''} "
-                      f"become{'s' if k == 1 else ''} {e['discs']['discs']} discs.", ""]
-        lines += _variant_table(e)
-        lines += ["", f"Why ours differ: {ex['differ']}", ""]
-        for key, label in (("full", "plan"), ("discs full", "plan on bounding discs")):
-            fig = e["figures"].get(key)
-            if fig:
-                lines += [f"![{name} {label}]({fig})", ""]
-        bad = [k for k, v in e["variants"].items() if not v["feasible"]]
-        for k in bad:
-            lines += [f"Run *{k}* not verified: {e['variants'][k]['message']}", ""]
-        if bad and ex["on_failure"]:
-            lines += [ex["on_failure"], ""]
-    write_atomic(path, "\n".join(lines).rstrip() + "\n")
+        blocks[f"example {name}"] = "\n".join(_example_section(name, e)).rstrip()
+    return blocks
+
+
+#: Marker lines around a generated block: the block's key is the rest of the begin line.
+BEGIN, END = "<!-- reproduce.py: ", "<!-- reproduce.py: end -->"
+
+
+def split_report(text: str) -> list[tuple[str | None, str]]:
+    """The report as (block key, text) pieces in order; key None for text written by hand."""
+    pieces: list[tuple[str | None, str]] = []
+    key, buf = None, []
+    for line in text.splitlines():
+        if line == END and key is not None:
+            pieces.append((key, "\n".join(buf).strip("\n")))
+            key, buf = None, []
+        elif line.startswith(BEGIN) and line.endswith(" -->") and key is None:
+            if buf:
+                pieces.append((None, "\n".join(buf)))
+            key, buf = line[len(BEGIN):-4], []
+        else:
+            buf.append(line)
+    if key is not None:
+        raise ValueError(f"generated block {key!r} has no end marker ({END})")
+    if buf:
+        pieces.append((None, "\n".join(buf)))
+    return pieces
+
+
+def merge_report(old_text: str | None, blocks: dict[str, str]) -> str:
+    """The report with ``blocks`` in place: each block replaces the old one of its key, new
+    keys follow the last generated block, and text outside the markers stays as it was."""
+    pieces = [(k, blocks.get(k, v) if k else v)
+              for k, v in (split_report(old_text) if old_text else [])]
+    for key, text in blocks.items():
+        if any(k == key for k, _ in pieces):
+            continue
+        generated = [i for i, (k, _) in enumerate(pieces) if k is not None]
+        group = [i for i in generated if pieces[i][0].split()[0] == key.split()[0]]
+        at = (group or generated or [len(pieces) - 1])[-1] + 1
+        pieces.insert(at, (key, text))
+    out = [v if k is None else f"{BEGIN}{k} -->\n\n{v}\n\n{END}" for k, v in pieces]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def write_report(entries: dict, path: Path) -> None:
+    """Write the generated blocks for ``entries`` into the report at ``path``, keeping its
+    other blocks and everything written by hand."""
+    old_text = path.read_text(encoding="utf-8") if path.exists() else None
+    old = {k: v for k, v in split_report(old_text or "") if k is not None}
+    write_atomic(path, merge_report(old_text, report_blocks(entries, old)))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -432,7 +571,7 @@ def main(argv: list[str] | None = None) -> int:
         texts = {e.scene: dc.asdict(e) for e in EXAMPLES}
         for name, entry in data["examples"].items():
             entry["example"] = texts.get(name, entry["example"])
-        write_report(data["examples"], data["meta"], Path(args.report))
+        write_report(data["examples"], Path(args.report))
         print(f"wrote {args.report} from {args.json}")
         return 0
     chosen = EXAMPLES
@@ -460,11 +599,13 @@ def main(argv: list[str] | None = None) -> int:
     for ex in chosen:
         entries[ex.scene] = run_example(ex, discs=not args.no_discs, fig_dir=fig_dir,
                                         report_dir=Path(args.report).resolve().parent, log=log)
+        entries[ex.scene]["meta"] = meta
         # Write as we go, so that an interrupted run leaves what it had.
         meta["wall_s"] = time.perf_counter() - t0
         write_atomic(Path(args.json), json.dumps(json_safe({"meta": meta, "examples": entries}),
                                                  indent=1, allow_nan=False) + "\n")
-    write_report(entries, meta, Path(args.report))
+    # Only the examples run are rewritten; the report keeps the others' sections.
+    write_report(entries, Path(args.report))
     log(f"wrote {args.report}, {args.json} and figures in {fig_dir} "
         f"({time.perf_counter() - t0:.0f} s)")
     return 0 if all(v["feasible"] for e in entries.values() for v in e["variants"].values()) \

@@ -49,6 +49,11 @@ OBJECTIVES = REFINEMENT_OBJECTIVES
 #: plan stays within 1.1x sum y on the bundled IAS scenes and clutter, so twice sum y says that
 #: the sampling led the polish into a far basin.
 OVERSHOOT_RATIO = 2.0
+#: A candidate replaces the incumbent on sum d only when lower by this fraction: polishes from
+#: nearby starts end a fraction of a percent apart, and the joint polish seeded with one or the
+#: other can end either way (on ias, 2.347 -> 2.344 after the polish gave 1.954 -> 2.016 after
+#: the joint polish).
+MIN_GAIN = 0.01
 #: Further sampling seeds tried on an overshoot (seed + 1 .. seed + EXTRA_SEEDS).
 EXTRA_SEEDS = 2
 #: Reweighted-L1 rounds of the fewest-moved objective.
@@ -92,6 +97,14 @@ def rank(objective: str, c: Candidate) -> tuple:
     return (c.moved, c.sum_d) if objective == "moved" else (c.sum_d,)
 
 
+def beats(objective: str, c: Candidate, incumbent: Candidate) -> bool:
+    """Whether ``c`` is better than ``incumbent`` by ``objective``: fewer moved for "moved",
+    then a sum d lower by more than ``MIN_GAIN``."""
+    if objective == "moved" and c.moved != incumbent.moved:
+        return c.moved < incumbent.moved
+    return c.sum_d < (1.0 - MIN_GAIN) * incumbent.sum_d
+
+
 def overshoots(sum_d: float, sum_y: float) -> bool:
     """Whether a polished sum d is far above the planning phase's overlap (see the module
     docstring)."""
@@ -116,7 +129,7 @@ def candidate(program: RefinementProgram, label: str, displacements: Displacemen
     return Candidate(label, d, total, len(d), ok, message)
 
 
-def _polished(program: RefinementProgram, label: str, start: Displacements,
+def polished(program: RefinementProgram, label: str, start: Displacements,
               free: Iterable[str], check: Check, weights: dict[str, float] | None = None
               ) -> Candidate:
     pr = polish(program, start, free=free, weights=weights)
@@ -133,15 +146,16 @@ def first_order(overlaps: dict[str, ObstacleOverlap]) -> Displacements:
 
 
 def other_starts(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap],
-                 free: Iterable[str], check: Check, *, seed: int) -> list[Candidate]:
-    """The polish from the first-order start, the zero start and ``EXTRA_SEEDS`` more sampling
+                 free: Iterable[str], check: Check, *, seed: int, seeds: int = EXTRA_SEEDS
+                 ) -> list[Candidate]:
+    """The polish from the first-order start, the zero start and ``seeds`` more sampling
     seeds, each a candidate (see the module docstring); ``free``: the obstacles the sampling
     displaced."""
     free = sorted(free)
-    out = [_polished(program, "first order", first_order(overlaps), free, check),
-           _polished(program, "zero", {}, free, check)]
+    out = [polished(program, "first order", first_order(overlaps), free, check),
+           polished(program, "zero", {}, free, check)]
     settings = program.scene.refinement
-    for k in range(seed + 1, seed + 1 + EXTRA_SEEDS):
+    for k in range(seed + 1, seed + 1 + seeds):
         program.set_all({})
         r = sample_displacement(program, overlaps, delta=settings.delta,
                                 samples=settings.samples,
@@ -150,7 +164,7 @@ def other_starts(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap
         if not r.success:
             out.append(Candidate(label, {}, float("inf"), 0, False, r.message))
             continue
-        out.append(_polished(program, label, r.displacements, set(free) | set(r.displacements),
+        out.append(polished(program, label, r.displacements, set(free) | set(r.displacements),
                              check))
     return out
 
@@ -158,15 +172,18 @@ def other_starts(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap
 def reweighted_rounds(program: RefinementProgram, incumbent: Candidate, check: Check, *,
                       rounds: int = REWEIGHT_ROUNDS) -> list[Candidate]:
     """Reweighted-L1 rounds of the polish from ``incumbent`` (see the module docstring); every
-    obstacle the incumbent moves stays free in each round. Stops at the first round that is not
-    verified or moves no fewer than the one before."""
+    obstacle the incumbent moves stays free in each round. None when it moves one obstacle or
+    none; stops at the first round that is not verified or, after the first, moves no fewer
+    than the one before."""
+    if incumbent.moved <= 1:
+        return []  # one obstacle moved or none: nothing to trade
     free = sorted(incumbent.displacements)
     out: list[Candidate] = []
     current = incumbent
     for k in range(1, rounds + 1):
         weights = {n: REWEIGHT_EPS / (magnitude(current.displacements.get(n, 0.0))
                                       + REWEIGHT_EPS) for n in free}
-        c = _polished(program, f"round {k}", current.displacements, free, check, weights)
+        c = polished(program, f"round {k}", current.displacements, free, check, weights)
         out.append(c)
         if not c.verified or (c.moved >= current.moved and k > 1):
             break
@@ -175,9 +192,9 @@ def reweighted_rounds(program: RefinementProgram, incumbent: Candidate, check: C
 
 
 def best(objective: str, incumbent: Candidate, others: list[Candidate]) -> Candidate:
-    """The verified candidate ranked first by ``objective``; the incumbent on ties."""
+    """The verified candidate best by ``objective`` (``beats``); the incumbent unless beaten."""
     chosen = incumbent
     for c in others:
-        if c.verified and rank(objective, c) < rank(objective, chosen):
+        if c.verified and beats(objective, c, chosen):
             chosen = c
     return chosen

@@ -146,19 +146,67 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         run.result.status = FAILED
         run.result.message = f"planning phase: {p.status}: {p.message}"
         return _finish(run, Plan(p.trajectory, p.controls, {}), {}, t0, verify_now=False)
-    refinement, sampled = refine(run, p, seed)
-    current = Plan(p.trajectory, p.controls, sampled)
-    refined = run.result.refinement.success
-    if refined and sampled and _flag(polish_result, scene.refinement.polish):
-        current = polish_displacements(run, refinement, current)
-        current = polish_more(run, refinement, p, current, seed)
-    run.result.sum_d_polish = weighted_sum(scene, current.displacements)
+    current, sampled, refined = _refine_and_polish(run, p, seed,
+                                                   _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
         current = polish_jointly(run, current)
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _refine_and_polish(run: _Run, p: PlanningResult, seed: int, polish_on: bool
+                       ) -> tuple[Plan, dict[str, np.ndarray], bool]:
+    """Sample-Displacement, then the polish (and its other starts); when the sampling stops at
+    its cap, the polishes from the sampling's last state and the other starts may still clear
+    the plan (``rescue``). Returns the plan, the sampling's displacements and whether the
+    refinement (or its rescue) left no collision."""
+    refinement, sampled = refine(run, p, seed)
+    current = Plan(p.trajectory, p.controls, sampled)
+    refined = run.result.refinement.success
+    if polish_on and sampled and not refined:
+        current, refined = rescue(run, refinement, p, current, seed)
+    elif polish_on and sampled and refined:
+        current = polish_displacements(run, refinement, current)
+        current = polish_more(run, refinement, p, current, seed)
+    run.result.sum_d_polish = weighted_sum(run.scene, current.displacements)
+    return current, sampled, refined
+
+
+def rescue(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
+           seed: int) -> tuple[Plan, bool]:
+    """The polish from the stopped sampling's state and from the other starts
+    (``mdmp_drake.multistart``), every obstacle the sampling touched free: Sample-Displacement
+    only grows a displacement by Delta per increment, so its cap bounds a rotation to
+    max_increments * Delta beyond the first-order one, where a continuous polish is not
+    bounded. Returns the best verified plan and True, or the plan given and False."""
+    t = time.perf_counter()
+
+    def check(displacements) -> bool:
+        return run.verify(current.trajectory, _as_lists(displacements)).feasible
+
+    free = set(current.displacements)
+    found = [multistart.polished(program, "sampling's last state", current.displacements,
+                                 free, check)]
+    found += multistart.other_starts(program, p.overlaps, free, check, seed=seed, seeds=0)
+    verified = [c for c in found if c.verified]
+    chosen = min(verified, key=lambda c: multistart.rank(run.objective, c), default=None)
+    run.result.timings.polish_s += time.perf_counter() - t
+    run.result.refinement.starts = _records(found, chosen)
+    if chosen is None:
+        run.messages.append("no polish from other starts cleared it")
+        return current, False
+    run.messages.append(f"polish from {chosen.label} cleared it: sum d {chosen.sum_d:.4f}, "
+                        f"{chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements), True
+
+
+def _records(found: list, chosen) -> list[PolishRecord]:
+    """One PolishRecord per candidate of ``mdmp_drake.multistart``."""
+    return [PolishRecord(c.verified, f"{c.label}: {c.moved} moved"
+                         + (f"; {c.message}" if c.message else ""),
+                         kept=c is chosen, sum_d=c.sum_d if c.verified else None) for c in found]
 
 
 def _flag(value: bool | None, default: bool) -> bool:
@@ -223,10 +271,7 @@ def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, curren
         found += rounds
         chosen = multistart.best(run.objective, chosen, rounds)
     result.timings.polish_s += time.perf_counter() - t
-    result.refinement.starts = [
-        PolishRecord(c.verified, f"{c.label}: {c.moved} moved" + (f"; {c.message}" if
-                                                                 c.message else ""),
-                     kept=c is chosen, sum_d=c.sum_d if c.verified else None) for c in found]
+    result.refinement.starts = _records(found, chosen)
     if chosen is incumbent:
         return current
     run.messages.append(f"polish from {chosen.label}: sum d {incumbent.sum_d:.4f} -> "

@@ -1,12 +1,13 @@
 """The polish from other starts on an overshoot, and the fewest-moved objective
 (mdmp_drake.multistart)."""
 
+import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mdmp_drake import cli, multistart, verify
+from mdmp_drake import cli, multistart, scenes, verify
 from mdmp_drake.loader import load_scene
 from mdmp_drake.multistart import Candidate
 from mdmp_drake.path import ObstacleOverlap
@@ -90,6 +91,9 @@ def test_best_takes_the_verified_candidate_ranked_first():
     assert multistart.best("displacement", inc, others).label == "b"
     assert multistart.best("moved", inc, others).label == "c"
     assert multistart.best("displacement", inc, [_c("tie", 1.0, 1)]).label == "incumbent"
+    within = 1.0 - multistart.MIN_GAIN / 2  # lower, but within the stated gain
+    assert multistart.best("displacement", inc, [_c("near", within, 3)]).label == "incumbent"
+    assert multistart.best("moved", inc, [_c("near", within, 3)]).label == "incumbent"
     assert multistart.best("moved", inc, [others[0]]).label == "incumbent"
 
 
@@ -135,3 +139,20 @@ def test_cli_objective_choices_are_the_scene_objectives():
     action = next(a for a in parser._subparsers._group_actions[0].choices["solve"]._actions
                   if a.dest == "objective")
     assert tuple(action.choices) == REFINEMENT_OBJECTIVES
+
+
+def test_the_polish_clears_what_the_capped_sampling_left():
+    """rotate_bar needs about 1 rad on its path; 30 increments of 0.01 rad beyond the first-order
+    0.287 rad stop the sampling short, and the polish from where it stopped turns the bar on."""
+    scene = scenes.load("rotate_bar")
+    capped = dc.replace(scene, refinement=dc.replace(scene.refinement, max_increments=30))
+    r = solve(capped, rounds=1)
+    assert not r.refinement.success and "max_increments=30" in r.refinement.message
+    assert r.status == FEASIBLE, r.message
+    assert verify(capped, r.trajectory, r.displacements()).feasible
+    cap = r.sum_y + 30 * capped.refinement.delta
+    assert r.sum_d_sampling == pytest.approx(cap)
+    assert r.sum_d_polish > cap  # beyond what the capped sampling could reach
+    kept = [s for s in r.refinement.starts if s.kept]
+    assert len(kept) == 1 and kept[0].message.startswith("sampling's last state")
+    assert "cleared it" in r.message

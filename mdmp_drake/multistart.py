@@ -29,6 +29,7 @@ is a larger sum d.
 """
 
 import dataclasses as dc
+import math
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -42,6 +43,7 @@ from mdmp_drake.refinement import (
     sample_displacement,
 )
 from mdmp_drake.scene import REFINEMENT_OBJECTIVES
+from mdmp_drake.world import OBSTACLE
 
 #: The objectives of ``refinement.objective``.
 OBJECTIVES = REFINEMENT_OBJECTIVES
@@ -66,6 +68,10 @@ REWEIGHT_EPS = 0.02
 TINY = 1e-3
 #: Displacements below this (m or rad) in a polish's output are taken as none.
 ZERO = 1e-9
+
+#: Angles (rad) between the rotations tried when telling whether any rotation clears an
+#: obstacle (5 degrees).
+ROTATION_STEP = math.pi / 36
 
 #: check(displacements) -> whether the independent verifier accepts the plan on the path.
 Check = Callable[[Displacements], bool]
@@ -198,3 +204,25 @@ def best(objective: str, incumbent: Candidate, others: list[Candidate]) -> Candi
         if c.verified and beats(objective, c, chosen):
             chosen = c
     return chosen
+
+
+def no_rotation_clears(program: RefinementProgram, names: Iterable[str]) -> list[str]:
+    """The rotate-only obstacles among ``names`` that collide with the path, fixed geometry or
+    the walls at every angle ``ROTATION_STEP`` apart (whatever the other obstacles do): no
+    displacement clears them, and no sampling cap is to blame."""
+    out = []
+    for name in names:
+        i = program.index[name]
+        if program.scene.obstacles[i].mode != "rotate" or i not in program.movable:
+            continue
+        was = program.d[i].copy()
+        blocked = True
+        for angle in np.arange(-math.pi, math.pi, ROTATION_STEP):
+            program.set(i, [angle])
+            if not any(kind != OBSTACLE for kind, _, _ in program.conflicts_of(i)):
+                blocked = False
+                break
+        program.set(i, was)
+        if blocked:
+            out.append(name)
+    return out

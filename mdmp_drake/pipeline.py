@@ -9,6 +9,7 @@ only when the verifier accepts it and its weighted sum of |d_i| is lower.
 """
 
 import dataclasses as dc
+import math
 import time
 from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
@@ -195,7 +196,10 @@ def rescue(run: _Run, program: RefinementProgram, p: PlanningResult, current: Pl
     run.result.timings.polish_s += time.perf_counter() - t
     run.result.refinement.starts = _records(found, chosen)
     if chosen is None:
-        run.messages.append("no polish from other starts cleared it")
+        stuck = multistart.no_rotation_clears(program, sorted(free))
+        run.messages.append("no polish from other starts cleared it" + (
+            f"; no rotation of {', '.join(stuck)} clears the path, fixed geometry and walls "
+            f"(every {math.degrees(multistart.ROTATION_STEP):g} degrees)" if stuck else ""))
         return current, False
     run.messages.append(f"polish from {chosen.label} cleared it: sum d {chosen.sum_d:.4f}, "
                         f"{chosen.moved} moved")

@@ -2,18 +2,19 @@
 (mdmp_drake.multistart)."""
 
 import dataclasses as dc
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mdmp_drake import cli, multistart, scenes, verify
+from mdmp_drake import cli, hard_scenes, multistart, scenes, verify
 from mdmp_drake.loader import load_scene
 from mdmp_drake.multistart import Candidate
 from mdmp_drake.path import ObstacleOverlap
 from mdmp_drake.pipeline import solve
 from mdmp_drake.refinement import reweighted
-from mdmp_drake.result import FEASIBLE, PolishRecord, RefinementRecord, Result
+from mdmp_drake.result import FEASIBLE, INFEASIBLE, PolishRecord, RefinementRecord, Result
 from mdmp_drake.scene import REFINEMENT_OBJECTIVES, SceneError
 
 OVERSHOOT = Path(__file__).parent / "data" / "scenes" / "overshoot.yaml"
@@ -156,3 +157,13 @@ def test_the_polish_clears_what_the_capped_sampling_left():
     kept = [s for s in r.refinement.starts if s.kept]
     assert len(kept) == 1 and kept[0].message.startswith("sampling's last state")
     assert "cleared it" in r.message
+
+
+def test_an_obstacle_no_rotation_clears_is_named():
+    """The straddled pivot: the path crosses the bar's pivot, so no angle clears it and the
+    message says so rather than leaving the sampling cap to blame."""
+    r = solve(hard_scenes.pivot_scene(), rounds=1)
+    assert r.status == INFEASIBLE
+    step = f"every {math.degrees(multistart.ROTATION_STEP):g} degrees"
+    assert f"no rotation of pivot clears the path, fixed geometry and walls ({step})" in r.message
+    assert r.refinement.starts and not any(s.kept for s in r.refinement.starts)

@@ -333,15 +333,21 @@ def _fewest(entries: dict) -> list[str]:
         full, few = _get(entries, name), _get(entries, name, FEWEST)
         if not (full and few):
             continue
+        fewer, fewer_1mm = full["moved"] - few["moved"], full["moved_1mm"] - few["moved_1mm"]
         out.append(
             f"- **Fewest moved vs least displacement ({name}, the full pipeline).** Objective "
-            f"displacement: {full['moved']} moved, Σd = {full['sum_d']:.3f} m; objective moved "
-            f"(`--objective moved`): {few['moved']} moved, Σd = {few['sum_d']:.3f} m. "
-            + (f"Asking for the fewest moved moves {full['moved'] - few['moved']} fewer "
-               f"obstacles for {few['sum_d'] - full['sum_d']:+.3f} m of displacement: the "
-               "trade-off of the paper's Fig. C pair, chosen on one path."
-               if few["moved"] < full["moved"] else
-               "On this path the fewest-moved rounds found no plan that moves fewer."))
+            f"displacement: {full['moved']} moved ({full['moved_1mm']} by more than 1 mm), "
+            f"Σd = {full['sum_d']:.3f} m; objective moved (`--objective moved`): "
+            f"{few['moved']} moved ({few['moved_1mm']}), Σd = {few['sum_d']:.3f} m. "
+            + (f"The objective moves {fewer} fewer obstacle{'s' if fewer != 1 else ''} "
+               f"({fewer_1mm:+d} counting those above 1 mm) for "
+               f"{few['sum_d'] - full['sum_d']:+.3f} m of displacement."
+               if fewer > 0 else
+               "On this path the fewest-moved rounds found no plan that moves fewer.")
+            + (" Most of the gain is displacements under 1 mm that the default objective "
+               "leaves (the snap drops them only where the verifier agrees); the obstacles the "
+               "path itself overlaps must move, so on one path the count falls little below "
+               f"*touched* ({few['touched']})." if fewer > 0 and fewer_1mm < fewer else ""))
     return out
 
 

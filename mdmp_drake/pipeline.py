@@ -151,6 +151,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
         current = polish_jointly(run, current)
+        if run.objective == "moved" and run.result.refinement.joint.kept:
+            current = fewest_on_path(run, current)
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
@@ -280,6 +282,29 @@ def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, curren
         return current
     run.messages.append(f"polish from {chosen.label}: sum d {incumbent.sum_d:.4f} -> "
                         f"{chosen.sum_d:.4f}, {incumbent.moved} -> {chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements)
+
+
+def fewest_on_path(run: _Run, current: Plan) -> Plan:
+    """The fewest-moved rounds again on the joint polish's path (a refinement program built on
+    it), when that polish moved the path."""
+    t = time.perf_counter()
+    program = RefinementProgram(run.scene, current.trajectory)
+
+    def check(displacements) -> bool:
+        return run.verify(current.trajectory, _as_lists(displacements)).feasible
+
+    incumbent = multistart.candidate(program, "joint polish", current.displacements,
+                                     lambda d: True)
+    rounds = multistart.reweighted_rounds(program, incumbent, check)
+    chosen = multistart.best("moved", incumbent, rounds)
+    run.result.timings.polish_s += time.perf_counter() - t
+    run.result.refinement.starts += _records(rounds, chosen)
+    if chosen is incumbent:
+        return current
+    run.messages.append(f"fewest moved on the joint polish's path ({chosen.label}): sum d "
+                        f"{incumbent.sum_d:.4f} -> {chosen.sum_d:.4f}, {incumbent.moved} -> "
+                        f"{chosen.moved} moved")
     return dc.replace(current, displacements=chosen.displacements)
 
 

@@ -1,7 +1,9 @@
 """One solve end to end: planning phase, refinement, polishes, verification, Result.
 
 ``solve`` reads as the pipeline: ``plan`` (the receding-horizon planning phase), ``refine``
-(Sample-Displacement), ``polish`` (the displacement polish), ``polish_jointly`` (path and
+(Sample-Displacement), ``polish`` (the displacement polish), ``polish_more`` (the polish from
+other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
+when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
 displacements together), ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
@@ -134,10 +136,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                          **({"solver": solver} if solver else {}))
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
                              seed=seed, version=package_version()),
-               objective=scene.refinement.objective if objective is None else objective)
-    if run.objective not in multistart.OBJECTIVES:
-        raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
-                         f"got {run.objective!r}")
+               objective=_objective(scene, objective))
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -150,9 +149,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     current, sampled, refined = _refine_and_polish(run, p, seed,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
-        current = polish_jointly(run, current)
-        if run.objective == "moved" and run.result.refinement.joint.kept:
-            current = fewest_on_path(run, current)
+        current = fewest_on_path(run, polish_jointly(run, current))
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
@@ -186,9 +183,7 @@ def rescue(run: _Run, program: RefinementProgram, p: PlanningResult, current: Pl
     bounded. Returns the best verified plan and True, or the plan given and False."""
     t = time.perf_counter()
 
-    def check(displacements) -> bool:
-        return run.verify(current.trajectory, _as_lists(displacements)).feasible
-
+    check = _checker(run, current.trajectory)
     free = set(current.displacements)
     found = [multistart.polished(program, "sampling's last state", current.displacements,
                                  free, check)]
@@ -208,11 +203,26 @@ def rescue(run: _Run, program: RefinementProgram, p: PlanningResult, current: Pl
     return dc.replace(current, displacements=chosen.displacements), True
 
 
+def _checker(run: _Run, trajectory: np.ndarray) -> multistart.Check:
+    """The independent verifier's verdict on displacements along ``trajectory`` (its time is
+    counted in the step that asks)."""
+    return lambda displacements: run.verify(trajectory, _as_lists(displacements)).feasible
+
+
 def _records(found: list, chosen) -> list[PolishRecord]:
     """One PolishRecord per candidate of ``mdmp_drake.multistart``."""
     return [PolishRecord(c.verified, f"{c.label}: {c.moved} moved"
                          + (f"; {c.message}" if c.message else ""),
                          kept=c is chosen, sum_d=c.sum_d if c.verified else None) for c in found]
+
+
+def _objective(scene: Scene, objective: str | None) -> str:
+    """The objective asked for, else the scene's; ValueError for an unknown one."""
+    chosen = scene.refinement.objective if objective is None else objective
+    if chosen not in multistart.OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
+                         f"got {chosen!r}")
+    return chosen
 
 
 def _flag(value: bool | None, default: bool) -> bool:
@@ -264,13 +274,10 @@ def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, curren
         return current
     t = time.perf_counter()
 
-    def check(displacements) -> bool:
-        return run.verify(current.trajectory, _as_lists(displacements)).feasible
-
+    check = _checker(run, current.trajectory)
     incumbent = multistart.candidate(program, "incumbent", current.displacements, lambda d: True)
-    found = (multistart.other_starts(program, p.overlaps, set(current.displacements)
-                                     | set(result.refinement.chained), check, seed=seed)
-             if overshoot or run.objective == "moved" else [])
+    found = multistart.other_starts(program, p.overlaps, set(current.displacements)
+                                    | set(result.refinement.chained), check, seed=seed)
     chosen = multistart.best(run.objective, incumbent, found)
     if run.objective == "moved":
         rounds = multistart.reweighted_rounds(program, chosen, check)
@@ -287,13 +294,13 @@ def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, curren
 
 def fewest_on_path(run: _Run, current: Plan) -> Plan:
     """The fewest-moved rounds again on the joint polish's path (a refinement program built on
-    it), when that polish moved the path."""
+    it), under the objective moved when that polish moved the path."""
+    if run.objective != "moved" or not run.result.refinement.joint.kept:
+        return current
     t = time.perf_counter()
     program = RefinementProgram(run.scene, current.trajectory)
 
-    def check(displacements) -> bool:
-        return run.verify(current.trajectory, _as_lists(displacements)).feasible
-
+    check = _checker(run, current.trajectory)
     incumbent = multistart.candidate(program, "joint polish", current.displacements,
                                      lambda d: True)
     rounds = multistart.reweighted_rounds(program, incumbent, check)

@@ -333,21 +333,23 @@ def _fewest(entries: dict) -> list[str]:
         full, few = _get(entries, name), _get(entries, name, FEWEST)
         if not (full and few):
             continue
-        fewer, fewer_1mm = full["moved"] - few["moved"], full["moved_1mm"] - few["moved_1mm"]
+        fewer = full["moved"] - few["moved"]
         out.append(
             f"- **Fewest moved vs least displacement ({name}, the full pipeline).** Objective "
             f"displacement: {full['moved']} moved ({full['moved_1mm']} by more than 1 mm), "
             f"Σd = {full['sum_d']:.3f} m; objective moved (`--objective moved`): "
             f"{few['moved']} moved ({few['moved_1mm']}), Σd = {few['sum_d']:.3f} m. "
-            + (f"The objective moves {fewer} fewer obstacle{'s' if fewer != 1 else ''} "
-               f"({fewer_1mm:+d} counting those above 1 mm) for "
-               f"{few['sum_d'] - full['sum_d']:+.3f} m of displacement."
-               if fewer > 0 else
-               "On this path the fewest-moved rounds found no plan that moves fewer.")
-            + (" Most of the gain is displacements under 1 mm that the default objective "
-               "leaves (the snap drops them only where the verifier agrees); the obstacles the "
-               "path itself overlaps must move, so on one path the count falls little below "
-               f"*touched* ({few['touched']})." if fewer > 0 and fewer_1mm < fewer else ""))
+            + (f"The objective moves {fewer} fewer obstacle{'s' if fewer != 1 else ''}"
+               if fewer > 0 else "On this path the objective moves no fewer obstacles")
+            + (f", but {few['moved_1mm']} against {full['moved_1mm']} above 1 mm: what it "
+               "removes are sub-millimetre displacements the default objective leaves (the "
+               "snap drops those only where the verifier agrees)"
+               if fewer > 0 and few["moved_1mm"] >= full["moved_1mm"] else "")
+            + (f"; Σd {few['sum_d'] - full['sum_d']:+.3f} m"
+               + (" (its rounds on the joint polish's path lower Σd as well)"
+                  if few["sum_d"] < full["sum_d"] else "")
+               + ". The obstacles the path overlaps must move, so on one path the count "
+               f"cannot fall below *touched* ({few['touched']})."))
     return out
 
 

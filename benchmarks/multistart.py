@@ -67,7 +67,7 @@ def run(scene, starts: bool, objective: str) -> dict:
             "sum_d_polish": r.sum_d_polish, "sum_d": r.sum_d, "moved": r.moved,
             "moved_1mm": sum(1 for o in r.obstacles if o.d > 1e-3), "feasible": r.feasible,
             "starts": [dc.asdict(s) for s in r.refinement.starts] if r.refinement else [],
-            "wall_s": wall}
+            "timings": dc.asdict(r.timings), "wall_s": wall}
 
 
 def main() -> None:
@@ -76,7 +76,7 @@ def main() -> None:
     ap.add_argument("--out", default="benchmarks/out/multistart.json")
     args = ap.parse_args()
     header = (f"{'case':<18}{'variant':<24}{'status':<11}{'sum y':>7}{'samp':>8}{'polish':>8}"
-              f"{'final':>8}{'moved':>6}{'>1mm':>5}{'time s':>8}")
+              f"{'final':>8}{'moved':>6}{'>1mm':>5}{'pol s':>7}{'joint s':>8}{'time s':>8}")
     print(header)
     print("-" * len(header))
     rows = []
@@ -88,7 +88,8 @@ def main() -> None:
             rows.append(row)
             print(f"{name:<18}{label:<24}{row['status']:<11}{row['sum_y']:>7.3f}"
                   f"{row['sum_d_sampling']:>8.3f}{row['sum_d_polish']:>8.3f}{row['sum_d']:>8.3f}"
-                  f"{row['moved']:>6}{row['moved_1mm']:>5}{row['wall_s']:>8.2f}", flush=True)
+                  f"{row['moved']:>6}{row['moved_1mm']:>5}{row['timings']['polish_s']:>7.2f}"
+                  f"{row['timings']['joint_s']:>8.2f}{row['wall_s']:>8.2f}", flush=True)
     meta = {"python": platform.python_version(), "machine": platform.machine(),
             "cpus": __import__("os").cpu_count(), "overshoot_ratio": multistart.OVERSHOOT_RATIO}
     write_atomic(Path(args.out), json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")

@@ -118,26 +118,25 @@ def overshoots(sum_d: float, sum_y: float) -> bool:
 
 
 def candidate(program: RefinementProgram, label: str, displacements: Displacements,
-              check: Check, message: str = "") -> Candidate:
+              check: Check) -> Candidate:
     """A verified-or-not candidate from a polish's displacements: zeros dropped, and the ones
     under ``TINY`` too when the verifier accepts the plan without them."""
     weight = {o.name: o.weight for o in program.scene.obstacles}
     kept = {n: np.asarray(d, float) for n, d in displacements.items() if magnitude(d) > ZERO}
     small = {n: d for n, d in kept.items() if magnitude(d) >= TINY}
     tries = [small, kept] if len(small) < len(kept) else [kept]
-    for d in tries:
-        if check(d):
-            break
-    else:
-        d, message = kept, message or "the verifier rejected it"
-    ok = not message
+    d = next((t for t in tries if check(t)), None)
+    ok = d is not None
+    d = kept if d is None else d
     total = float(sum(weight[n] * magnitude(v) for n, v in d.items()))
-    return Candidate(label, d, total, len(d), ok, message)
+    return Candidate(label, d, total, len(d), ok, "" if ok else "the verifier rejected it")
 
 
 def polished(program: RefinementProgram, label: str, start: Displacements,
               free: Iterable[str], check: Check, weights: dict[str, float] | None = None
               ) -> Candidate:
+    """The polish from ``start`` with ``free`` free (and ``weights`` on the costs), as a
+    candidate; an unverified one with the polish's message when the polish failed."""
     pr = polish(program, start, free=free, weights=weights)
     if not pr.success:
         return Candidate(label, {}, float("inf"), 0, False, f"polish: {pr.message}")

@@ -34,8 +34,8 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
+from mdmp_drake.geometry import displacement_size
 from mdmp_drake.path import ObstacleOverlap
-from mdmp_drake.polish_program import magnitude
 from mdmp_drake.refinement import (
     Displacements,
     RefinementProgram,
@@ -121,14 +121,18 @@ def candidate(program: RefinementProgram, label: str, displacements: Displacemen
               check: Check) -> Candidate:
     """A verified-or-not candidate from a polish's displacements: zeros dropped, and the ones
     under ``TINY`` too when the verifier accepts the plan without them."""
-    weight = {o.name: o.weight for o in program.scene.obstacles}
-    kept = {n: np.asarray(d, float) for n, d in displacements.items() if magnitude(d) > ZERO}
-    small = {n: d for n, d in kept.items() if magnitude(d) >= TINY}
+    by_name = {o.name: o for o in program.scene.obstacles}
+
+    def size(n, d) -> float:
+        return displacement_size(by_name[n], d)
+
+    kept = {n: np.asarray(d, float) for n, d in displacements.items() if size(n, d) > ZERO}
+    small = {n: d for n, d in kept.items() if size(n, d) >= TINY}
     tries = [small, kept] if len(small) < len(kept) else [kept]
     d = next((t for t in tries if check(t)), None)
     ok = d is not None
     d = kept if d is None else d
-    total = float(sum(weight[n] * magnitude(v) for n, v in d.items()))
+    total = float(sum(by_name[n].weight * size(n, v) for n, v in d.items()))
     return Candidate(label, d, total, len(d), ok, "" if ok else "the verifier rejected it")
 
 
@@ -186,7 +190,7 @@ def reweighted_rounds(program: RefinementProgram, incumbent: Candidate, check: C
     out: list[Candidate] = []
     current = incumbent
     for k in range(1, rounds + 1):
-        weights = {n: REWEIGHT_EPS / (magnitude(current.displacements.get(n, 0.0))
+        weights = {n: REWEIGHT_EPS / (_size(program, n, current.displacements)
                                       + REWEIGHT_EPS) for n in free}
         c = polished(program, f"round {k}", current.displacements, free, check, weights)
         out.append(c)
@@ -194,6 +198,12 @@ def reweighted_rounds(program: RefinementProgram, incumbent: Candidate, check: C
             break
         current = c
     return out
+
+
+def _size(program: RefinementProgram, name: str, displacements: Displacements) -> float:
+    """|d| of the named obstacle in ``displacements`` (0 when absent)."""
+    d = displacements.get(name)
+    return 0.0 if d is None else displacement_size(program.scene.obstacles[program.index[name]], d)
 
 
 def best(objective: str, incumbent: Candidate, others: list[Candidate]) -> Candidate:

@@ -19,7 +19,7 @@ from importlib.metadata import PackageNotFoundError, version
 import numpy as np
 
 from mdmp_drake import multistart
-from mdmp_drake.geometry import zero_displacement
+from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
     PlanningOptions,
@@ -86,8 +86,8 @@ class _Run:
 
 def weighted_sum(scene: Scene, displacements: dict[str, np.ndarray]) -> float:
     """sum_i c_i |d_i| over ``displacements`` (by obstacle name)."""
-    weight = {o.name: o.weight for o in scene.obstacles}
-    return float(sum(weight[n] * magnitude(d) for n, d in displacements.items()))
+    by_name = {o.name: o for o in scene.obstacles}
+    return float(sum(displacement_cost(by_name[n], d) for n, d in displacements.items()))
 
 
 def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
@@ -353,7 +353,8 @@ def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incu
     """The candidate when ``_better`` keeps it, else the current plan; notes which in the
     record and the messages."""
     record.kept, record.sum_d, why = _better(run, candidate, incumbent)
-    if record.kept and run.objective == "moved" and _moved(candidate) > _moved(current):
+    if (record.kept and run.objective == "moved"
+            and _moved(run.scene, candidate) > _moved(run.scene, current)):
         record.kept, why = False, "moves more obstacles"
     if not record.kept:
         run.messages.append(f"{refused} ({why})")
@@ -362,9 +363,11 @@ def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incu
     return candidate
 
 
-def _moved(plan: Plan) -> int:
+def _moved(scene: Scene, plan: Plan) -> int:
     """Obstacles moved by at least SNAP_TOL (smaller ones the snap drops)."""
-    return sum(1 for d in plan.displacements.values() if magnitude(d) >= SNAP_TOL)
+    by_name = {o.name: o for o in scene.obstacles}
+    return sum(1 for n, d in plan.displacements.items()
+               if displacement_size(by_name[n], d) >= SNAP_TOL)
 
 
 def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:
@@ -413,8 +416,9 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
             continue
         d = np.asarray(final.displacements.get(ob.name, zero_displacement(ob.mode)), float)
         ob_res.displacement = [float(v) for v in d]
-        ob_res.d = magnitude(d)
-        ob_res.d_sampling = magnitude(sampled[ob.name]) if ob.name in sampled else 0.0
+        ob_res.d = displacement_size(ob, d)
+        ob_res.d_sampling = (displacement_size(ob, sampled[ob.name]) if ob.name in sampled
+                             else 0.0)
         ob_res.pose = [float(v) for v in displaced_pose(ob, d)]
     result.sum_d = weighted_sum(scene, final.displacements)
     result.moved = sum(1 for o in result.obstacles if o.d > 0)

@@ -163,7 +163,9 @@ class OverlapPenalty:
         self.knots = world.robot_copies
         # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
         movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
-        self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
+        #: The robot copies' pairs with the movable obstacles (also the executed path's
+        #: overlap samples, ``path.path_overlaps``).
+        self.robot_pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
         self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
@@ -177,7 +179,7 @@ class OverlapPenalty:
             obstacle towards the robot, r (P x 2) the robot witness point relative to the robot
             origin, in world axes.
         """
-        copies, obstacles, phis, n, r, self._arm = self._pairs.pairs(poses, only=only)
+        copies, obstacles, phis, n, r, self._arm = self.robot_pairs.pairs(poses, only=only)
         return copies, obstacles, phis, n, r
 
     def _lever(self, poses: np.ndarray, k, i, phi, n, r):

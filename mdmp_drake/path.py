@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from mdmp_drake.active import ActiveSet
-from mdmp_drake.overlap import MIN_LEVER
+from mdmp_drake.overlap import MIN_LEVER, RobotPairs
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
 
@@ -24,6 +24,8 @@ OVERLAP_RESOLUTION = 0.01
 #: Default ghost spacing, in meters (see ``path_ghosts``): 0 joins the path's states by swept
 #: hulls instead of dense copies.
 GHOST_SPACING = 0.0
+#: Path samples per SceneGraph query of ``path_overlaps`` (robot copies of its own world).
+OVERLAP_BATCH = 16
 
 
 @dc.dataclass
@@ -75,17 +77,14 @@ def path_samples(trajectory: np.ndarray, extent: float, resolution: float):
     """Samples (s, pose) along the piecewise-linear path so that no robot point moves more than
     ``resolution`` between two samples (``extent``: the robot's radius about its origin)."""
     T = np.asarray(trajectory, float)
-    out_s = [0.0]
-    out_p = [T[0]]
-    for k in range(len(T) - 1):
-        d = T[k + 1] - T[k]
-        m = math.hypot(d[0], d[1]) + extent * abs(d[2])
-        n = max(1, math.ceil(m / resolution))
-        for j in range(1, n + 1):
-            f = j / n
-            out_s.append(k + f)
-            out_p.append(T[k] + f * d)
-    return np.array(out_s), np.array(out_p)
+    D = np.diff(T, axis=0)
+    m = np.hypot(D[:, 0], D[:, 1]) + extent * np.abs(D[:, 2])
+    n = np.maximum(1, np.ceil(m / resolution)).astype(int)
+    seg = np.repeat(np.arange(len(D)), n)  # segment of each sample after the first
+    j = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n) + 1
+    f = j / n[seg]
+    s = np.concatenate([[0.0], seg + f])
+    return s, np.vstack([T[:1], T[seg] + f[:, None] * D[seg]])
 
 
 def path_ghosts(scene: Scene, trajectory: np.ndarray, *, spacing: float,
@@ -102,35 +101,48 @@ def path_ghosts(scene: Scene, trajectory: np.ndarray, *, spacing: float,
 
 
 def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
-                  resolution: float = OVERLAP_RESOLUTION) -> dict[str, ObstacleOverlap]:
+                  resolution: float = OVERLAP_RESOLUTION,
+                  pairs: RobotPairs | None = None) -> dict[str, ObstacleOverlap]:
     """The paper's {md_ij} for every obstacle along the continuous executed path, and y_i, keyed
-    by obstacle name (only the obstacles the path touches)."""
+    by obstacle name (only the obstacles the path touches).
+
+    The samples are queried in batches, one robot copy per sample: through ``pairs`` (the
+    planner's overlap world: robot copies and every movable obstacle at its original pose), or
+    else through a world of the obstacles within reach of the path, welded."""
     if not scene.movable():
         return {}
-    # Only obstacles within reach of the path can overlap it; welded, as nothing moves them.
-    near = ActiveSet(scene, trajectory, clearance=0.0, margin=resolution).members
-    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False,
-                  obstacles=near, anchored=True)
     S, P = path_samples(trajectory, geometry_extent(scene.robot.geometry), resolution)
-    best: dict[int, tuple] = {}
-    profiles: dict[int, dict[float, float]] = {}
-    for s, pose in zip(S, P, strict=True):
-        world.set_robot_pose(pose)
-        for c in world.robot_contacts(0.0):
-            if c.b.kind != OBSTACLE or c.distance >= 0:
-                continue
-            i = c.b.index
-            prof = profiles.setdefault(i, {})
-            prof[float(s)] = min(prof.get(float(s), 0.0), c.distance)
-            if i not in best or c.distance < best[i][0]:
-                best[i] = (c.distance, c.normal.copy(), c.p_b.copy(), pose.copy(), float(s))
+    if pairs is None:
+        near = ActiveSet(scene, trajectory, clearance=0.0, margin=resolution).members
+        world = World(scene, robot_copies=min(len(P), OVERLAP_BATCH), obstacle_pairs=False,
+                      robot_fixed_pairs=False, obstacles=near, anchored=True)
+        pairs = RobotPairs(scene, world, (OBSTACLE,))
+    K = pairs.world.robot_copies
+    found = []
+    for start in range(0, len(P), K):
+        poses = P[start:start + K]
+        count = len(poses)
+        if count < K:
+            poses = np.vstack([poses, np.tile(pairs.park, (K - count, 1))])
+        copy, other, phi, n, r, _ = pairs.pairs(poses, only=np.arange(count))
+        found.append((copy + start, other, phi, n, r))
+    copy, other, phi, n, r = (np.concatenate(c) for c in zip(*found, strict=True))
+    order = np.argsort(copy, kind="stable")  # along the path, as one query per sample reads
+    copy, other, phi, n, r = copy[order], other[order], phi[order], n[order], r[order]
     out: dict[str, ObstacleOverlap] = {}
-    for i, (phi, n, p_b, pose, s) in best.items():
+    for i in np.unique(other):
+        mine = np.flatnonzero(other == i)
+        deepest = mine[np.argmin(phi[mine])]  # the first of equal depths, as along the path
         ob = scene.obstacles[i]
-        y, direction = _push(ob, -phi, n, p_b)
-        out[ob.name] = ObstacleOverlap(name=ob.name, y=float(y), depth=float(-phi),
-                                       direction=direction, state=pose.tolist(), s=s,
-                                       profile=sorted(profiles[i].items()))
+        # The obstacle's witness point, and the push direction (from the robot towards it).
+        p_b = P[copy[deepest], :2] + r[deepest] - phi[deepest] * n[deepest]
+        y, direction = _push(ob, -phi[deepest], -n[deepest], p_b)
+        profile: dict[float, float] = {}
+        for k, d in zip(S[copy[mine]].tolist(), phi[mine].tolist(), strict=True):
+            profile[k] = min(profile.get(k, 0.0), d)
+        out[ob.name] = ObstacleOverlap(name=ob.name, y=float(y), depth=float(-phi[deepest]),
+                                       direction=direction, state=P[copy[deepest]].tolist(),
+                                       s=float(S[copy[deepest]]), profile=sorted(profile.items()))
     return out
 
 

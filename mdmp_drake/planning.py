@@ -249,6 +249,7 @@ class RecedingHorizonProgram:
         # Bindings added after these are the user's (the rti solver takes the linear ones).
         self.base_bindings = binding_counts(prog)
         self._rti: RtiSolver | None = None
+        self._guess_index: list | None = None
 
     def _add_workspace_bounds(self, disc_radius: float | None) -> None:
         """Bounds on the robot origin; exact for a centred disc robot, and a necessary condition
@@ -370,11 +371,17 @@ class RecedingHorizonProgram:
         self.initial_state.evaluator().set_bounds(x, x)
 
     def guess(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The decision vector with states X, controls U (and the step midpoints between X)."""
+        if self._guess_index is None:  # positions of X, U, midpoints in the decision vector
+            parts = [self.X, self.U]
+            if self.fixed_constraint is not None:
+                parts.append(self.midpoints)
+            self._guess_index = [self.prog.FindDecisionVariableIndices(v.reshape(-1))
+                                 for v in parts]
         g = np.zeros(self.prog.num_vars())
-        self.prog.SetDecisionVariableValueInVector(self.X, X, g)
-        self.prog.SetDecisionVariableValueInVector(self.U, U, g)
-        if self.fixed_constraint is not None:
-            self.prog.SetDecisionVariableValueInVector(self.midpoints, (X[:-1] + X[1:]) / 2, g)
+        values = [X, U, (X[:-1] + X[1:]) / 2]
+        for index, v in zip(self._guess_index, values, strict=False):
+            g[index] = np.asarray(v, float).reshape(-1)
         return g
 
     def cold_guess(self, x: np.ndarray) -> np.ndarray:
@@ -600,7 +607,8 @@ def plan(scene: Scene, *, options: PlanningOptions | None = None,
         trajectory=T, controls=np.array(loop.controls).reshape(-1, rhp.n_u),
         times=np.arange(len(T)) * scene.robot.time_step, reached_goal=loop.status == "reached",
         status=loop.status, message=loop.message, steps=loop.records,
-        overlaps=path_overlaps(scene, T), wall_s=time.perf_counter() - t_start)
+        overlaps=path_overlaps(scene, T, pairs=rhp.overlap.robot_pairs if rhp.overlap else None),
+        wall_s=time.perf_counter() - t_start)
 
 
 def _apply(rhp: RecedingHorizonProgram, loop: _Loop, sol: StepSolve,

@@ -232,7 +232,7 @@ class RtiResult:
     x: np.ndarray
     merit: float
     iterations: int
-    index: dict = dc.field(repr=False, default_factory=dict)
+    prog: MathematicalProgram | None = dc.field(repr=False, default=None)
 
     def is_success(self) -> bool:
         return self.success
@@ -241,7 +241,7 @@ class RtiResult:
         if variables is None:
             return self.x
         v = np.asarray(variables)
-        return np.array([self.x[self.index[e.get_id()]] for e in v.reshape(-1)]).reshape(v.shape)
+        return self.x[_indices(self.prog, v)].reshape(v.shape)
 
     def get_optimal_cost(self) -> float:
         return self.merit
@@ -385,7 +385,6 @@ class RtiSolver:
         prog = rhp.prog
         L, n_u = rhp.L, rhp.n_u
         self.L, self.n_u, self.n = L, n_u, L * n_u
-        self._index = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
         self._ix = _indices(prog, rhp.X).reshape(L + 1, 3)
         self._iu = _indices(prog, rhp.U)
         self._imid = (_indices(prog, rhp.midpoints) if rhp.fixed_constraint is not None
@@ -589,7 +588,7 @@ class RtiSolver:
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
         self._end = p if ok else None
-        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
+        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.rhp.prog)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
         """One Gauss-Newton iteration from p with the trust region adapted to how well the QP
@@ -638,7 +637,7 @@ class RtiSolver:
         lin = self.linear
         if lin.unsupported:
             return RtiResult(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
-                             np.asarray(guess, float), math.inf, 0, self._index)
+                             np.asarray(guess, float), math.inf, 0, self.rhp.prog)
         x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
         U = np.clip(U, lin.u_lower, lin.u_upper)
         p = self._point(x0, U.reshape(self.L, n_u), None if cold else self._end)

@@ -8,7 +8,8 @@ import pytest
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
 from mdmp_drake.overlap import OverlapPenalty, overlap_world
-from mdmp_drake.world import World
+from mdmp_drake.path import OVERLAP_RESOLUTION, path_overlaps, path_samples
+from mdmp_drake.world import OBSTACLE, World, geometry_extent
 
 #: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error
 #: ~h^2 and round-off ~1e-16/h, far below the tolerances.
@@ -209,3 +210,47 @@ def test_overlap_world_with_welded_obstacles_gives_the_same_penalty(make_scene):
     # The same SceneGraph pairs on the same shapes: equal to round-off.
     np.testing.assert_allclose(v2, value, rtol=1e-12)
     np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)
+
+
+def test_path_samples_cover_every_segment_within_the_resolution():
+    # Segments of 0.25 m, a turn of 0.3 rad with extent 0.5 (0.15 m of robot motion), a rest.
+    T = np.array([[0.0, 0.0, 0.0], [0.25, 0.0, 0.0], [0.25, 0.0, 0.3], [0.25, 0.0, 0.3]])
+    s, P = path_samples(T, extent=0.5, resolution=0.1)
+    # ceil(0.25 / 0.1) = 3, ceil(0.15 / 0.1) = 2, and one sample for the rest.
+    np.testing.assert_allclose(s, [0, 1 / 3, 2 / 3, 1, 1.5, 2, 3], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(P[[0, 3, 5, 6]], T, rtol=0, atol=1e-15)
+    step = np.hypot(*np.diff(P[:, :2], axis=0).T) + 0.5 * np.abs(np.diff(P[:, 2]))
+    assert np.all(step <= 0.1 + 1e-15)
+
+
+def _overlaps_one_sample_at_a_time(scene, trajectory):
+    """Reference: the deepest overlap per obstacle, one query per path sample."""
+    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=False)
+    S, P = path_samples(trajectory, geometry_extent(scene.robot.geometry), OVERLAP_RESOLUTION)
+    best = {}
+    for s, pose in zip(S, P, strict=True):
+        world.set_robot_pose(pose)
+        for c in world.robot_contacts(0.0):
+            name = scene.obstacles[c.b.index].name
+            if c.b.kind == OBSTACLE and c.distance < best.get(name, (0.0,))[0]:
+                best[name] = (c.distance, s, c.normal)
+    return best
+
+
+@pytest.mark.parametrize("solver", ["snopt", "rti"])
+def test_path_overlaps_in_batches_equal_one_sample_at_a_time(solver):
+    # The planner's own overlap world (welded for rti, on joints for SNOPT) and a world of the
+    # obstacles near the path read the executed path's samples in batches of robot copies.
+    scene = scenes.load("ias")
+    rhp = mut.RecedingHorizonProgram(scene, options=mut.PlanningOptions(solver=solver))
+    T = np.linspace([-3.0, 0.2, 0.0], [3.0, -0.4, 0.5], 40)
+    expected = _overlaps_one_sample_at_a_time(scene, T)
+    assert len(expected) >= 3, "the test path must cross several obstacles"
+    for pairs in (rhp.overlap.robot_pairs, None):
+        got = path_overlaps(scene, T, pairs=pairs)
+        assert set(got) == set(expected)
+        for name, (phi, s, normal) in expected.items():
+            # The same SceneGraph pairs on the same shapes: equal to round-off.
+            np.testing.assert_allclose(got[name].depth, -phi, rtol=1e-12)
+            assert got[name].s == s
+            np.testing.assert_allclose(got[name].direction, normal, atol=1e-12)

@@ -1,10 +1,12 @@
 """Planning-phase benchmark: snopt, ipopt and rti on the bundled scenes and generated clutter.
 
 Prints a table and writes JSON (default benchmarks/out/planning.json). Per scene and solver:
-receding-horizon steps, the program's build time, the planning wall time (build included),
-median and max time per step, overlap evaluations per step, steps that fell back to another
-solver, sum y, obstacles touched, goal reached, and (``--solve``) the end-to-end verified sum d of
-the whole solve with that planner.
+receding-horizon steps, the program's build time, the planning wall time and this thread's CPU
+time (build included: the guide, every step, the executed path's overlap samples), median wall
+time per step solve and median CPU time per iteration of the planning loop, max time per step,
+overlap evaluations per step, steps that fell back to another solver, sum y, obstacles touched,
+goal reached, and (``--solve``) the end-to-end verified sum d of the whole solve with that
+planner. With ``--repeat N`` each scene and solver is planned N times and the times are medians.
 
     python benchmarks/planning.py                                 # everything, all solvers
     python benchmarks/planning.py --bundled ias --clutter 35 --solvers snopt rti
@@ -36,18 +38,34 @@ def options_for(solver: str) -> PlanningOptions:
     return PlanningOptions(solver=name, rti=RtiOptions(qp_solver=qp or "daqp"))
 
 
-def run(scene, solver: str, *, end_to_end: bool) -> dict:
-    options = options_for(solver)
-    t0 = time.perf_counter()
+def plan_once(scene, options: PlanningOptions) -> tuple:
+    """One planning phase: (result, build s, wall s, CPU s, CPU ms per loop iteration)."""
+    marks = []
+    t0, c0 = time.perf_counter(), time.thread_time()
     rhp = RecedingHorizonProgram(scene, options=options)
     build = time.perf_counter() - t0
-    p = plan(scene, options=options, program=rhp)
-    wall = time.perf_counter() - t0
+    marks.append(time.thread_time())
+    p = plan(scene, options=options, program=rhp,
+             progress=lambda k, x: marks.append(time.thread_time()))
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    # CPU per iteration of the planning loop (the step's solves, applying its control, the
+    # guide's target); the first interval also holds the guide's build.
+    per_step = np.diff(marks)[1:] * 1e3
+    return p, build, wall, cpu, per_step
+
+
+def run(scene, solver: str, *, end_to_end: bool, repeat: int = 1) -> dict:
+    options = options_for(solver)
+    runs = [plan_once(scene, options) for _ in range(repeat)]
+    p = runs[-1][0]  # the plan is the same in every run
+    build, wall, cpu = (float(np.median([r[j] for r in runs])) for j in (1, 2, 3))
     st = p.step_times_ms()
+    per_step = [float(np.median(r[4])) for r in runs if len(r[4])]
     primary = options.solver
     row = {
         "scene": scene.name, "obstacles": len(scene.obstacles), "solver": solver,
-        "steps": len(p.steps), "build_s": build, "wall_s": wall,
+        "steps": len(p.steps), "build_s": build, "wall_s": wall, "cpu_s": cpu,
+        "step_cpu_median_ms": float(np.median(per_step)) if per_step else 0.0,
         "step_median_ms": float(np.median(st)) if len(st) else 0.0,
         "step_max_ms": float(st.max()) if len(st) else 0.0,
         "evaluations_median": float(np.median([s.evaluations for s in p.steps]))
@@ -68,7 +86,8 @@ def _print(row: dict) -> None:
     sum_d = "-" if row["sum_d"] is None else f"{row['sum_d']:.3f}"
     verified = "-" if row["verified"] is None else ("yes" if row["verified"] else "NO")
     print(f"{row['scene']:<20}{row['obstacles']:>6} {row['solver']:<13}{row['steps']:>6}"
-          f"{row['build_s']:>8.2f}{row['wall_s']:>8.2f}{row['step_median_ms']:>8.2f}"
+          f"{row['build_s']:>8.3f}{row['wall_s']:>8.3f}{row['cpu_s']:>8.3f}"
+          f"{row['step_median_ms']:>8.2f}{row['step_cpu_median_ms']:>8.2f}"
           f"{row['step_max_ms']:>8.1f}{row['evaluations_median']:>6.0f}"
           f"{row['fallback_steps']:>6}{row['sum_y']:>8.3f}{row['touched']:>8}"
           f"  {'yes' if row['reached_goal'] else 'NO':<4}{sum_d:>8} {verified}", flush=True)
@@ -85,6 +104,8 @@ def main() -> None:
                     help="scenes to solve end to end for the verified sum d (default: the core "
                          "scenes and clutter35; 'all' for every scene)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="planning runs per scene and solver (times are their medians)")
     ap.add_argument("--out", default="benchmarks/out/planning.json")
     args = ap.parse_args()
     names = scenes.names() if args.bundled is None else (args.bundled or CORE)
@@ -92,7 +113,8 @@ def main() -> None:
     todo += [clutter_scene(n, seed=args.seed) for n in args.clutter]
     solve_names = set([*CORE, "clutter35"] if args.solve is None else args.solve)
     header = (f"{'scene':<20}{'obst':>6} {'solver':<13}{'steps':>6}{'build':>8}{'wall s':>8}"
-              f"{'med ms':>8}{'max ms':>8}{'evals':>6}{'fallb':>6}{'sum y':>8}{'touched':>8}"
+              f"{'cpu s':>8}{'med ms':>8}{'cpu ms':>8}{'max ms':>8}{'evals':>6}{'fallb':>6}"
+              f"{'sum y':>8}{'touched':>8}"
               f"  {'goal':<4}{'sum d':>8} verified")
     print(header)
     print("-" * len(header))
@@ -100,7 +122,7 @@ def main() -> None:
     for scene in todo:
         for solver in args.solvers:
             end_to_end = "all" in solve_names or scene.name in solve_names
-            row = run(scene, solver, end_to_end=end_to_end)
+            row = run(scene, solver, end_to_end=end_to_end, repeat=args.repeat)
             rows.append(row)
             _print(row)
     meta = {"python": platform.python_version(), "machine": platform.machine(),

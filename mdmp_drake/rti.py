@@ -65,6 +65,8 @@ SHIFT_ATOL = 1e-12
 TRUST_TRIES = 3
 #: Smallest trust-region scale (of ``RtiOptions.trust_fraction``).
 MIN_RADIUS = 1e-3
+#: Variable arrays whose decision-vector positions ``RtiSolver.indices`` keeps.
+LOOKUP_SIZE = 8
 #: The MathematicalProgram binding lists: those whose extra entries the QP can hold, and the
 #: others (a user binding there makes the program unsupported).
 LINEAR_LISTS = ("linear_constraints", "linear_equality_constraints", "bounding_box_constraints",
@@ -207,11 +209,11 @@ class StepDynamics:
         """G (L x n_x x L n_u) with dX_{k+1} = G[k] dU, from dX_{k+1} = A_k dX_k + B_k dU_k."""
         L, n_x, n_u = B.shape
         G = np.zeros((L, n_x, L * n_u))
-        prev = np.zeros((n_x, L * n_u))
-        for k in range(L):
-            prev = A[k] @ prev
-            prev[:, k * n_u:(k + 1) * n_u] += B[k]
-            G[k] = prev
+        G[0, :, :n_u] = B[0]
+        for k in range(1, L):  # the columns of controls after step k stay zero
+            c = k * n_u
+            np.matmul(A[k], G[k - 1, :, :c], out=G[k, :, :c])
+            G[k, :, c:c + n_u] = B[k]
         return G
 
 
@@ -232,7 +234,8 @@ class RtiResult:
     x: np.ndarray
     merit: float
     iterations: int
-    prog: MathematicalProgram | None = dc.field(repr=False, default=None)
+    #: variables (an array of the program's) -> their positions in x
+    indices: object = dc.field(repr=False, default=None)
 
     def is_success(self) -> bool:
         return self.success
@@ -241,7 +244,7 @@ class RtiResult:
         if variables is None:
             return self.x
         v = np.asarray(variables)
-        return self.x[_indices(self.prog, v)].reshape(v.shape)
+        return self.x[self.indices(v)].reshape(v.shape)
 
     def get_optimal_cost(self) -> float:
         return self.merit
@@ -411,6 +414,17 @@ class RtiSolver:
         self._lam: np.ndarray | None = None  # the last QP's bound multipliers (warm start)
         self._last: np.ndarray | None = None  # the controls of the last plan returned
         self._end: _Point | None = None  # and its point
+        self._lookup: dict[int, tuple] = {}
+
+    def indices(self, variables: np.ndarray) -> np.ndarray:
+        """Positions of ``variables`` in the decision vector, kept per array (the planner asks
+        for X and U at every step)."""
+        hit = self._lookup.get(id(variables))
+        if hit is None or hit[0] is not variables:
+            if len(self._lookup) >= LOOKUP_SIZE:
+                self._lookup.clear()
+            hit = self._lookup[id(variables)] = (variables, _indices(self.rhp.prog, variables))
+        return hit[1]
 
     def _goal_weights(self, w) -> None:
         L = self.L
@@ -465,8 +479,8 @@ class RtiSolver:
         goal = self._goal_terms(X)
         cost = self.linear.cost(z) + goal[0]
         violation = self.linear.violation(z)
-        shifted = previous is not None and np.allclose(X[1:-1], previous.X[2:], rtol=0.0,
-                                                       atol=SHIFT_ATOL)
+        shifted = previous is not None and bool(
+            np.max(np.abs(X[1:-1] - previous.X[2:]), initial=0.0) <= SHIFT_ATOL)
         overlap = ()
         if self.rhp.overlap is not None:
             overlap = self.rhp.overlap.residuals(X[1:], only=[L - 1] if shifted else None)
@@ -588,7 +602,7 @@ class RtiSolver:
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
         self._end = p if ok else None
-        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.rhp.prog)
+        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.indices)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
         """One Gauss-Newton iteration from p with the trust region adapted to how well the QP
@@ -637,7 +651,7 @@ class RtiSolver:
         lin = self.linear
         if lin.unsupported:
             return RtiResult(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
-                             np.asarray(guess, float), math.inf, 0, self.rhp.prog)
+                             np.asarray(guess, float), math.inf, 0, self.indices)
         x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
         U = np.clip(U, lin.u_lower, lin.u_upper)
         p = self._point(x0, U.reshape(self.L, n_u), None if cold else self._end)

@@ -591,10 +591,11 @@ class RtiSolver:
             # state, a control, a state X[1:], a midpoint).
             row = np.zeros(self.rhp.prog.num_vars(), int)
             start = 1
-            for idx in (self._iu, self._ix[1:].reshape(-1), self._imid):
+            for idx, size in ((self._iu, self.n), (self._ix[1:].reshape(-1), 3 * self.L),
+                              (self._imid, 3 * self.L)):
                 if idx is not None:
                     row[idx] = start + np.arange(len(idx))
-                start += self.n
+                start += size
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
             on_u = (self._qrow >= 1) & (self._qrow <= self.n)
             self._q_on_u = self._qrow - 1 if np.all(on_u) else None

@@ -279,3 +279,26 @@ def test_doorway_keeps_the_fixed_walls_clear_at_every_knot():
     assert all(rhp.admissible(x) for x in p.trajectory)
     # The plans' own rejections (a first control into fixed geometry) never happened.
     assert not any("rejected" in a for s in p.steps for a in s.attempts)
+
+
+def test_a_user_bound_on_the_step_midpoints_of_a_two_input_robot_enters_the_qp(make_scene):
+    # A two-input robot has L n_u = 2 L controls but 3 L midpoint coordinates: the QP must
+    # linearise a bound on the midpoints through their own rows (a fixed pillar far from the
+    # path makes the program hold midpoints).
+    base = make_scene(
+        "[!Disc {radius: 0.1}]",
+        "  - {name: o, pose: [0, 0.35, 0], geometry: [!Disc {radius: 0.15}]}\n"
+        "  - {name: pillar, mode: fixed, pose: [0, -0.8, 0], geometry: [!Disc {radius: 0.1}]}",
+        start="[-1.5, 0.2, 0]", goal="[1.5, 0.2, 0]")
+    scene = dc.replace(base, weights=dc.replace(base.weights, M_u=[1.0, 0.1]))
+    robot = Unicycle_[None](RobotParams(time_step=scene.robot.time_step, lower=(-0.5, -3.0),
+                                        upper=(1.0, 3.0)))
+    rhp = RecedingHorizonProgram(scene, system=robot, options=RTI)
+    assert rhp.fixed_constraint is not None
+    rhp.prog.AddBoundingBoxConstraint(0.15, np.inf, rhp.midpoints[:, 1])
+    p = plan(scene, options=RTI, program=rhp)
+    assert p.reached_goal, p.message
+    assert _rti_steps(p) >= 0.9 * len(p.steps), [s.attempts for s in p.steps]
+    # The executed midpoints keep the bound to the QP's tolerance (as for the knots above).
+    mid = (p.trajectory[:-1, 1] + p.trajectory[1:, 1]) / 2
+    assert np.all(mid >= 0.15 - 1e-4), mid.min()

@@ -3,7 +3,7 @@
 Prints a table and writes JSON (default benchmarks/out/planning.json). Per scene and solver:
 receding-horizon steps, the program's build time, the planning wall time and this thread's CPU
 time (build included: the guide, every step, the executed path's overlap samples), median wall
-time per step solve and median CPU time per iteration of the planning loop, max time per step,
+and CPU time per step solve (its attempt ladder), max wall time per step,
 overlap evaluations per step, steps that fell back to another solver, sum y, obstacles touched,
 goal reached, and (``--solve``) the end-to-end verified sum d of the whole solve with that
 planner. With ``--repeat N`` each scene and solver is planned N times and the times are medians.
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mdmp_drake import scenes, solve
+from mdmp_drake import planning, scenes, solve
 from mdmp_drake.generate import clutter_scene
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.result import write_atomic
@@ -39,19 +39,27 @@ def options_for(solver: str) -> PlanningOptions:
 
 
 def plan_once(scene, options: PlanningOptions) -> tuple:
-    """One planning phase: (result, build s, wall s, CPU s, CPU ms per loop iteration)."""
-    marks = []
+    """One planning phase: (result, build s, wall s, CPU s, CPU ms of each step's solve)."""
+    step_cpu = []
+    solve_step = planning.solve_step
+
+    def timed(*args, **kwargs):  # the step's attempt ladder, timed in this thread's CPU time
+        c = time.thread_time()
+        try:
+            return solve_step(*args, **kwargs)
+        finally:
+            step_cpu.append((time.thread_time() - c) * 1e3)
+
     t0, c0 = time.perf_counter(), time.thread_time()
     rhp = RecedingHorizonProgram(scene, options=options)
     build = time.perf_counter() - t0
-    marks.append(time.thread_time())
-    p = plan(scene, options=options, program=rhp,
-             progress=lambda k, x: marks.append(time.thread_time()))
+    planning.solve_step = timed
+    try:
+        p = plan(scene, options=options, program=rhp)
+    finally:
+        planning.solve_step = solve_step
     wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-    # CPU per iteration of the planning loop (the step's solves, applying its control, the
-    # guide's target); the first interval also holds the guide's build.
-    per_step = np.diff(marks)[1:] * 1e3
-    return p, build, wall, cpu, per_step
+    return p, build, wall, cpu, np.array(step_cpu)
 
 
 def run(scene, solver: str, *, end_to_end: bool, repeat: int = 1) -> dict:

@@ -415,6 +415,10 @@ class RtiSolver:
         self._last: np.ndarray | None = None  # the controls of the last plan returned
         self._end: _Point | None = None  # and its point
         self._lookup: dict[int, tuple] = {}
+        # [0; I; G; Gmid] of ``_qp_data``: the first two blocks fixed, the others refilled.
+        self._affine = np.zeros((1 + self.n + 6 * L, self.n))
+        self._affine[1:1 + self.n] = np.eye(self.n)
+        self._diagonal = np.diag_indices(self.n)
 
     def indices(self, variables: np.ndarray) -> np.ndarray:
         """Positions of ``variables`` in the decision vector, kept per array (the planner asks
@@ -515,20 +519,27 @@ class RtiSolver:
         H = G2.T @ np.einsum("kij,kjm->kim", Hx, G).reshape(3 * L, n)
         g = G2.T @ gx.reshape(-1)
         # The program's linear parts through z = z(p) + T d, T the rows of [0; I; G; Gmid].
-        Gmid = 0.5 * (G + np.concatenate([np.zeros((1, 3, n)), G[:-1]]))
-        affine = np.concatenate([np.zeros((1, n)), np.eye(n), G2, Gmid.reshape(3 * L, n)])
+        affine = self._affine
+        affine[1 + n:1 + n + 3 * L] = G2
+        Gmid = affine[1 + n + 3 * L:].reshape(L, 3, n)  # 0.5 (G[k] + G[k-1]), G[-1] = 0
+        np.add(G[1:], G[:-1], out=Gmid[1:])
+        Gmid[0] = G[0]
+        Gmid *= 0.5
         z = self._vector(p.X, p.U)
         zq = z[lin.qcols]
         gq = lin.Q @ zq + lin.b
-        if self._q_on_u is not None:  # costs on the controls only: T is a row selection
-            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
-            g[self._q_on_u] += gq
-        else:
+        if self._q_on_u is None:
             Tq = affine[self._qrow]
             H += Tq.T @ lin.Q @ Tq
             g += Tq.T @ gq
-        H[np.diag_indices(n)] += self.options.damping
-        R = [lin.A @ affine[self._arow]]
+        elif self._q_all_u:  # costs on every control, in order: T is the identity
+            H += lin.Q
+            g += gq
+        else:  # costs on some controls only: T is a row selection
+            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
+            g[self._q_on_u] += gq
+        H[self._diagonal] += self.options.damping
+        R = [affine[self._arow] if self._a_select else lin.A @ affine[self._arow]]
         Az = lin.A @ z[lin.acols]
         rlo, rhi = [lin.lb - Az], [lin.ub - Az]
         if len(p.fixed) and len(p.fixed[0]):
@@ -599,6 +610,12 @@ class RtiSolver:
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
             on_u = (self._qrow >= 1) & (self._qrow <= self.n)
             self._q_on_u = self._qrow - 1 if np.all(on_u) else None
+            self._q_all_u = self._q_on_u is not None and np.array_equal(self._q_on_u,
+                                                                        np.arange(self.n))
+            # Rows that are one entry of z each with coefficient 1 (the workspace bounds):
+            # A T is then a selection of T's rows, exactly.
+            A = self.linear.A
+            self._a_select = A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(len(A)))
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None

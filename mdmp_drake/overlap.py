@@ -82,6 +82,8 @@ class RobotPairs:
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
         self._geo_disc = np.array(discs, bool)
+        #: Every robot shape at the robot's origin, unrotated (a centred disc, say).
+        self._plain = bool(np.all(self._geo_R == np.eye(2)) and not np.any(self._geo_p))
 
     def pairs(self, poses: np.ndarray, max_distance: float = 0.0, only=None):
         """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3); with
@@ -112,15 +114,19 @@ class RobotPairs:
             rows, geo, other = rows[keep], geo[keep], other[keep]
         copies = self._geo_copy[geo]
         # Witness point in the robot body frame, then rotated into world axes.
-        w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]
+        w = rows[:, 6:8] if self._plain else (
+            np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo])
         th = poses[copies, 2]
         c, s = np.cos(th), np.sin(th)
         r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
         n = rows[:, 3:5]
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         n = n / np.where(norm > 0, norm, 1.0)
-        po = self._geo_p[geo]
-        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
+        if self._plain:  # every shape at the robot origin: a disc's centre is the origin
+            centre = np.zeros_like(r)
+        else:
+            po = self._geo_p[geo]
+            centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
         arm = np.where(self._geo_disc[geo][:, None], centre, r)
         return copies, other, rows[:, 0], n, r, arm
 

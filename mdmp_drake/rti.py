@@ -169,7 +169,8 @@ class _Entries:
     def __call__(self, *columns) -> np.ndarray:
         """(len(columns[0]), *shape) values."""
         m = len(columns[0])
-        out = np.tile(self._const, (m, 1))
+        out = np.empty((m, len(self._const)))
+        out[:] = self._const
         if self._f is not None:
             out[:, self._vary] = np.array(self._f(*columns)).T
         return out.reshape(m, *self.shape)
@@ -191,12 +192,13 @@ class StepDynamics:
 
     def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
         """States X (L+1 x n_x) from x0 under the controls U (L x n_u)."""
-        X = np.empty((len(U) + 1, self.n_x))
-        X[0] = x0
         f = self._f
-        for k, u in enumerate(U.tolist()):
-            X[k + 1] = f(*X[k].tolist(), *u)
-        return X
+        x = np.asarray(x0, float).tolist()
+        rows = [x]
+        for u in U.tolist():
+            x = f(*x, *u)
+            rows.append(x)
+        return np.array(rows, float).reshape(len(U) + 1, self.n_x)
 
     def jacobians(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A_k (L x n_x x n_x) and B_k (L x n_x x n_u) at the knots (X[:-1], U)."""
@@ -440,6 +442,8 @@ class RtiSolver:
         # parts hold; the pseudo-Huber form is a generic cost evaluated here.
         self._huber = math.isfinite(delta)
         self._c = np.where(self._pull, m * delta * delta if self._huber else 1.0, 1.0)
+        self._c2, self._m2 = 2.0 * self._c, 2.0 * self._Mg[:, 2]
+        self._pull_all = bool(np.all(self._pull))
 
     def _goal_terms(self, X: np.ndarray):
         """The goal pull over knots 1..L: value, gradient (L x 3), Gauss-Newton Hessian."""
@@ -451,14 +455,19 @@ class RtiSolver:
         if self._huber:
             sq = M[:, 0] * e[:, 0] ** 2 + M[:, 1] * e[:, 1] ** 2
             root = np.sqrt(1.0 + sq / self._c)
-            value += float(np.sum(np.where(self._pull, 2.0 * self._c * (root - 1.0), 0.0)))
-            hp = np.where(self._pull, 1.0 / root, 0.0)  # h'(sq); h'' < 0 is left out (GN)
-            grad[:, :2] = (2.0 * hp)[:, None] * M[:, :2] * e
-            hess[:, 0, 0], hess[:, 1, 1] = 2.0 * hp * M[:, 0], 2.0 * hp * M[:, 1]
+            terms = self._c2 * (root - 1.0)
+            hp = 1.0 / root  # h'(sq); h'' < 0 is left out (GN)
+            if not self._pull_all:
+                terms, hp = np.where(self._pull, terms, 0.0), np.where(self._pull, hp, 0.0)
+            value += float(np.sum(terms))
+            h2 = 2.0 * hp
+            grad[:, :2] = h2[:, None] * M[:, :2] * e
+            hess[:, 0, 0], hess[:, 1, 1] = h2 * M[:, 0], h2 * M[:, 1]
         eh = P[:, 2] - g[2]
-        value += float(np.sum(2.0 * M[:, 2] * (1.0 - np.cos(eh))))
-        grad[:, 2] = 2.0 * M[:, 2] * np.sin(eh)
-        hess[:, 2, 2] = M[:, 2] * (1.0 + np.cos(eh))  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
+        cos = np.cos(eh)
+        value += float(np.sum(self._m2 * (1.0 - cos)))
+        grad[:, 2] = self._m2 * np.sin(eh)
+        hess[:, 2, 2] = M[:, 2] * (1.0 + cos)  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
         return value, grad, hess
 
     # --------------------------------------------------------------------------------------------

@@ -369,7 +369,9 @@ class _LinearParts:
 def _shift_pairs(old: tuple, new: tuple, dropped: tuple[int, ...]) -> tuple:
     """Pair arrays (copy, ...) of the previous point moved one copy down (the copies in
     ``dropped`` leave), joined with the ``new`` pairs of the copies queried now."""
-    keep = ~np.isin(old[0], dropped)
+    keep = old[0] != dropped[0]
+    for copy in dropped[1:]:
+        keep &= old[0] != copy
     return tuple(np.concatenate([o[keep] - (1 if j == 0 else 0), n])
                  for j, (o, n) in enumerate(zip(old, new, strict=True)))
 

@@ -34,6 +34,7 @@ The QP (dense, n_u L variables) is solved with DAQP, a dual active-set solver (`
 import dataclasses as dc
 import math
 import types
+from collections.abc import Callable
 
 import daqp
 import numpy as np
@@ -237,7 +238,7 @@ class RtiResult:
     merit: float
     iterations: int
     #: variables (an array of the program's) -> their positions in x
-    indices: object = dc.field(repr=False, default=None)
+    indices: Callable[[np.ndarray], np.ndarray] | None = dc.field(repr=False, default=None)
 
     def is_success(self) -> bool:
         return self.success

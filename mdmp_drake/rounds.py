@@ -11,8 +11,9 @@ stopping at the first verified plan. The plan kept is the verified one with the 
 (else round 1's, the scene as given); every round is recorded in ``Result.rounds``.
 
 The escalated scene is a planning device only: each round's plan is re-expressed in the scene as
-given (an obstacle treated as fixed has a zero displacement) and re-checked by the independent
-verifier on that scene.
+given (an obstacle treated as fixed has a zero displacement) and, when that changes a mode,
+re-checked by the independent verifier on that scene (a round that only raised weights keeps
+its own verdict, which is the same: the verifier does not read M_i).
 """
 
 import dataclasses as dc
@@ -87,19 +88,24 @@ def conflicts(scene: Scene, result: Result) -> list[str]:
     return [o.name for o in scene.movable() if o.name in named]
 
 
-def in_scene(scene: Scene, result: Result) -> Result:
+def in_scene(scene: Scene, result: Result, verifier: Verifier | None = None) -> Result:
     """A round's result re-expressed in the scene as given (obstacles planned as fixed keep
-    their original mode with a zero displacement) and re-checked by the verifier on it."""
+    their original mode with a zero displacement) and, when that changed a mode, re-checked by
+    the verifier on it (``verifier``, one of ``scene``, or a new one). A round that changed no
+    mode keeps its own verdict: its scene differs from the scene as given only in overlap
+    weights M_i, which the verifier does not read."""
     result.scene = {"name": scene.name, "hash": scene.content_hash()}
+    changed = False
     for ob, ob_res in zip(scene.obstacles, result.obstacles, strict=True):
         if ob_res.mode != ob.mode:
+            changed = True
             ob_res.mode = ob.mode
             ob_res.displacement = zero_displacement(ob.mode)
             ob_res.d = ob_res.d_sampling = 0.0
             ob_res.pose = [float(v) for v in ob.pose]
-    if result.status == FAILED:
+    if result.status == FAILED or not changed:
         return result
-    record_verdict(result, Verifier(scene).verify)
+    record_verdict(result, (verifier or Verifier(scene)).verify)
     return result
 
 
@@ -110,6 +116,7 @@ def closed_loop(scene: Scene, solve_once: Callable[[Scene], Result], rounds: int
     results: list[Result] = []
     records: list[RoundRecord] = []
     esc = Escalation()
+    verifier = Verifier(scene)
     for k in range(1, rounds + 1):
         if k > 1:
             found = conflicts(scene, results[-1])
@@ -117,7 +124,7 @@ def closed_loop(scene: Scene, solve_once: Callable[[Scene], Result], rounds: int
                 break
             esc.escalate(scene, found)
         t = time.perf_counter()
-        r = in_scene(scene, solve_once(esc.apply(scene)))
+        r = in_scene(scene, solve_once(esc.apply(scene)), verifier)
         results.append(r)
         records.append(RoundRecord(k, esc.changes(scene), conflicts(scene, r), r.sum_y, r.sum_d,
                                    r.status, time.perf_counter() - t))

@@ -48,8 +48,11 @@ circles rather than by FCL. The workspace walls are also checked as half-planes,
 shapes pushed beyond the finite-thickness wall boxes.
 """
 
+import copy
 import dataclasses as dc
+import hashlib
 import math
+from collections import OrderedDict
 from collections.abc import Mapping
 
 import numpy as np
@@ -57,6 +60,7 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
 from mdmp_drake.geometry import rotation_2d, segment_distances, zero_displacement
+from mdmp_drake.planar import Polygons, disc_polygon, polygon_polygon, rotations
 from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
 from mdmp_drake.world import (
     FIXED,
@@ -86,6 +90,15 @@ MIN_GAP_DIVISOR = 64
 #: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
 #: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.
 PRUNE_MARGIN = 1e-3
+#: How the path check computes the robot's clearances: "plane" (every pair by exact distances
+#: in the plane, many poses per call; the default) or "scenegraph" (one SceneGraph query per
+#: pose, polygons in the plane; the reference the first is tested against).
+PATH_QUERIES = ("plane", "scenegraph")
+#: Poses whose clearances the "plane" path check computes in one call (bounds its memory to
+#: about BATCH_POSES x (obstacles within reach) x 8 bytes per array).
+BATCH_POSES = 4096
+#: Verdicts a ``Verifier`` keeps, so that checking the same solution again costs nothing.
+KEPT_VERDICTS = 8
 #: Largest number of path samples (before bisection) verify will take; more is reported as bad
 #: input (about 5 km of path at the default resolution, or a state with an absurd heading).
 MAX_CHECKS = 1_000_000
@@ -655,27 +668,299 @@ class _PathChecker:
         return cur
 
     def violations(self) -> list[Violation]:
-        obstacles = self.scene.obstacles
-        out = []
-        for run in sorted(self.runs, key=lambda r: r["order"]):
-            s, depth, key = run["deepest"], run["depth"], run["key"]
-            first, last = run["first"], run["last"]
-            where = (f"on segment {s.segment} at fraction {s.fraction:.4g}, robot at "
-                     f"{_fmt_state(s.pose)}")
-            if first is not last:
-                where += (f" (overlapping from segment {first.segment} at {first.fraction:.4g} "
-                          f"to segment {last.segment} at {last.fraction:.4g})")
-            if key == _WORKSPACE_KEY:
-                kind, names = WORKSPACE, []
-                msg = f"the robot leaves the workspace by {depth:.4g} m {where}"
-            else:
-                kind, name = ROBOT_COLLISION, obstacles[key[1]].name
-                names = [name]
-                what = "fixed obstacle" if key[0] == FIXED else "obstacle"
-                msg = f"the robot overlaps {what} {name!r} by {depth:.4g} m {where}"
-            out.append(Violation(3, kind, msg, names, s.segment, float(s.fraction),
-                                 [float(v) for v in s.pose], float(depth)))
+        return _run_violations(self.scene, self.runs)
+
+
+def _run_violations(scene: Scene, runs: list[dict]) -> list[Violation]:
+    """One violation per run of overlapping samples of one owner, in path order, at its
+    deepest sample."""
+    obstacles = scene.obstacles
+    out = []
+    for run in sorted(runs, key=lambda r: r["order"]):
+        s, depth, key = run["deepest"], run["depth"], run["key"]
+        first, last = run["first"], run["last"]
+        where = (f"on segment {s.segment} at fraction {s.fraction:.4g}, robot at "
+                 f"{_fmt_state(s.pose)}")
+        if first is not last:
+            where += (f" (overlapping from segment {first.segment} at {first.fraction:.4g} "
+                      f"to segment {last.segment} at {last.fraction:.4g})")
+        if key == _WORKSPACE_KEY:
+            kind, names = WORKSPACE, []
+            msg = f"the robot leaves the workspace by {depth:.4g} m {where}"
+        else:
+            kind, name = ROBOT_COLLISION, obstacles[key[1]].name
+            names = [name]
+            what = "fixed obstacle" if key[0] == FIXED else "obstacle"
+            msg = f"the robot overlaps {what} {name!r} by {depth:.4g} m {where}"
+        out.append(Violation(3, kind, msg, names, s.segment, float(s.fraction),
+                             [float(v) for v in s.pose], float(depth)))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Condition 3, batched: many poses per call
+# ------------------------------------------------------------------------------------------------
+
+
+class _Clearances:
+    """The robot's clearance to each owner within the query distance at many poses at once: the
+    batched form of ``_PathChecker.clearances``, every pair in the plane (``mdmp_drake.planar``;
+    for disc-disc and disc-box pairs the same closed forms Drake evaluates, and the workspace
+    walls as half-planes, which bound the wall boxes from below: the boxes lie outside the
+    workspace, and a signed distance can only grow when the set shrinks).
+
+    Calling it with poses (P x 3) gives a (P x K) matrix over ``keys`` (the owners of the pieces
+    in index order, then the workspace), inf where the owner is beyond the query distance.
+    """
+
+    def __init__(self, scene: Scene, robot: list[_Piece], pieces: list[_Piece], reach: float):
+        self.workspace = scene.workspace
+        self.reach = reach
+        self.robot = robot
+        self.robot_tables = [None if rp.disc else Polygons.stack([_edges(rp)]) for rp in robot]
+        self.keys = [*sorted({p.key for p in pieces}, key=lambda k: k[1]), _WORKSPACE_KEY]
+        col = {k: j for j, k in enumerate(self.keys)}
+        self.groups = []  # (centres, radii, columns, Polygons or None for discs)
+        for disc in (True, False):
+            group = [p for p in pieces if p.disc == disc]
+            if group:
+                self.groups.append((np.array([p.centre for p in group]),
+                                    np.array([p.radius for p in group]),
+                                    np.array([col[p.key] for p in group], int),
+                                    None if disc else Polygons.stack([_edges(p) for p in group])))
+
+    def __call__(self, poses: np.ndarray) -> np.ndarray:
+        out = np.full((len(poses), len(self.keys)), math.inf)
+        if not len(poses):
+            return out
+        rot, shift = rotations(poses[:, 2]), poses[:, :2]
+        for rp, table in zip(self.robot, self.robot_tables, strict=True):
+            centres = rot @ rp.centre + shift
+            for oc, radii, cols, polys in self.groups:
+                gap = (np.hypot(*(centres[:, None, :] - oc[None, :, :]).transpose(2, 0, 1))
+                       - radii[None, :] - rp.radius)
+                at, of = np.nonzero(gap <= self.reach)
+                if not len(at):
+                    continue
+                if polys is None and table is None:
+                    d = gap[at, of]
+                elif polys is None:  # robot polygon, obstacle disc: in the robot frame
+                    local = np.einsum("kji,kj->ki", rot[at], oc[of] - shift[at])
+                    d = disc_polygon(local, radii[of], table)
+                elif table is None:
+                    d = disc_polygon(centres[at], np.full(len(at), rp.radius), polys.take(of))
+                else:
+                    d = polygon_polygon(table.moved(rot[at], shift[at]), polys.take(of))
+                np.minimum.at(out, (at, cols[of]), d)
+        out[:, -1] = self._workspace(poses, rot, shift)
+        out[out > self.reach] = math.inf
         return out
+
+    def _workspace(self, poses: np.ndarray, rot: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        """Signed distance of the robot to the workspace boundary (as ``_workspace_clearance``
+        and ``_point_outside``)."""
+        xmin, xmax, ymin, ymax = self.workspace
+        best = np.full(len(poses), math.inf)
+        for rp in self.robot:
+            pts = rp.centre[None, :] if rp.disc else rp.vertices
+            placed = np.einsum("kij,mj->kmi", rot, pts) + shift[:, None, :]
+            x, y = placed[..., 0], placed[..., 1]
+            inside = np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y))
+            best = np.minimum(best, inside.min(axis=1) - (rp.radius if rp.disc else 0.0))
+        x, y = poses[:, 0], poses[:, 1]
+        outside = np.maximum(np.maximum(xmin - x, x - xmax), np.maximum(ymin - y, y - ymax))
+        return np.where(outside > PENETRATION_TOL, np.minimum(best, -outside), best)
+
+
+def _edges(p: _Piece) -> tuple:
+    return p.vertices, p.edges, p.normals, p.offsets
+
+
+@dc.dataclass
+class _Points:
+    """Poses of the walk in path order with their labels and clearances (rows of one block)."""
+
+    segment: np.ndarray  # segment index k of the pose
+    fraction: np.ndarray  # fraction within segment k, in [0, 1]
+    label: np.ndarray  # (segment, fraction) as reported: a knot x_{k+1} starts segment k + 1
+    clear: np.ndarray  # (P x K) clearances, inf beyond the query distance
+
+
+class _BatchWalk:
+    """The walk of ``_PathChecker.walk`` with the poses of up to ``BATCH_POSES`` checks taken at
+    once: the same poses (every knot; ``counts[k]`` even steps on each segment that is not
+    ``far`` or has something within the query distance at an end; the gaps the certificate
+    leaves open bisected, level by level), the same certificate and touching rule, and the same
+    runs of violations per owner in path order (ties at one pose in owner index order). The
+    walk stops after the block in which the first ``max_violations`` runs are all closed and
+    another begins; ``checks`` counts the distinct poses checked (a far segment sampled densely
+    checks its end pose once, where ``_PathChecker`` checks it twice).
+    """
+
+    def __init__(self, scene: Scene, clear: _Clearances, resolution: float, max_violations: int):
+        self.clear = clear
+        self.scene = scene
+        self.reach = clear.reach
+        self.min_gap = min(resolution, DEFAULT_RESOLUTION) / MIN_GAP_DIVISOR
+        self.max_violations = max_violations
+        self.checks = 0
+        self.touching = 0
+        self.min_clearance = math.inf
+        self.runs: list[dict] = []
+        self.open: dict[int, dict] = {}  # column -> run
+        self.emitted = 0
+
+    def _eval(self, poses: np.ndarray) -> np.ndarray:
+        """Clearances at the poses (P x 3), ``BATCH_POSES`` at a time; counted as checks."""
+        out = np.concatenate([self.clear(poses[s:s + BATCH_POSES])
+                              for s in range(0, len(poses), BATCH_POSES)] or
+                             [np.zeros((0, len(self.clear.keys)))])
+        self.checks += len(poses)
+        seen = out[np.isfinite(out)]
+        if seen.size:
+            self.min_clearance = min(self.min_clearance, float(seen.min()))
+        return out
+
+    def walk(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray,
+             far: np.ndarray) -> None:
+        """Check the path in order (arguments as ``_PathChecker.walk``)."""
+        knots = self._eval(traj)
+        if len(traj) == 1:
+            self._emit(np.zeros(1, int), np.zeros(1), knots, traj)
+        else:
+            near_end = np.isfinite(knots).any(axis=1)
+            self._segments(traj, motions, counts, ~far | near_end[:-1] | near_end[1:], knots)
+        self.runs += self.open.values()
+        self.open = {}
+        self.runs = sorted(self.runs, key=lambda r: (r["order"], r["column"]))
+        self.runs = self.runs[:self.max_violations]
+
+    def _segments(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray,
+                  dense: np.ndarray, knots: np.ndarray) -> None:
+        """The walk over segments, ``BATCH_POSES`` poses of the even steps at a time."""
+        flat = _flat_points(motions, counts, dense)
+        last = len(traj) - 1
+        prev = np.full((1, knots.shape[1]), math.inf)  # nothing before the first pose
+        for t0 in range(0, len(flat["segment"]), BATCH_POSES):
+            seg, frac, fa, g, knot = (flat[k][t0:t0 + BATCH_POSES] for k in
+                                      ("segment", "fraction", "left", "gap", "knot"))
+            clear = np.empty((len(seg), knots.shape[1]))
+            at_knot = knot >= 0
+            clear[at_knot] = knots[knot[at_knot]]
+            clear[~at_knot] = self._eval(_poses(traj, seg[~at_knot], frac[~at_knot]))
+            left = np.concatenate([prev, clear[:-1]])
+            prev = clear[-1:]
+            gaps = np.flatnonzero(np.isfinite(g))
+            mseg, mfrac, mclear = self._bisect(traj, left[gaps], clear[gaps], seg[gaps],
+                                               fa[gaps], frac[gaps], g[gaps])
+            starts = (knot > 0) & (knot < last)  # knot x_{k+1} is reported as segment k + 1
+            label_seg = np.concatenate([np.where(starts, knot, seg), mseg])
+            label_frac = np.concatenate([np.where(starts, 0.0, frac), mfrac])
+            order = np.lexsort((label_frac, label_seg))
+            self._emit(label_seg[order], label_frac[order],
+                       np.concatenate([clear, mclear])[order], traj)
+            if self._enough():
+                return
+
+    def _certified(self, left: np.ndarray, right: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Which gaps (clearances at their ends, motion bounds g) the certificate closes."""
+        tol = PENETRATION_TOL
+        ca, cb = np.minimum(left, self.reach), np.minimum(right, self.reach)
+        return ((ca < -tol) | (cb < -tol) | (ca + cb + 2.0 * tol >= g[:, None])).all(axis=1)
+
+    def _bisect(self, traj, left, right, seg, fa, fb, g) -> tuple:
+        """Certify the gaps; bisect those left open, level by level, down to ``min_gap`` (the
+        rest count as touching). Returns the midpoints' (segments, fractions, clearances)."""
+        found = [(np.zeros(0, int), np.zeros(0), np.zeros((0, left.shape[1])))]
+        while len(g):
+            ok = self._certified(left, right, g)
+            stuck = ~ok & (g <= self.min_gap)
+            self.touching += int(stuck.sum())
+            split = ~(ok | stuck)
+            left, right, seg, fa, fb, g = (a[split] for a in (left, right, seg, fa, fb, g))
+            if not len(g):
+                break
+            fm = 0.5 * (fa + fb)
+            mid = self._eval(_poses(traj, seg, fm))
+            found.append((seg, fm, mid))
+            left, right = np.concatenate([left, mid]), np.concatenate([mid, right])
+            seg, fa, fb = np.r_[seg, seg], np.r_[fa, fm], np.r_[fm, fb]
+            g = 0.5 * np.r_[g, g]
+        return tuple(np.concatenate(parts) for parts in zip(*found, strict=True))
+
+    def _emit(self, segment: np.ndarray, fraction: np.ndarray, clear: np.ndarray,
+              traj: np.ndarray) -> None:
+        """Take the next poses in path order; merge runs of violations per owner."""
+        bad = clear < -PENETRATION_TOL
+        n = len(bad)
+
+        def sample(i: int) -> _Sample:
+            return _Sample(int(segment[i]), float(fraction[i]),
+                           _poses(traj, segment[i:i + 1], fraction[i:i + 1])[0], {})
+
+        for c in sorted(set(self.open) | set(np.flatnonzero(bad.any(axis=0)).tolist())):
+            mask = bad[:, c]
+            if c in self.open and not (n and mask[0]):
+                self.runs.append(self.open.pop(c))
+            edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+            for s, e in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+                deepest = s + int(np.argmax(-clear[s:e, c]))
+                depth = -float(clear[deepest, c])
+                run = self.open.pop(c, None) if s == 0 else None
+                if run is None:
+                    first = sample(s)
+                    run = {"key": self.clear.keys[c], "column": c, "depth": depth,
+                           "deepest": sample(deepest) if deepest != s else first,
+                           "first": first, "order": self.emitted + s}
+                    run["last"] = first if e - 1 == s else sample(e - 1)
+                else:
+                    run["last"] = sample(e - 1)
+                    if depth > run["depth"]:
+                        run["depth"], run["deepest"] = depth, sample(deepest)
+                if e < n:
+                    self.runs.append(run)
+                else:
+                    self.open[c] = run
+        self.emitted += n
+
+    def _enough(self) -> bool:
+        """Whether the first ``max_violations`` runs in path order are closed and another
+        began."""
+        runs = sorted(self.runs + list(self.open.values()),
+                      key=lambda r: (r["order"], r["column"]))
+        if len(runs) <= self.max_violations:
+            return False
+        still = {id(r) for r in self.open.values()}
+        return not any(id(r) in still for r in runs[:self.max_violations])
+
+    def violations(self) -> list[Violation]:
+        return _run_violations(self.scene, self.runs)
+
+
+def _flat_points(motions: np.ndarray, counts: np.ndarray, dense: np.ndarray) -> dict:
+    """The walk's even steps in path order: the first knot, then on each segment k the
+    ``counts[k]`` steps j / n of a dense segment (the last one knot x_{k+1}), or only knot
+    x_{k+1}. Arrays: segment, fraction, left (the fraction of the previous step on a dense
+    segment), gap (the motion bound from the previous step, nan where none is certified) and
+    knot (the knot index, -1 between knots)."""
+    per = np.where(dense, counts, 1)
+    seg = np.repeat(np.arange(len(per)), per)
+    j = np.arange(len(seg)) - np.repeat(np.cumsum(per) - per, per) + 1
+    n = per[seg]
+    return {"segment": np.r_[0, seg], "fraction": np.r_[0.0, np.where(j == n, 1.0, j / n)],
+            "left": np.r_[np.nan, (j - 1) / n],
+            "gap": np.r_[np.nan, np.where(dense[seg], motions[seg] / n, np.nan)],
+            "knot": np.r_[0, np.where(j == n, seg + 1, -1)]}
+
+
+def _poses(traj: np.ndarray, segment: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Robot states at the fractions of the segments (the knots themselves at 0 and 1)."""
+    a = traj[segment]
+    b = traj[np.minimum(segment + 1, len(traj) - 1)]
+    out = a + fraction[:, None] * (b - a)
+    out[fraction >= 1.0] = b[fraction >= 1.0]
+    out[fraction <= 0.0] = a[fraction <= 0.0]
+    return out
 
 
 # ------------------------------------------------------------------------------------------------
@@ -696,9 +981,12 @@ def _check_resolution(resolution) -> float:
 class Verifier:
     """Checks solutions of one scene against Definition 1, keeping between checks what does not
     depend on the solution: the obstacles' shapes in the plane at their original poses, the
-    condition-2 overlaps among obstacles left in place, and the Drake world of the path check,
-    whose displacements are set for each check (it is rebuilt, holding more obstacles, only when
-    a path comes within reach of one it does not hold). ``verify`` is the one-call form.
+    condition-2 overlaps among obstacles left in place, the last ``KEPT_VERDICTS`` verdicts
+    (checking the same trajectory, displacements and tolerances again returns a copy of the
+    verdict given then; a zero displacement counts as none), and, for the "scenegraph" path
+    check, the Drake world, whose displacements are set for each check (it is rebuilt, holding
+    more obstacles, only when a path comes within reach of one it does not hold). ``verify`` is
+    the one-call form.
 
     Only what can come within the query distance of the robot is loaded and sampled (see
     ``within_reach``): the verdict, the violations and ``min_clearance`` are those of the full
@@ -707,13 +995,18 @@ class Verifier:
     Args:
         scene: the problem (not changed while this verifier is in use).
         resolution: largest motion (m) of any point of the robot between two path checks.
+        queries: how the path check computes clearances, one of ``PATH_QUERIES``.
 
     Raises:
-        ValueError: ``resolution`` is not a finite number > 0.
+        ValueError: ``resolution`` is not a finite number > 0, or ``queries`` is unknown.
     """
 
-    def __init__(self, scene: Scene, *, resolution: float = DEFAULT_RESOLUTION):
+    def __init__(self, scene: Scene, *, resolution: float = DEFAULT_RESOLUTION,
+                 queries: str = "plane"):
+        if queries not in PATH_QUERIES:
+            raise ValueError(f"queries must be one of {list(PATH_QUERIES)}, got {queries!r}")
         self.scene = scene
+        self.queries = queries
         self.resolution = _check_resolution(resolution)
         self.reach = self.resolution * (1.0 + 1e-9)
         self.extent = geometry_extent(scene.robot.geometry) if scene.robot.geometry else 0.0
@@ -722,11 +1015,16 @@ class Verifier:
                         for sh in ob.geometry] for i, ob in enumerate(obs)]
         self._home = [[p.placed(ob.pose) for p in ps]
                       for ob, ps in zip(obs, self._local, strict=True)]
+        self._robot = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
         self._static: tuple[dict, dict] | None = None
         self._world: World | None = None
         self._held: set[int] = set()
-        #: Drake worlds built so far (one per scene unless paths reach new obstacles).
+        self._verdicts: OrderedDict[bytes, Verification] = OrderedDict()
+        #: Drake worlds built so far (none for the "plane" path check; one per scene unless
+        #: paths reach new obstacles for "scenegraph").
         self.worlds_built = 0
+        #: Checks answered with a kept verdict.
+        self.reused = 0
 
     def placed(self, disp: Mapping[int, np.ndarray]) -> list[_Piece]:
         """Every obstacle shape in the plane at its displaced pose."""
@@ -751,11 +1049,26 @@ class Verifier:
         tol = _check_tolerance(goal_tolerance, scene.planner.goal_tolerance, "goal_tolerance")
         angle_tol = _check_tolerance(goal_angle_tolerance, scene.planner.goal_angle_tolerance,
                                      "goal_angle_tolerance")
-        violations: list[Violation] = []
         traj, problem = _parse_trajectory(trajectory)
-        if problem is not None:
-            violations.append(problem)
         disp, problems = _parse_displacements(scene, displacements)
+        key = None
+        if problem is None and not problems:
+            key = _digest(traj, disp, (tol, angle_tol, max_violations))
+            if key in self._verdicts:
+                self.reused += 1
+                self._verdicts.move_to_end(key)
+                return copy.deepcopy(self._verdicts[key])
+        result = self._verify(traj, disp, [problem] if problem else [], problems, tol,
+                              angle_tol, max_violations)
+        if key is not None:
+            self._verdicts[key] = copy.deepcopy(result)
+            while len(self._verdicts) > KEPT_VERDICTS:
+                self._verdicts.popitem(last=False)
+        return result
+
+    def _verify(self, traj, disp, violations: list, problems: list, tol: float,
+                angle_tol: float, max_violations: int) -> Verification:
+        scene = self.scene
         violations += problems
         bad_shapes = _check_polygons(scene)
         if bad_shapes:  # the exact distances below hold for simple convex polygons only
@@ -857,7 +1170,7 @@ class Verifier:
         return world
 
     def check_path(self, traj: np.ndarray, disp: Mapping[int, np.ndarray], max_violations: int
-                   ) -> tuple[list[Violation], "_PathChecker | None"]:
+                   ) -> tuple[list[Violation], "_PathChecker | _BatchWalk | None"]:
         """Condition 3 along the continuous path (see the module docstring)."""
         with np.errstate(over="ignore", invalid="ignore"):
             steps = np.diff(traj, axis=0)
@@ -872,10 +1185,27 @@ class Verifier:
         pieces = self.placed(disp)
         near_piece, near_seg = self.within_reach(traj, pieces)
         near = [p for p, m in zip(pieces, near_piece, strict=True) if m]
-        world = self._path_world({p.key[1] for p in near}, disp)
-        checker = _PathChecker(self.scene, world, near, self.resolution, max_violations)
+        if self.queries == "plane":
+            checker = _BatchWalk(self.scene, _Clearances(self.scene, self._robot, near,
+                                                         self.reach),
+                                 self.resolution, max_violations)
+        else:
+            world = self._path_world({p.key[1] for p in near}, disp)
+            checker = _PathChecker(self.scene, world, near, self.resolution, max_violations)
         checker.walk(traj, motions, counts.astype(int), ~near_seg)
         return checker.violations(), checker
+
+
+def _digest(traj: np.ndarray, disp: Mapping[int, np.ndarray], settings: tuple) -> bytes:
+    """A key of one solution: the states, the non-zero displacements and the settings."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(repr((traj.shape, settings)).encode())
+    h.update(np.ascontiguousarray(traj, float).tobytes())
+    for i in sorted(disp):
+        if np.any(disp[i] != 0):
+            h.update(repr((i, disp[i].shape)).encode())
+            h.update(np.ascontiguousarray(disp[i], float).tobytes())
+    return h.digest()
 
 
 def verify(scene: Scene, trajectory, displacements, *, resolution: float = DEFAULT_RESOLUTION,

@@ -561,10 +561,160 @@ def test_pruned_obstacles_stay_beyond_reach():
     assert pruned_pieces > 0 and pruned_segments > 0
 
 
-def test_one_verifier_reuses_its_world():
+@pytest.mark.parametrize(("queries", "worlds"), [("plane", 0), ("scenegraph", 1)])
+def test_one_verifier_reuses_its_world(queries, worlds):
+    scene, path, good = weave_case(0.151)
+    bad = weave_case(0.149)[2]
+    checker = mut.Verifier(scene, queries=queries)
+    for disp in (good, bad, {"o18": [0.0, 0.01]}, {}):
+        assert summary(checker.verify(path, disp)) == summary(mut.verify(scene, path, disp))
+    assert checker.worlds_built == worlds
+
+
+# ------------------------------------------------------------------------------------------------
+# The batched path check against the SceneGraph reference
+# ------------------------------------------------------------------------------------------------
+
+NEAR_SHAPES = ["!Disc {radius: 0.15}", "!Box {size: [0.3, 0.12], offset: [0.05, 0, 0.4]}",
+               "!Polygon {vertices: [[-0.15, -0.1], [0.15, -0.1], [0.0, 0.15]]}"]
+# Clearances the obstacles are placed at, each at one pose of the path (m): a few millimetres
+# either side of contact, where the certificate bisects and violations are shallow.
+NEAR_CONTACT = 3e-3
+
+
+def robot_clearance(robot, pose, piece) -> float:
+    return min(mut._signed_distance(r.placed(pose), piece) for r in robot)
+
+
+def near_contact_case(rng: np.random.Generator, *, l_robot: bool, n: int = 12,
+                      clear: bool = False):
+    """A path wandering from left to right, and obstacles each placed (by bisection from a
+    random pose of the path, off to one side) at a clearance within NEAR_CONTACT of zero from
+    the robot at that pose (every third touching it; only positive clearances otherwise when
+    ``clear``, and then the obstacles the path hits elsewhere dropped); some of them displaced
+    by a millimetre or two, some fixed."""
+    knots = np.c_[np.linspace(-2.4, 2.4, 5) + rng.uniform(-0.3, 0.3, 5),
+                  rng.uniform(-1.4, 1.4, 5), rng.uniform(-1, 1, 5)]
+    path = np.vstack([np.linspace(a, b, 6, endpoint=False) for a, b in
+                      itertools.pairwise(knots)] + [knots[-1:]])
+    robot_text = L_ROBOT if l_robot else DISC_ROBOT
+    robot = [mut._local_piece(s, ("robot", 0)) for s in make_scene(robot=robot_text).robot.geometry]
+    obstacles, disp = [], {}
+    for i in range(n):
+        k, f = int(rng.integers(len(path) - 1)), rng.uniform()
+        pose = path[k] + f * (path[k + 1] - path[k])
+        text = NEAR_SHAPES[int(rng.integers(len(NEAR_SHAPES)))]
+        heading = float(rng.uniform(-3, 3))
+        shape = load_scene_string(f"name: s\nrobot: {{model: dct, geometry: [{text}]}}",
+                                  check_geometry=False).robot.geometry[0]
+        local = mut._local_piece(shape, ("obstacle", i))
+        # Off to one side of the path, so that the robot passes it rather than runs into it.
+        step = path[k + 1, :2] - path[k, :2]
+        side = math.atan2(step[1], step[0]) + rng.choice([-1, 1]) * math.pi / 2
+        u = np.array([math.cos(side), math.sin(side)])
+        target = 0.0 if i % 3 == 0 else rng.uniform(0.1 * NEAR_CONTACT if clear else
+                                                    -NEAR_CONTACT, NEAR_CONTACT)
+        lo, hi = 0.0, 2.0  # overlapping at the pose itself, far at 2 m
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            at = [pose[0] + mid * u[0], pose[1] + mid * u[1], heading]
+            lo, hi = (mid, hi) if robot_clearance(robot, pose, local.placed(at)) < target else \
+                (lo, mid)
+        x, y = float(pose[0] + hi * u[0]), float(pose[1] + hi * u[1])
+        mode = ["translate", "rotate", "fixed"][int(rng.integers(3))]
+        obstacles.append(f"{{name: o{i}, mode: {mode}, pose: [{x!r}, {y!r}, {heading!r}], "
+                         f"geometry: [{text}]}}")
+        if mode != "fixed" and rng.uniform() < 0.3:
+            disp[f"o{i}"] = (rng.normal(0, 1e-3, 2).tolist() if mode == "translate"
+                             else [float(rng.normal(0, 2e-3))])
+    while True:
+        scene = make_scene(obstacles, robot=robot_text, start=path[0].tolist(),
+                           goal=path[-1].tolist(), workspace=(-3.4, 3.4, -2.1, 2.1))
+        # Clear: drop the obstacles the path (elsewhere) or another obstacle runs into, as the
+        # reference sees it.
+        named = {n for v in mut.Verifier(scene, queries="scenegraph").verify(path, disp).violations
+                 for n in v.obstacles} if clear else set()
+        if not named:
+            return scene, path, disp
+        obstacles = [o for o, ob in zip(obstacles, scene.obstacles, strict=True)
+                     if ob.name not in named]
+        disp = {k: v for k, v in disp.items() if k not in named}
+
+
+def reported(v: "mut.Verification") -> list[tuple]:
+    """The path violations in path order (ties at one pose by kind and owner)."""
+    return sorted((x.segment, x.fraction, x.kind, x.obstacles, x.depth, x.state)
+                  for x in v.violations if x.condition == 3)
+
+
+@pytest.mark.parametrize("l_robot", [False, True])
+def test_plane_queries_agree_with_the_scenegraph_reference_near_contact(l_robot):
+    # Both compute exact distances (closed forms in Drake, the plane for polygons; the plane for
+    # everything in the batch), so they may differ only by rounding (ATOL_EXACT): the same
+    # verdict, the same violations at the same poses with the same depths, the same minimum
+    # clearance and touching gaps.
+    rng = np.random.default_rng(21 if l_robot else 20)
+    seen = {"feasible": 0, "infeasible": 0, "touching": 0}
+    for case in range(6):
+        scene, path, disp = near_contact_case(rng, l_robot=l_robot, clear=case % 2 == 1)
+        plane = mut.Verifier(scene).verify(path, disp)
+        ref = mut.Verifier(scene, queries="scenegraph").verify(path, disp)
+        assert plane.feasible == ref.feasible, mut.format_violations(ref)
+        assert [x.kind for x in plane.violations if x.condition != 3] == \
+            [x.kind for x in ref.violations if x.condition != 3]
+        a, b = reported(plane), reported(ref)
+        assert [x[:1] + x[2:4] for x in a] == [x[:1] + x[2:4] for x in b]
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_allclose([x[1], x[4], *x[5]], [y[1], y[4], *y[5]], rtol=0,
+                                       atol=ATOL_EXACT, err_msg=str(y))
+        assert plane.min_clearance == pytest.approx(ref.min_clearance, abs=ATOL_EXACT)
+        assert plane.touching_gaps == ref.touching_gaps
+        # A far segment with something at an end is sampled densely; the reference checks
+        # that end pose twice.
+        assert plane.checks <= ref.checks
+        seen["feasible" if ref.feasible else "infeasible"] += 1
+        seen["touching"] += ref.touching_gaps
+    assert all(seen.values()), seen
+
+
+def test_small_batches_change_nothing(monkeypatch):
+    # Blocks of 7 poses: runs of violations, gaps and their bisection straddle block
+    # boundaries everywhere.
+    rng = np.random.default_rng(5)
+    cases = [near_contact_case(rng, l_robot=True) for _ in range(3)]
+    cases.append(weave_case(0.149))
+    whole = [mut.verify(scene, path, disp) for scene, path, disp in cases]
+    monkeypatch.setattr(mut, "BATCH_POSES", 7)
+    for (scene, path, disp), v in zip(cases, whole, strict=True):
+        assert summary(mut.verify(scene, path, disp)) == summary(v)
+    assert any(v.violations for v in whole)
+
+
+def test_unknown_queries_are_refused():
+    with pytest.raises(ValueError, match="queries must be one of"):
+        mut.Verifier(make_scene(), queries="fcl")
+
+
+# ------------------------------------------------------------------------------------------------
+# Kept verdicts
+# ------------------------------------------------------------------------------------------------
+
+
+def test_the_same_solution_is_verified_once():
     scene, path, good = weave_case(0.151)
     bad = weave_case(0.149)[2]
     checker = mut.Verifier(scene)
-    for disp in (good, bad, good, {}):
-        assert summary(checker.verify(path, disp)) == summary(mut.verify(scene, path, disp))
-    assert checker.worlds_built == 1
+    first = checker.verify(path, good)
+    first.violations.append("changed by the caller")  # a copy: the kept verdict is untouched
+    again = checker.verify(np.array(path), dict(good))
+    assert checker.reused == 1
+    assert summary(again) == summary(mut.verify(scene, path, good)) and again.feasible
+    # A zero displacement is no displacement.
+    assert summary(checker.verify(path, {**good, "o0": [0.0, 0.0]})) == summary(again)
+    assert checker.reused == 2
+    # Anything else is checked afresh: other displacements, another path, other settings.
+    assert not checker.verify(path, bad).feasible
+    assert checker.verify(path[::-1], good).violations
+    checker.verify(path, bad, max_violations=1)
+    checker.verify(path, good, goal_tolerance=1.0)
+    assert checker.reused == 2

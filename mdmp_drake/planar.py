@@ -1,0 +1,116 @@
+"""Exact signed distances in the plane between convex pieces, batched over many pairs at once.
+
+A piece is a disc (centre, radius) or a convex polygon with counter-clockwise vertices, given by
+its edges: start vertex a_i, edge vector e_i = a_{i+1} - a_i, outward unit normal n_i and offset
+o_i = n_i . a_i. Polygons with different vertex counts share one padded table of ``m`` edges:
+a polygon with fewer is padded by repeating its first edge (start, vector, normal and offset),
+which changes none of the maxima and minima taken below (the padded vertices repeat a vertex,
+the padded edges repeat an edge).
+
+The formulas are those of the verifier's one-pair distances, evaluated elementwise over K pairs:
+
+- disc (c, r) and polygon: s = max_i (n_i . c - o_i); when s <= 0 the centre is inside and the
+  distance is s - r (the nearest edge line), else the distance from c to the boundary minus r;
+- two polygons: separating axes, gap = max over both polygons' edge normals of the smallest
+  projection of the other polygon's vertices minus the edge's offset; for convex polygons a gap
+  <= 0 is minus the penetration depth, and a positive gap is replaced by the exact distance, the
+  smallest vertex-to-edge distance either way round.
+
+Every array argument broadcasts over its leading (pair) axis, so one polygon can be paired with
+many of another table (a leading axis of length 1).
+"""
+
+import dataclasses as dc
+
+import numpy as np
+
+
+@dc.dataclass
+class Polygons:
+    """K convex polygons in a padded edge table (see the module docstring); lengths in meters.
+
+    Attributes:
+        starts: (K, m, 2) edge start vertices (the polygon's vertices, padded).
+        edges: (K, m, 2) edge vectors.
+        normals: (K, m, 2) outward unit normals.
+        offsets: (K, m) normals . starts.
+    """
+
+    starts: np.ndarray
+    edges: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def stack(cls, polygons: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+              ) -> "Polygons":
+        """A table of polygons, each given as (vertices (n, 2), edges (n, 2), normals (n, 2),
+        offsets (n,)); at least one."""
+        m = max(len(v) for v, _, _, _ in polygons)
+
+        def pad(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([a, np.repeat(a[:1], m - len(a), axis=0)])
+
+        return cls(*(np.stack([pad(np.asarray(p[j], float)) for p in polygons])
+                     for j in range(4)))
+
+    def take(self, rows: np.ndarray) -> "Polygons":
+        """The polygons of the given rows (a pair list's gather)."""
+        return Polygons(self.starts[rows], self.edges[rows], self.normals[rows],
+                        self.offsets[rows])
+
+    def moved(self, rot: np.ndarray, shift: np.ndarray) -> "Polygons":
+        """Each polygon moved rigidly: rotated by ``rot`` (K, 2, 2), then shifted by ``shift``
+        (K, 2)."""
+        normals = np.einsum("kij,kmj->kmi", rot, np.broadcast_to(
+            self.normals, (len(rot), *self.normals.shape[1:])))
+        starts = np.einsum("kij,kmj->kmi", rot, np.broadcast_to(
+            self.starts, (len(rot), *self.starts.shape[1:]))) + shift[:, None, :]
+        edges = np.einsum("kij,kmj->kmi", rot, np.broadcast_to(
+            self.edges, (len(rot), *self.edges.shape[1:])))
+        offsets = self.offsets + (normals * shift[:, None, :]).sum(-1)
+        return Polygons(starts, edges, normals, offsets)
+
+
+def rotations(theta: np.ndarray) -> np.ndarray:
+    """(K, 2, 2) rotation matrices by the angles ``theta`` (K,) in radians."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def points_to_boundary(points: np.ndarray, poly: Polygons) -> np.ndarray:
+    """(K,) smallest distance from any of ``points`` (K, q, 2) to the boundary of polygon k."""
+    diff = points[:, :, None, :] - poly.starts[:, None, :, :]
+    edges = poly.edges[:, None, :, :]
+    t = np.clip((diff * edges).sum(-1) / (edges * edges).sum(-1), 0.0, 1.0)
+    rest = diff - t[..., None] * edges
+    return np.sqrt((rest * rest).sum(-1).min(axis=(1, 2)))
+
+
+def disc_polygon(centres: np.ndarray, radii: np.ndarray, poly: Polygons) -> np.ndarray:
+    """(K,) signed distance of disc k (centres (K, 2), radii (K,)) to polygon k."""
+    s = ((poly.normals * centres[:, None, :]).sum(-1) - poly.offsets).max(axis=1)
+    boundary = points_to_boundary(centres[:, None, :], poly)
+    return np.where(s <= 0.0, s, boundary) - radii
+
+
+def _axis_gap(a: Polygons, b: Polygons) -> np.ndarray:
+    """(K,) largest separation of b from a along a's edge normals."""
+    proj = np.einsum("kmj,knj->kmn", a.normals, np.broadcast_to(
+        b.starts, (len(a.normals), *b.starts.shape[1:])))
+    return (proj.min(axis=2) - a.offsets).max(axis=1)
+
+
+def polygon_polygon(a: Polygons, b: Polygons) -> np.ndarray:
+    """(K,) signed distance between polygons a_k and b_k (equal leading lengths)."""
+    gap = np.maximum(_axis_gap(a, b), _axis_gap(b, a))
+    out = gap.copy()
+    apart = np.flatnonzero(gap > 0.0)
+    if len(apart):
+        pa, pb = a.take(apart), b.take(apart)
+        out[apart] = np.minimum(points_to_boundary(pa.starts, pb),
+                                points_to_boundary(pb.starts, pa))
+    return out
+
+
+__all__ = ["Polygons", "disc_polygon", "points_to_boundary", "polygon_polygon", "rotations"]

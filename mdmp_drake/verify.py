@@ -440,21 +440,29 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray) -> 
     """Overlapping pairs of the pieces ``rows`` (movable shapes) with any other piece, by exact
     in-plane distances on the candidates whose bounding circles meet: (OBSTACLE, i, j) with
     i < j or (FIXED, movable i, fixed j) -> signed distance, for distances below
-    -PENETRATION_TOL. A pair of two pieces marked ``once`` is taken in one order only."""
+    -PENETRATION_TOL. A pair of two pieces marked ``once`` is taken in one order only.
+
+    The rows are taken 64 at a time in order of x, each batch against the pieces whose centres
+    lie within the batch's bounding box grown by its largest radius plus the largest radius
+    (the others' circles cannot meet any of the batch's)."""
     centres = np.array([p.centre for p in pieces]).reshape(-1, 2)
     radii = np.array([p.radius for p in pieces])
     owner = np.array([p.key[1] for p in pieces], int)
     fixed = np.array([p.key[0] == FIXED for p in pieces], bool)
     worst: dict[tuple, float] = {}
-    for start in range(0, len(rows), 256):
-        chunk = rows[start:start + 256]
-        gap = (np.hypot(*(centres[chunk, None, :] - centres[None, :, :]).transpose(2, 0, 1))
-               - radii[chunk, None] - radii[None, :])
-        later = owner[None, :] > owner[chunk, None]
-        mask = ((gap <= 0.0) & (owner[None, :] != owner[chunk, None])
-                & (~once[None, :] | ~once[chunk, None] | later))
-        for r, j in zip(*np.nonzero(mask), strict=True):
-            a = int(chunk[r])
+    rows = rows[np.argsort(centres[rows, 0], kind="stable")] if len(rows) else rows
+    for start in range(0, len(rows), 64):
+        chunk = rows[start:start + 64]
+        grow = radii[chunk].max() + radii.max()
+        cols = np.flatnonzero(((centres >= centres[chunk].min(axis=0) - grow) &
+                               (centres <= centres[chunk].max(axis=0) + grow)).all(axis=1))
+        gap = (np.hypot(*(centres[chunk, None, :] - centres[None, cols, :]).transpose(2, 0, 1))
+               - radii[chunk, None] - radii[None, cols])
+        later = owner[None, cols] > owner[chunk, None]
+        mask = ((gap <= 0.0) & (owner[None, cols] != owner[chunk, None])
+                & (~once[None, cols] | ~once[chunk, None] | later))
+        for r, jj in zip(*np.nonzero(mask), strict=True):
+            a, j = int(chunk[r]), int(cols[jj])
             distance = _signed_distance(pieces[a], pieces[j])
             if distance >= -PENETRATION_TOL:
                 continue
@@ -1098,7 +1106,7 @@ class Verifier:
             worst = _pair_overlaps(home, np.flatnonzero(movable), movable)
             origins = {}
             for i, ps in enumerate(self._home):
-                if scene.obstacles[i].mode != "fixed":
+                if scene.obstacles[i].mode != "fixed" and not self._well_inside(i, ps):
                     worst, origins = self._note_workspace(worst, origins, i, ps, None)
             self._static = (worst, origins)
         moved = {i for i, d in disp.items() if np.any(d != 0)}
@@ -1115,6 +1123,15 @@ class Verifier:
                 own = [p for p, m in zip(pieces, mine, strict=True) if m and p.key[1] == i]
                 worst, origins = self._note_workspace(worst, origins, i, own, disp[i])
         return _obstacle_violations(scene, worst, origins)
+
+    def _well_inside(self, i: int, pieces: list[_Piece]) -> bool:
+        """Whether obstacle i at home is surely inside the workspace: its origin inside, and
+        every piece's bounding circle (which holds its vertices) inside."""
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        x, y = self.scene.obstacles[i].pose[:2]
+        return _point_outside(x, y, self.scene.workspace) <= 0.0 and all(
+            min(p.centre[0] - xmin, xmax - p.centre[0], p.centre[1] - ymin,
+                ymax - p.centre[1]) >= p.radius for p in pieces)
 
     def _note_workspace(self, worst: dict, origins: dict, i: int, pieces, d
                         ) -> tuple[dict, dict]:
@@ -1139,6 +1156,9 @@ class Verifier:
         farther than reach from the workspace boundary along a segment whose two ends keep
         their R-disc that far inside (the distance to the boundary of a rectangle, from inside
         it, is concave along a chord). ``PRUNE_MARGIN`` is added to every bound for rounding.
+        The chord distances are computed 64 segments at a time, for the centres within the
+        bound of those segments' bounding box only (a centre farther than the bound from the
+        box along x or y is farther than it from every chord in the box).
         """
         a = traj[:-1, :2] if len(traj) > 1 else traj[:, :2]
         b = traj[1:, :2] if len(traj) > 1 else traj[:, :2]
@@ -1147,8 +1167,12 @@ class Verifier:
         near_piece = np.zeros(len(pieces), bool)
         near_seg = np.zeros(len(a), bool)
         for s in range(0, len(a), 64):
-            hit = segment_distances(centres, a[s:s + 64], b[s:s + 64]) <= thr[None, :]
-            near_piece |= hit.any(axis=0)
+            # Only centres within thr of the segments' bounding box can be within thr of one.
+            ends = np.concatenate([a[s:s + 64], b[s:s + 64]])
+            box = np.flatnonzero(((centres >= ends.min(axis=0) - thr[:, None]) &
+                                  (centres <= ends.max(axis=0) + thr[:, None])).all(axis=1))
+            hit = segment_distances(centres[box], a[s:s + 64], b[s:s + 64]) <= thr[None, box]
+            near_piece[box] |= hit.any(axis=0)
             near_seg[s:s + 64] = hit.any(axis=1)
         xmin, xmax, ymin, ymax = self.scene.workspace
         inside = np.minimum.reduce([traj[:, 0] - xmin, xmax - traj[:, 0], traj[:, 1] - ymin,

@@ -46,6 +46,13 @@ of the Drake queries and evaluated here exactly: convex polygons by separating a
 vertex-edge distances, discs by point-polygon distances, with candidates chosen by bounding
 circles rather than by FCL. The workspace walls are also checked as half-planes, which catches
 shapes pushed beyond the finite-thickness wall boxes.
+
+The path check (``Verifier(queries="plane")``, the default) computes every pair in the plane,
+for many poses at once (``mdmp_drake.planar``; disc-disc and disc-box by the same closed forms
+Drake uses), and the walls as half-planes only (the wall boxes lie outside the workspace, so
+their distances are never smaller). ``queries="scenegraph"`` is the reference: one SceneGraph
+query per pose for the closed-form pairs and the wall boxes, the plane for the rest, in the
+same walk; the two agree to rounding (``tests/test_verify.py``).
 """
 
 import copy

@@ -690,6 +690,19 @@ def test_small_batches_change_nothing(monkeypatch):
     assert any(v.violations for v in whole)
 
 
+def test_a_capped_walk_stops_early_and_reports_whole_runs(monkeypatch):
+    posts = [f"{{name: p{i}, mode: fixed, pose: [{-1.0 + 0.5 * i}, 0, 0], "
+             "geometry: [!Disc {radius: 0.05}]}" for i in range(5)]
+    scene = make_scene(posts)
+    path = straight(scene.start, scene.goal)
+    monkeypatch.setattr(mut, "BATCH_POSES", 16)
+    full = mut.verify(scene, path, {})
+    capped = mut.verify(scene, path, {}, max_violations=2)
+    assert [v.to_dict() for v in capped.violations] == \
+        [v.to_dict() for v in full.violations[:2]]
+    assert capped.checks < full.checks / 2
+
+
 def test_unknown_queries_are_refused():
     with pytest.raises(ValueError, match="queries must be one of"):
         mut.Verifier(make_scene(), queries="fcl")

@@ -48,11 +48,11 @@ circles rather than by FCL. The workspace walls are also checked as half-planes,
 shapes pushed beyond the finite-thickness wall boxes.
 
 The path check (``Verifier(queries="plane")``, the default) computes every pair in the plane,
-for many poses at once (``mdmp_drake.planar``; disc-disc and disc-box by the same closed forms
-Drake uses), and the walls as half-planes only (the wall boxes lie outside the workspace, so
-their distances are never smaller). ``queries="scenegraph"`` is the reference: one SceneGraph
-query per pose for the closed-form pairs and the wall boxes, the plane for the rest, in the
-same walk; the two agree to rounding (``tests/test_verify.py``).
+for many poses at once (``mdmp_drake.plane_distances``; disc-disc and disc-box by the same
+closed forms Drake uses), and the walls as half-planes only (the wall boxes lie outside the
+workspace, so their distances are never smaller). ``queries="scenegraph"`` is the reference:
+one SceneGraph query per pose for the closed-form pairs and the wall boxes, the plane for the
+rest, in the same walk; the two agree to rounding (``tests/test_verify.py``).
 """
 
 import copy
@@ -67,7 +67,7 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
 from mdmp_drake.geometry import rotation_2d, segment_distances, zero_displacement
-from mdmp_drake.planar import Polygons, disc_polygon, polygon_polygon, rotations
+from mdmp_drake.plane_distances import Polygons, disc_polygon, polygon_polygon, rotations
 from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
 from mdmp_drake.world import (
     FIXED,
@@ -719,10 +719,11 @@ def _run_violations(scene: Scene, runs: list[dict]) -> list[Violation]:
 
 class _Clearances:
     """The robot's clearance to each owner within the query distance at many poses at once: the
-    batched form of ``_PathChecker.clearances``, every pair in the plane (``mdmp_drake.planar``;
-    for disc-disc and disc-box pairs the same closed forms Drake evaluates, and the workspace
-    walls as half-planes, which bound the wall boxes from below: the boxes lie outside the
-    workspace, and a signed distance can only grow when the set shrinks).
+    batched form of ``_PathChecker.clearances``, every pair in the plane
+    (``mdmp_drake.plane_distances``; for disc-disc and disc-box pairs the same closed forms
+    Drake evaluates), and the workspace walls as half-planes, which bound the wall boxes from
+    below: the boxes lie outside the workspace, and a signed distance can only grow when the
+    set shrinks.
 
     Calling it with poses (P x 3) gives a (P x K) matrix over ``keys`` (the owners of the pieces
     in index order, then the workspace), inf where the owner is beyond the query distance.

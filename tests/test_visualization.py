@@ -208,7 +208,8 @@ def test_library_imports_no_pyplot_nor_planner():
     # scene its robot models' names and limits (systems); none of them is the planner.
     allowed = {"mdmp_drake", "mdmp_drake.loader", "mdmp_drake.scene", "mdmp_drake.world",
                "mdmp_drake.geometry", "mdmp_drake.result",
-               "mdmp_drake.verify", "mdmp_drake.planar", "mdmp_drake.scenes", "mdmp_drake.systems",
+               "mdmp_drake.verify", "mdmp_drake.plane_distances", "mdmp_drake.scenes",
+               "mdmp_drake.systems",
                "mdmp_drake.systems.robots",
                "mdmp_drake.visualization", "mdmp_drake.visualization.figures",
                "mdmp_drake.visualization.meshcat_view"}

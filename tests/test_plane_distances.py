@@ -1,11 +1,11 @@
-"""Tests for the batched exact planar distances of ``mdmp_drake.planar``."""
+"""Tests for the batched exact plane distances of ``mdmp_drake.plane_distances``."""
 
 import importlib
 import math
 
 import numpy as np
 
-mut = importlib.import_module("mdmp_drake.planar")
+mut = importlib.import_module("mdmp_drake.plane_distances")
 
 # The distances are closed forms of ~1 m coordinates: exact to a few ulps.
 ATOL_EXACT = 1e-12

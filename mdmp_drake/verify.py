@@ -66,7 +66,13 @@ import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.trajectories import PiecewisePolynomial
 
-from mdmp_drake.geometry import rotation_2d, segment_distances, zero_displacement
+from mdmp_drake.geometry import (
+    DISPLACEMENT_FORM,
+    DISPLACEMENT_SIZE,
+    rotation_2d,
+    segment_distances,
+    zero_displacement,
+)
 from mdmp_drake.plane_distances import Polygons, disc_polygon, polygon_polygon, rotations
 from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
 from mdmp_drake.world import (
@@ -369,10 +375,9 @@ def _parse_displacements(scene: Scene, displacements
         except (TypeError, ValueError, OverflowError):
             problems.append(bad(f"expected numbers, got {value!r}"))
             continue
-        expected = {"translate": (2,), "rotate": (1,), "fixed": (1, 2)}[ob.mode]
+        expected = {"fixed": (1, 2)}.get(ob.mode, (DISPLACEMENT_SIZE[ob.mode],))
         if arr.ndim != 1 or len(arr) not in expected:
-            form = {"translate": "[dx, dy]", "rotate": "[dtheta] or a number",
-                    "fixed": "nothing (it is fixed)"}[ob.mode]
+            form = DISPLACEMENT_FORM[ob.mode]
             problems.append(bad(f"a {ob.mode} obstacle takes {form}, got {value!r}"))
             continue
         if not np.isfinite(arr).all():

@@ -592,7 +592,7 @@ def near_contact_case(rng: np.random.Generator, *, l_robot: bool, n: int = 12,
     random pose of the path, off to one side) at a clearance within NEAR_CONTACT of zero from
     the robot at that pose (every third touching it; only positive clearances otherwise when
     ``clear``, and then the obstacles the path hits elsewhere dropped); some of them displaced
-    by a millimetre or two, some fixed."""
+    by a millimetre or two (any mode), some fixed."""
     knots = np.c_[np.linspace(-2.4, 2.4, 5) + rng.uniform(-0.3, 0.3, 5),
                   rng.uniform(-1.4, 1.4, 5), rng.uniform(-1, 1, 5)]
     path = np.vstack([np.linspace(a, b, 6, endpoint=False) for a, b in
@@ -621,12 +621,13 @@ def near_contact_case(rng: np.random.Generator, *, l_robot: bool, n: int = 12,
             lo, hi = (mid, hi) if robot_clearance(robot, pose, local.placed(at)) < target else \
                 (lo, mid)
         x, y = float(pose[0] + hi * u[0]), float(pose[1] + hi * u[1])
-        mode = ["translate", "rotate", "fixed"][int(rng.integers(3))]
+        mode = ["translate", "rotate", "planar", "fixed"][int(rng.integers(4))]
         obstacles.append(f"{{name: o{i}, mode: {mode}, pose: [{x!r}, {y!r}, {heading!r}], "
                          f"geometry: [{text}]}}")
         if mode != "fixed" and rng.uniform() < 0.3:
-            disp[f"o{i}"] = (rng.normal(0, 1e-3, 2).tolist() if mode == "translate"
-                             else [float(rng.normal(0, 2e-3))])
+            disp[f"o{i}"] = {"translate": rng.normal(0, 1e-3, 2).tolist(),
+                             "rotate": [float(rng.normal(0, 2e-3))],
+                             "planar": rng.normal(0, [1e-3, 1e-3, 2e-3]).tolist()}[mode]
     while True:
         scene = make_scene(obstacles, robot=robot_text, start=path[0].tolist(),
                            goal=path[-1].tolist(), workspace=(-3.4, 3.4, -2.1, 2.1))

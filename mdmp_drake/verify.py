@@ -110,8 +110,10 @@ PATH_QUERIES = ("plane", "scenegraph")
 #: Poses whose clearances the "plane" path check computes in one call (bounds its memory to
 #: about BATCH_POSES x (obstacles within reach) x 8 bytes per array).
 BATCH_POSES = 4096
-#: Verdicts a ``Verifier`` keeps, so that checking the same solution again costs nothing.
-KEPT_VERDICTS = 8
+#: Verdicts a ``Verifier`` keeps, so that checking the same solution again costs nothing: enough
+#: for the candidates of a solve's polishes and their other starts between a plan's first check
+#: and its final one (a verdict is a few hundred bytes).
+KEPT_VERDICTS = 32
 #: Largest number of path samples (before bisection) verify will take; more is reported as bad
 #: input (about 5 km of path at the default resolution, or a state with an absurd heading).
 MAX_CHECKS = 1_000_000

@@ -59,6 +59,25 @@ def _chord_distances(centres: np.ndarray, traj: np.ndarray) -> np.ndarray:
     return best
 
 
+def near_path(scene: Scene, trajectory: np.ndarray, displacements: dict[int, np.ndarray],
+              reach: float) -> set[int]:
+    """Indices of the obstacles whose bounding circle, at ``displacements`` (by index; the
+    others where they stand), comes within R + ``reach`` of a chord of the path (N x 3): the
+    only ones a robot pose on those chords can come within ``reach`` of (R the robot's extent
+    about its origin, which holds it at every heading)."""
+    obs = scene.obstacles
+    if not obs:
+        return set()
+    centres = np.array([ob.pose[:2] for ob in obs], float)
+    for i, d in displacements.items():
+        if obs[i].mode == "translate":
+            centres[i] = centres[i] + np.asarray(d, float)[:2]
+    radii = np.array([geometry_extent(ob.geometry) for ob in obs], float)
+    dist = _chord_distances(centres, np.asarray(trajectory, float).reshape(-1, 3))
+    near = dist <= geometry_extent(scene.robot.geometry) + radii + reach
+    return {int(i) for i in np.flatnonzero(near)}
+
+
 class ActiveSet:
     """The obstacles a refinement program must hold (see the module docstring).
 
@@ -174,4 +193,4 @@ class ActiveSet:
         return set(new.tolist())
 
 
-__all__ = ["ACTIVE_MARGIN", "FULL_FRACTION", "HULL_GROWTH", "ActiveSet"]
+__all__ = ["ACTIVE_MARGIN", "FULL_FRACTION", "HULL_GROWTH", "ActiveSet", "near_path"]

@@ -27,7 +27,7 @@ import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.solvers import MathematicalProgram
 
-from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet
+from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet, near_path
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
@@ -50,6 +50,8 @@ from mdmp_drake.world import OBSTACLE, World, geometry_extent
 
 #: Robot poses checked per step of the path.
 SAMPLES_PER_STEP = 2
+#: Steps per robot-clearance plant: each holds only the obstacles its samples can reach.
+GROUP_STEPS = 8
 #: Weight of the control effort that keeps the optimised path smooth.
 CONTROL_WEIGHT = 1e-4
 #: Pairs of obstacle geometries closer than this (m) at the seed get a distance constraint.
@@ -61,6 +63,8 @@ OPTIMALITY_TOL = 1e-4
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.
 PATH_REACH = ACTIVE_MARGIN
+#: Margin (m) of each robot-clearance plant beyond the constraint's reach.
+GROUP_REACH = PATH_REACH
 
 
 @dc.dataclass
@@ -92,10 +96,27 @@ class _JointProgram:
     U: np.ndarray
     #: obstacle index -> displacement variables (free obstacles only).
     D: dict[int, np.ndarray]
-    robot_world: World
+    #: one robot-clearance plant per group of GROUP_STEPS steps (``_Reach.groups``).
+    robot_worlds: list[World]
     obstacle_world: World
-    #: indices of the obstacles the plants hold.
-    members: set[int] = dc.field(default_factory=set)
+    reach: "_Reach"
+
+
+@dc.dataclass
+class _Reach:
+    """The obstacles the joint program's plants hold: ``members`` (the obstacle-pair plant) and,
+    per group of GROUP_STEPS consecutive steps, those its robot samples can reach."""
+
+    members: set[int]
+    groups: list[set[int]]
+
+    def covers(self, other: "_Reach") -> bool:
+        return other.members <= self.members and all(
+            b <= a for a, b in zip(self.groups, other.groups, strict=True))
+
+    def union(self, other: "_Reach") -> "_Reach":
+        return _Reach(self.members | other.members,
+                      [a | b for a, b in zip(self.groups, other.groups, strict=True)])
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
@@ -116,25 +137,27 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
     seed_d = {i: start_d[i] for i in free}
-    members = None
-    for _ in range(2):  # once more on a grown set if the result reached beyond the first
-        r, members = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, members)
+    reach = None
+    for _ in range(2):  # once more on grown sets if the result reached beyond the first
+        r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach)
         if not r.success:
             break
         needed = _reach_of(scene, r, margin, index)
-        if needed <= members:
+        if reach.covers(needed):
             break
-        members |= needed
+        reach = reach.union(needed)
     return dc.replace(r, wall_s=time.perf_counter() - t0)
 
 
 def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
               seed_d: dict[int, np.ndarray], margin: float, major_iterations: int,
-              members: set[int] | None) -> tuple[JointResult, set[int]]:
-    """The joint program on ``members`` (default: the active set of the seed), solved; the
-    result (its trajectory the rollout of the optimised controls) and the members used."""
+              reach: "_Reach | None") -> tuple[JointResult, "_Reach"]:
+    """The joint program on ``reach`` (default: ``_seed_reach``), solved; the result (its
+    trajectory the rollout of the optimised controls) and the reach used."""
     free = sorted(seed_d)
-    jp = _new_program(scene, len(U0[0]), len(U0), free, X0, seed_d, margin, members)
+    if reach is None:
+        reach = _seed_reach(scene, X0, seed_d, margin)
+    jp = _new_program(scene, len(U0[0]), len(U0), free, reach)
     _add_path(jp, scene, system, X0)
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
@@ -146,12 +169,12 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         res = solver.Solve(jp.prog, jp.prog.initial_guess(), opts)
     except RuntimeError as e:
         return JointResult(False, f"joint solve raised: {e}", X0, U0, seed, "error",
-                           0.0), jp.members
+                           0.0), jp.reach
     status = solution_status(res)
     Us = res.GetSolution(jp.U)
     if not np.all(np.isfinite(Us)):
         return JointResult(False, "joint solve returned non-finite values", X0, U0, seed,
-                           status, 0.0), jp.members
+                           status, 0.0), jp.reach
     Us = np.clip(Us, system.control_lower(), system.control_upper())
     Xs = [np.asarray(scene.start, float)]
     for k in range(len(Us)):
@@ -159,7 +182,7 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
-                       np.array(Xs), Us, out, status, 0.0), jp.members
+                       np.array(Xs), Us, out, status, 0.0), jp.reach
 
 
 def _active(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], clearance: float,
@@ -173,37 +196,56 @@ def _active(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], clearance: fl
     return active.members | set(d)
 
 
+def _groups(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], reach: float,
+            members: set[int]) -> list[set[int]]:
+    """Per group of GROUP_STEPS steps, the members within ``reach`` of its path (the chords of
+    the knots it spans, ``mdmp_drake.active.near_path``)."""
+    T = len(X) - 1
+    return [near_path(scene, X[k:min(k + GROUP_STEPS, T) + 1], d, reach) & members
+            for k in range(0, T, GROUP_STEPS)]
+
+
+def _seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
+                clearance: float) -> _Reach:
+    """The plants' obstacles at the seed: the active set of the seed path and displacements
+    (``mdmp_drake.active``, with the robot's ``clearance`` and a margin of ``PATH_REACH``
+    beyond the constraints' reach ``INFLUENCE`` and ``PAIR_DISTANCE``), and per group the
+    members within ``clearance`` + ``INFLUENCE`` + ``PATH_REACH`` of its samples."""
+    members = _active(scene, X0, seed_d, clearance, PATH_REACH)
+    return _Reach(members, _groups(scene, X0, seed_d, clearance + INFLUENCE + GROUP_REACH,
+                                   members))
+
+
 def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, int]
-              ) -> set[int]:
+              ) -> _Reach:
     """What a program must hold for the result ``r``: the active set of its path and
-    displacements, with no margin beyond the constraints' reach."""
-    return _active(scene, r.trajectory, {index[n]: d for n, d in r.displacements.items()},
-                   clearance, 0.0)
+    displacements, and per group what its samples reach, with no margin beyond the
+    constraints' reach."""
+    d = {index[n]: v for n, v in r.displacements.items()}
+    members = _active(scene, r.trajectory, d, clearance, 0.0)
+    every = set(range(len(scene.obstacles)))
+    return _Reach(members, _groups(scene, r.trajectory, d, clearance + INFLUENCE, every))
 
 
-def _new_program(scene: Scene, n_u: int, T: int, free: list[int], X0: np.ndarray,
-                 seed_d: dict[int, np.ndarray], clearance: float,
-                 members: set[int] | None = None) -> _JointProgram:
-    """Variables over T steps, and the plants. The plants hold only ``members``, by default
-    the active set of the seed path and displacements (``mdmp_drake.active``, with the robot's
-    ``clearance`` and a margin of ``PATH_REACH`` beyond the constraints' reach ``INFLUENCE``
-    and ``PAIR_DISTANCE``); obstacles that stay put are welded: the constraints' gradients
-    then cover only the path and the free obstacles."""
+def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
+                 ) -> _JointProgram:
+    """Variables over T steps, and the plants of ``reach``: the obstacle-pair plant over its
+    members, one robot-clearance plant per group of steps over what that group reaches.
+    Obstacles that stay put are welded: the constraints' gradients then cover only the path
+    and the free obstacles (of that plant)."""
     free_set = set(free)
-    if members is None:
-        members = _active(scene, X0, seed_d, clearance, PATH_REACH)
     sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
-    robot_world = World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
-                        obstacles=members)
-    obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=members)
+    robot_worlds = [World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
+                          obstacles=group) for group in reach.groups]
+    obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=reach.members)
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
     U = prog.NewContinuousVariables(T, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
-    return _JointProgram(prog, X, U, D, robot_world, obstacle_world, set(members))
+    return _JointProgram(prog, X, U, D, robot_worlds, obstacle_world, reach)
 
 
 def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
@@ -223,38 +265,41 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
     add_dynamics(prog, system, X, U)
     lo_u, hi_u = system.control_lower(), system.control_upper()
     prog.AddBoundingBoxConstraint(np.tile(lo_u, T), np.tile(hi_u, T), U.reshape(-1))
-    for k in range(T):
-        prog.AddQuadraticCost(2 * CONTROL_WEIGHT * np.eye(n_u), np.zeros(n_u), U[k])
+    prog.AddQuadraticCost(2 * CONTROL_WEIGHT * np.eye(T * n_u), np.zeros(T * n_u),
+                          U.reshape(-1), is_convex=True)
 
 
 def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: np.ndarray,
                          seed_d: dict[int, np.ndarray]) -> None:
     """The robot clear of everything at SAMPLES_PER_STEP poses per step (each knot and the
-    poses between knots), and the initial guess (the seed)."""
-    prog, X, rw = jp.prog, jp.X, jp.robot_world
-    robot_c = MinimumDistanceLowerBoundConstraint(rw.plant, margin, rw.plant_context, None,
-                                                  INFLUENCE)
-    rq = rw.robot_q_indices()[0]
-
-    def robot_vars(pose_vars):
-        v = np.empty(rw.nq, dtype=object)
-        v[rq] = pose_vars
-        for i, d in jp.D.items():
-            v[rw.obstacle_q_indices(i)] = d
-        return v
-
+    poses between knots), on the plant of the step's group, and the initial guess (the
+    seed)."""
+    prog, X = jp.prog, jp.X
     prog.SetInitialGuess(X, X0)
     prog.SetInitialGuess(jp.U, U0)
     for i, d in jp.D.items():
         prog.SetInitialGuess(d, seed_d[i])
-    for k in range(len(U0)):
-        prog.AddConstraint(robot_c, robot_vars(X[k + 1]))
-        for j in range(1, SAMPLES_PER_STEP):
-            a = j / SAMPLES_PER_STEP
-            P = prog.NewContinuousVariables(3, f"p{k}_{j}")
-            add_interpolated_pose(prog, P, X[k], X[k + 1], a)
-            prog.AddConstraint(robot_c, robot_vars(P))
-            prog.SetInitialGuess(P, (1 - a) * X0[k] + a * X0[k + 1])
+    for g, rw in enumerate(jp.robot_worlds):
+        robot_c = MinimumDistanceLowerBoundConstraint(rw.plant, margin, rw.plant_context, None,
+                                                      INFLUENCE)
+        held = [i for i in sorted(jp.D) if i in jp.reach.groups[g]]
+        rq = rw.robot_q_indices()[0]
+
+        def robot_vars(pose_vars, rw=rw, rq=rq, held=held):
+            v = np.empty(rw.nq, dtype=object)
+            v[rq] = pose_vars
+            for i in held:
+                v[rw.obstacle_q_indices(i)] = jp.D[i]
+            return v
+
+        for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
+            prog.AddConstraint(robot_c, robot_vars(X[k + 1]))
+            for j in range(1, SAMPLES_PER_STEP):
+                a = j / SAMPLES_PER_STEP
+                P = prog.NewContinuousVariables(3, f"p{k}_{j}")
+                add_interpolated_pose(prog, P, X[k], X[k + 1], a)
+                prog.AddConstraint(robot_c, robot_vars(P))
+                prog.SetInitialGuess(P, (1 - a) * X0[k] + a * X0[k + 1])
 
 
 def _add_obstacle_pairs(jp: _JointProgram, seed_d: dict[int, np.ndarray]) -> int:

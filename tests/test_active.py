@@ -155,3 +155,32 @@ def test_sampling_on_the_active_set_equals_sampling_on_the_whole_scene(monkeypat
     assert r_local.displacements.keys() == r_full.displacements.keys()
     for name, d in r_local.displacements.items():
         np.testing.assert_array_equal(d, r_full.displacements[name], err_msg=name)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_near_path_holds_every_obstacle_a_pose_on_the_chords_reaches(seed):
+    # Robot poses on the path's chords (any heading) against every obstacle at random
+    # displacements: each pair closer than `reach` in a Drake world of the whole scene involves
+    # an obstacle that near_path names; the set is local (not the whole scene).
+    scene = mixed_scene(60, seed)
+    rng = np.random.default_rng(seed)
+    traj = np.c_[np.linspace(-3.5, 3.5, 12), 0.4 * np.sin(np.linspace(0, 6, 12)),
+                 np.linspace(0, 1.5, 12)]
+    world = World(scene, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True)
+    disp = {i: rng.normal(0, 0.15, len(world.obstacle_q_indices(i)))
+            for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
+    world.set_displacements(disp)
+    reach = 0.12
+    near = mut.near_path(scene, traj, disp, reach)
+    assert 0 < len(near) < len(scene.obstacles)
+    checked = 0
+    for k in range(len(traj) - 1):
+        for a in np.linspace(0, 1, 7):
+            pose = (1 - a) * traj[k] + a * traj[k + 1]
+            pose[2] = rng.uniform(-np.pi, np.pi)
+            world.set_robot_pose(pose)
+            for c in world.robot_contacts(reach):
+                if c.b.kind in (OBSTACLE, "fixed"):
+                    checked += 1
+                    assert c.b.index in near, (k, a, c.b, c.distance)
+    assert checked > 0

@@ -1,0 +1,47 @@
+"""Tests for ``mdmp_drake.joint``: the robot-clearance plants per group of steps."""
+
+import numpy as np
+import pytest
+
+import mdmp_drake.joint as mut
+from mdmp_drake import scenes, solve
+
+#: Relative tolerance on sum d between groupings. The constraints are the same functions (an
+#: obstacle left out of a group's plant is beyond the constraint's influence), so only the
+#: order of floating-point operations differs; the solve ends on its iteration limit, where
+#: that shows in the last digits (1.5e-6 relative on sofa).
+SAME_SUM = 1e-4
+
+
+@pytest.mark.parametrize("name", ["doorway", "sofa"])
+def test_grouped_plants_give_the_result_of_one_plant(monkeypatch, name):
+    sums = []
+    for steps in (2, 10**6):  # many small plants, then one plant over the whole path
+        monkeypatch.setattr(mut, "GROUP_STEPS", steps)
+        result = solve(scenes.load(name), seed=0)
+        assert result.feasible, result.message
+        assert result.refinement.joint.kept, result.message
+        sums.append(result.sum_d)
+    assert sums[0] == pytest.approx(sums[1], rel=SAME_SUM)
+
+
+def test_the_seed_groups_hold_what_their_samples_reach():
+    # A path across the default scene with random displacements: each group of the seed holds
+    # every obstacle its samples reach (GROUP_REACH is slack beyond the constraint's reach), and
+    # only a small part of the scene.
+    scene = scenes.load("ias")
+    rng = np.random.default_rng(0)
+    T = 40
+    X = np.c_[np.linspace(scene.start[0], scene.goal[0], T + 1),
+              np.linspace(scene.start[1], scene.goal[1], T + 1), np.zeros(T + 1)]
+    d = {i: rng.normal(0, 0.1, 2) for i, o in enumerate(scene.obstacles)
+         if o.mode == "translate" and rng.uniform() < 0.5}
+    margin = 0.002
+    seed = mut._seed_reach(scene, X, d, margin)
+    every = set(range(len(scene.obstacles)))
+    needed = mut._groups(scene, X, d, margin + mut.INFLUENCE, every)
+    assert len(seed.groups) == -(-T // mut.GROUP_STEPS)
+    assert all(b <= a for a, b in zip(seed.groups, needed, strict=True))
+    assert any(needed) and max(len(g) for g in seed.groups) < len(scene.obstacles) / 2
+    assert seed.covers(mut._Reach(seed.members, needed))
+    assert not mut._Reach(set(), [set()] * len(needed)).covers(seed)

@@ -60,6 +60,12 @@ PAIR_DISTANCE = 0.3
 INFLUENCE = 0.1
 #: SNOPT major optimality tolerance of the joint polish.
 OPTIMALITY_TOL = 1e-4
+#: Quasi-Newton pairs SNOPT keeps in the joint polish (its default is 10). The solve ends on
+#: its iteration limit; with 20 pairs it gets as far in 60 major iterations as the default
+#: does in 80, and where it ends depends much less on the last digits of the evaluations
+#: (ias_dct_less: sum d 1.659-1.667 over five groupings of the clearance plants, against
+#: 1.660-1.808 and two unverified results with the default).
+HESSIAN_UPDATES = 20
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.
 PATH_REACH = ACTIVE_MARGIN
@@ -96,7 +102,8 @@ class _JointProgram:
     U: np.ndarray
     #: obstacle index -> displacement variables (free obstacles only).
     D: dict[int, np.ndarray]
-    #: one robot-clearance plant per group of GROUP_STEPS steps (``_Reach.groups``).
+    #: the robot-clearance plant of each group of GROUP_STEPS steps (``_Reach.groups``;
+    #: groups whose obstacles another plant holds share it).
     robot_worlds: list[World]
     obstacle_world: World
     reach: "_Reach"
@@ -120,7 +127,7 @@ class _Reach:
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
-                 displacements: dict[str, np.ndarray], *, major_iterations: int = 80
+                 displacements: dict[str, np.ndarray], *, major_iterations: int = 60
                  ) -> JointResult:
     """Optimise the path and the displacements together (see the module docstring);
     ``displacements`` by obstacle name."""
@@ -163,7 +170,7 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
     _add_robot_clearance(jp, margin, X0, U0, seed_d)
     count = _add_obstacle_pairs(jp, seed_d)
-    solver, opts = snopt(major_iterations, OPTIMALITY_TOL)
+    solver, opts = snopt(major_iterations, OPTIMALITY_TOL, hessian_updates=HESSIAN_UPDATES)
     seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
         res = solver.Solve(jp.prog, jp.prog.initial_guess(), opts)
@@ -237,8 +244,7 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
     sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
-    robot_worlds = [World(sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
-                          obstacles=group) for group in reach.groups]
+    robot_worlds = _shared_worlds(sub, reach.groups)
     obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=reach.members)
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
@@ -246,6 +252,18 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
     return _JointProgram(prog, X, U, D, robot_worlds, obstacle_world, reach)
+
+
+def _shared_worlds(sub: Scene, groups: list[set[int]]) -> list[World]:
+    """A robot-clearance World per group, built once per distinct set of obstacles: a group
+    whose set lies within a larger group's uses that group's World (the smallest such)."""
+    built: list[tuple[set[int], World]] = []
+    for group in sorted({frozenset(g) for g in groups}, key=len, reverse=True):
+        if not any(group <= held for held, _ in built):
+            built.append((set(group), World(sub, robot_copies=1, obstacle_pairs=False,
+                                            robot_fixed_pairs=True, obstacles=group)))
+    return [min((w for held, w in built if g <= held), key=lambda w: len(w.obstacle_indices))
+            for g in groups]
 
 
 def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
@@ -279,10 +297,13 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
     prog.SetInitialGuess(jp.U, U0)
     for i, d in jp.D.items():
         prog.SetInitialGuess(d, seed_d[i])
+    constraints = {}
     for g, rw in enumerate(jp.robot_worlds):
-        robot_c = MinimumDistanceLowerBoundConstraint(rw.plant, margin, rw.plant_context, None,
-                                                      INFLUENCE)
-        held = [i for i in sorted(jp.D) if i in jp.reach.groups[g]]
+        if id(rw) not in constraints:
+            constraints[id(rw)] = MinimumDistanceLowerBoundConstraint(
+                rw.plant, margin, rw.plant_context, None, INFLUENCE)
+        robot_c = constraints[id(rw)]
+        held = [i for i in sorted(jp.D) if i in rw.obstacle_indices]
         rq = rw.robot_q_indices()[0]
 
         def robot_vars(pose_vars, rw=rw, rq=rq, held=held):

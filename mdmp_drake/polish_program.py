@@ -49,14 +49,17 @@ def add_pair_constraint(prog: MathematicalProgram, world, pair, required: float,
     prog.AddConstraint(c, variables)
 
 
-def snopt(major_iterations: int, optimality_tolerance: float
-          ) -> tuple[SnoptSolver, SolverOptions]:
-    """The solver and its options for a polish."""
+def snopt(major_iterations: int, optimality_tolerance: float, *,
+          hessian_updates: int | None = None) -> tuple[SnoptSolver, SolverOptions]:
+    """The solver and its options for a polish; ``hessian_updates``: the number of pairs
+    SNOPT's limited-memory quasi-Newton Hessian keeps (its default, 10, when None)."""
     solver = SnoptSolver()
     opts = SolverOptions()
     opts.SetOption(solver.id(), "Major iterations limit", int(major_iterations))
     opts.SetOption(solver.id(), "Major feasibility tolerance", FEASIBILITY_TOL)
     opts.SetOption(solver.id(), "Major optimality tolerance", optimality_tolerance)
+    if hessian_updates is not None:
+        opts.SetOption(solver.id(), "Hessian updates", int(hessian_updates))
     return solver, opts
 
 

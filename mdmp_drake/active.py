@@ -31,7 +31,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 
 import numpy as np
 
-from mdmp_drake.geometry import TRANSLATING, segment_distances
+from mdmp_drake.geometry import TRANSLATING, displacement_parts, segment_distances
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 
@@ -70,8 +70,9 @@ def near_path(scene: Scene, trajectory: np.ndarray, displacements: dict[int, np.
         return set()
     centres = np.array([ob.pose[:2] for ob in obs], float)
     for i, d in displacements.items():
-        if obs[i].mode == "translate":
-            centres[i] = centres[i] + np.asarray(d, float)[:2]
+        shift, _ = displacement_parts(obs[i].mode, d)
+        if shift:
+            centres[i] = centres[i] + np.asarray(shift, float)
     radii = np.array([geometry_extent(ob.geometry) for ob in obs], float)
     dist = _chord_distances(centres, np.asarray(trajectory, float).reshape(-1, 3))
     near = dist <= geometry_extent(scene.robot.geometry) + radii + reach

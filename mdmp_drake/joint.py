@@ -61,10 +61,10 @@ INFLUENCE = 0.1
 #: SNOPT major optimality tolerance of the joint polish.
 OPTIMALITY_TOL = 1e-4
 #: Quasi-Newton pairs SNOPT keeps in the joint polish (its default is 10). The solve ends on
-#: its iteration limit; with 20 pairs it gets as far in 60 major iterations as the default
-#: does in 80, and where it ends depends much less on the last digits of the evaluations
-#: (ias_dct_less: sum d 1.659-1.667 over five groupings of the clearance plants, against
-#: 1.660-1.808 and two unverified results with the default).
+#: its iteration limit (70 major iterations); with 20 pairs it gets there about as far as the
+#: default does in 80, and where it ends depends much less on the last digits of the
+#: evaluations (ias_dct_less at 60 iterations: sum d 1.659-1.667 over five groupings of the
+#: clearance plants, against 1.660-1.808 and two unverified results with the default).
 HESSIAN_UPDATES = 20
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.
@@ -127,7 +127,7 @@ class _Reach:
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
-                 displacements: dict[str, np.ndarray], *, major_iterations: int = 60
+                 displacements: dict[str, np.ndarray], *, major_iterations: int = 70
                  ) -> JointResult:
     """Optimise the path and the displacements together (see the module docstring);
     ``displacements`` by obstacle name."""

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, SolutionResult
 
 from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet, near_path
 from mdmp_drake.geometry import wrap_angle
@@ -66,6 +66,8 @@ OPTIMALITY_TOL = 1e-4
 #: evaluations (ias_dct_less at 60 iterations: sum d 1.659-1.667 over five groupings of the
 #: clearance plants, against 1.660-1.808 and two unverified results with the default).
 HESSIAN_UPDATES = 20
+#: Major iterations of the second try with SNOPT's default Hessian (``_solve``).
+FALLBACK_ITERATIONS = 80
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.
 PATH_REACH = ACTIVE_MARGIN
@@ -170,10 +172,9 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
     _add_robot_clearance(jp, margin, X0, U0, seed_d)
     count = _add_obstacle_pairs(jp, seed_d)
-    solver, opts = snopt(major_iterations, OPTIMALITY_TOL, hessian_updates=HESSIAN_UPDATES)
     seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
-        res = solver.Solve(jp.prog, jp.prog.initial_guess(), opts)
+        res = _solve(jp.prog, major_iterations)
     except RuntimeError as e:
         return JointResult(False, f"joint solve raised: {e}", X0, U0, seed, "error",
                            0.0), jp.reach
@@ -190,6 +191,18 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
                        np.array(Xs), Us, out, status, 0.0), jp.reach
+
+
+def _solve(prog: MathematicalProgram, major_iterations: int):
+    """SNOPT with HESSIAN_UPDATES quasi-Newton pairs; where that declares the constraints
+    infeasible, once more with SNOPT's default Hessian and FALLBACK_ITERATIONS (which get
+    through on rotation_exact)."""
+    solver, opts = snopt(major_iterations, OPTIMALITY_TOL, hessian_updates=HESSIAN_UPDATES)
+    res = solver.Solve(prog, prog.initial_guess(), opts)
+    if res.get_solution_result() == SolutionResult.kInfeasibleConstraints:
+        solver, opts = snopt(max(major_iterations, FALLBACK_ITERATIONS), OPTIMALITY_TOL)
+        res = solver.Solve(prog, prog.initial_guess(), opts)
+    return res
 
 
 def _active(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], clearance: float,

@@ -68,6 +68,11 @@ OPTIMALITY_TOL = 1e-4
 HESSIAN_UPDATES = 20
 #: Major iterations of the second try with SNOPT's default Hessian (``_solve``).
 FALLBACK_ITERATIONS = 80
+#: Minor iterations of the whole joint solve with HESSIAN_UPDATES pairs (the limit SNOPT
+#: applies to the smaller scenes, which never reach it): each minor iteration costs more with
+#: 20 pairs, and ias_lshape_heavy's joint polish, which no setting makes acceptable, ran to the
+#: larger default limit in 29 s of CPU (main: 8.7 s); 7.5 s with this one.
+MINOR_ITERATIONS = 10000
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.
 PATH_REACH = ACTIVE_MARGIN
@@ -194,10 +199,11 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
 
 
 def _solve(prog: MathematicalProgram, major_iterations: int):
-    """SNOPT with HESSIAN_UPDATES quasi-Newton pairs; where that declares the constraints
-    infeasible, once more with SNOPT's default Hessian and FALLBACK_ITERATIONS (which get
-    through on rotation_exact)."""
-    solver, opts = snopt(major_iterations, OPTIMALITY_TOL, hessian_updates=HESSIAN_UPDATES)
+    """SNOPT with HESSIAN_UPDATES quasi-Newton pairs and MINOR_ITERATIONS; where that
+    declares the constraints infeasible, once more with SNOPT's default Hessian and limits and
+    FALLBACK_ITERATIONS (which get through on rotation_exact)."""
+    solver, opts = snopt(major_iterations, OPTIMALITY_TOL, hessian_updates=HESSIAN_UPDATES,
+                         minor_iterations=MINOR_ITERATIONS)
     res = solver.Solve(prog, prog.initial_guess(), opts)
     if res.get_solution_result() == SolutionResult.kInfeasibleConstraints:
         solver, opts = snopt(max(major_iterations, FALLBACK_ITERATIONS), OPTIMALITY_TOL)

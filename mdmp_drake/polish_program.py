@@ -57,9 +57,12 @@ def add_pair_constraint(prog: MathematicalProgram, world, pair, required: float,
 
 
 def snopt(major_iterations: int, optimality_tolerance: float, *,
-          hessian_updates: int | None = None) -> tuple[SnoptSolver, SolverOptions]:
+          hessian_updates: int | None = None, minor_iterations: int | None = None
+          ) -> tuple[SnoptSolver, SolverOptions]:
     """The solver and its options for a polish; ``hessian_updates``: the number of pairs
-    SNOPT's limited-memory quasi-Newton Hessian keeps (its default, 10, when None)."""
+    SNOPT's limited-memory quasi-Newton Hessian keeps (its default, 10, when None);
+    ``minor_iterations``: SNOPT's limit on the minor iterations of the whole solve (its
+    default when None)."""
     solver = SnoptSolver()
     opts = SolverOptions()
     opts.SetOption(solver.id(), "Major iterations limit", int(major_iterations))
@@ -67,6 +70,8 @@ def snopt(major_iterations: int, optimality_tolerance: float, *,
     opts.SetOption(solver.id(), "Major optimality tolerance", optimality_tolerance)
     if hessian_updates is not None:
         opts.SetOption(solver.id(), "Hessian updates", int(hessian_updates))
+    if minor_iterations is not None:
+        opts.SetOption(solver.id(), "Iterations limit", int(minor_iterations))
     return solver, opts
 
 

@@ -1,7 +1,9 @@
 """One solve end to end: planning phase, refinement, polishes, verification, Result.
 
 ``solve`` reads as the pipeline: ``plan`` (the receding-horizon planning phase), ``refine``
-(Sample-Displacement), ``polish`` (the displacement polish), ``polish_jointly`` (path and
+(Sample-Displacement), ``polish`` (the displacement polish), ``polish_more`` (the polish from
+other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
+when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
 displacements together), ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
@@ -9,12 +11,14 @@ only when the verifier accepts it and its weighted sum of |d_i| is lower.
 """
 
 import dataclasses as dc
+import math
 import time
 from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake import multistart
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
@@ -72,6 +76,7 @@ class _Run:
     result: Result
     messages: list[str] = dc.field(default_factory=list)
     verifier: Verifier | None = None
+    objective: str = "displacement"
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -93,7 +98,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
-          rounds: int | None = None) -> Result:
+          rounds: int | None = None, objective: str | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -110,6 +115,9 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
             Its costs belong to this scene, so it runs one round (no closed loop).
         rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
             the scene's planner.rounds, 1 for none).
+        objective: "displacement" (lowest sum d) or "moved" (fewest obstacles moved, ties
+            broken by sum d; ``mdmp_drake.multistart``); default the scene's
+            refinement.objective.
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -120,13 +128,15 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     if n_rounds > 1 and program is None:
         return closed_loop(scene, lambda s: solve(
             s, seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-            planning_options=planning_options, progress=progress, rounds=1), n_rounds)
+            planning_options=planning_options, progress=progress, rounds=1,
+            objective=objective), n_rounds)
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
-                             seed=seed, version=package_version()))
+                             seed=seed, version=package_version()),
+               objective=_objective(scene, objective))
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -136,18 +146,83 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         run.result.status = FAILED
         run.result.message = f"planning phase: {p.status}: {p.message}"
         return _finish(run, Plan(p.trajectory, p.controls, {}), {}, t0, verify_now=False)
-    refinement, sampled = refine(run, p, seed)
-    current = Plan(p.trajectory, p.controls, sampled)
-    refined = run.result.refinement.success
-    if refined and sampled and _flag(polish_result, scene.refinement.polish):
-        current = polish_displacements(run, refinement, current)
-    run.result.sum_d_polish = weighted_sum(scene, current.displacements)
+    current, sampled, refined = _refine_and_polish(run, p, seed,
+                                                   _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
-        current = polish_jointly(run, current)
+        current = fewest_on_path(run, polish_jointly(run, current))
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _refine_and_polish(run: _Run, p: PlanningResult, seed: int, polish_on: bool
+                       ) -> tuple[Plan, dict[str, np.ndarray], bool]:
+    """Sample-Displacement, then the polish (and its other starts); when the sampling stops at
+    its cap, the polishes from the sampling's last state and the other starts may still clear
+    the plan (``rescue``). Returns the plan, the sampling's displacements and whether the
+    refinement (or its rescue) left no collision."""
+    refinement, sampled = refine(run, p, seed)
+    current = Plan(p.trajectory, p.controls, sampled)
+    refined = run.result.refinement.success
+    if polish_on and sampled and not refined:
+        current, refined = rescue(run, refinement, p, current, seed)
+    elif polish_on and sampled and refined:
+        current = polish_displacements(run, refinement, current)
+        current = polish_more(run, refinement, p, current, seed)
+    run.result.sum_d_polish = weighted_sum(run.scene, current.displacements)
+    return current, sampled, refined
+
+
+def rescue(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
+           seed: int) -> tuple[Plan, bool]:
+    """The polish from the stopped sampling's state and from the other starts
+    (``mdmp_drake.multistart``), every obstacle the sampling touched free: Sample-Displacement
+    only grows a displacement by Delta per increment, so its cap bounds a rotation to
+    max_increments * Delta beyond the first-order one, where a continuous polish is not
+    bounded. Returns the best verified plan and True, or the plan given and False."""
+    t = time.perf_counter()
+
+    check = _checker(run, current.trajectory)
+    free = set(current.displacements)
+    found = [multistart.polished(program, "sampling's last state", current.displacements,
+                                 free, check)]
+    found += multistart.other_starts(program, p.overlaps, free, check, seed=seed, seeds=0)
+    verified = [c for c in found if c.verified]
+    chosen = min(verified, key=lambda c: multistart.rank(run.objective, c), default=None)
+    run.result.timings.polish_s += time.perf_counter() - t
+    run.result.refinement.starts = _records(found, chosen)
+    if chosen is None:
+        stuck = multistart.no_rotation_clears(program, sorted(free))
+        run.messages.append("no polish from other starts cleared it" + (
+            f"; no rotation of {', '.join(stuck)} clears the path, fixed geometry and walls "
+            f"(every {math.degrees(multistart.ROTATION_STEP):g} degrees)" if stuck else ""))
+        return current, False
+    run.messages.append(f"polish from {chosen.label} cleared it: sum d {chosen.sum_d:.4f}, "
+                        f"{chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements), True
+
+
+def _checker(run: _Run, trajectory: np.ndarray) -> multistart.Check:
+    """The independent verifier's verdict on displacements along ``trajectory`` (its time is
+    counted in the step that asks)."""
+    return lambda displacements: run.verify(trajectory, _as_lists(displacements)).feasible
+
+
+def _records(found: list, chosen) -> list[PolishRecord]:
+    """One PolishRecord per candidate of ``mdmp_drake.multistart``."""
+    return [PolishRecord(c.verified, f"{c.label}: {c.moved} moved"
+                         + (f"; {c.message}" if c.message else ""),
+                         kept=c is chosen, sum_d=c.sum_d if c.verified else None) for c in found]
+
+
+def _objective(scene: Scene, objective: str | None) -> str:
+    """The objective asked for, else the scene's; ValueError for an unknown one."""
+    chosen = scene.refinement.objective if objective is None else objective
+    if chosen not in multistart.OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
+                         f"got {chosen!r}")
+    return chosen
 
 
 def _flag(value: bool | None, default: bool) -> bool:
@@ -188,6 +263,58 @@ def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -
                   label="polish", refused="polish kept the sampling result")
 
 
+def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
+                seed: int) -> Plan:
+    """The polish from other starts when the polished plan overshoots its overlap, and the
+    reweighted rounds of the fewest-moved objective (``mdmp_drake.multistart``); the best
+    verified candidate by the objective replaces the plan."""
+    scene, result = run.scene, run.result
+    overshoot = multistart.overshoots(weighted_sum(scene, current.displacements), result.sum_y)
+    if not (overshoot or run.objective == "moved"):
+        return current
+    t = time.perf_counter()
+
+    check = _checker(run, current.trajectory)
+    incumbent = multistart.candidate(program, "incumbent", current.displacements, lambda d: True)
+    found = multistart.other_starts(program, p.overlaps, set(current.displacements)
+                                    | set(result.refinement.chained), check, seed=seed)
+    chosen = multistart.best(run.objective, incumbent, found)
+    if run.objective == "moved":
+        rounds = multistart.reweighted_rounds(program, chosen, check)
+        found += rounds
+        chosen = multistart.best(run.objective, chosen, rounds)
+    result.timings.polish_s += time.perf_counter() - t
+    result.refinement.starts = _records(found, chosen)
+    if chosen is incumbent:
+        return current
+    run.messages.append(f"polish from {chosen.label}: sum d {incumbent.sum_d:.4f} -> "
+                        f"{chosen.sum_d:.4f}, {incumbent.moved} -> {chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements)
+
+
+def fewest_on_path(run: _Run, current: Plan) -> Plan:
+    """The fewest-moved rounds again on the joint polish's path (a refinement program built on
+    it), under the objective moved when that polish moved the path."""
+    if run.objective != "moved" or not run.result.refinement.joint.kept:
+        return current
+    t = time.perf_counter()
+    program = RefinementProgram(run.scene, current.trajectory)
+
+    check = _checker(run, current.trajectory)
+    incumbent = multistart.candidate(program, "joint polish", current.displacements,
+                                     lambda d: True)
+    rounds = multistart.reweighted_rounds(program, incumbent, check)
+    chosen = multistart.best("moved", incumbent, rounds)
+    run.result.timings.polish_s += time.perf_counter() - t
+    run.result.refinement.starts += _records(rounds, chosen)
+    if chosen is incumbent:
+        return current
+    run.messages.append(f"fewest moved on the joint polish's path ({chosen.label}): sum d "
+                        f"{incumbent.sum_d:.4f} -> {chosen.sum_d:.4f}, {incumbent.moved} -> "
+                        f"{chosen.moved} moved")
+    return dc.replace(current, displacements=chosen.displacements)
+
+
 def polish_jointly(run: _Run, current: Plan) -> Plan:
     """The joint polish of path and displacements; kept when verified and better."""
     scene, result = run.scene, run.result
@@ -226,11 +353,21 @@ def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incu
     """The candidate when ``_better`` keeps it, else the current plan; notes which in the
     record and the messages."""
     record.kept, record.sum_d, why = _better(run, candidate, incumbent)
+    if (record.kept and run.objective == "moved"
+            and _moved(run.scene, candidate) > _moved(run.scene, current)):
+        record.kept, why = False, "moves more obstacles"
     if not record.kept:
         run.messages.append(f"{refused} ({why})")
         return current
     run.messages.append(f"{label}: sum d {incumbent:.4f} -> {record.sum_d:.4f}")
     return candidate
+
+
+def _moved(scene: Scene, plan: Plan) -> int:
+    """Obstacles moved by at least SNAP_TOL (smaller ones the snap drops)."""
+    by_name = {o.name: o for o in scene.obstacles}
+    return sum(1 for n, d in plan.displacements.items()
+               if displacement_size(by_name[n], d) >= SNAP_TOL)
 
 
 def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:

@@ -34,6 +34,7 @@ The QP (dense, n_u L variables) is solved with DAQP, a dual active-set solver (`
 import dataclasses as dc
 import math
 import types
+from collections.abc import Callable
 
 import daqp
 import numpy as np
@@ -65,6 +66,8 @@ SHIFT_ATOL = 1e-12
 TRUST_TRIES = 3
 #: Smallest trust-region scale (of ``RtiOptions.trust_fraction``).
 MIN_RADIUS = 1e-3
+#: Variable arrays whose decision-vector positions ``RtiSolver.indices`` keeps.
+LOOKUP_SIZE = 8
 #: The MathematicalProgram binding lists: those whose extra entries the QP can hold, and the
 #: others (a user binding there makes the program unsupported).
 LINEAR_LISTS = ("linear_constraints", "linear_equality_constraints", "bounding_box_constraints",
@@ -167,7 +170,8 @@ class _Entries:
     def __call__(self, *columns) -> np.ndarray:
         """(len(columns[0]), *shape) values."""
         m = len(columns[0])
-        out = np.tile(self._const, (m, 1))
+        out = np.empty((m, len(self._const)))
+        out[:] = self._const
         if self._f is not None:
             out[:, self._vary] = np.array(self._f(*columns)).T
         return out.reshape(m, *self.shape)
@@ -189,12 +193,13 @@ class StepDynamics:
 
     def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
         """States X (L+1 x n_x) from x0 under the controls U (L x n_u)."""
-        X = np.empty((len(U) + 1, self.n_x))
-        X[0] = x0
         f = self._f
-        for k, u in enumerate(U.tolist()):
-            X[k + 1] = f(*X[k].tolist(), *u)
-        return X
+        x = np.asarray(x0, float).tolist()
+        rows = [x]
+        for u in U.tolist():
+            x = f(*x, *u)
+            rows.append(x)
+        return np.array(rows, float).reshape(len(U) + 1, self.n_x)
 
     def jacobians(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A_k (L x n_x x n_x) and B_k (L x n_x x n_u) at the knots (X[:-1], U)."""
@@ -207,11 +212,11 @@ class StepDynamics:
         """G (L x n_x x L n_u) with dX_{k+1} = G[k] dU, from dX_{k+1} = A_k dX_k + B_k dU_k."""
         L, n_x, n_u = B.shape
         G = np.zeros((L, n_x, L * n_u))
-        prev = np.zeros((n_x, L * n_u))
-        for k in range(L):
-            prev = A[k] @ prev
-            prev[:, k * n_u:(k + 1) * n_u] += B[k]
-            G[k] = prev
+        G[0, :, :n_u] = B[0]
+        for k in range(1, L):  # the columns of controls after step k stay zero
+            c = k * n_u
+            np.matmul(A[k], G[k - 1, :, :c], out=G[k, :, :c])
+            G[k, :, c:c + n_u] = B[k]
         return G
 
 
@@ -232,7 +237,8 @@ class RtiResult:
     x: np.ndarray
     merit: float
     iterations: int
-    index: dict = dc.field(repr=False, default_factory=dict)
+    #: variables (an array of the program's) -> their positions in x
+    indices: Callable[[np.ndarray], np.ndarray] | None = dc.field(repr=False, default=None)
 
     def is_success(self) -> bool:
         return self.success
@@ -241,7 +247,7 @@ class RtiResult:
         if variables is None:
             return self.x
         v = np.asarray(variables)
-        return np.array([self.x[self.index[e.get_id()]] for e in v.reshape(-1)]).reshape(v.shape)
+        return self.x[self.indices(v)].reshape(v.shape)
 
     def get_optimal_cost(self) -> float:
         return self.merit
@@ -364,7 +370,9 @@ class _LinearParts:
 def _shift_pairs(old: tuple, new: tuple, dropped: tuple[int, ...]) -> tuple:
     """Pair arrays (copy, ...) of the previous point moved one copy down (the copies in
     ``dropped`` leave), joined with the ``new`` pairs of the copies queried now."""
-    keep = ~np.isin(old[0], dropped)
+    keep = old[0] != dropped[0]
+    for copy in dropped[1:]:
+        keep &= old[0] != copy
     return tuple(np.concatenate([o[keep] - (1 if j == 0 else 0), n])
                  for j, (o, n) in enumerate(zip(old, new, strict=True)))
 
@@ -385,7 +393,6 @@ class RtiSolver:
         prog = rhp.prog
         L, n_u = rhp.L, rhp.n_u
         self.L, self.n_u, self.n = L, n_u, L * n_u
-        self._index = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
         self._ix = _indices(prog, rhp.X).reshape(L + 1, 3)
         self._iu = _indices(prog, rhp.U)
         self._imid = (_indices(prog, rhp.midpoints) if rhp.fixed_constraint is not None
@@ -412,6 +419,21 @@ class RtiSolver:
         self._lam: np.ndarray | None = None  # the last QP's bound multipliers (warm start)
         self._last: np.ndarray | None = None  # the controls of the last plan returned
         self._end: _Point | None = None  # and its point
+        self._lookup: dict[int, tuple] = {}
+        # [0; I; G; Gmid] of ``_qp_data``: the first two blocks fixed, the others refilled.
+        self._affine = np.zeros((1 + self.n + 6 * L, self.n))
+        self._affine[1:1 + self.n] = np.eye(self.n)
+        self._diagonal = np.diag_indices(self.n)
+
+    def indices(self, variables: np.ndarray) -> np.ndarray:
+        """Positions of ``variables`` in the decision vector, kept per array (the planner asks
+        for X and U at every step)."""
+        hit = self._lookup.get(id(variables))
+        if hit is None or hit[0] is not variables:
+            if len(self._lookup) >= LOOKUP_SIZE:
+                self._lookup.clear()
+            hit = self._lookup[id(variables)] = (variables, _indices(self.rhp.prog, variables))
+        return hit[1]
 
     def _goal_weights(self, w) -> None:
         L = self.L
@@ -423,6 +445,8 @@ class RtiSolver:
         # parts hold; the pseudo-Huber form is a generic cost evaluated here.
         self._huber = math.isfinite(delta)
         self._c = np.where(self._pull, m * delta * delta if self._huber else 1.0, 1.0)
+        self._c2, self._m2 = 2.0 * self._c, 2.0 * self._Mg[:, 2]
+        self._pull_all = bool(np.all(self._pull))
 
     def _goal_terms(self, X: np.ndarray):
         """The goal pull over knots 1..L: value, gradient (L x 3), Gauss-Newton Hessian."""
@@ -434,14 +458,19 @@ class RtiSolver:
         if self._huber:
             sq = M[:, 0] * e[:, 0] ** 2 + M[:, 1] * e[:, 1] ** 2
             root = np.sqrt(1.0 + sq / self._c)
-            value += float(np.sum(np.where(self._pull, 2.0 * self._c * (root - 1.0), 0.0)))
-            hp = np.where(self._pull, 1.0 / root, 0.0)  # h'(sq); h'' < 0 is left out (GN)
-            grad[:, :2] = (2.0 * hp)[:, None] * M[:, :2] * e
-            hess[:, 0, 0], hess[:, 1, 1] = 2.0 * hp * M[:, 0], 2.0 * hp * M[:, 1]
+            terms = self._c2 * (root - 1.0)
+            hp = 1.0 / root  # h'(sq); h'' < 0 is left out (GN)
+            if not self._pull_all:
+                terms, hp = np.where(self._pull, terms, 0.0), np.where(self._pull, hp, 0.0)
+            value += float(np.sum(terms))
+            h2 = 2.0 * hp
+            grad[:, :2] = h2[:, None] * M[:, :2] * e
+            hess[:, 0, 0], hess[:, 1, 1] = h2 * M[:, 0], h2 * M[:, 1]
         eh = P[:, 2] - g[2]
-        value += float(np.sum(2.0 * M[:, 2] * (1.0 - np.cos(eh))))
-        grad[:, 2] = 2.0 * M[:, 2] * np.sin(eh)
-        hess[:, 2, 2] = M[:, 2] * (1.0 + np.cos(eh))  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
+        cos = np.cos(eh)
+        value += float(np.sum(self._m2 * (1.0 - cos)))
+        grad[:, 2] = self._m2 * np.sin(eh)
+        hess[:, 2, 2] = M[:, 2] * (1.0 + cos)  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
         return value, grad, hess
 
     # --------------------------------------------------------------------------------------------
@@ -466,8 +495,8 @@ class RtiSolver:
         goal = self._goal_terms(X)
         cost = self.linear.cost(z) + goal[0]
         violation = self.linear.violation(z)
-        shifted = previous is not None and np.allclose(X[1:-1], previous.X[2:], rtol=0.0,
-                                                       atol=SHIFT_ATOL)
+        shifted = previous is not None and bool(
+            np.max(np.abs(X[1:-1] - previous.X[2:]), initial=0.0) <= SHIFT_ATOL)
         overlap = ()
         if self.rhp.overlap is not None:
             overlap = self.rhp.overlap.residuals(X[1:], only=[L - 1] if shifted else None)
@@ -502,20 +531,27 @@ class RtiSolver:
         H = G2.T @ np.einsum("kij,kjm->kim", Hx, G).reshape(3 * L, n)
         g = G2.T @ gx.reshape(-1)
         # The program's linear parts through z = z(p) + T d, T the rows of [0; I; G; Gmid].
-        Gmid = 0.5 * (G + np.concatenate([np.zeros((1, 3, n)), G[:-1]]))
-        affine = np.concatenate([np.zeros((1, n)), np.eye(n), G2, Gmid.reshape(3 * L, n)])
+        affine = self._affine
+        affine[1 + n:1 + n + 3 * L] = G2
+        Gmid = affine[1 + n + 3 * L:].reshape(L, 3, n)  # 0.5 (G[k] + G[k-1]), G[-1] = 0
+        np.add(G[1:], G[:-1], out=Gmid[1:])
+        Gmid[0] = G[0]
+        Gmid *= 0.5
         z = self._vector(p.X, p.U)
         zq = z[lin.qcols]
         gq = lin.Q @ zq + lin.b
-        if self._q_on_u is not None:  # costs on the controls only: T is a row selection
-            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
-            g[self._q_on_u] += gq
-        else:
+        if self._q_on_u is None:
             Tq = affine[self._qrow]
             H += Tq.T @ lin.Q @ Tq
             g += Tq.T @ gq
-        H[np.diag_indices(n)] += self.options.damping
-        R = [lin.A @ affine[self._arow]]
+        elif self._q_all_u:  # costs on every control, in order: T is the identity
+            H += lin.Q
+            g += gq
+        else:  # costs on some controls only: T is a row selection
+            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
+            g[self._q_on_u] += gq
+        H[self._diagonal] += self.options.damping
+        R = [affine[self._arow] if self._a_select else lin.A @ affine[self._arow]]
         Az = lin.A @ z[lin.acols]
         rlo, rhi = [lin.lb - Az], [lin.ub - Az]
         if len(p.fixed) and len(p.fixed[0]):
@@ -578,18 +614,25 @@ class RtiSolver:
             # state, a control, a state X[1:], a midpoint).
             row = np.zeros(self.rhp.prog.num_vars(), int)
             start = 1
-            for idx in (self._iu, self._ix[1:].reshape(-1), self._imid):
+            for idx, size in ((self._iu, self.n), (self._ix[1:].reshape(-1), 3 * self.L),
+                              (self._imid, 3 * self.L)):
                 if idx is not None:
                     row[idx] = start + np.arange(len(idx))
-                start += self.n
+                start += size
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
             on_u = (self._qrow >= 1) & (self._qrow <= self.n)
             self._q_on_u = self._qrow - 1 if np.all(on_u) else None
+            self._q_all_u = self._q_on_u is not None and np.array_equal(self._q_on_u,
+                                                                        np.arange(self.n))
+            # Rows that are one entry of z each with coefficient 1 (the workspace bounds):
+            # A T is then a selection of T's rows, exactly.
+            A = self.linear.A
+            self._a_select = A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(len(A)))
 
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
         self._end = p if ok else None
-        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self._index)
+        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.indices)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
         """One Gauss-Newton iteration from p with the trust region adapted to how well the QP
@@ -638,7 +681,7 @@ class RtiSolver:
         lin = self.linear
         if lin.unsupported:
             return RtiResult(False, "unsupported by the QP: " + "; ".join(lin.unsupported),
-                             np.asarray(guess, float), math.inf, 0, self._index)
+                             np.asarray(guess, float), math.inf, 0, self.indices)
         x0 = np.asarray(self.rhp.initial_state.evaluator().lower_bound(), float)
         U = np.clip(U, lin.u_lower, lin.u_upper)
         p = self._point(x0, U.reshape(self.L, n_u), None if cold else self._end)

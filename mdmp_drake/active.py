@@ -31,7 +31,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 
 import numpy as np
 
-from mdmp_drake.geometry import TRANSLATING, segment_distances
+from mdmp_drake.geometry import TRANSLATING, displacement_parts, segment_distances
 from mdmp_drake.scene import Scene
 from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 
@@ -57,6 +57,26 @@ def _chord_distances(centres: np.ndarray, traj: np.ndarray) -> np.ndarray:
         dist = segment_distances(centres, a[s:s + 64], b[s:s + 64])
         best = np.minimum(best, dist.min(axis=0))
     return best
+
+
+def near_path(scene: Scene, trajectory: np.ndarray, displacements: dict[int, np.ndarray],
+              reach: float) -> set[int]:
+    """Indices of the obstacles whose bounding circle, at ``displacements`` (by index; the
+    others where they stand), comes within R + ``reach`` of a chord of the path (N x 3): the
+    only ones a robot pose on those chords can come within ``reach`` of (R the robot's extent
+    about its origin, which holds it at every heading)."""
+    obs = scene.obstacles
+    if not obs:
+        return set()
+    centres = np.array([ob.pose[:2] for ob in obs], float)
+    for i, d in displacements.items():
+        shift, _ = displacement_parts(obs[i].mode, d)
+        if shift:
+            centres[i] = centres[i] + np.asarray(shift, float)
+    radii = np.array([geometry_extent(ob.geometry) for ob in obs], float)
+    dist = _chord_distances(centres, np.asarray(trajectory, float).reshape(-1, 3))
+    near = dist <= geometry_extent(scene.robot.geometry) + radii + reach
+    return {int(i) for i in np.flatnonzero(near)}
 
 
 class ActiveSet:
@@ -174,4 +194,4 @@ class ActiveSet:
         return set(new.tolist())
 
 
-__all__ = ["ACTIVE_MARGIN", "FULL_FRACTION", "HULL_GROWTH", "ActiveSet"]
+__all__ = ["ACTIVE_MARGIN", "FULL_FRACTION", "HULL_GROWTH", "ActiveSet", "near_path"]

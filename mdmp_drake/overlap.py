@@ -60,6 +60,7 @@ class RobotPairs:
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
         self._other = np.full(size, -1, int)  # other geometry id -> its owner's index
+        self._other_shape = np.zeros(size, int)  # other geometry id -> its shape index
         copies, rotations, offsets, discs = [], [], [], []
         for gid, owner in world.owners.items():
             if owner.kind == ROBOT:
@@ -71,6 +72,7 @@ class RobotPairs:
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
             elif owner.kind in other_kinds and (indices is None or owner.index in indices):
                 self._other[gid.get_value()] = owner.index
+                self._other_shape[gid.get_value()] = owner.shape
         xmax, ymax = scene.workspace[1], scene.workspace[3]
         #: Where copies left out of a query are put: far from everything.
         self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
@@ -108,8 +110,12 @@ class RobotPairs:
         keep = (geo >= 0) & (other >= 0)
         if max_distance <= 0.0:
             keep &= rows[:, 0] < 0.0
-        if not keep.all():
-            rows, geo, other = rows[keep], geo[keep], other[keep]
+        # One order whatever SceneGraph's: by robot geometry (copy, shape), then the other
+        # owner's index and shape, so that sums over the pairs do not depend on which other
+        # geometry the world holds, how it is attached, or the ids it was given.
+        order = np.lexsort((self._other_shape[ids[:, 1]], other, geo))
+        order = order[keep[order]]
+        rows, geo, other = rows[order], geo[order], other[order]
         copies = self._geo_copy[geo]
         # Witness point in the robot body frame, then rotated into world axes.
         w = np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo]

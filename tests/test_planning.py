@@ -209,3 +209,42 @@ def test_overlap_world_with_welded_obstacles_gives_the_same_penalty(make_scene):
     # The same SceneGraph pairs on the same shapes: equal to round-off.
     np.testing.assert_allclose(v2, value, rtol=1e-12)
     np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)
+
+
+def test_overlap_pairs_come_in_one_order_whatever_the_world_holds():
+    # The pairs are sorted by (robot copy, robot shape, obstacle, obstacle shape), so the
+    # penalty's sums do not depend on SceneGraph's order: a world holding only the obstacles
+    # the copies touch gives the very same pairs, value and gradient (bit for bit) as a world
+    # holding the whole scene.
+    scene = scenes.load("ias")
+    # Midway between the six closest pairs of obstacles: each copy touches several.
+    c = np.array([ob.pose[:2] for ob in scene.obstacles], float)
+    gap = np.linalg.norm(c[:, None] - c[None], axis=2) + np.diag(np.full(len(c), np.inf))
+    a, b = np.unravel_index(np.argsort(gap, axis=None)[:12:2], gap.shape)
+    poses = np.column_stack([(c[a] + c[b]) / 2, np.zeros(len(a))])
+    full = OverlapPenalty(scene, overlap_world(scene, len(poses)))
+    k, i, phi, _, _ = full.pairs(poses)
+    touched = sorted(set(i.tolist()))
+    assert len(touched) >= 4 and len(phi) > len(poses)
+    assert np.all(np.diff(k * len(scene.obstacles) + i) >= 0)
+    local = OverlapPenalty(scene, World(scene, robot_copies=len(poses), obstacle_pairs=False,
+                                        robot_fixed_pairs=False, anchored=True,
+                                        obstacles=touched[::-1]))
+    # And a query that lists its pairs backwards changes nothing either.
+    local.world.query_object = _Backwards(local.world.query_object)
+    for a, b in zip(full.pairs(poses), local.pairs(poses), strict=True):
+        np.testing.assert_array_equal(a, b)
+    v_full, g_full = full.value_and_gradient(poses)
+    v_local, g_local = local.value_and_gradient(poses)
+    assert v_full == v_local > 0
+    np.testing.assert_array_equal(g_full, g_local)
+
+
+class _Backwards:
+    """A SceneGraph query object whose pair list comes in reverse order."""
+
+    def __init__(self, query_object):
+        self._q = query_object
+
+    def ComputeSignedDistancePairwiseClosestPoints(self, max_distance):
+        return self._q.ComputeSignedDistancePairwiseClosestPoints(max_distance)[::-1]

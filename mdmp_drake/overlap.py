@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
 from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, shape_pose
+from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, joint_poses, shape_pose
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
 MIN_LEVER = 1e-2
@@ -141,9 +141,12 @@ def overlap_world(scene: Scene, robot_copies: int) -> World:
     their poses, welded (the planning phase does not move them; a plant with every obstacle on
     its joints recomputes all their poses whenever a robot copy moves: 1.4 ms a query at 1,000
     obstacles against 0.03 ms welded): ``World(anchored=True)``, with robot-fixed and
-    obstacle-obstacle pairs filtered, so a query reports only robot-movable pairs."""
+    obstacle-obstacle pairs filtered, so a query reports only robot-movable pairs. They are
+    welded where their joints put them (``joint_poses``), so the penalty is the one of a world
+    with every obstacle on its joints to the last bit, and so are the planner's plans."""
+    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
     return World(scene, robot_copies=robot_copies, obstacle_pairs=False, robot_fixed_pairs=False,
-                 anchored=True)
+                 anchored=True, rest_poses=joint_poses(scene, movable))
 
 
 class OverlapPenalty:

@@ -305,11 +305,7 @@ class RecedingHorizonProgram:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
         if self.scene.movable():
-            if (self.options.solver or self.scene.planner.solver) == "rti":
-                self.overlap_world = overlap_world(self.scene, self.L)
-            else:  # SNOPT's and IPOPT's plans as before (welding changes their round-off)
-                self.overlap_world = World(self.scene, robot_copies=self.L,
-                                           obstacle_pairs=False, robot_fixed_pairs=False)
+            self.overlap_world = overlap_world(self.scene, self.L)
             self.overlap = OverlapPenalty(self.scene, self.overlap_world)
             self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 

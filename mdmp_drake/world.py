@@ -47,7 +47,7 @@ from pydrake.geometry import (
     Cylinder as DrakeCylinder,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import (
     PlanarJoint,
     PrismaticJoint,
@@ -76,6 +76,9 @@ HULL_MAX_TURN = 0.05
 #: Sides of the polygon that stands in for the rotation bound's disc at each hull vertex (it
 #: circumscribes the disc).
 HULL_ROUND_SIDES = 8
+
+#: Every body's inertia (nothing here is simulated; a plant needs one).
+_INERTIA = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
 
 ROBOT_RGBA = Rgba(0.95, 0.55, 0.1, 1.0)
 MOVABLE_RGBA = Rgba(0.6, 0.6, 0.6, 0.8)
@@ -220,6 +223,8 @@ class World:
         anchored: movable obstacles welded at their original pose instead of being put on joints
             (True: all of them, or a collection of indices), for programs in which nothing moves
             them; they have no entries in q, and pairs among welded geometry are never reported.
+        rest_poses: world poses of welded movable obstacles, by index (default: their scene
+            poses); ``joint_poses`` gives them where their joints put them.
         builder: add the plant to this builder instead of building a Diagram here (the caller
             then builds it and calls ``attach_context``).
     """
@@ -228,6 +233,7 @@ class World:
                  robot_fixed_pairs: bool = True, ghosts: np.ndarray | None = None,
                  ghost_capsules: bool = False, ghost_hulls: bool = False,
                  obstacles: Iterable[int] | None = None, anchored: bool | Iterable[int] = False,
+                 rest_poses: dict[int, RigidTransform] | None = None,
                  builder: DiagramBuilder | None = None):
         self.scene = scene
         own_builder = builder is None
@@ -236,7 +242,7 @@ class World:
         self.source_id = self.plant.get_source_id()
         self.owners: dict[GeometryId, GeometryOwner] = {}
         self._ids: dict[tuple[str, int], list[GeometryId]] = {}
-        self._inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
+        self._inertia = _INERTIA
         n = len(scene.obstacles)
         self.obstacle_indices = list(range(n)) if obstacles is None else sorted(set(obstacles))
         if any(not 0 <= i < n for i in self.obstacle_indices):
@@ -249,7 +255,7 @@ class World:
         self.max_diameter = max(diameters) if diameters else 1.0
 
         self._add_robots(robot_copies)
-        self._add_obstacles(welded)
+        self._add_obstacles(welded, rest_poses or {})
         self._add_walls()
         self._add_ghosts(ghosts, capsules=ghost_capsules, hulls=ghost_hulls)
         self.plant.Finalize()
@@ -278,37 +284,26 @@ class World:
             self._register(body, self.scene.robot.geometry, ROBOT, k, ROBOT_RGBA,
                            illustrate=(k == 0))
 
-    def _add_obstacles(self, welded: set[int]) -> None:
-        """Obstacles: fixed (and ``welded``) ones welded to the world, movable ones on joints."""
-        plant, world_body = self.plant, self.plant.world_body()
+    def _add_obstacles(self, welded: set[int], rest_poses: dict[int, RigidTransform]) -> None:
+        """Obstacles: fixed ones welded to the world at their pose, ``welded`` movable ones at
+        ``rest_poses`` or their pose, the others on joints."""
+        world_body = self.plant.world_body()
         self._obstacle_joints: dict[int, list] = {}
         self._obstacle_bodies: dict[int, object] = {}
         for i in self.obstacle_indices:
             ob = self.scene.obstacles[i]
-            X_WO = planar_transform(ob.pose)
-            if ob.mode == "fixed" or i in welded:
-                kind, rgba = (FIXED, FIXED_RGBA) if ob.mode == "fixed" else (OBSTACLE,
-                                                                              MOVABLE_RGBA)
-                self._register(world_body, ob.geometry, kind, i, rgba, X_BO=X_WO, name=ob.name)
-                continue
-            tag = internal_name(ob.name)
-            body = plant.AddRigidBody(f"obstacle_{tag}", self._inertia)
-            frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
-            if ob.mode == "translate":
-                mid = plant.AddRigidBody(f"obstacle_{tag}_x", self._inertia)
-                # Displacements are world-frame translations: the axes are the world x and y
-                # axes expressed in the obstacle's (possibly rotated) original frame.
-                jx = plant.AddJoint(PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
-                                                   _world_axis_in(X_WO, 0)))
-                jy = plant.AddJoint(PrismaticJoint(f"{tag}_dy", mid.body_frame(),
-                                                   body.body_frame(), _world_axis_in(X_WO, 1)))
-                self._obstacle_joints[i] = [jx, jy]
+            if ob.mode == "fixed":
+                self._register(world_body, ob.geometry, FIXED, i, FIXED_RGBA,
+                               X_BO=planar_transform(ob.pose), name=ob.name)
+            elif i in welded:
+                X_WO = rest_poses[i] if i in rest_poses else planar_transform(ob.pose)
+                self._register(world_body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, X_BO=X_WO,
+                               name=ob.name)
             else:
-                jr = plant.AddJoint(RevoluteJoint(f"{tag}_dtheta", frame, body.body_frame(),
-                                                  [0.0, 0.0, 1.0]))
-                self._obstacle_joints[i] = [jr]
-            self._obstacle_bodies[i] = body
-            self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
+                body, self._obstacle_joints[i] = _add_obstacle_joints(self.plant, ob,
+                                                                      self._inertia)
+                self._obstacle_bodies[i] = body
+                self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
 
     def _add_walls(self) -> None:
         """The four workspace walls, boxes welded outside the workspace."""
@@ -631,6 +626,50 @@ def displaced_pose(ob: Obstacle, d) -> np.ndarray:
     return np.array([x, y, th])
 
 
+def _add_obstacle_joints(plant: MultibodyPlant, ob: Obstacle, inertia: SpatialInertia):
+    """Put movable obstacle ``ob`` on its joints in ``plant``: (its body, its joints)."""
+    world_body = plant.world_body()
+    X_WO = planar_transform(ob.pose)
+    tag = internal_name(ob.name)
+    body = plant.AddRigidBody(f"obstacle_{tag}", inertia)
+    frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
+    if ob.mode == "translate":
+        mid = plant.AddRigidBody(f"obstacle_{tag}_x", inertia)
+        # Displacements are world-frame translations: the axes are the world x and y axes
+        # expressed in the obstacle's (possibly rotated) original frame.
+        jx = plant.AddJoint(PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
+                                           _world_axis_in(X_WO, 0)))
+        jy = plant.AddJoint(PrismaticJoint(f"{tag}_dy", mid.body_frame(), body.body_frame(),
+                                           _world_axis_in(X_WO, 1)))
+        return body, [jx, jy]
+    jr = plant.AddJoint(RevoluteJoint(f"{tag}_dtheta", frame, body.body_frame(),
+                                      [0.0, 0.0, 1.0]))
+    return body, [jr]
+
+
+def joint_poses(scene: Scene, indices: Iterable[int]) -> dict[int, RigidTransform]:
+    """World pose of each movable obstacle of ``indices`` as its joints place it at zero
+    displacement.
+
+    That is its scene pose, except that Drake's joint frames for an axis that is not a
+    coordinate axis (a translate obstacle turned by theta != 0) add round-off of about 1e-16.
+    A World that welds obstacles at these poses (``rest_poses``) holds the same geometry as one
+    with them on joints, to the last bit. Only the turned obstacles are put on joints, in a
+    plant without geometry.
+    """
+    out = {i: planar_transform(scene.obstacles[i].pose) for i in indices}
+    turned = [i for i in out if scene.obstacles[i].pose[2] != 0.0]
+    if not turned:
+        return out
+    plant = MultibodyPlant(time_step=0.0)
+    bodies = {i: _add_obstacle_joints(plant, scene.obstacles[i], _INERTIA)[0] for i in turned}
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    for i, body in bodies.items():
+        out[i] = plant.EvalBodyPoseInWorld(context, body)
+    return out
+
+
 def _fixed_offset_frame(name, body, X_BF):
     from pydrake.multibody.tree import FixedOffsetFrame
 
@@ -700,6 +739,7 @@ __all__ = [
     "drake_shape",
     "geometry_extent",
     "internal_name",
+    "joint_poses",
     "planar_transform",
     "shape_diameter",
     "shape_vertices",

@@ -8,7 +8,7 @@ import pytest
 import mdmp_drake.planning as mut
 from mdmp_drake import scenes
 from mdmp_drake.overlap import OverlapPenalty, overlap_world
-from mdmp_drake.world import World
+from mdmp_drake.world import World, joint_poses
 
 #: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error
 #: ~h^2 and round-off ~1e-16/h, far below the tolerances.
@@ -206,9 +206,10 @@ def test_overlap_world_with_welded_obstacles_gives_the_same_penalty(make_scene):
     # filtered in SceneGraph, not read and dropped.
     assert (len(welded.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0))
             == len(joints.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)))
-    # The same SceneGraph pairs on the same shapes: equal to round-off.
-    np.testing.assert_allclose(v2, value, rtol=1e-12)
-    np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)
+    # The same SceneGraph pairs on the same shapes at the same poses (the turned polygon is
+    # welded where its joints put it): equal to the last bit, so SNOPT's plans are too.
+    assert v2 == value
+    np.testing.assert_array_equal(g2, grad)
 
 
 def test_overlap_pairs_come_in_one_order_whatever_the_world_holds():
@@ -229,7 +230,8 @@ def test_overlap_pairs_come_in_one_order_whatever_the_world_holds():
     assert np.all(np.diff(k * len(scene.obstacles) + i) >= 0)
     local = OverlapPenalty(scene, World(scene, robot_copies=len(poses), obstacle_pairs=False,
                                         robot_fixed_pairs=False, anchored=True,
-                                        obstacles=touched[::-1]))
+                                        obstacles=touched[::-1],
+                                        rest_poses=joint_poses(scene, touched)))
     # And a query that lists its pairs backwards changes nothing either.
     local.world.query_object = _Backwards(local.world.query_object)
     for a, b in zip(full.pairs(poses), local.pairs(poses), strict=True):

@@ -7,6 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 import mdmp_drake.world as mut
+from mdmp_drake import scenes
 from mdmp_drake.geometry import rotation_2d
 from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Robot, Scene, SceneError, validate_scene
 
@@ -615,3 +616,32 @@ def test_welded_obstacles_have_no_joints_and_still_collide():
     assert c.b.index == 1 and c.distance == pytest.approx(-0.1, abs=EXACT_ATOL)
     some = mut.World(scene, robot_copies=0, anchored=[0, 2])
     assert some.nq == 2 and some.obstacle_q_indices(1) == [0, 1]
+
+
+@pytest.mark.parametrize("name", ["ias", "ias_dct_less", "rotate_bar", "sofa"])
+def test_joint_poses_weld_obstacles_where_their_joints_put_them(name):
+    # Drake's joint frames for an axis that is not a coordinate axis add round-off to a turned
+    # translate obstacle's pose; welded at ``joint_poses``, every geometry stands exactly where
+    # the world with joints puts it (the planner's plans depend on it to the last bit).
+    scene = scenes.load(name)
+    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
+    jointed = mut.World(scene, robot_copies=0)
+    welded = mut.World(scene, robot_copies=0, anchored=True,
+                       rest_poses=mut.joint_poses(scene, movable))
+    assert welded.nq == 0 < jointed.nq
+    for i in movable:
+        for a, b in zip(jointed.geometry_ids(mut.OBSTACLE, i),
+                        welded.geometry_ids(mut.OBSTACLE, i), strict=True):
+            np.testing.assert_array_equal(pose_of(welded, b).GetAsMatrix4(),
+                                          pose_of(jointed, a).GetAsMatrix4())
+
+
+def test_joint_poses_differ_from_the_scene_pose_by_round_off_only():
+    scene = scenes.load("ias_dct_less")
+    turned = [i for i, ob in enumerate(scene.obstacles) if ob.pose[2] != 0.0]
+    poses = mut.joint_poses(scene, turned)
+    diff = [np.abs(poses[i].GetAsMatrix4()
+                   - mut.planar_transform(scene.obstacles[i].pose).GetAsMatrix4()).max()
+            for i in turned]
+    # Some differ (which is why the planner welds at these poses), none by more than a few ulp.
+    assert 0.0 < max(diff) < 1e-14

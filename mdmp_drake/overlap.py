@@ -25,12 +25,24 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 
 from mdmp_drake.scene import Disc, Scene
-from mdmp_drake.world import FIXED, OBSTACLE, ROBOT, World, joint_poses, shape_pose
+from mdmp_drake.world import (
+    FIXED,
+    OBSTACLE,
+    ROBOT,
+    LocalWorlds,
+    World,
+    geometry_extent,
+    joint_poses,
+    shape_pose,
+)
 
 #: Smallest lever arm (m) when a rotate obstacle's overlap is turned into a rotation.
 MIN_LEVER = 1e-2
 #: Distance (m) beyond the workspace corner where robot copies left out of a query are put.
 PARK_DISTANCE = 1e3
+#: Distance (m) the robot moves before the planner's local overlap world is rebuilt
+#: (``local_overlap_worlds``): larger is fewer rebuilds of a larger world.
+LOCAL_MARGIN = 1.0
 
 
 def read_pairs(results) -> np.ndarray:
@@ -52,10 +64,22 @@ class RobotPairs:
             SceneGraph makes the robot geometry A of every pair (it orders pairs by id).
         other_kinds: the owner kinds of the geometry paired with the robot.
         indices: of those owners, only these (None: all).
+        local: rebuild the world from these ``LocalWorlds`` whenever the robot copies of a
+            query leave what it holds (``world`` is then its first one).
     """
 
     def __init__(self, scene: Scene, world: World, other_kinds: tuple[str, ...],
-                 indices=None):
+                 indices=None, *, local: LocalWorlds | None = None):
+        self.scene, self.local = scene, local
+        self._kinds, self._indices = other_kinds, indices
+        xmax, ymax = scene.workspace[1], scene.workspace[3]
+        #: Where copies left out of a query are put: far from everything.
+        self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
+        self._attach(world)
+
+    def _attach(self, world: World) -> None:
+        """Query ``world`` from now on: its geometry ids read into lookup arrays."""
+        scene, other_kinds, indices = self.scene, self._kinds, self._indices
         self.world = world
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
@@ -73,9 +97,6 @@ class RobotPairs:
             elif owner.kind in other_kinds and (indices is None or owner.index in indices):
                 self._other[gid.get_value()] = owner.index
                 self._other_shape[gid.get_value()] = owner.shape
-        xmax, ymax = scene.workspace[1], scene.workspace[3]
-        #: Where copies left out of a query are put: far from everything.
-        self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
         robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
         other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
         if robot_ids and other_ids and max(robot_ids) > min(other_ids):
@@ -96,6 +117,9 @@ class RobotPairs:
             about which the robot's contact turns: a disc's centre (its contact point is not
             fixed to the body), else the witness point itself (a vertex).
         """
+        shown = poses if only is None else poses[only]
+        if self.local is not None and not self.local.covers(shown):
+            self._attach(self.local.build(shown))
         world = self.world
         if only is None:
             world.set_robot_poses(poses)
@@ -136,17 +160,28 @@ def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
 
 
-def overlap_world(scene: Scene, robot_copies: int) -> World:
+def overlap_world(scene: Scene, robot_copies: int, obstacles=None) -> World:
     """The world of the overlap penalty: ``robot_copies`` robot copies and the obstacles at
     their poses, welded (the planning phase does not move them; a plant with every obstacle on
     its joints recomputes all their poses whenever a robot copy moves: 1.4 ms a query at 1,000
     obstacles against 0.03 ms welded): ``World(anchored=True)``, with robot-fixed and
     obstacle-obstacle pairs filtered, so a query reports only robot-movable pairs. They are
     welded where their joints put them (``joint_poses``), so the penalty is the one of a world
-    with every obstacle on its joints to the last bit, and so are the planner's plans."""
-    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
+    with every obstacle on its joints to the last bit, and so are the planner's plans.
+    ``obstacles``: the indices of those it holds (default: all)."""
+    held = range(len(scene.obstacles)) if obstacles is None else obstacles
+    movable = [i for i in held if scene.obstacles[i].mode != "fixed"]
     return World(scene, robot_copies=robot_copies, obstacle_pairs=False, robot_fixed_pairs=False,
-                 anchored=True, rest_poses=joint_poses(scene, movable))
+                 obstacles=obstacles, anchored=True, rest_poses=joint_poses(scene, movable))
+
+
+def local_overlap_worlds(scene: Scene, robot_copies: int, reach: float) -> LocalWorlds | None:
+    """``LocalWorlds`` of ``overlap_world``s for robot copies that stay within ``reach`` (m) of
+    the first one (the horizon's knots), rebuilt after the robot has moved ``LOCAL_MARGIN``;
+    None when a world about the start would hold most of the scene anyway."""
+    radius = reach + LOCAL_MARGIN + geometry_extent(scene.robot.geometry)
+    local = LocalWorlds(scene, radius, lambda near: overlap_world(scene, robot_copies, near))
+    return local if local.worth_it(scene.start) else None
 
 
 class OverlapPenalty:
@@ -162,20 +197,28 @@ class OverlapPenalty:
         world: ``overlap_world(scene, K)``, or a World built with ``obstacle_pairs=False,
             robot_fixed_pairs=False``.
         scale: a multiplier on every M_i (the planner lowers it when the robot stalls).
+        local: ``local_overlap_worlds``; ``world`` (its first, ``local.build``) is then rebuilt
+            from it as the robot moves (the penalty is the one on a world of every obstacle,
+            bit for bit).
     """
 
-    def __init__(self, scene: Scene, world: World, *, scale: float = 1.0):
+    def __init__(self, scene: Scene, world: World, *, scale: float = 1.0,
+                 local: LocalWorlds | None = None):
         self.scene = scene
-        self.world = world
         self.scale = scale
         self.evaluations = 0
         self.knots = world.robot_copies
         # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
         movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
-        self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable)
+        self._pairs = RobotPairs(scene, world, (OBSTACLE, FIXED), movable, local=local)
         self._M = np.array([scene.overlap_weight(o) for o in scene.obstacles] or [0.0])
         self._rotate = np.array([o.mode == "rotate" for o in scene.obstacles] or [False])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
+
+    @property
+    def world(self) -> World:
+        """The world queried last (with ``local``, the one holding the obstacles near it)."""
+        return self._pairs.world
 
     # --------------------------------------------------------------------------------------------
     def pairs(self, poses: np.ndarray, only=None):

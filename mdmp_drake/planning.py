@@ -53,7 +53,7 @@ from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.guide import Guide
-from mdmp_drake.overlap import OverlapPenalty, overlap_world
+from mdmp_drake.overlap import OverlapPenalty, local_overlap_worlds, overlap_world
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
@@ -305,8 +305,10 @@ class RecedingHorizonProgram:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
         if self.scene.movable():
-            self.overlap_world = overlap_world(self.scene, self.L)
-            self.overlap = OverlapPenalty(self.scene, self.overlap_world)
+            local = local_overlap_worlds(self.scene, self.L, self.L * self._reach())
+            self.overlap_world = (overlap_world(self.scene, self.L) if local is None
+                                  else local.build(np.array([self.scene.start])))
+            self.overlap = OverlapPenalty(self.scene, self.overlap_world, local=local)
             self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 
     def _add_fixed_constraint(self) -> None:

@@ -545,6 +545,75 @@ class World:
         return displaced_pose(ob, d)
 
 
+#: When the obstacles near the robot's start are more than this fraction of the movable ones,
+#: ``LocalWorlds.worth_it`` says no: one world of the whole scene costs less than rebuilding.
+LOCAL_FULL_FRACTION = 0.5
+
+
+class LocalWorlds:
+    """Worlds that hold, of a scene's movable obstacles, only those that a robot near given
+    points can touch, rebuilt when the robot leaves them (the planning phase's horizon: one
+    World of every obstacle costs O(n^2) in SceneGraph's collision filter, 1.6 GiB and 15 s of
+    CPU at 3,000 discs).
+
+    A world built for centres C holds every movable obstacle whose bounding circle (centre o_i
+    at its pose origin, radius rho_i = ``geometry_extent``) comes within ``radius`` of some
+    centre. A robot whose origin p lies within radius - R of a centre c (R the robot's
+    extent) can touch only obstacles with |o_i - p| <= R + rho_i, hence |o_i - c| - rho_i <=
+    radius: all of them are in the world (``covers``), and a query there reports exactly the
+    pairs a world of the whole scene would.
+
+    Args:
+        scene: the scene.
+        radius: of the region about each centre (m); larger than the robot's extent.
+        make: builds the World holding the obstacles of the given indices.
+    """
+
+    def __init__(self, scene: Scene, radius: float, make):
+        self.scene, self.radius, self._make = scene, float(radius), make
+        self.reach = self.radius - geometry_extent(scene.robot.geometry)
+        if not self.reach > 0.0:
+            raise ValueError(f"radius {radius} m must exceed the robot's extent")
+        self.movable = np.array([i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"],
+                                int)
+        self._origins = np.array([scene.obstacles[i].pose[:2] for i in self.movable],
+                                 float).reshape(-1, 2)
+        self._rho = np.array([geometry_extent(scene.obstacles[i].geometry)
+                              for i in self.movable], float)
+        self.centres = np.zeros((0, 2))
+        self.builds = 0
+
+    def near(self, centres: np.ndarray) -> np.ndarray:
+        """Indices of the movable obstacles within ``radius`` of some centre (m x 2)."""
+        c = np.asarray(centres, float).reshape(-1, 2)
+        gap = np.linalg.norm(self._origins[:, None, :] - c[None, :, :], axis=2).min(axis=1)
+        return self.movable[gap - self._rho <= self.radius]
+
+    def worth_it(self, start: Sequence[float]) -> bool:
+        """Whether a world about ``start`` (x, y) holds at most ``LOCAL_FULL_FRACTION`` of the
+        movable obstacles."""
+        return len(self.near(np.asarray(start[:2]))) <= LOCAL_FULL_FRACTION * len(self.movable)
+
+    def covers(self, points: np.ndarray) -> bool:
+        """Whether the last world built holds everything a robot at ``points`` (m x 2+, robot
+        origins) can touch."""
+        p = np.asarray(points, float).reshape(len(points), -1)[:, :2]
+        if not len(self.centres):
+            return False
+        d = np.linalg.norm(p[:, None, :] - self.centres[None, :, :], axis=2).min(axis=1)
+        return bool(np.all(d <= self.reach))
+
+    def build(self, points: np.ndarray) -> "World":
+        """A world for a robot at ``points`` (m x 2+): about the first point when they all lie
+        within reach of it (the region then holds the next steps too), else about each."""
+        p = np.asarray(points, float).reshape(len(points), -1)[:, :2]
+        if np.all(np.linalg.norm(p - p[0], axis=1) <= self.reach):
+            p = p[:1]
+        self.centres = p.copy()
+        self.builds += 1
+        return self._make(self.near(p).tolist())
+
+
 def centred_disc_radius(shapes: Sequence[Shape]) -> float | None:
     """The radius when a body is discs centred at its origin (their union is the largest), else
     None."""
@@ -731,6 +800,7 @@ __all__ = [
     "WALL",
     "Contact",
     "GeometryOwner",
+    "LocalWorlds",
     "SceneGraph",
     "SweptPiece",
     "World",

@@ -250,3 +250,45 @@ class _Backwards:
 
     def ComputeSignedDistancePairwiseClosestPoints(self, max_distance):
         return self._q.ComputeSignedDistancePairwiseClosestPoints(max_distance)[::-1]
+
+
+def test_local_overlap_worlds_give_the_penalty_of_the_whole_scene():
+    # 300 discs: the planner's overlap world holds only those near the robot and is rebuilt as
+    # it moves; on every query the penalty is the whole scene's, bit for bit, including a
+    # query whose copies are spread over the whole room (a world about each copy).
+    from mdmp_drake.generate import clutter_scene
+
+    scene = clutter_scene(300, seed=1)
+    L = scene.planner.horizon
+    rhp = mut.RecedingHorizonProgram(scene)
+    local = rhp.overlap._pairs.local
+    assert local is not None and rhp.overlap.world.obstacle_indices != list(range(300))
+    full = OverlapPenalty(scene, overlap_world(scene, L))
+    rng = np.random.default_rng(0)
+    xmin, xmax, ymin, ymax = scene.workspace
+    builds = local.builds
+    for x in np.linspace(xmin + 0.5, xmax - 0.5, 12):
+        start = np.array([x, rng.uniform(ymin + 0.5, ymax - 0.5)])
+        # A horizon's knots: a random walk of steps up to the robot's reach.
+        steps = rng.uniform(-1, 1, (L, 2)) * rhp._reach() / np.sqrt(2)
+        poses = np.column_stack([start + np.cumsum(steps, axis=0), rng.uniform(-3, 3, L)])
+        v, g = rhp.overlap.value_and_gradient(poses)
+        assert rhp.overlap.world.robot_copies == L
+        assert len(rhp.overlap.world.obstacle_indices) < 300 / 2
+        v_full, g_full = full.value_and_gradient(poses)
+        assert v == v_full
+        np.testing.assert_array_equal(g, g_full)
+    assert local.builds > builds + 5
+    spread = np.column_stack([rng.uniform(xmin, xmax, L), rng.uniform(ymin, ymax, L),
+                              np.zeros(L)])
+    v, g = rhp.overlap.value_and_gradient(spread)
+    v_full, g_full = full.value_and_gradient(spread)
+    assert v == v_full > 0
+    np.testing.assert_array_equal(g, g_full)
+    assert len(local.centres) == L
+
+
+def test_small_scenes_keep_one_overlap_world():
+    rhp = mut.RecedingHorizonProgram(scenes.load("ias"))
+    assert rhp.overlap._pairs.local is None
+    assert len(rhp.overlap.world.obstacle_indices) == len(rhp.scene.obstacles)

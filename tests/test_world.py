@@ -645,3 +645,34 @@ def test_joint_poses_differ_from_the_scene_pose_by_round_off_only():
             for i in turned]
     # Some differ (which is why the planner welds at these poses), none by more than a few ulp.
     assert 0.0 < max(diff) < 1e-14
+
+
+def test_local_worlds_hold_every_obstacle_a_covered_robot_can_touch():
+    # The argument of ``LocalWorlds``: a robot within ``reach`` of a centre can reach only
+    # obstacles whose bounding circle lies within ``radius`` of that centre. Robots placed at
+    # 90-100 % of the reach, in every direction, on a 300-disc clutter.
+    from mdmp_drake.generate import clutter_scene
+
+    scene = clutter_scene(300, seed=2)
+    extent = mut.geometry_extent(scene.robot.geometry)
+    worlds = mut.LocalWorlds(scene, 2.0, lambda near: near)
+    origins = np.array([o.pose[:2] for o in scene.obstacles])
+    rho = np.array([mut.geometry_extent(o.geometry) for o in scene.obstacles])
+    rng = np.random.default_rng(0)
+    rim = 0.0
+    for _ in range(50):
+        centre = rng.uniform(-8.0, 8.0, 2)
+        held = set(worlds.build(centre[None]))
+        angle = rng.uniform(0, 2 * np.pi, 40)
+        p = centre + worlds.reach * rng.uniform(0.9, 1.0, (40, 1)) * np.column_stack(
+            [np.cos(angle), np.sin(angle)])
+        beyond = centre + 1.01 * worlds.reach * np.array([[np.cos(angle[0]), np.sin(angle[0])]])
+        assert worlds.covers(p) and not worlds.covers(beyond)
+        touchable = np.linalg.norm(origins[None] - p[:, None], axis=2) - rho <= extent
+        found = np.nonzero(touchable.any(axis=0))[0]
+        assert set(found.tolist()) <= held
+        if len(found):
+            rim = max(rim, float(np.max(np.linalg.norm(origins[found] - centre, axis=1)
+                                        - rho[found])))
+    # And the bound is tight: robots on the rim touch obstacles near the region's edge.
+    assert rim > worlds.radius - 0.1

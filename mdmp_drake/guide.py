@@ -121,8 +121,7 @@ class Guide:
         weight = np.ones((nx, ny))
         movable = [obstacle_geometry(o) for o in scene.movable()]
         if movable:
-            inside = shapely.distance(pts, shapely.union_all(movable)).reshape(nx, ny) < r
-            weight += MOVABLE_COST * inside
+            weight += MOVABLE_COST * _within(pts, movable, r).reshape(nx, ny)
         guide = cls(origin, cell, blocked, np.empty(0), np.empty(0), fixed, r,
                     tuple(scene.workspace), np.asarray(scene.goal[:2], float))
         goal = guide.index(guide.goal)
@@ -189,6 +188,15 @@ class Guide:
             if self.in_sight(x, p):
                 return p
         return pts[min(1, len(pts) - 1)]
+
+
+def _within(pts: np.ndarray, geoms: list, r: float) -> np.ndarray:
+    """Whether each point lies closer than r to one of ``geoms``: the distance to their union,
+    through a spatial index (the union's distance is O(points x vertices))."""
+    near = shapely.STRtree(geoms).query(pts, predicate="dwithin", distance=r)
+    out = np.zeros(len(pts), bool)
+    out[near[0]] = shapely.distance(pts[near[0]], np.asarray(geoms)[near[1]]) < r
+    return out
 
 
 def _dijkstra(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],

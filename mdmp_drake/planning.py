@@ -242,6 +242,7 @@ class RecedingHorizonProgram:
         # Fixed geometry and walls: a hard minimum-distance constraint, unless the workspace
         # bounds above are already exact.
         self.fixed_constraint = None
+        self._fixed_on = self._fixed_near = True
         if _fixed_obstacles(scene) or disc_radius is None:
             self._add_fixed_constraint()
         self._snopt = SnoptSolver()
@@ -323,7 +324,7 @@ class RecedingHorizonProgram:
         scene, prog, X = self.scene, self.prog, self.X
         fixed_scene = dc.replace(scene, obstacles=_fixed_obstacles(scene))
         self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
-        influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
+        self.fixed_influence = influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
         self.fixed_margin = fixed_clearance(scene, self._reach())
         c = MinimumDistanceLowerBoundConstraint(
             self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
@@ -331,8 +332,10 @@ class RecedingHorizonProgram:
         qidx = self.fixed_world.robot_q_indices()[0]
         self.fixed_constraint = []
         self.midpoints = prog.NewContinuousVariables(self.L, 3, "mid")
+        self._fixed_ties = []
         for k in range(self.L):
-            add_interpolated_pose(prog, self.midpoints[k], X[k], X[k + 1], 0.5)
+            self._fixed_ties.append(
+                add_interpolated_pose(prog, self.midpoints[k], X[k], X[k + 1], 0.5))
             for pose in (X[k + 1], self.midpoints[k]):
                 qvars = np.empty(3, dtype=object)
                 qvars[qidx] = pose
@@ -366,6 +369,36 @@ class RecedingHorizonProgram:
 
     def set_initial_state(self, x: np.ndarray) -> None:
         self.initial_state.evaluator().set_bounds(x, x)
+        if self.fixed_constraint is not None:
+            self._fixed_near = self._fixed_in_reach(x)
+
+    def _fixed_in_reach(self, x: np.ndarray) -> bool:
+        """Whether the fixed-geometry constraint can be anything but zero over a horizon from x:
+        whether fixed geometry (the walls too, for a robot that is not a centred disc, whose
+        workspace bounds are not exact) lies within L reach + R + influence of x (R the robot's
+        extent; the obstacles by their bounding circles), the farthest a knot's shapes get
+        from x, plus the distance beyond which the constraint ignores a pair."""
+        reach = (self.L * self._reach() + geometry_extent(self.scene.robot.geometry)
+                 + self.fixed_influence)
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        if not self.disc_robot and min(x[0] - xmin, xmax - x[0], x[1] - ymin,
+                                       ymax - x[1]) <= reach:
+            return True
+        return any(math.hypot(x[0] - o.pose[0], x[1] - o.pose[1]) - geometry_extent(o.geometry)
+                   <= reach for o in _fixed_obstacles(self.scene))
+
+    def _fixed_in_program(self, on: bool) -> None:
+        """Put the fixed-geometry constraint and its midpoint ties in the program, or take them
+        out: a step that no fixed geometry can reach solves the program of a scene without
+        it (its midpoints left as variables no cost or constraint uses)."""
+        if self.fixed_constraint is None or on == self._fixed_on:
+            return
+        for b in self._fixed_ties + self.fixed_constraint:
+            if on:
+                self.prog.AddConstraint(b)
+            else:
+                self.prog.RemoveConstraint(b)
+        self._fixed_on = on
 
     def guess(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         g = np.zeros(self.prog.num_vars())
@@ -410,6 +443,8 @@ class RecedingHorizonProgram:
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
+        # The rti solver reads the program's bindings: it always sees the whole program.
+        self._fixed_in_program(solver == "rti" or self._fixed_near)
         if solver == "rti":
             return self.rti_solver().solve(guess, cold=cold)
         s = self._snopt if solver == "snopt" else self._ipopt

@@ -26,10 +26,10 @@ def add_dynamics(prog: MathematicalProgram, system, X: np.ndarray, U: np.ndarray
     return out
 
 
-def add_interpolated_pose(prog: MathematicalProgram, P, Xa, Xb, a: float) -> None:
-    """Ties the pose variables P to (1 - a) Xa + a Xb (a linear equality)."""
-    prog.AddLinearEqualityConstraint(np.hstack([np.eye(3), -(1 - a) * np.eye(3), -a * np.eye(3)]),
-                                     np.zeros(3), np.concatenate([P, Xa, Xb]))
+def add_interpolated_pose(prog: MathematicalProgram, P, Xa, Xb, a: float):
+    """Ties the pose variables P to (1 - a) Xa + a Xb (a linear equality); its binding."""
+    A = np.hstack([np.eye(3), -(1 - a) * np.eye(3), -a * np.eye(3)])
+    return prog.AddLinearEqualityConstraint(A, np.zeros(3), np.concatenate([P, Xa, Xb]))
 
 
 def control_bound(system) -> np.ndarray:

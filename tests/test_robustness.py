@@ -625,3 +625,26 @@ def test_load_refuses_special_and_huge_files(tmp_path, monkeypatch):
         deep.write_text('{"solver": {"x": ' + "[" * depth + "]" * depth + "}}")
         with pytest.raises(ValueError, match="nested more than"):
             Result.load(deep)
+
+
+def test_fixed_obstacle_beyond_the_horizon_leaves_the_plan():
+    """A fixed pillar in the workspace but farther from every state of the path than a horizon
+    can reach does not enter the steps' programs (it once moved ias's sum y by 2 %). What is
+    left of it there, its unused midpoint variables, moves SNOPT's iterates by round-off,
+    which the disc robot's headings (its shape does not depend on them, so they are weakly
+    determined) grow to ~2e-4 rad over the last steps; the positions stay within the planner's
+    feasibility tolerance (1e-5 m) and the overlaps (sum y) agree to 1e-9."""
+    base = scenes.load("ias").to_yaml().replace("workspace: [-3.5, 3.5, -1.5, 1.5]",
+                                                "workspace: [-3.5, 3.5, -4.5, 1.5]")
+    alone = plan(load_scene_string(base))
+    scene = load_scene_string(_with_fixed(base, -3.3, -4.3))
+    rhp = RecedingHorizonProgram(scene)
+    assert rhp.fixed_constraint is not None
+    assert not any(rhp._fixed_in_reach(x) for x in alone.trajectory)
+    far = plan(scene, program=rhp)
+    assert far.trajectory.shape == alone.trajectory.shape
+    np.testing.assert_allclose(far.trajectory[:, :2], alone.trajectory[:, :2], rtol=0,
+                               atol=1e-5)
+    assert abs(far.sum_y - alone.sum_y) < 1e-9
+    # Where it can be reached, it is in the program.
+    assert rhp._fixed_in_reach(np.array([-3.0, -2.5, 0.0]))

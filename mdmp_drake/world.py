@@ -14,6 +14,8 @@ Joints make every displacement part of the plant's q:
   theta);
 - a ``translate`` obstacle on two prismatic joints (dx, dy) at its original pose;
 - a ``rotate`` obstacle on a revolute joint about z at its pose origin (dtheta);
+- a ``planar`` obstacle on both: the two prismatic joints, then the revolute joint (dx, dy,
+  dtheta);
 - ``fixed`` obstacles and the four workspace walls welded to the world.
 
 The planner's overlap penalty and the refinement's collision checks are SceneGraph
@@ -56,8 +58,15 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from mdmp_drake.geometry import rotation_2d
-from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Scene, SceneError, Shape
+from mdmp_drake.geometry import (
+    ROTATING,
+    TRANSLATING,
+    displaced_pose,
+    geometry_extent,
+    rotation_2d,
+    shape_vertices,
+)
+from mdmp_drake.scene import Box, Disc, Obstacle, Scene, SceneError, Shape
 
 #: Prism height as a multiple of the shape's in-plane diameter (see the module docstring).
 PRISM_HEIGHT_FACTOR = 1.25
@@ -116,16 +125,6 @@ def planar_transform(pose: Sequence[float]) -> RigidTransform:
                           [float(pose[0]), float(pose[1]), 0.0])
 
 
-def shape_vertices(shape: Shape) -> np.ndarray:
-    """In-plane vertices (n x 2) of a Box or Polygon in the shape frame (before the offset)."""
-    if isinstance(shape, Box):
-        a, b = shape.size[0] / 2, shape.size[1] / 2
-        return np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
-    if isinstance(shape, Polygon):
-        return np.asarray(shape.vertices, float)
-    raise TypeError(f"{type(shape).__name__} has no vertices")
-
-
 def shape_diameter(shape: Shape) -> float:
     """In-plane diameter of a shape (largest distance between two of its points), in meters."""
     if isinstance(shape, Disc):
@@ -133,20 +132,6 @@ def shape_diameter(shape: Shape) -> float:
     v = shape_vertices(shape)
     diff = v[:, None, :] - v[None, :, :]
     return float(np.sqrt((diff**2).sum(-1)).max())
-
-
-def shape_extent(shape: Shape) -> float:
-    """Largest distance from the body origin to a point of the shape (offset included)."""
-    x, y, th = shape.offset
-    if isinstance(shape, Disc):
-        return math.hypot(x, y) + shape.radius
-    v = shape_vertices(shape) @ rotation_2d(th).T + [x, y]
-    return float(np.sqrt((v**2).sum(1)).max())
-
-
-def geometry_extent(shapes: Sequence[Shape]) -> float:
-    """Radius of the smallest origin-centred disc holding every shape of a body."""
-    return max(shape_extent(s) for s in shapes)
 
 
 def drake_shape(shape: Shape, *, label: str, height: float | None = None):
@@ -436,7 +421,8 @@ class World:
         return self._robot_q
 
     def obstacle_q_indices(self, index: int) -> list[int]:
-        """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate)."""
+        """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate,
+        3 for planar: dx, dy, dtheta)."""
         return self._obstacle_q[index]
 
     def geometry_ids(self, kind: str, index: int) -> list[GeometryId]:
@@ -463,7 +449,7 @@ class World:
 
     def set_displacement(self, index: int, d: Sequence[float] | float) -> None:
         """Displace obstacle ``index``: (dx, dy) in meters for translate, (angle,) or an angle
-        in radians for rotate. A wrong length raises ValueError."""
+        in radians for rotate, (dx, dy, angle) for planar. A wrong length raises ValueError."""
         idx, v = self._displacement_vector(index, d)
         self.q[idx] = v
         self._push()
@@ -684,36 +670,30 @@ def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
     return out
 
 
-def displaced_pose(ob: Obstacle, d) -> np.ndarray:
-    """World pose (x, y, theta) of an obstacle displaced by ``d`` ((dx, dy) or dtheta)."""
-    d = np.atleast_1d(np.asarray(d, float))
-    x, y, th = ob.pose
-    if ob.mode == "translate":
-        return np.array([x + d[0], y + d[1], th])
-    if ob.mode == "rotate":
-        return np.array([x, y, th + d[0]])
-    return np.array([x, y, th])
-
-
 def _add_obstacle_joints(plant: MultibodyPlant, ob: Obstacle, inertia: SpatialInertia):
-    """Put movable obstacle ``ob`` on its joints in ``plant``: (its body, its joints)."""
-    world_body = plant.world_body()
+    """Put movable obstacle ``ob`` on its joints in ``plant``: (its body, its joints in the
+    order of its displacement). Prismatic dx and dy along the world axes (translate, planar),
+    then a revolute dtheta about z at the pose origin (rotate, planar), the turn applied before
+    the shift."""
     X_WO = planar_transform(ob.pose)
     tag = internal_name(ob.name)
     body = plant.AddRigidBody(f"obstacle_{tag}", inertia)
-    frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
-    if ob.mode == "translate":
+    frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", plant.world_body(), X_WO))
+    joints, parent = [], frame
+    if ob.mode in TRANSLATING:
         mid = plant.AddRigidBody(f"obstacle_{tag}_x", inertia)
+        end = body if ob.mode == "translate" else plant.AddRigidBody(f"obstacle_{tag}_y",
+                                                                     inertia)
         # Displacements are world-frame translations: the axes are the world x and y axes
         # expressed in the obstacle's (possibly rotated) original frame.
-        jx = plant.AddJoint(PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
-                                           _world_axis_in(X_WO, 0)))
-        jy = plant.AddJoint(PrismaticJoint(f"{tag}_dy", mid.body_frame(), body.body_frame(),
-                                           _world_axis_in(X_WO, 1)))
-        return body, [jx, jy]
-    jr = plant.AddJoint(RevoluteJoint(f"{tag}_dtheta", frame, body.body_frame(),
-                                      [0.0, 0.0, 1.0]))
-    return body, [jr]
+        joints += [PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(), _world_axis_in(X_WO, 0)),
+                   PrismaticJoint(f"{tag}_dy", mid.body_frame(), end.body_frame(),
+                                  _world_axis_in(X_WO, 1))]
+        parent = end.body_frame()
+    if ob.mode in ROTATING:
+        joints.append(RevoluteJoint(f"{tag}_dtheta", parent, body.body_frame(),
+                                    [0.0, 0.0, 1.0]))
+    return body, [plant.AddJoint(j) for j in joints]
 
 
 def joint_poses(scene: Scene, indices: Iterable[int]) -> dict[int, RigidTransform]:
@@ -721,7 +701,8 @@ def joint_poses(scene: Scene, indices: Iterable[int]) -> dict[int, RigidTransfor
     displacement.
 
     That is its scene pose, except that Drake's joint frames for an axis that is not a
-    coordinate axis (a translate obstacle turned by theta != 0) add round-off of about 1e-16.
+    coordinate axis (a translate or planar obstacle turned by theta != 0) add round-off of
+    about 1e-16.
     A World that welds obstacles at these poses (``rest_poses``) holds the same geometry as one
     with them on joints, to the last bit. Only the turned obstacles are put on joints, in a
     plant without geometry.

@@ -53,7 +53,7 @@ from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.guide import Guide, RouteFollower, guide_for
-from mdmp_drake.overlap import OverlapPenalty, overlap_world
+from mdmp_drake.overlap import OverlapPenalty, local_overlap_worlds, overlap_world
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
@@ -246,6 +246,7 @@ class RecedingHorizonProgram:
         # Fixed geometry and walls: a hard minimum-distance constraint, unless the workspace
         # bounds above are already exact.
         self.fixed_constraint = None
+        self._fixed_on = self._fixed_near = True
         if _fixed_obstacles(scene) or disc_radius is None:
             self._add_fixed_constraint()
         self._snopt = SnoptSolver()
@@ -310,12 +311,10 @@ class RecedingHorizonProgram:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""
         self.overlap = None
         if self.scene.movable():
-            if (self.options.solver or self.scene.planner.solver) == "rti":
-                self.overlap_world = overlap_world(self.scene, self.L)
-            else:  # SNOPT's and IPOPT's plans as before (welding changes their round-off)
-                self.overlap_world = World(self.scene, robot_copies=self.L,
-                                           obstacle_pairs=False, robot_fixed_pairs=False)
-            self.overlap = OverlapPenalty(self.scene, self.overlap_world)
+            local = local_overlap_worlds(self.scene, self.L, self.L * self._reach())
+            self.overlap_world = (overlap_world(self.scene, self.L) if local is None
+                                  else local.build(np.array([self.scene.start])))
+            self.overlap = OverlapPenalty(self.scene, self.overlap_world, local=local)
             self.overlap_cost = self.prog.AddCost(self.overlap, self.X[1:].reshape(-1))
 
     def _add_fixed_constraint(self) -> None:
@@ -330,7 +329,7 @@ class RecedingHorizonProgram:
         scene, prog, X = self.scene, self.prog, self.X
         fixed_scene = dc.replace(scene, obstacles=_fixed_obstacles(scene))
         self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
-        influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
+        self.fixed_influence = influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
         self.fixed_margin = fixed_clearance(scene, self._reach())
         c = MinimumDistanceLowerBoundConstraint(
             self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
@@ -338,8 +337,10 @@ class RecedingHorizonProgram:
         qidx = self.fixed_world.robot_q_indices()[0]
         self.fixed_constraint = []
         self.midpoints = prog.NewContinuousVariables(self.L, 3, "mid")
+        self._fixed_ties = []
         for k in range(self.L):
-            add_interpolated_pose(prog, self.midpoints[k], X[k], X[k + 1], 0.5)
+            self._fixed_ties.append(
+                add_interpolated_pose(prog, self.midpoints[k], X[k], X[k + 1], 0.5))
             for pose in (X[k + 1], self.midpoints[k]):
                 qvars = np.empty(3, dtype=object)
                 qvars[qidx] = pose
@@ -373,6 +374,36 @@ class RecedingHorizonProgram:
 
     def set_initial_state(self, x: np.ndarray) -> None:
         self.initial_state.evaluator().set_bounds(x, x)
+        if self.fixed_constraint is not None:
+            self._fixed_near = self._fixed_in_reach(x)
+
+    def _fixed_in_reach(self, x: np.ndarray) -> bool:
+        """Whether the fixed-geometry constraint can be anything but zero over a horizon from x:
+        whether fixed geometry (the walls too, for a robot that is not a centred disc, whose
+        workspace bounds are not exact) lies within L reach + R + influence of x (R the robot's
+        extent; the obstacles by their bounding circles), the farthest a knot's shapes get
+        from x, plus the distance beyond which the constraint ignores a pair."""
+        reach = (self.L * self._reach() + geometry_extent(self.scene.robot.geometry)
+                 + self.fixed_influence)
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        if not self.disc_robot and min(x[0] - xmin, xmax - x[0], x[1] - ymin,
+                                       ymax - x[1]) <= reach:
+            return True
+        return any(math.hypot(x[0] - o.pose[0], x[1] - o.pose[1]) - geometry_extent(o.geometry)
+                   <= reach for o in _fixed_obstacles(self.scene))
+
+    def _fixed_in_program(self, on: bool) -> None:
+        """Put the fixed-geometry constraint and its midpoint ties in the program, or take them
+        out: a step that no fixed geometry can reach solves the program of a scene without
+        it (its midpoints left as variables no cost or constraint uses)."""
+        if self.fixed_constraint is None or on == self._fixed_on:
+            return
+        for b in self._fixed_ties + self.fixed_constraint:
+            if on:
+                self.prog.AddConstraint(b)
+            else:
+                self.prog.RemoveConstraint(b)
+        self._fixed_on = on
 
     def guess(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         """The decision vector with states X, controls U (and the step midpoints between X)."""
@@ -423,6 +454,8 @@ class RecedingHorizonProgram:
 
     def solve(self, guess: np.ndarray, solver: str, *, cold: bool = False
               ) -> MathematicalProgramResult:
+        # The rti solver reads the program's bindings: it always sees the whole program.
+        self._fixed_in_program(solver == "rti" or self._fixed_near)
         if solver == "rti":
             return self.rti_solver().solve(guess, cold=cold)
         s = self._snopt if solver == "snopt" else self._ipopt

@@ -49,7 +49,7 @@ from pydrake.geometry import (
     Cylinder as DrakeCylinder,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import (
     PlanarJoint,
     PrismaticJoint,
@@ -66,7 +66,7 @@ from mdmp_drake.geometry import (
     rotation_2d,
     shape_vertices,
 )
-from mdmp_drake.scene import Box, Disc, Scene, SceneError, Shape
+from mdmp_drake.scene import Box, Disc, Obstacle, Scene, SceneError, Shape
 
 #: Prism height as a multiple of the shape's in-plane diameter (see the module docstring).
 PRISM_HEIGHT_FACTOR = 1.25
@@ -85,6 +85,9 @@ HULL_MAX_TURN = 0.05
 #: Sides of the polygon that stands in for the rotation bound's disc at each hull vertex (it
 #: circumscribes the disc).
 HULL_ROUND_SIDES = 8
+
+#: Every body's inertia (nothing here is simulated; a plant needs one).
+_INERTIA = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
 
 ROBOT_RGBA = Rgba(0.95, 0.55, 0.1, 1.0)
 MOVABLE_RGBA = Rgba(0.6, 0.6, 0.6, 0.8)
@@ -205,6 +208,8 @@ class World:
         anchored: movable obstacles welded at their original pose instead of being put on joints
             (True: all of them, or a collection of indices), for programs in which nothing moves
             them; they have no entries in q, and pairs among welded geometry are never reported.
+        rest_poses: world poses of welded movable obstacles, by index (default: their scene
+            poses); ``joint_poses`` gives them where their joints put them.
         builder: add the plant to this builder instead of building a Diagram here (the caller
             then builds it and calls ``attach_context``).
     """
@@ -213,6 +218,7 @@ class World:
                  robot_fixed_pairs: bool = True, ghosts: np.ndarray | None = None,
                  ghost_capsules: bool = False, ghost_hulls: bool = False,
                  obstacles: Iterable[int] | None = None, anchored: bool | Iterable[int] = False,
+                 rest_poses: dict[int, RigidTransform] | None = None,
                  builder: DiagramBuilder | None = None):
         self.scene = scene
         own_builder = builder is None
@@ -221,7 +227,7 @@ class World:
         self.source_id = self.plant.get_source_id()
         self.owners: dict[GeometryId, GeometryOwner] = {}
         self._ids: dict[tuple[str, int], list[GeometryId]] = {}
-        self._inertia = SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1)
+        self._inertia = _INERTIA
         n = len(scene.obstacles)
         self.obstacle_indices = list(range(n)) if obstacles is None else sorted(set(obstacles))
         if any(not 0 <= i < n for i in self.obstacle_indices):
@@ -234,7 +240,7 @@ class World:
         self.max_diameter = max(diameters) if diameters else 1.0
 
         self._add_robots(robot_copies)
-        self._add_obstacles(welded)
+        self._add_obstacles(welded, rest_poses or {})
         self._add_walls()
         self._add_ghosts(ghosts, capsules=ghost_capsules, hulls=ghost_hulls)
         self.plant.Finalize()
@@ -263,47 +269,26 @@ class World:
             self._register(body, self.scene.robot.geometry, ROBOT, k, ROBOT_RGBA,
                            illustrate=(k == 0))
 
-    def _add_obstacles(self, welded: set[int]) -> None:
-        """Obstacles: fixed (and ``welded``) ones welded to the world, movable ones on joints."""
-        plant, world_body = self.plant, self.plant.world_body()
+    def _add_obstacles(self, welded: set[int], rest_poses: dict[int, RigidTransform]) -> None:
+        """Obstacles: fixed ones welded to the world at their pose, ``welded`` movable ones at
+        ``rest_poses`` or their pose, the others on joints."""
+        world_body = self.plant.world_body()
         self._obstacle_joints: dict[int, list] = {}
         self._obstacle_bodies: dict[int, object] = {}
         for i in self.obstacle_indices:
             ob = self.scene.obstacles[i]
-            X_WO = planar_transform(ob.pose)
-            if ob.mode == "fixed" or i in welded:
-                kind, rgba = (FIXED, FIXED_RGBA) if ob.mode == "fixed" else (OBSTACLE,
-                                                                              MOVABLE_RGBA)
-                self._register(world_body, ob.geometry, kind, i, rgba, X_BO=X_WO, name=ob.name)
-                continue
-            tag = internal_name(ob.name)
-            body = plant.AddRigidBody(f"obstacle_{tag}", self._inertia)
-            frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", world_body, X_WO))
-            self._obstacle_joints[i] = self._displacement_joints(tag, ob.mode, frame, body,
-                                                                 X_WO)
-            self._obstacle_bodies[i] = body
-            self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
-
-    def _displacement_joints(self, tag: str, mode: str, frame, body, X_WO) -> list:
-        """The joints of a movable obstacle, in the order of its displacement: prismatic dx and
-        dy along the world axes (translate, planar), then a revolute dtheta about z at the pose
-        origin (rotate, planar), the turn applied before the shift."""
-        plant, joints, parent = self.plant, [], frame
-        if mode in TRANSLATING:
-            mid = plant.AddRigidBody(f"obstacle_{tag}_x", self._inertia)
-            end = body if mode == "translate" else plant.AddRigidBody(f"obstacle_{tag}_y",
+            if ob.mode == "fixed":
+                self._register(world_body, ob.geometry, FIXED, i, FIXED_RGBA,
+                               X_BO=planar_transform(ob.pose), name=ob.name)
+            elif i in welded:
+                X_WO = rest_poses[i] if i in rest_poses else planar_transform(ob.pose)
+                self._register(world_body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, X_BO=X_WO,
+                               name=ob.name)
+            else:
+                body, self._obstacle_joints[i] = _add_obstacle_joints(self.plant, ob,
                                                                       self._inertia)
-            # Displacements are world-frame translations: the axes are the world x and y
-            # axes expressed in the obstacle's (possibly rotated) original frame.
-            joints += [PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(),
-                                      _world_axis_in(X_WO, 0)),
-                       PrismaticJoint(f"{tag}_dy", mid.body_frame(), end.body_frame(),
-                                      _world_axis_in(X_WO, 1))]
-            parent = end.body_frame()
-        if mode in ROTATING:
-            joints.append(RevoluteJoint(f"{tag}_dtheta", parent, body.body_frame(),
-                                        [0.0, 0.0, 1.0]))
-        return [plant.AddJoint(j) for j in joints]
+                self._obstacle_bodies[i] = body
+                self._register(body, ob.geometry, OBSTACLE, i, MOVABLE_RGBA, name=ob.name)
 
     def _add_walls(self) -> None:
         """The four workspace walls, boxes welded outside the workspace."""
@@ -546,6 +531,75 @@ class World:
         return displaced_pose(ob, d)
 
 
+#: When the obstacles near the robot's start are more than this fraction of the movable ones,
+#: ``LocalWorlds.worth_it`` says no: one world of the whole scene costs less than rebuilding.
+LOCAL_FULL_FRACTION = 0.5
+
+
+class LocalWorlds:
+    """Worlds that hold, of a scene's movable obstacles, only those that a robot near given
+    points can touch, rebuilt when the robot leaves them (the planning phase's horizon: one
+    World of every obstacle costs O(n^2) in SceneGraph's collision filter, 1.6 GiB and 15 s of
+    CPU at 3,000 discs).
+
+    A world built for centres C holds every movable obstacle whose bounding circle (centre o_i
+    at its pose origin, radius rho_i = ``geometry_extent``) comes within ``radius`` of some
+    centre. A robot whose origin p lies within radius - R of a centre c (R the robot's
+    extent) can touch only obstacles with |o_i - p| <= R + rho_i, hence |o_i - c| - rho_i <=
+    radius: all of them are in the world (``covers``), and a query there reports exactly the
+    pairs a world of the whole scene would.
+
+    Args:
+        scene: the scene.
+        radius: of the region about each centre (m); larger than the robot's extent.
+        make: builds the World holding the obstacles of the given indices.
+    """
+
+    def __init__(self, scene: Scene, radius: float, make):
+        self.scene, self.radius, self._make = scene, float(radius), make
+        self.reach = self.radius - geometry_extent(scene.robot.geometry)
+        if not self.reach > 0.0:
+            raise ValueError(f"radius {radius} m must exceed the robot's extent")
+        self.movable = np.array([i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"],
+                                int)
+        self._origins = np.array([scene.obstacles[i].pose[:2] for i in self.movable],
+                                 float).reshape(-1, 2)
+        self._rho = np.array([geometry_extent(scene.obstacles[i].geometry)
+                              for i in self.movable], float)
+        self.centres = np.zeros((0, 2))
+        self.builds = 0
+
+    def near(self, centres: np.ndarray) -> np.ndarray:
+        """Indices of the movable obstacles within ``radius`` of some centre (m x 2)."""
+        c = np.asarray(centres, float).reshape(-1, 2)
+        gap = np.linalg.norm(self._origins[:, None, :] - c[None, :, :], axis=2).min(axis=1)
+        return self.movable[gap - self._rho <= self.radius]
+
+    def worth_it(self, start: Sequence[float]) -> bool:
+        """Whether a world about ``start`` (x, y) holds at most ``LOCAL_FULL_FRACTION`` of the
+        movable obstacles."""
+        return len(self.near(np.asarray(start[:2]))) <= LOCAL_FULL_FRACTION * len(self.movable)
+
+    def covers(self, points: np.ndarray) -> bool:
+        """Whether the last world built holds everything a robot at ``points`` (m x 2+, robot
+        origins) can touch."""
+        p = np.asarray(points, float).reshape(len(points), -1)[:, :2]
+        if not len(self.centres):
+            return False
+        d = np.linalg.norm(p[:, None, :] - self.centres[None, :, :], axis=2).min(axis=1)
+        return bool(np.all(d <= self.reach))
+
+    def build(self, points: np.ndarray) -> "World":
+        """A world for a robot at ``points`` (m x 2+): about the first point when they all lie
+        within reach of it (the region then holds the next steps too), else about each."""
+        p = np.asarray(points, float).reshape(len(points), -1)[:, :2]
+        if np.all(np.linalg.norm(p - p[0], axis=1) <= self.reach):
+            p = p[:1]
+        self.centres = p.copy()
+        self.builds += 1
+        return self._make(self.near(p).tolist())
+
+
 def centred_disc_radius(shapes: Sequence[Shape]) -> float | None:
     """The radius when a body is discs centred at its origin (their union is the largest), else
     None."""
@@ -616,6 +670,56 @@ def swept_hulls(shapes: Sequence[Shape], poses: np.ndarray) -> list[SweptPiece]:
     return out
 
 
+def _add_obstacle_joints(plant: MultibodyPlant, ob: Obstacle, inertia: SpatialInertia):
+    """Put movable obstacle ``ob`` on its joints in ``plant``: (its body, its joints in the
+    order of its displacement). Prismatic dx and dy along the world axes (translate, planar),
+    then a revolute dtheta about z at the pose origin (rotate, planar), the turn applied before
+    the shift."""
+    X_WO = planar_transform(ob.pose)
+    tag = internal_name(ob.name)
+    body = plant.AddRigidBody(f"obstacle_{tag}", inertia)
+    frame = plant.AddFrame(_fixed_offset_frame(f"origin_{tag}", plant.world_body(), X_WO))
+    joints, parent = [], frame
+    if ob.mode in TRANSLATING:
+        mid = plant.AddRigidBody(f"obstacle_{tag}_x", inertia)
+        end = body if ob.mode == "translate" else plant.AddRigidBody(f"obstacle_{tag}_y",
+                                                                     inertia)
+        # Displacements are world-frame translations: the axes are the world x and y axes
+        # expressed in the obstacle's (possibly rotated) original frame.
+        joints += [PrismaticJoint(f"{tag}_dx", frame, mid.body_frame(), _world_axis_in(X_WO, 0)),
+                   PrismaticJoint(f"{tag}_dy", mid.body_frame(), end.body_frame(),
+                                  _world_axis_in(X_WO, 1))]
+        parent = end.body_frame()
+    if ob.mode in ROTATING:
+        joints.append(RevoluteJoint(f"{tag}_dtheta", parent, body.body_frame(),
+                                    [0.0, 0.0, 1.0]))
+    return body, [plant.AddJoint(j) for j in joints]
+
+
+def joint_poses(scene: Scene, indices: Iterable[int]) -> dict[int, RigidTransform]:
+    """World pose of each movable obstacle of ``indices`` as its joints place it at zero
+    displacement.
+
+    That is its scene pose, except that Drake's joint frames for an axis that is not a
+    coordinate axis (a translate or planar obstacle turned by theta != 0) add round-off of
+    about 1e-16.
+    A World that welds obstacles at these poses (``rest_poses``) holds the same geometry as one
+    with them on joints, to the last bit. Only the turned obstacles are put on joints, in a
+    plant without geometry.
+    """
+    out = {i: planar_transform(scene.obstacles[i].pose) for i in indices}
+    turned = [i for i in out if scene.obstacles[i].pose[2] != 0.0]
+    if not turned:
+        return out
+    plant = MultibodyPlant(time_step=0.0)
+    bodies = {i: _add_obstacle_joints(plant, scene.obstacles[i], _INERTIA)[0] for i in turned}
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    for i, body in bodies.items():
+        out[i] = plant.EvalBodyPoseInWorld(context, body)
+    return out
+
+
 def _fixed_offset_frame(name, body, X_BF):
     from pydrake.multibody.tree import FixedOffsetFrame
 
@@ -677,6 +781,7 @@ __all__ = [
     "WALL",
     "Contact",
     "GeometryOwner",
+    "LocalWorlds",
     "SceneGraph",
     "SweptPiece",
     "World",
@@ -685,6 +790,7 @@ __all__ = [
     "drake_shape",
     "geometry_extent",
     "internal_name",
+    "joint_poses",
     "planar_transform",
     "shape_diameter",
     "shape_vertices",

@@ -9,7 +9,7 @@ import mdmp_drake.planning as mut
 from mdmp_drake import scenes
 from mdmp_drake.overlap import OverlapPenalty, overlap_world
 from mdmp_drake.path import OVERLAP_RESOLUTION, path_overlaps, path_samples
-from mdmp_drake.world import OBSTACLE, World, geometry_extent
+from mdmp_drake.world import OBSTACLE, World, geometry_extent, joint_poses
 
 #: Central finite differences with step 1e-6 m on smooth penetration depths: truncation error
 #: ~h^2 and round-off ~1e-16/h, far below the tolerances.
@@ -207,9 +207,92 @@ def test_overlap_world_with_welded_obstacles_gives_the_same_penalty(make_scene):
     # filtered in SceneGraph, not read and dropped.
     assert (len(welded.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0))
             == len(joints.world.query_object.ComputeSignedDistancePairwiseClosestPoints(0.0)))
-    # The same SceneGraph pairs on the same shapes: equal to round-off.
-    np.testing.assert_allclose(v2, value, rtol=1e-12)
-    np.testing.assert_allclose(g2, grad, rtol=1e-9, atol=1e-12)
+    # The same SceneGraph pairs on the same shapes at the same poses (the turned polygon is
+    # welded where its joints put it): equal to the last bit, so SNOPT's plans are too.
+    assert v2 == value
+    np.testing.assert_array_equal(g2, grad)
+
+
+def test_overlap_pairs_come_in_one_order_whatever_the_world_holds():
+    # The pairs are sorted by (robot copy, robot shape, obstacle, obstacle shape), so the
+    # penalty's sums do not depend on SceneGraph's order: a world holding only the obstacles
+    # the copies touch gives the very same pairs, value and gradient (bit for bit) as a world
+    # holding the whole scene.
+    scene = scenes.load("ias")
+    # Midway between the six closest pairs of obstacles: each copy touches several.
+    c = np.array([ob.pose[:2] for ob in scene.obstacles], float)
+    gap = np.linalg.norm(c[:, None] - c[None], axis=2) + np.diag(np.full(len(c), np.inf))
+    a, b = np.unravel_index(np.argsort(gap, axis=None)[:12:2], gap.shape)
+    poses = np.column_stack([(c[a] + c[b]) / 2, np.zeros(len(a))])
+    full = OverlapPenalty(scene, overlap_world(scene, len(poses)))
+    k, i, phi, _, _ = full.pairs(poses)
+    touched = sorted(set(i.tolist()))
+    assert len(touched) >= 4 and len(phi) > len(poses)
+    assert np.all(np.diff(k * len(scene.obstacles) + i) >= 0)
+    local = OverlapPenalty(scene, World(scene, robot_copies=len(poses), obstacle_pairs=False,
+                                        robot_fixed_pairs=False, anchored=True,
+                                        obstacles=touched[::-1],
+                                        rest_poses=joint_poses(scene, touched)))
+    # And a query that lists its pairs backwards changes nothing either.
+    local.world.query_object = _Backwards(local.world.query_object)
+    for a, b in zip(full.pairs(poses), local.pairs(poses), strict=True):
+        np.testing.assert_array_equal(a, b)
+    v_full, g_full = full.value_and_gradient(poses)
+    v_local, g_local = local.value_and_gradient(poses)
+    assert v_full == v_local > 0
+    np.testing.assert_array_equal(g_full, g_local)
+
+
+class _Backwards:
+    """A SceneGraph query object whose pair list comes in reverse order."""
+
+    def __init__(self, query_object):
+        self._q = query_object
+
+    def ComputeSignedDistancePairwiseClosestPoints(self, max_distance):
+        return self._q.ComputeSignedDistancePairwiseClosestPoints(max_distance)[::-1]
+
+
+def test_local_overlap_worlds_give_the_penalty_of_the_whole_scene():
+    # 300 discs: the planner's overlap world holds only those near the robot and is rebuilt as
+    # it moves; on every query the penalty is the whole scene's, bit for bit, including a
+    # query whose copies are spread over the whole room (a world about each copy).
+    from mdmp_drake.generate import clutter_scene
+
+    scene = clutter_scene(300, seed=1)
+    L = scene.planner.horizon
+    rhp = mut.RecedingHorizonProgram(scene)
+    local = rhp.overlap.robot_pairs.local
+    assert local is not None and rhp.overlap.world.obstacle_indices != list(range(300))
+    full = OverlapPenalty(scene, overlap_world(scene, L))
+    rng = np.random.default_rng(0)
+    xmin, xmax, ymin, ymax = scene.workspace
+    builds = local.builds
+    for x in np.linspace(xmin + 0.5, xmax - 0.5, 12):
+        start = np.array([x, rng.uniform(ymin + 0.5, ymax - 0.5)])
+        # A horizon's knots: a random walk of steps up to the robot's reach.
+        steps = rng.uniform(-1, 1, (L, 2)) * rhp._reach() / np.sqrt(2)
+        poses = np.column_stack([start + np.cumsum(steps, axis=0), rng.uniform(-3, 3, L)])
+        v, g = rhp.overlap.value_and_gradient(poses)
+        assert rhp.overlap.world.robot_copies == L
+        assert len(rhp.overlap.world.obstacle_indices) < 300 / 2
+        v_full, g_full = full.value_and_gradient(poses)
+        assert v == v_full
+        np.testing.assert_array_equal(g, g_full)
+    assert local.builds > builds + 5
+    spread = np.column_stack([rng.uniform(xmin, xmax, L), rng.uniform(ymin, ymax, L),
+                              np.zeros(L)])
+    v, g = rhp.overlap.value_and_gradient(spread)
+    v_full, g_full = full.value_and_gradient(spread)
+    assert v == v_full > 0
+    np.testing.assert_array_equal(g, g_full)
+    assert len(local.centres) == L
+
+
+def test_small_scenes_keep_one_overlap_world():
+    rhp = mut.RecedingHorizonProgram(scenes.load("ias"))
+    assert rhp.overlap.robot_pairs.local is None
+    assert len(rhp.overlap.world.obstacle_indices) == len(rhp.scene.obstacles)
 
 
 def test_path_samples_cover_every_segment_within_the_resolution():
@@ -239,7 +322,7 @@ def _overlaps_one_sample_at_a_time(scene, trajectory):
 
 @pytest.mark.parametrize("solver", ["snopt", "rti"])
 def test_path_overlaps_in_batches_equal_one_sample_at_a_time(solver):
-    # The planner's own overlap world (welded for rti, on joints for SNOPT) and a world of the
+    # The planner's own overlap world (welded, for rti as for SNOPT) and a world of the
     # obstacles near the path read the executed path's samples in batches of robot copies.
     scene = scenes.load("ias")
     rhp = mut.RecedingHorizonProgram(scene, options=mut.PlanningOptions(solver=solver))

@@ -7,6 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 import mdmp_drake.world as mut
+from mdmp_drake import scenes
 from mdmp_drake.geometry import rotation_2d
 from mdmp_drake.scene import Box, Disc, Obstacle, Polygon, Robot, Scene, SceneError, validate_scene
 
@@ -615,3 +616,63 @@ def test_welded_obstacles_have_no_joints_and_still_collide():
     assert c.b.index == 1 and c.distance == pytest.approx(-0.1, abs=EXACT_ATOL)
     some = mut.World(scene, robot_copies=0, anchored=[0, 2])
     assert some.nq == 2 and some.obstacle_q_indices(1) == [0, 1]
+
+
+@pytest.mark.parametrize("name", ["ias", "ias_dct_less", "rotate_bar", "sofa"])
+def test_joint_poses_weld_obstacles_where_their_joints_put_them(name):
+    # Drake's joint frames for an axis that is not a coordinate axis add round-off to a turned
+    # translate obstacle's pose; welded at ``joint_poses``, every geometry stands exactly where
+    # the world with joints puts it (the planner's plans depend on it to the last bit).
+    scene = scenes.load(name)
+    movable = [i for i, ob in enumerate(scene.obstacles) if ob.mode != "fixed"]
+    jointed = mut.World(scene, robot_copies=0)
+    welded = mut.World(scene, robot_copies=0, anchored=True,
+                       rest_poses=mut.joint_poses(scene, movable))
+    assert welded.nq == 0 < jointed.nq
+    for i in movable:
+        for a, b in zip(jointed.geometry_ids(mut.OBSTACLE, i),
+                        welded.geometry_ids(mut.OBSTACLE, i), strict=True):
+            np.testing.assert_array_equal(pose_of(welded, b).GetAsMatrix4(),
+                                          pose_of(jointed, a).GetAsMatrix4())
+
+
+def test_joint_poses_differ_from_the_scene_pose_by_round_off_only():
+    scene = scenes.load("ias_dct_less")
+    turned = [i for i, ob in enumerate(scene.obstacles) if ob.pose[2] != 0.0]
+    poses = mut.joint_poses(scene, turned)
+    diff = [np.abs(poses[i].GetAsMatrix4()
+                   - mut.planar_transform(scene.obstacles[i].pose).GetAsMatrix4()).max()
+            for i in turned]
+    # Some differ (which is why the planner welds at these poses), none by more than a few ulp.
+    assert 0.0 < max(diff) < 1e-14
+
+
+def test_local_worlds_hold_every_obstacle_a_covered_robot_can_touch():
+    # The argument of ``LocalWorlds``: a robot within ``reach`` of a centre can reach only
+    # obstacles whose bounding circle lies within ``radius`` of that centre. Robots placed at
+    # 90-100 % of the reach, in every direction, on a 300-disc clutter.
+    from mdmp_drake.generate import clutter_scene
+
+    scene = clutter_scene(300, seed=2)
+    extent = mut.geometry_extent(scene.robot.geometry)
+    worlds = mut.LocalWorlds(scene, 2.0, lambda near: near)
+    origins = np.array([o.pose[:2] for o in scene.obstacles])
+    rho = np.array([mut.geometry_extent(o.geometry) for o in scene.obstacles])
+    rng = np.random.default_rng(0)
+    rim = 0.0
+    for _ in range(50):
+        centre = rng.uniform(-8.0, 8.0, 2)
+        held = set(worlds.build(centre[None]))
+        angle = rng.uniform(0, 2 * np.pi, 40)
+        p = centre + worlds.reach * rng.uniform(0.9, 1.0, (40, 1)) * np.column_stack(
+            [np.cos(angle), np.sin(angle)])
+        beyond = centre + 1.01 * worlds.reach * np.array([[np.cos(angle[0]), np.sin(angle[0])]])
+        assert worlds.covers(p) and not worlds.covers(beyond)
+        touchable = np.linalg.norm(origins[None] - p[:, None], axis=2) - rho <= extent
+        found = np.nonzero(touchable.any(axis=0))[0]
+        assert set(found.tolist()) <= held
+        if len(found):
+            rim = max(rim, float(np.max(np.linalg.norm(origins[found] - centre, axis=1)
+                                        - rho[found])))
+    # And the bound is tight: robots on the rim touch obstacles near the region's edge.
+    assert rim > worlds.radius - 0.1

@@ -4,7 +4,8 @@
 (Sample-Displacement), ``polish`` (the displacement polish), ``polish_more`` (the polish from
 other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
 when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
-displacements together), ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
+displacements together), ``on_joint_path`` (the displacements again on the joint polish's path),
+``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
 only when the verifier accepts it and its weighted sum of |d_i| is lower.
@@ -149,7 +150,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     current, sampled, refined = _refine_and_polish(run, p, seed,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
-        current = fewest_on_path(run, polish_jointly(run, current))
+        current = on_joint_path(run, polish_jointly(run, current))
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
@@ -328,11 +329,38 @@ def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, curren
     return dc.replace(current, displacements=chosen.displacements)
 
 
+def on_joint_path(run: _Run, current: Plan) -> Plan:
+    """After a kept joint polish, the displacements again on its path: the fewest-moved rounds
+    under the objective moved, else the displacement polish (``path_polish``)."""
+    joint = run.result.refinement.joint
+    if not (joint and joint.kept):
+        return current
+    if run.objective == "moved":
+        return fewest_on_path(run, current)
+    return polish_on_path(run, current)
+
+
+def polish_on_path(run: _Run, current: Plan) -> Plan:
+    """The displacement polish on the joint polish's path, from its displacements. The joint
+    program stops at its iteration limit with the path nearly settled; on that fixed path the
+    displacement polish converges, and it is kept when verified and lower."""
+    t = time.perf_counter()
+    pr = polish(RefinementProgram(run.scene, current.trajectory), current.displacements)
+    run.result.timings.polish_s += time.perf_counter() - t
+    record = PolishRecord(pr.success, pr.message, pr.solver_status)
+    run.result.refinement.path_polish = record
+    if not pr.success:
+        run.messages.append(f"polish on the joint path: {pr.message}")
+        return current
+    candidate = dc.replace(current, displacements={
+        n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+    return _adopt(run, record, current, candidate, weighted_sum(run.scene, current.displacements),
+                  label="polish on the joint path", refused="polish on the joint path not kept")
+
+
 def fewest_on_path(run: _Run, current: Plan) -> Plan:
     """The fewest-moved rounds again on the joint polish's path (a refinement program built on
     it), under the objective moved when that polish moved the path."""
-    if run.objective != "moved" or not run.result.refinement.joint.kept:
-        return current
     t = time.perf_counter()
     program = RefinementProgram(run.scene, current.trajectory)
 

@@ -95,6 +95,8 @@ class RefinementRecord:
         samples: obstacle name -> candidate poses tried, rows (x, y, theta, accepted).
         polish: the displacement polish, when it ran.
         joint: the joint polish, when it ran.
+        path_polish: the displacement polish on the joint polish's path, when the joint polish
+            was kept (objective displacement).
         starts: the polish from other starts and the fewest-moved rounds
             (``mdmp_drake.multistart``), one record per candidate, when they ran.
     """
@@ -108,6 +110,7 @@ class RefinementRecord:
     samples: dict[str, list[list[float]]] = dc.field(default_factory=dict)
     polish: PolishRecord | None = None
     joint: PolishRecord | None = None
+    path_polish: PolishRecord | None = None
     starts: list[PolishRecord] = dc.field(default_factory=list)
 
     def __post_init__(self):

@@ -21,7 +21,7 @@ def test_grouped_plants_give_the_result_of_one_plant(monkeypatch, name):
         result = solve(scenes.load(name), seed=0)
         assert result.feasible, result.message
         assert result.refinement.joint.kept, result.message
-        sums.append(result.sum_d)
+        sums.append(result.refinement.joint.sum_d)  # the joint polish's own result
     assert sums[0] == pytest.approx(sums[1], rel=SAME_SUM)
 
 

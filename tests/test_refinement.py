@@ -187,8 +187,11 @@ def test_joint_polish_is_kept_when_verified_and_better():
     joint = result.refinement.joint
     assert joint is not None and joint.success, result.refinement
     assert joint.kept is True, result.message
-    assert result.sum_d < result.sum_d_polish
-    assert result.sum_d == joint.sum_d
+    assert joint.sum_d < result.sum_d_polish
+    # after it, the polish on the joint path may only lower sum d further
+    after = result.refinement.path_polish
+    assert result.sum_d == (after.sum_d if after and after.kept else joint.sum_d)
+    assert result.sum_d <= joint.sum_d
     assert verify(scene, result.trajectory, result.displacements()).feasible
 
 

@@ -286,18 +286,28 @@ def refine(run: _Run, p: PlanningResult, seed: int
 
 def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -> Plan:
     """The displacement polish on the fixed path; kept when verified and better."""
-    t2 = time.perf_counter()
-    pr = polish(program, current.displacements)
-    run.result.timings.polish_s = time.perf_counter() - t2
-    record = PolishRecord(pr.success, pr.message, pr.solver_status)
+    plan, record, run.result.timings.polish_s = _polish_fixed_path(
+        run, program, current, run.result.sum_d_sampling, label="polish",
+        refused="polish kept the sampling result")
     run.result.refinement.polish = record
+    return plan
+
+
+def _polish_fixed_path(run: _Run, program: RefinementProgram, current: Plan, incumbent: float,
+                       *, label: str, refused: str) -> tuple[Plan, PolishRecord, float]:
+    """``polish`` from the current displacements on ``program``'s path, adopted by ``_adopt``
+    against ``incumbent``; the plan, the polish's record and the polish's own time (s)."""
+    t = time.perf_counter()
+    pr = polish(program, current.displacements)
+    elapsed = time.perf_counter() - t
+    record = PolishRecord(pr.success, pr.message, pr.solver_status)
     if not pr.success:
-        run.messages.append(f"polish: {pr.message}")
-        return current
-    candidate = Plan(current.trajectory, current.controls,
-                     {n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
-    return _adopt(run, record, current, candidate, run.result.sum_d_sampling,
-                  label="polish", refused="polish kept the sampling result")
+        run.messages.append(f"{label}: {pr.message}")
+        return current, record, elapsed
+    candidate = dc.replace(current, displacements={
+        n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+    return (_adopt(run, record, current, candidate, incumbent, label=label, refused=refused),
+            record, elapsed)
 
 
 def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
@@ -344,18 +354,12 @@ def polish_on_path(run: _Run, current: Plan) -> Plan:
     """The displacement polish on the joint polish's path, from its displacements. The joint
     program stops at its iteration limit with the path nearly settled; on that fixed path the
     displacement polish converges, and it is kept when verified and lower."""
-    t = time.perf_counter()
-    pr = polish(RefinementProgram(run.scene, current.trajectory), current.displacements)
-    run.result.timings.polish_s += time.perf_counter() - t
-    record = PolishRecord(pr.success, pr.message, pr.solver_status)
-    run.result.refinement.path_polish = record
-    if not pr.success:
-        run.messages.append(f"polish on the joint path: {pr.message}")
-        return current
-    candidate = dc.replace(current, displacements={
-        n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
-    return _adopt(run, record, current, candidate, weighted_sum(run.scene, current.displacements),
-                  label="polish on the joint path", refused="polish on the joint path not kept")
+    plan, run.result.refinement.path_polish, elapsed = _polish_fixed_path(
+        run, RefinementProgram(run.scene, current.trajectory), current,
+        weighted_sum(run.scene, current.displacements), label="polish on the joint path",
+        refused="polish on the joint path not kept")
+    run.result.timings.polish_s += elapsed
+    return plan
 
 
 def fewest_on_path(run: _Run, current: Plan) -> Plan:

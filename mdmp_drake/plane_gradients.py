@@ -122,7 +122,7 @@ def _edges(v: np.ndarray, count: np.ndarray):
     """Edge vectors (K, m, 2), outward unit normals (K, m, 2) and validity (K, m) of padded
     cores: zero edges and every edge of a point core are invalid."""
     e = np.roll(v, -1, axis=1) - v
-    length2 = (e * e).sum(-1)
+    length2 = e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]
     valid = (length2 > ZERO_EDGE) & (count[:, None] >= 2)
     norm = np.sqrt(np.where(valid, length2, 1.0))
     normals = np.stack([e[..., 1], -e[..., 0]], axis=-1) / norm[..., None]
@@ -134,7 +134,8 @@ def _axis_gaps(va, normals, valid, vb):
     and b's deepest vertex along it (-inf with no valid edge)."""
     proj = np.einsum("kmj,knj->kmn", normals, vb)  # n_i . b_j
     deepest = proj.argmin(axis=2)  # (K, m)
-    gaps = proj.min(axis=2) - (normals * va).sum(-1)
+    offsets = normals[..., 0] * va[..., 0] + normals[..., 1] * va[..., 1]
+    gaps = np.take_along_axis(proj, deepest[..., None], axis=2)[..., 0] - offsets
     gaps = np.where(valid, gaps, -np.inf)
     edge = gaps.argmax(axis=1)
     rows = np.arange(len(va))
@@ -144,11 +145,12 @@ def _axis_gaps(va, normals, valid, vb):
 def _vertex_edge(points, starts, edges):
     """For each k, the smallest distance from points[k, j] to segment starts[k, i] + [0, 1]
     edges[k, i]: (distance (K,), the vertex (K, 2), the nearest point on the edge (K, 2))."""
-    diff = points[:, :, None, :] - starts[:, None, :, :]
-    e = edges[:, None, :, :]
-    t = np.clip((diff * e).sum(-1) / np.maximum((e * e).sum(-1), ZERO_EDGE), 0.0, 1.0)
-    rest = diff - t[..., None] * e
-    d2 = (rest * rest).sum(-1).reshape(len(points), -1)
+    dx = points[:, :, None, 0] - starts[:, None, :, 0]  # (K, points, edges)
+    dy = points[:, :, None, 1] - starts[:, None, :, 1]
+    ex, ey = edges[:, None, :, 0], edges[:, None, :, 1]
+    t = np.clip((dx * ex + dy * ey) / np.maximum(ex * ex + ey * ey, ZERO_EDGE), 0.0, 1.0)
+    rx, ry = dx - t * ex, dy - t * ey
+    d2 = (rx * rx + ry * ry).reshape(len(points), -1)
     best = d2.argmin(axis=1)
     rows = np.arange(len(points))
     j, i = np.divmod(best, starts.shape[1])

@@ -45,11 +45,12 @@ from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.active import ActiveSet
 from mdmp_drake.geometry import rotation_length
+from mdmp_drake.pair_clearance import PairClearance
 from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
+    POLISH_SLACK,
     add_displacement_cost,
-    add_pair_constraint,
     magnitude,
     snopt,
     solution_status,
@@ -157,6 +158,12 @@ class RefinementProgram:
         """Grow the active set to everything obstacle ``i`` can reach displaced by up to
         ``distance`` (its next candidates), rebuilding the program when it grows."""
         if self.active.grow_around(i, distance):
+            self._build()
+
+    def reach_all(self, distances: dict[int, float]) -> None:
+        """``reach`` for several obstacles (index -> distance), rebuilding the program once."""
+        grown = [bool(self.active.grow_around(i, d)) for i, d in distances.items()]
+        if any(grown):
             self._build()
 
     def _index_partners(self) -> None:
@@ -474,8 +481,8 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
         return PolishResult(True, "nothing to polish", dict(displacements), "none",
                             time.perf_counter() - t0)
     program.set_all(start)
-    for i in free:  # the polish shrinks displacements: cover the way back to each origin
-        program.reach(i, magnitude(start.get(i, 0.0)) + POLISH_PAIR_DISTANCE)
+    # The polish shrinks displacements: cover the way back to each origin.
+    program.reach_all({i: magnitude(start.get(i, 0.0)) + POLISH_PAIR_DISTANCE for i in free})
     program.frozen = True
     scene = program.scene
     program.scene = reweighted(scene, weights or {})  # the costs' c_i only; same geometry
@@ -498,22 +505,16 @@ def reweighted(scene: Scene, factors: dict[str, float]) -> Scene:
 def _polish_free(program: RefinementProgram, displacements: Displacements,
                  start: dict[int, np.ndarray], free: list[int], major_iterations: int,
                  t0: float) -> PolishResult:
-    """The polish program over ``free`` on the (frozen) program world, and its rounds. The
-    program world holds the active set only; its other members are pinned by bounds (a plant
-    with only the free obstacles on joints changes the polish's numerics, and the joint polish
-    that starts from it is sensitive to its seed)."""
+    """The polish program over ``free`` on the (frozen) program world, and its rounds: its
+    variables are the free obstacles' displacements only (the other members of the active set
+    stand where they are), its clearances ``PairClearance`` constraints."""
     world = program.world
     q0 = world.q.copy()
     prog = MathematicalProgram()
-    q = prog.NewContinuousVariables(world.nq, "q")
-    free_idx = sorted(k for i in free for k in world.obstacle_q_indices(i))
-    fixed_idx = [k for k in range(world.nq) if k not in set(free_idx)]
-    if fixed_idx:
-        prog.AddBoundingBoxConstraint(q0[fixed_idx], q0[fixed_idx], q[fixed_idx])
-    for i in free:
-        add_displacement_cost(prog, program.scene, program.scene.obstacles[i],
-                              q[world.obstacle_q_indices(i)])
-    r = _polish_rounds(program, world, prog, q, q0, set(free), start, major_iterations)
+    x = [prog.NewContinuousVariables(len(world.obstacle_q_indices(i)), f"d{i}") for i in free]
+    for i, xi in zip(free, x, strict=True):
+        add_displacement_cost(prog, program.scene, program.scene.obstacles[i], xi)
+    r = _polish_rounds(program, prog, np.concatenate(x), q0, free, start, major_iterations)
     if r.error:
         return PolishResult(False, r.error, dict(displacements), r.status,
                             time.perf_counter() - t0)
@@ -548,41 +549,53 @@ class _Rounds:
     error: str = ""
 
 
-def _polish_rounds(program: RefinementProgram, world: World, prog: MathematicalProgram, q,
-                   q0: np.ndarray, free: set[int], start: dict[int, np.ndarray],
-                   major_iterations: int) -> _Rounds:
-    """Up to POLISH_ROUNDS solves on ``world`` (the polish plant), each after adding the pairs
-    now within reach; the clearance is checked on the program world after each."""
+def _free_q(world: World, q0: np.ndarray, free: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """(indices in q of the free obstacles' displacements, in variable order; their values)."""
+    idx = np.array([k for i in free for k in world.obstacle_q_indices(i)], int)
+    return idx, q0[idx].copy()
+
+
+def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0: np.ndarray,
+                   free: list[int], start: dict[int, np.ndarray], major_iterations: int
+                   ) -> _Rounds:
+    """Up to POLISH_ROUNDS solves, each after adding, as one constraint, the pairs now within
+    reach; the clearance is checked on the program world after each."""
+    world = program.world
     pairs: set[tuple] = set()
     solver, opts = snopt(major_iterations, 1e-5)
-    guess = q0
+    idx, guess = _free_q(world, q0, free)
+    q = q0.copy()
     status, out, left = "none", {}, {}
     for _ in range(POLISH_ROUNDS):
-        world.set_q(guess)
-        added = 0
-        for gid_a, gid_b, kind_b in _near_pairs(world, free, POLISH_PAIR_DISTANCE):
-            if (gid_a, gid_b) in pairs:
-                continue
-            pairs.add((gid_a, gid_b))
-            added += 1
-            add_pair_constraint(prog, world, (gid_a, gid_b), program.required(kind_b), q)
-        if not added and out:
+        q[idx] = guess
+        world.set_q(q)
+        new = [(a, b, kind) for a, b, kind in _near_pairs(world, set(free), POLISH_PAIR_DISTANCE)
+               if (a, b) not in pairs]
+        if not new and out:
             break
+        if new:
+            pairs |= {(a, b) for a, b, _ in new}
+            world.set_q(q0)  # the non-free obstacles' configuration
+            clearance = PairClearance(world, free, [(a, b) for a, b, _ in new])
+            bounds = np.array([program.required(kind) + POLISH_SLACK for _, _, kind in new])
+            prog.AddConstraint(clearance, bounds, np.full(len(new), np.inf), x)
         try:
             res = solver.Solve(prog, guess, opts)
         except RuntimeError as e:
             return _Rounds({}, {}, "error", len(pairs), f"polish solve raised: {e}")
-        qs = res.GetSolution(q)
+        xs = res.GetSolution(x)
         status = solution_status(res)
-        if not np.all(np.isfinite(qs)):
+        if not np.all(np.isfinite(xs)):
             return _Rounds({}, {}, status, len(pairs), "polish returned non-finite values")
-        out = {i: qs[world.obstacle_q_indices(i)] if i in free else np.asarray(start[i], float)
-               for i in program.movable if i in free or i in start}
+        solved = dict(zip(free, np.split(xs, np.cumsum([len(world.obstacle_q_indices(i))
+                                                        for i in free])[:-1]), strict=True))
+        out = {i: solved[i] if i in solved else np.asarray(start[i], float)
+               for i in program.movable if i in solved or i in start}
         program.set_all(out)
         left = program.conflicts()
         if not left:
             break
-        guess = qs
+        guess = xs
     return _Rounds(out, left, status, len(pairs))
 
 

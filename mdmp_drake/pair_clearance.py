@@ -17,12 +17,12 @@ the shift (dx, dy) of its origin and the turn dtheta about that origin).
 
 import numpy as np
 import shapely
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.geometry import Box as DrakeBox
 from pydrake.geometry import Capsule, Convex, Sphere
 
 from mdmp_drake.geometry import displacement_parts, rotation_2d, shape_vertices
 from mdmp_drake.plane_gradients import Pieces, signed_distances
+from mdmp_drake.polish_program import autodiff_eval
 from mdmp_drake.scene import Disc, Scene, Shape
 from mdmp_drake.world import OBSTACLE, World
 
@@ -110,6 +110,16 @@ class PairClearance:
             raise ValueError("every pair's first geometry must belong to a free obstacle")
         self._moving = np.flatnonzero(self.body >= 0)
 
+    def sparsity(self) -> list[tuple[int, int]]:
+        """(pair, variable) of every entry of the Jacobian that can be non-zero: each pair
+        depends on the displacements of its one or two free obstacles only."""
+        out = []
+        for k, (ra, rb) in enumerate(zip(self.a_rows, self.b_rows, strict=True)):
+            bodies = {self.body[ra], self.body[rb]} - {-1}
+            cols = np.flatnonzero(self.lift[sorted(bodies)].any(axis=(0, 1)))
+            out += [(k, int(c)) for c in cols]
+        return out
+
     def __len__(self) -> int:
         return len(self.a_rows)
 
@@ -136,14 +146,7 @@ class PairClearance:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The distances at ``x``: floats, or AutoDiffXd carrying the Jacobian (the form a
         MathematicalProgram's generic constraint is evaluated in)."""
-        if x.dtype != object:
-            return self.evaluate(x)[0]
-        value, jac = self.evaluate(ExtractValue(x).ravel())
-        grad = ExtractGradient(x)
-        if grad.shape != (self.nx, self.nx) or not np.array_equal(grad, np.eye(self.nx)):
-            # The chain rule, without BLAS: a small product that BLAS's threads only slow down.
-            jac = np.einsum("kn,nm->km", jac, grad)
-        return InitializeAutoDiff(value, jac).ravel()
+        return autodiff_eval(self.evaluate, x)
 
 
 __all__ = ["Core", "PairClearance", "drake_core", "shape_core"]

@@ -9,11 +9,12 @@ bound, demands more clearance than needed), solved by SNOPT.
 """
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.multibody.inverse_kinematics import DistanceConstraint
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from pydrake.symbolic import sqrt as sym_sqrt
 
-from mdmp_drake.geometry import displacement_parts, rotation_length
+from mdmp_drake.geometry import displacement_parts, rotation_length, zero_displacement
 from mdmp_drake.scene import Obstacle, Scene
 
 #: Clearance kept between obstacles and from fixed geometry and walls, in meters: well above
@@ -46,6 +47,84 @@ def add_displacement_cost(prog: MathematicalProgram, scene: Scene, ob: Obstacle,
         xmin, xmax, ymin, ymax = scene.workspace
         prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
                                       [xmax - ob.pose[0], ymax - ob.pose[1]], shift)
+
+
+def autodiff_eval(evaluate, x: np.ndarray) -> np.ndarray:
+    """A generic cost or constraint of a MathematicalProgram evaluated by ``evaluate(x) ->
+    (values (k,), Jacobian (k, n))`` on floats: floats in, the values out; AutoDiffXd in, the
+    values carrying the chain rule's derivatives."""
+    if x.dtype != object:
+        return evaluate(np.asarray(x, float))[0]
+    value, jac = evaluate(ExtractValue(x).ravel())
+    grad = ExtractGradient(x)
+    if grad.shape != (len(x), len(x)) or not np.array_equal(grad, np.eye(len(x))):
+        # Without BLAS: a small product that BLAS's threads only slow down.
+        jac = np.einsum("kn,nm->km", jac, grad)
+    return InitializeAutoDiff(value, jac).ravel()
+
+
+class DisplacementCost:
+    """sum_i c_i s_i sqrt(|part_i|^2 + eps^2) over the parts (shift, turn) of several
+    obstacles' displacements, as one cost with an analytic gradient (the sum of the terms
+    ``add_displacement_cost`` adds one by one).
+
+    Args:
+        scene: the scene (weights c_i, rotation lengths).
+        obstacles: indices of the obstacles, in the order of their variables.
+    """
+
+    def __init__(self, scene: Scene, obstacles: list[int]):
+        groups, scales, start = [], [], 0
+        for i in obstacles:
+            ob = scene.obstacles[i]
+            size = len(zero_displacement(ob.mode))
+            shift, turn = displacement_parts(ob.mode, list(range(start, start + size)))
+            for part, scale in ((shift, 1.0), (turn, rotation_length(ob))):
+                if part:
+                    groups.append(part)
+                    scales.append(float(ob.weight) * scale)
+            start += size
+        #: Variables of each part (padded with the part's first), and whether each is real.
+        width = max((len(g) for g in groups), default=1)
+        self.columns = np.array([g + g[:1] * (width - len(g)) for g in groups], int
+                                ).reshape(-1, width)
+        self.real = np.array([[k < len(g) for k in range(width)] for g in groups], bool
+                             ).reshape(-1, width)
+        self.scales = np.array(scales, float)
+        self.nx = start
+
+    def evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """(the cost, its gradient (nx,)) at ``x``."""
+        v = np.where(self.real, np.asarray(x, float)[self.columns], 0.0)
+        norm = np.sqrt((v * v).sum(axis=1) + POLISH_EPS**2)
+        grad = np.zeros(self.nx)
+        np.add.at(grad, self.columns[self.real],
+                  (self.scales[:, None] * v / norm[:, None])[self.real])
+        return float(self.scales @ norm), grad
+
+    def _as_vector(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        value, grad = self.evaluate(x)
+        return np.array([value]), grad[None, :]
+
+    def __call__(self, x: np.ndarray):
+        return autodiff_eval(self._as_vector, x)[0]
+
+
+def add_displacement_costs(prog: MathematicalProgram, scene: Scene, obstacles: list[int],
+                           variables) -> None:
+    """``add_displacement_cost`` for several obstacles (``variables``: theirs, concatenated in
+    the order of ``obstacles``) as one ``DisplacementCost``, with the same workspace bounds."""
+    prog.AddCost(DisplacementCost(scene, obstacles), variables)
+    start = 0
+    for i in obstacles:
+        ob = scene.obstacles[i]
+        size = len(zero_displacement(ob.mode))
+        shift, _ = displacement_parts(ob.mode, variables[start:start + size])
+        if shift:
+            xmin, xmax, ymin, ymax = scene.workspace
+            prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
+                                          [xmax - ob.pose[0], ymax - ob.pose[1]], shift)
+        start += size
 
 
 def add_pair_constraint(prog: MathematicalProgram, world, pair, required: float,

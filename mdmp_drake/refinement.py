@@ -50,7 +50,7 @@ from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
     POLISH_SLACK,
-    add_displacement_cost,
+    add_displacement_costs,
     magnitude,
     snopt,
     solution_status,
@@ -512,8 +512,7 @@ def _polish_free(program: RefinementProgram, displacements: Displacements,
     q0 = world.q.copy()
     prog = MathematicalProgram()
     x = [prog.NewContinuousVariables(len(world.obstacle_q_indices(i)), f"d{i}") for i in free]
-    for i, xi in zip(free, x, strict=True):
-        add_displacement_cost(prog, program.scene, program.scene.obstacles[i], xi)
+    add_displacement_costs(prog, program.scene, free, np.concatenate(x))
     r = _polish_rounds(program, prog, np.concatenate(x), q0, free, start, major_iterations)
     if r.error:
         return PolishResult(False, r.error, dict(displacements), r.status,
@@ -578,7 +577,8 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0:
             world.set_q(q0)  # the non-free obstacles' configuration
             clearance = PairClearance(world, free, [(a, b) for a, b, _ in new])
             bounds = np.array([program.required(kind) + POLISH_SLACK for _, _, kind in new])
-            prog.AddConstraint(clearance, bounds, np.full(len(new), np.inf), x)
+            binding = prog.AddConstraint(clearance, bounds, np.full(len(new), np.inf), x)
+            binding.evaluator().SetGradientSparsityPattern(clearance.sparsity())
         try:
             res = solver.Solve(prog, guess, opts)
         except RuntimeError as e:

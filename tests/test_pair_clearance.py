@@ -5,6 +5,8 @@ form (sphere-sphere, sphere-capsule, sphere-box) and against the verifier's exac
 distances for the rest; the Jacobian against central finite differences of the values.
 """
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -13,6 +15,7 @@ from pydrake.geometry import Capsule, Sphere
 
 import mdmp_drake.pair_clearance as mut
 from mdmp_drake import scenes
+from mdmp_drake.geometry import zero_displacement
 from mdmp_drake.refinement import RefinementProgram
 from mdmp_drake.world import OBSTACLE
 
@@ -126,3 +129,29 @@ def test_a_pair_must_start_on_a_free_obstacle(ias):
     a, b = next((a, b) for a, b, _ in pairs if program.world.owners[b].kind != OBSTACLE)
     with pytest.raises(ValueError, match="free obstacle"):
         mut.PairClearance(program.world, free, [(b, a)])
+
+
+def test_displacement_cost_matches_the_symbolic_terms():
+    """One vectorised cost equals the sum of add_displacement_cost's terms, with gradients."""
+    from pydrake.solvers import MathematicalProgram
+
+    from mdmp_drake.polish_program import DisplacementCost, add_displacement_cost
+
+    scene = scenes.load("planar_bar")
+    scene = dc.replace(scene, obstacles=scene.obstacles + scenes.load("rotation_discs").obstacles
+                       + scenes.load("one_obstacle").obstacles)
+    movable = [i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"]
+    prog = MathematicalProgram()
+    xs = [prog.NewContinuousVariables(len(zero_displacement(scene.obstacles[i].mode)))
+          for i in movable]
+    for i, x in zip(movable, xs, strict=True):
+        add_displacement_cost(prog, scene, scene.obstacles[i], x)
+    cost = DisplacementCost(scene, movable)
+    x0 = np.random.default_rng(4).normal(scale=0.3, size=cost.nx)
+    xa = InitializeAutoDiff(x0).ravel()
+    want = sum(prog.EvalBinding(b, xa)[0] for b in prog.GetAllCosts())
+    got = cost(xa)
+    assert {o.mode for o in scene.obstacles} >= {"planar", "rotate", "translate"}
+    np.testing.assert_allclose(got.value(), want.value(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.derivatives(), want.derivatives(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cost(x0), want.value(), rtol=0, atol=1e-12)

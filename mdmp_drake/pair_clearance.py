@@ -113,12 +113,10 @@ class PairClearance:
     def sparsity(self) -> list[tuple[int, int]]:
         """(pair, variable) of every entry of the Jacobian that can be non-zero: each pair
         depends on the displacements of its one or two free obstacles only."""
-        out = []
-        for k, (ra, rb) in enumerate(zip(self.a_rows, self.b_rows, strict=True)):
-            bodies = {self.body[ra], self.body[rb]} - {-1}
-            cols = np.flatnonzero(self.lift[sorted(bodies)].any(axis=(0, 1)))
-            out += [(k, int(c)) for c in cols]
-        return out
+        uses = self.lift.any(axis=1)  # (free, nx): the variables of each free obstacle
+        fa, fb = self.body[self.a_rows], self.body[self.b_rows]
+        depends = uses[fa] | (uses[np.maximum(fb, 0)] & (fb >= 0)[:, None])
+        return [(int(k), int(c)) for k, c in zip(*np.nonzero(depends), strict=True)]
 
     def __len__(self) -> int:
         return len(self.a_rows)

@@ -121,7 +121,7 @@ def _pose_gradient(normal: np.ndarray, point: np.ndarray, origins: np.ndarray) -
 def _edges(v: np.ndarray, count: np.ndarray):
     """Edge vectors (K, m, 2), outward unit normals (K, m, 2) and validity (K, m) of padded
     cores: zero edges and every edge of a point core are invalid."""
-    e = np.roll(v, -1, axis=1) - v
+    e = np.concatenate([v[:, 1:], v[:, :1]], axis=1) - v
     length2 = e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]
     valid = (length2 > ZERO_EDGE) & (count[:, None] >= 2)
     norm = np.sqrt(np.where(valid, length2, 1.0))

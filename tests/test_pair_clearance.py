@@ -155,3 +155,13 @@ def test_displacement_cost_matches_the_symbolic_terms():
     np.testing.assert_allclose(got.value(), want.value(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(got.derivatives(), want.derivatives(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(cost(x0), want.value(), rtol=0, atol=1e-12)
+
+
+def test_sparsity_pattern_holds_every_nonzero_of_the_jacobian(ias):
+    _, _, _, clearance, x0 = ias
+    jac = clearance.evaluate(x0)[1]
+    mask = np.zeros(jac.shape, bool)
+    rows, cols = np.array(clearance.sparsity()).T
+    mask[rows, cols] = True
+    assert not np.abs(jac[~mask]).any()
+    assert mask.sum() < mask.size / 2  # each pair depends on one or two obstacles only

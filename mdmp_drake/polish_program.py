@@ -1,11 +1,13 @@
 """The displacement-polish program: pieces shared by the polish and the joint polish.
 
 Both minimise sum_i c_i sqrt(|d_i|^2 + eps^2) (a smooth sum of weighted displacement magnitudes;
-a planar obstacle's shift and turn are smoothed apart, ``add_displacement_cost``)
-over the displaced obstacles' joint positions d_i, with the translated obstacles' origins kept
-inside the workspace, one ``DistanceConstraint`` per geometry pair within reach (an aggregate
-minimum-distance constraint smooths the maximum over all its pairs and, with many pairs near the
-bound, demands more clearance than needed), solved by SNOPT.
+a planar obstacle's shift and turn are smoothed apart, ``add_displacement_cost``, or all terms
+as one ``DisplacementCost``) over the displaced obstacles' joint positions d_i, with the
+translated obstacles' origins kept inside the workspace, a clearance per geometry pair within
+reach (an aggregate minimum-distance constraint smooths the maximum over all its pairs and, with
+many pairs near the bound, demands more clearance than needed), solved by SNOPT. The joint
+polish states its pairs as one ``DistanceConstraint`` each; the displacement polish as the
+entries of one vectorised constraint per round (``mdmp_drake.pair_clearance``).
 """
 
 import numpy as np

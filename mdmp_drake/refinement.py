@@ -24,12 +24,14 @@ sampled the same way, so a push can propagate through a row of obstacles. The lo
 nothing collides, or when an obstacle reaches ``max_increments`` (an explicit failure that names
 the obstacles left in collision).
 
-Polish (beyond the paper). A MathematicalProgram over the displaced obstacles' joint positions
-(``mdmp_drake.polish_program``): minimise sum_i c_i sqrt(|d_i|^2 + eps^2) subject to one
-``DistanceConstraint`` per geometry pair within reach of a free obstacle (ghosts, obstacles,
-fixed, walls; bound ``ghost_margin`` from ghosts, ``OBSTACLE_MARGIN`` otherwise), seeded with the
-sampling result; pairs that come within reach join the next round. The caller keeps it only when
-the verifier passes and sum d drops.
+Polish (beyond the paper). A MathematicalProgram over the free obstacles' displacements only
+(``mdmp_drake.polish_program``): minimise sum_i c_i sqrt(|d_i|^2 + eps^2) (one vectorised
+``DisplacementCost``) subject to a clearance for every geometry pair within reach of a free
+obstacle (ghosts, obstacles, fixed, walls; bound ``ghost_margin`` from ghosts,
+``OBSTACLE_MARGIN`` otherwise), all pairs of a round one ``PairClearance`` constraint: exact
+planar signed distances with their gradients (``mdmp_drake.pair_clearance``), its Jacobian's
+sparsity given to SNOPT. It is seeded with the sampling result; pairs that come within reach
+join the next round. The caller keeps it only when the verifier passes and sum d drops.
 
 Every hand-off is keyed by obstacle name (the overlaps in, the displacements out); indices into
 ``scene.obstacles`` are used only inside this module.

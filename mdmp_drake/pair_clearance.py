@@ -109,6 +109,9 @@ class PairClearance:
         if (self.body[self.a_rows] < 0).any():
             raise ValueError("every pair's first geometry must belong to a free obstacle")
         self._moving = np.flatnonzero(self.body >= 0)
+        # Each side cut to its widest core (a padded core's first n vertices are the core).
+        self._widths = (int(self.table.count[self.a_rows].max(initial=1)),
+                        int(self.table.count[self.b_rows].max(initial=1)))
 
     def sparsity(self) -> list[tuple[int, int]]:
         """(pair, variable) of every entry of the Jacobian that can be non-zero: each pair
@@ -131,8 +134,10 @@ class PairClearance:
         vertices = self.table.vertices.copy()
         vertices[self._moving] = self.table.take(self._moving).placed(
             poses[self.body[self._moving]]).vertices
-        placed = Pieces(vertices, self.table.count, self.table.radius)
-        res = signed_distances(placed.take(self.a_rows), placed.take(self.b_rows))
+        count, radius = self.table.count, self.table.radius
+        (ra, rb), (wa, wb) = (self.a_rows, self.b_rows), self._widths
+        res = signed_distances(Pieces(vertices[ra, :wa], count[ra], radius[ra]),
+                               Pieces(vertices[rb, :wb], count[rb], radius[rb]))
         fa, fb = self.body[self.a_rows], self.body[self.b_rows]
         jac = np.einsum("kc,kcn->kn", res.gradient_a(poses[fa, :2]), self.lift[fa])
         both = np.flatnonzero(fb >= 0)

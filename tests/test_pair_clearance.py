@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.geometry import Box as DrakeBox
-from pydrake.geometry import Capsule, Sphere
+from pydrake.geometry import Capsule, Convex, Sphere
 
 import mdmp_drake.pair_clearance as mut
 from mdmp_drake import scenes
@@ -21,6 +21,8 @@ from mdmp_drake.world import OBSTACLE
 
 #: Agreement (m) with SceneGraph's closed-form pairs (rounding of both).
 SCENEGRAPH_ATOL = 1e-9
+#: Agreement (m) with shapely's distances (rounding of both).
+SHAPELY_ATOL = 1e-9
 #: Central-difference step (m or rad) and agreement of the Jacobian (step^2 truncation plus
 #: rounding of distances of order 1 m over the step).
 FD_STEP = 1e-6
@@ -165,3 +167,39 @@ def test_sparsity_pattern_holds_every_nonzero_of_the_jacobian(ias):
     mask[rows, cols] = True
     assert not np.abs(jac[~mask]).any()
     assert mask.sum() < mask.size / 2  # each pair depends on one or two obstacles only
+
+
+def test_swept_hulls_match_shapely():
+    """Ghosts of a box robot are Convex prisms: their planar cores against shapely's distance
+    between the obstacle and the hull of the swept piece's points (separated pairs)."""
+    import shapely
+
+    from mdmp_drake.world import swept_hulls
+
+    program = _program("ias_lshape_short", {})
+    free = [i for i, o in enumerate(program.scene.obstacles) if o.mode != "fixed"]
+    pairs = [p for p in _pairs(program, free, 0.4)
+             if program.world.owners[p[1]].kind == "ghost"
+             and isinstance(program.world.query_object.inspector().GetShape(p[1]), Convex)]
+    assert len(pairs) > 5
+    clearance = mut.PairClearance(program.world, free, [(a, b) for a, b, _ in pairs])
+    x0 = np.zeros(clearance.nx)
+    got = clearance.evaluate(x0)[0]
+    pieces = swept_hulls(program.scene.robot.geometry, program.ghost_poses)
+    hulls = {(p.segment, p.shape): shapely.MultiPoint(p.points).convex_hull
+             for p in pieces if p.points is not None}
+    checked = 0
+    for (a, b, _), value in zip(pairs, got, strict=True):
+        oa, ob = program.world.owners[a], program.world.owners[b]
+        ob_scene = program.scene.obstacles[oa.index]
+        core, radius = mut.shape_core(ob_scene.geometry[oa.shape])
+        pose = ob_scene.pose
+        world_core = core @ np.array([[np.cos(pose[2]), -np.sin(pose[2])],
+                                      [np.sin(pose[2]), np.cos(pose[2])]]).T + pose[:2]
+        shape = (shapely.Point(world_core[0]) if len(world_core) == 1
+                 else shapely.Polygon(world_core))
+        want = shapely.distance(shape, hulls[(ob.index, ob.shape)]) - radius
+        if want > 0:
+            assert abs(value - want) < SHAPELY_ATOL, (value, want)
+            checked += 1
+    assert checked > 5

@@ -16,7 +16,9 @@ Between two samples of a step the robot may cut a corner the samples do not see;
 clearance covers it: for a robot that is one centred disc of radius r and samples s apart, the
 sagitta r - sqrt(r^2 - (s/2)^2); otherwise half the largest motion of a robot point between
 samples. The result's trajectory is the rollout of the optimised controls through the system's
-step, and the caller keeps it only when the independent verifier passes and sum d drops.
+step, and the caller keeps it only when the independent verifier passes and sum d drops. A
+result whose path or displacements reach beyond the program's plants is solved once more on the
+grown plants, unless its sum d is not below its seed's (the stop rule: no caller keeps it).
 """
 
 import dataclasses as dc
@@ -28,7 +30,7 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 from pydrake.solvers import MathematicalProgram, SolutionResult
 
 from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet, near_path
-from mdmp_drake.geometry import wrap_angle
+from mdmp_drake.geometry import displacement_cost, wrap_angle
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
     add_displacement_cost,
@@ -78,6 +80,10 @@ MINOR_ITERATIONS = 10000
 PATH_REACH = ACTIVE_MARGIN
 #: Margin (m) of each robot-clearance plant beyond the constraint's reach.
 GROUP_REACH = PATH_REACH
+
+#: Noted in the message of a result whose sum d is not below its seed's: it is returned as it
+#: is, not solved again on grown sets.
+NOT_IMPROVING = "not improving on its seed, not solved again"
 
 
 @dc.dataclass
@@ -151,16 +157,28 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
     seed_d = {i: start_d[i] for i in free}
+    seed_sum = _weighted_sum(scene, seed_d)
     reach = None
     for _ in range(2):  # once more on grown sets if the result reached beyond the first
         r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach)
         if not r.success:
+            break
+        if _weighted_sum(scene, {index[n]: d for n, d in r.displacements.items()}) >= seed_sum:
+            # The stop rule: a result whose sum d is not below the seed's is never kept, and a
+            # solve on the grown sets starts again from the same seed (ias_lshape_heavy: sum d
+            # 6.24 against its seed's 2.68 in 4.8 s, then 2.78 in 19 s more).
+            r = dc.replace(r, message=f"{r.message}; {NOT_IMPROVING}")
             break
         needed = _reach_of(scene, r, margin, index)
         if reach.covers(needed):
             break
         reach = reach.union(needed)
     return dc.replace(r, wall_s=time.perf_counter() - t0)
+
+
+def _weighted_sum(scene: Scene, d: dict[int, np.ndarray]) -> float:
+    """sum_i c_i |d_i| over ``d`` (by obstacle index)."""
+    return sum(displacement_cost(scene.obstacles[i], v) for i, v in d.items())
 
 
 def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,

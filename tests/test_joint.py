@@ -45,3 +45,30 @@ def test_the_seed_groups_hold_what_their_samples_reach():
     assert any(needed) and max(len(g) for g in seed.groups) < len(scene.obstacles) / 2
     assert seed.covers(mut._Reach(seed.members, needed))
     assert not mut._Reach(set(), [set()] * len(needed)).covers(seed)
+
+
+@pytest.mark.parametrize(("name", "improving"), [("doorway", True), ("one_obstacle", False)])
+def test_a_result_not_improving_on_its_seed_is_not_solved_again(monkeypatch, name, improving):
+    # Every result is made to reach beyond its program's plants, so the joint polish would
+    # solve again on grown sets; the stop rule does that only for a result whose sum d is below
+    # its seed's (doorway: 0.598 -> 0.433; one_obstacle: 0.1022 -> 0.1042, never kept).
+    calls = []
+    solve_on, reach_of = mut._solve_on, mut._reach_of
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return solve_on(*args, **kwargs)
+
+    def beyond(scene, r, clearance, index):
+        every = set(range(len(scene.obstacles)))
+        needed = reach_of(scene, r, clearance, index)
+        return mut._Reach(needed.members | every, [g | every for g in needed.groups])
+
+    monkeypatch.setattr(mut, "_solve_on", counted)
+    monkeypatch.setattr(mut, "_reach_of", beyond)
+    result = solve(scenes.load(name), seed=0)
+    joint = result.refinement.joint
+    assert result.feasible and joint.success, result.message
+    assert len(calls) == (2 if improving else 1)
+    assert (mut.NOT_IMPROVING in joint.message) is not improving
+    assert joint.kept is improving

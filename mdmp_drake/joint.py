@@ -73,7 +73,10 @@ FALLBACK_ITERATIONS = 80
 #: Minor iterations of the whole joint solve with HESSIAN_UPDATES pairs (the limit SNOPT
 #: applies to the smaller scenes, which never reach it): each minor iteration costs more with
 #: 20 pairs, and ias_lshape_heavy's joint polish, which no setting makes acceptable, ran to the
-#: larger default limit in 29 s of CPU (main: 8.7 s); 7.5 s with this one.
+#: larger default limit in 29 s of CPU (main: 8.7 s); 7.5 s with this one. Its first solve from
+#: today's seed (sum d 2.68) reaches this limit in 4.4 s of CPU (10.5 s under the default
+#: limit, 9.7 s with SNOPT's defaults altogether); a lower one is reached by ias_dct_less
+#: (5,000) and ias_dct_few (3,000), whose results it then changes.
 MINOR_ITERATIONS = 10000
 #: Margin (m) of the active set the program holds beyond the constraints' reach; a result whose
 #: path or displacements reach beyond it is solved once more on the grown set.

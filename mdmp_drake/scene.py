@@ -13,9 +13,11 @@ the file and the offending field (``obstacles[3].geometry[0].radius``) instead o
 import dataclasses as dc
 import hashlib
 import math
+import pickle
 import re
 import types
 import typing
+from collections import OrderedDict
 from pathlib import Path
 from typing import Union
 
@@ -241,8 +243,24 @@ class Scene:
         return yaml_dump_typed(self)
 
     def content_hash(self) -> str:
-        """SHA-256 of the canonical YAML dump; identifies the problem in a Result."""
-        return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+        """SHA-256 of the canonical YAML dump; identifies the problem in a Result.
+
+        The dump costs about 0.3 s at 1,000 obstacles and a solve asks for the hash of the
+        same content more than once (each round of the closed loop, then the scene as given),
+        so hashes are kept by a digest of the scene's pickle (about 100 times cheaper): equal
+        pickles load to equal scenes, hence equal dumps, so a kept hash is the dump's own.
+        A scene changed in place pickles differently and is dumped again."""
+        try:
+            key = hashlib.sha256(pickle.dumps(self, protocol=5)).digest()
+        except (pickle.PicklingError, TypeError, AttributeError):
+            return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+        found = _HASHES.pop(key, None)
+        if found is None:
+            found = hashlib.sha256(self.to_yaml().encode()).hexdigest()
+        _HASHES[key] = found
+        while len(_HASHES) > HASH_CACHE_SIZE:
+            _HASHES.popitem(last=False)
+        return found
 
     def movable(self) -> list[Obstacle]:
         return [o for o in self.obstacles if o.mode != "fixed"]
@@ -258,6 +276,11 @@ class Scene:
     def overlap_weight(self, obstacle: Obstacle) -> float:
         """M_i of an obstacle."""
         return self.weights.M_i if obstacle.M is None else float(obstacle.M)
+
+
+#: Content hashes ``Scene.content_hash`` keeps (least recently used dropped).
+HASH_CACHE_SIZE = 16
+_HASHES: OrderedDict[bytes, str] = OrderedDict()
 
 
 # ------------------------------------------------------------------------------------------------

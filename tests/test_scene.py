@@ -146,6 +146,23 @@ def test_content_hash_changes_with_content():
     assert len(a.content_hash()) == 64
 
 
+def test_content_hash_is_the_dump_hash_and_kept_once(monkeypatch):
+    import hashlib
+
+    scene = loader.load_scene_string(BASE)
+    want = hashlib.sha256(scene.to_yaml().encode()).hexdigest()
+    dumps = []
+    monkeypatch.setattr(mut.Scene, "to_yaml", lambda self: dumps.append(1) or mut.yaml_dump_typed(
+        self))
+    mut._HASHES.clear()
+    copy = loader.load_scene_string(BASE)  # equal content, another object
+    assert scene.content_hash() == want and copy.content_hash() == want
+    assert len(dumps) == 1  # the copy's hash was the kept one
+    copy.obstacles[0].pose[0] += 0.125  # changed in place: dumped again, another hash
+    assert copy.content_hash() != want and len(dumps) == 2
+    assert copy.content_hash() == hashlib.sha256(mut.yaml_dump_typed(copy).encode()).hexdigest()
+
+
 def test_defaults_filled():
     scene = loader.load_scene_string("robot:\n  geometry: [!Disc {radius: 0.1}]\n")
     default = mut.Scene()

@@ -29,11 +29,12 @@ s).
 """
 
 import dataclasses as dc
-import heapq
 import math
 from collections import OrderedDict
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
 import shapely
 import shapely.ops
 
@@ -389,22 +390,27 @@ def _within(pts: np.ndarray, geoms: list, r: float) -> np.ndarray:
 def _dijkstra(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
               cell: float) -> np.ndarray:
     """Cost-to-go to ``goal`` over the free cells (8-connected, edge cost = length x the mean
-    weight of its two cells); inf where no route."""
+    weight of its two cells); inf where no route.
+
+    One directed edge from each cell to each free neighbour, searched from the goal by
+    ``scipy.sparse.csgraph.dijkstra``. Each cell's cost is the least over its neighbours of
+    (their cost + the edge's cost), with each edge's cost computed as below, whatever search
+    finds it; so the field is that of a search by hand to the last bit."""
     nx, ny = blocked.shape
-    dist = np.full((nx, ny), np.inf)
-    dist[goal] = 0.0
-    heap = [(0.0, goal)]
-    steps = [(di, dj, cell * math.hypot(di, dj)) for di, dj in _NEIGHBOURS]
-    while heap:
-        d, (i, j) = heapq.heappop(heap)
-        if d > dist[i, j]:
-            continue
-        for di, dj, length in steps:
-            a, b = i + di, j + dj
-            if not (0 <= a < nx and 0 <= b < ny) or blocked[a, b]:
-                continue
-            nd = d + length * 0.5 * (weight[i, j] + weight[a, b])
-            if nd < dist[a, b]:
-                dist[a, b] = nd
-                heapq.heappush(heap, (nd, (a, b)))
-    return dist
+    ids = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, costs = [], [], []
+    for di, dj in _NEIGHBOURS:
+        length = cell * math.hypot(di, dj)
+        i0, i1 = max(0, -di), nx - max(0, di)
+        j0, j1 = max(0, -dj), ny - max(0, dj)
+        src = (slice(i0, i1), slice(j0, j1))
+        dst = (slice(i0 + di, i1 + di), slice(j0 + dj, j1 + dj))
+        free = ~blocked[dst]
+        rows.append(ids[src][free])
+        cols.append(ids[dst][free])
+        costs.append(length * 0.5 * (weight[src][free] + weight[dst][free]))
+    graph = scipy.sparse.csr_array((np.concatenate(costs), (np.concatenate(rows),
+                                                            np.concatenate(cols))),
+                                   shape=(nx * ny, nx * ny))
+    dist = scipy.sparse.csgraph.dijkstra(graph, directed=True, indices=int(ids[goal]))
+    return dist.reshape(nx, ny)

@@ -43,8 +43,9 @@ from collections.abc import Iterable
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-from mdmp_drake.active import ActiveSet
-from mdmp_drake.geometry import rotation_length
+from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet
+from mdmp_drake.candidate_checks import PlanarRows, drake_piece, shape_piece
+from mdmp_drake.geometry import TRANSLATING, rotation_length
 from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
@@ -55,7 +56,7 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.scene import Scene
-from mdmp_drake.world import GHOST, OBSTACLE, World, displaced_pose, geometry_extent
+from mdmp_drake.world import GHOST, OBSTACLE, World, geometry_extent
 
 #: Pairs closer than this (m) at the polish's starting point get a distance constraint.
 POLISH_PAIR_DISTANCE = 0.3
@@ -65,6 +66,11 @@ POLISH_ROUNDS = 3
 NEIGHBOUR_DISTANCE = 0.1
 #: Most turn magnitudes (none included) a planar obstacle's candidates take per increment.
 PLANAR_TURNS = 5
+#: Reach (m) beyond the active set's that the sampling's world holds: the set grows a little
+#: with every increment of a displacement near its edge, and each growth past what the world
+#: holds rebuilds it (0.05-0.1 s at 1,000 obstacles); obstacles held beyond the set cannot be
+#: conflicts (the set's invariant, ``mdmp_drake.active``), so holding them changes no check.
+SAMPLING_RESERVE = 0.75
 
 #: Displacements by obstacle name: (dx, dy) in meters for translation, (dtheta,) in radians for
 #: rotation, (dx, dy, dtheta) for planar.
@@ -128,55 +134,95 @@ class RefinementProgram:
         self.ghosts = ghosts
         self.ghost_margin = ghosts.margin
         self.ghost_poses = ghosts.poses
-        self.active = ActiveSet(scene, trajectory,
-                                clearance=max(ghosts.margin, OBSTACLE_MARGIN))
+        clearance = max(ghosts.margin, OBSTACLE_MARGIN)
+        self.active = ActiveSet(scene, trajectory, clearance=clearance)
+        #: A superset of the active set (grown by the same calls, with SAMPLING_RESERVE more
+        #: reach) that the sampling's world holds.
+        self.reserve = ActiveSet(scene, trajectory, clearance=clearance,
+                                 margin=ACTIVE_MARGIN + SAMPLING_RESERVE)
         self.index = {o.name: i for i, o in enumerate(scene.obstacles)}
         self.d: dict[int, np.ndarray] = {}
-        #: Drake programs built (the first, then one per growth of the active set).
+        #: Drake programs built (the first, then one per growth of the active set past what
+        #: the world holds, and one over the active set alone after a sampling that grew it).
         self.builds = 0
         #: While True (during a polish, whose constraints hold on to this world) the set does
         #: not grow; the polish's result is checked by the verifier on the whole scene.
         self.frozen = False
-        self._build()
+        #: While True (during Sample-Displacement) the world may hold more than the active set
+        #: (the reserve); otherwise ``world`` holds the active set exactly, as the polishes'
+        #: programs need (their plants' size is part of their numerics).
+        self.sampling = False
+        self._build(self.active.members)
 
-    def _build(self) -> None:
-        """(Re)build the program's world over the active set, at the current displacements."""
+    @property
+    def world(self) -> World:
+        """The program's world: the active set's obstacles on joints, the fixed geometry, the
+        walls and the ghosts (during the sampling, possibly more obstacles: the reserve)."""
+        if not self.sampling and self._held != self.active.members:
+            self._build(self.active.members)
+        return self._world
+
+    def _build(self, members: set[int]) -> None:
+        """(Re)build the program's world over ``members`` (the active set or a superset), at
+        the current displacements."""
         scene, ghosts = self.scene, self.ghosts
-        self.world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
-                           ghost_capsules=ghosts.capsules, ghost_hulls=ghosts.hulls,
-                           obstacles=self.active.members)
-        self.movable = [i for i in sorted(self.active.members)
-                        if scene.obstacles[i].mode != "fixed"]
-        for i in self.movable:
-            self.d.setdefault(i, np.zeros(len(self.world.obstacle_q_indices(i))))
-        self.world.set_displacements({i: self.d[i] for i in self.movable})
+        self._world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
+                            ghost_capsules=ghosts.capsules, ghost_hulls=ghosts.hulls,
+                            obstacles=members)
+        self._held = set(members)
+        held = [i for i in sorted(members) if scene.obstacles[i].mode != "fixed"]
+        self._track_members()
+        self._world.set_displacements({i: self.d[i] for i in held if i in self.d})
         self.builds += 1
-        self._index_partners()
+        self._index_partners(held)
+
+    def _track_members(self) -> None:
+        """``movable``: the active set's movable obstacles, each with a displacement."""
+        self.movable = [i for i in sorted(self.active.members)
+                        if self.scene.obstacles[i].mode != "fixed"]
+        for i in self.movable:
+            self.d.setdefault(i, np.zeros(len(self._world.obstacle_q_indices(i))))
+
+    def _grown(self) -> bool:
+        """After the active set grew: rebuild the world unless (during the sampling) it holds
+        the set already. Returns whether it was rebuilt."""
+        members = self.active.members
+        if self.sampling and members <= self._held:
+            self._track_members()
+            return False
+        self._build(self.reserve.members | members if self.sampling else members)
+        return True
 
     def reach(self, i: int, distance: float) -> None:
         """Grow the active set to everything obstacle ``i`` can reach displaced by up to
-        ``distance`` (its next candidates), rebuilding the program when it grows."""
-        if self.active.grow_around(i, distance):
-            self._build()
+        ``distance`` (its next candidates), rebuilding the program when it grows past what
+        the world holds."""
+        grew = self.active.grow_around(i, distance)
+        self.reserve.grow_around(i, distance)
+        if grew:
+            self._grown()
 
-    def _index_partners(self) -> None:
+    def _index_partners(self, held: list[int]) -> None:
         """Bounding circles of every geometry, so that checking one obstacle queries only the
-        geometries that can reach it (pairwise queries instead of the whole scene)."""
-        world, scene = self.world, self.scene
+        geometries that can reach it (pairwise queries instead of the whole scene); ``held``:
+        the world's movable obstacles."""
+        world, scene = self._world, self.scene
         inspector = world.query_object.inspector()
-        ids, centres, radii, owners = [], [], [], []
-        self._extent = {i: geometry_extent(scene.obstacles[i].geometry) for i in self.movable}
+        ids, centres, radii, owners, pieces = [], [], [], [], []
+        self._extent = {i: geometry_extent(scene.obstacles[i].geometry) for i in held}
         for gid, owner in world.owners.items():
             ids.append(gid)
             owners.append(owner)
             if owner.kind == OBSTACLE:
                 centres.append(scene.obstacles[owner.index].pose[:2])
                 radii.append(self._extent[owner.index])
+                pieces.append(shape_piece(scene.obstacles[owner.index].geometry[owner.shape]))
                 continue
             X = world.query_object.GetPoseInWorld(gid)
             shape = inspector.GetShape(gid)
             centres.append(X.translation()[:2].copy())
             radii.append(_shape_radius(shape))
+            pieces.append(drake_piece(shape, X))
         self._gid = ids
         self._owner = owners
         self._centre = np.array(centres, float).reshape(-1, 2)
@@ -184,12 +230,16 @@ class RefinementProgram:
         self._is_obstacle = np.array([o.kind == OBSTACLE for o in owners], bool)
         self._obstacle_of = np.array([o.index if o.kind == OBSTACLE else -1 for o in owners])
         self._ids_of = {i: [g for g, o in zip(ids, owners, strict=True)
-                            if o.kind == OBSTACLE and o.index == i] for i in self.movable}
-        self._rows_of = {i: np.flatnonzero(self._obstacle_of == i) for i in self.movable}
-        # Bounding-circle centres at the current displacements (kept up to date by ``set``).
+                            if o.kind == OBSTACLE and o.index == i] for i in held}
+        self._rows_of = {i: np.flatnonzero(self._obstacle_of == i) for i in held}
+        # Bounding-circle centres and pieces at the current displacements (kept up to date by
+        # ``set``).
         self._live = self._centre.copy()
-        for i in self.movable:
-            self._live[self._rows_of[i]] = world.obstacle_pose(i)[:2]
+        self._planar = PlanarRows(pieces, [self.required(o.kind) for o in owners])
+        for i in held:
+            pose = world.obstacle_pose(i)
+            self._live[self._rows_of[i]] = pose[:2]
+            self._planar.move(self._rows_of[i], pose)
 
     # --------------------------------------------------------------------------------------------
     def name_of(self, i: int) -> str:
@@ -218,12 +268,17 @@ class RefinementProgram:
         """Displace obstacle ``i`` (a member of the active set); the set grows, and the program
         is rebuilt, when the displacement brings it within reach of an obstacle outside."""
         self.d[i] = np.atleast_1d(np.asarray(d, float)).copy()
-        if not self.frozen and not self.active.covers(i, self.d[i]) and self.active.grow(
-                {j: self.d[j] for j in self.movable}):
-            self._build()
-            return
-        self.world.set_displacement(i, self.d[i])
-        self._live[self._rows_of[i]] = self.world.obstacle_pose(i)[:2]
+        if not self.frozen and not self.active.covers(i, self.d[i]):
+            now = {j: self.d[j] for j in self.movable}
+            grew = self.active.grow(now)
+            self.reserve.grow(now)
+            if grew and self._grown():
+                return
+        world = self.world
+        world.set_displacement(i, self.d[i])
+        pose = world.obstacle_pose(i)
+        self._live[self._rows_of[i]] = pose[:2]
+        self._planar.move(self._rows_of[i], pose)
 
     def conflicts(self) -> dict[int, list[tuple[str, int, float]]]:
         """Obstacle index -> [(other kind, other index, shortfall)] for every pair closer than
@@ -268,6 +323,36 @@ class RefinementProgram:
                 if dist < need:
                     out.append((owner.kind, owner.index, need - dist))
         return out
+
+
+    def candidate_shortfalls(self, i: int, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Obstacle ``i`` at each of ``poses`` (K x 3, from ``candidate_poses``), the others
+        where they are: (K,) how many pairs are closer than their required clearance (as in
+        ``conflicts_of``, the workspace counted when the pose origin leaves it) and (K,) their
+        total shortfall, every pair exact in the plane (``mdmp_drake.candidate_checks``)."""
+        reach = self._extent[i] + self._radius + self.ghost_margin
+        gap = np.hypot(*(self._live[None, :, :] - poses[:, None, :2]).transpose(2, 0, 1))
+        near = (gap <= reach[None, :]) & (self._obstacle_of != i)[None, :]
+        count, total = self._planar.shortfalls(self._pieces_of(i), poses, near)
+        xmin, xmax, ymin, ymax = self.scene.workspace
+        out = ~((xmin <= poses[:, 0]) & (poses[:, 0] <= xmax)
+                & (ymin <= poses[:, 1]) & (poses[:, 1] <= ymax))
+        return count + out, total + out * 1.0
+
+    def _pieces_of(self, i: int) -> list:
+        return [shape_piece(s) for s in self.scene.obstacles[i].geometry]
+
+
+def candidate_poses(ob, candidates: list[np.ndarray]) -> np.ndarray:
+    """(K, 3) world poses of obstacle ``ob`` at each displacement of ``candidates`` (as
+    ``displaced_pose``, to the last bit: the same sums)."""
+    d = np.array(candidates, float).reshape(len(candidates), -1)
+    poses = np.tile(np.asarray(ob.pose, float), (len(d), 1))
+    if ob.mode in TRANSLATING:
+        poses[:, :2] += d[:, :2]
+    if ob.mode in ("rotate", "planar"):
+        poses[:, 2] += d[:, -1]
+    return poses
 
 
 def _shape_radius(shape) -> float:
@@ -359,6 +444,19 @@ def sample_displacement(program: RefinementProgram, overlaps: dict[str, Obstacle
                         chain_after: int = 10, time_limit_s: float = 120.0
                         ) -> RefinementResult:
     """The paper's refinement phase (see the module docstring); ``overlaps`` by obstacle name."""
+    program.sampling = True
+    try:
+        return _sample(program, overlaps, delta=delta, samples=samples,
+                       max_increments=max_increments, seed=seed, chain_after=chain_after,
+                       time_limit_s=time_limit_s)
+    finally:
+        program.sampling = False
+
+
+def _sample(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap], *, delta: float,
+            samples: int, max_increments: int, seed: int, chain_after: int,
+            time_limit_s: float) -> RefinementResult:
+    """``sample_displacement``'s loop, on the program in its sampling mode."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     st = _Sampling(y={}, direction={}, active=set(),
@@ -428,19 +526,17 @@ def _increment(program: RefinementProgram, st: _Sampling, i: int, *, delta: floa
     st.increments[i] += 1
     st.total += 1
     program.reach(i, st.y[i])
-    best, best_short = None, math.inf
-    for cand in _candidates(ob, st.y[i], st.direction[i], samples, rng, delta):
-        program.set(i, cand)
-        left = program.conflicts_of(i)
-        pose = displaced_pose(ob, cand).tolist()
-        short = sum(s for _, _, s in left)
-        st.tried.setdefault(i, []).append([*pose, 0.0 if left else 1.0])
-        if not left:
-            best, best_short = cand, 0.0
-            break
-        if short < best_short:
-            best, best_short = cand, short
-    program.set(i, best)
+    cands = _candidates(ob, st.y[i], st.direction[i], samples, rng, delta)
+    poses = candidate_poses(ob, cands)
+    count, short = program.candidate_shortfalls(i, poses)
+    free = np.flatnonzero(count == 0)
+    # The first collision-free candidate in order, else the first of least total shortfall;
+    # the candidates up to the one kept are recorded as tried.
+    best = int(free[0]) if len(free) else int(np.argmin(short))
+    tried = st.tried.setdefault(i, [])
+    shown = best + 1 if len(free) else len(cands)
+    tried += np.column_stack([poses[:shown], count[:shown] == 0]).tolist()
+    program.set(i, cands[best])
     return True
 
 

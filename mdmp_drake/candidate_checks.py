@@ -1,0 +1,182 @@
+"""Sample-Displacement's candidate checks in the plane, every candidate of an increment at once.
+
+The refinement's world holds spheres (disc obstacles), prisms (boxes and polygons, the walls,
+swept hulls) and capsules lying in the plane (a disc robot's ghosts), all symmetric about the
+plane z = 0 and tall enough that their closest points lie in it: each pair's signed distance is
+that of their sections, convex pieces in the plane. Here every piece is a disc (a point grown
+by a radius), a convex polygon, or a segment grown by a radius (a capsule), and a pair's signed
+distance is computed exactly: for convex A and B, sd(A + D_r, B + D_s) = sd(A, B) - r - s (D_r
+the disc of radius r about the origin), apart and in penetration alike, with sd of polygons
+and segments by ``mdmp_drake.plane_distances``. A segment has no interior, so a disc's distance
+to it is the distance to the segment itself.
+
+SceneGraph computes disc-disc, disc-box and disc-capsule pairs in closed form, so on scenes of
+discs these checks agree with its queries to rounding; pairs with a polygon go through FCL's
+GJK/EPA there, whose positive distances are upper bounds (``mdmp_drake.verify``), and here
+they are exact.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.geometry import Box as DrakeBox
+from pydrake.geometry import Capsule, Convex, Sphere
+from scipy.spatial import ConvexHull
+
+from mdmp_drake.geometry import rotation_2d, shape_vertices
+from mdmp_drake.plane_distances import (
+    Polygons,
+    disc_polygon,
+    points_to_boundary,
+    polygon_polygon,
+    rotations,
+)
+from mdmp_drake.scene import Disc, Shape
+
+#: Piece kinds: a disc, a convex polygon, a segment grown by a radius (a capsule).
+DISC, POLYGON, SEGMENT = "disc", "polygon", "segment"
+
+
+@dc.dataclass
+class Piece:
+    """A convex piece in the plane, in its body's frame (or the world's).
+
+    Attributes:
+        kind: DISC, POLYGON or SEGMENT.
+        centre: the disc's centre (2,); for the others the vertices' mean.
+        radius: the disc's or the capsule's radius (m); 0 for a polygon.
+        vertices: (n, 2) counter-clockwise polygon vertices, or the segment's two ends.
+    """
+
+    kind: str
+    centre: np.ndarray
+    radius: float
+    vertices: np.ndarray | None = None
+
+
+def _table(vertices: np.ndarray) -> tuple:
+    """(vertices, edges, outward normals, offsets) of a counter-clockwise polygon or a segment
+    (its two edges, one each way)."""
+    v = np.asarray(vertices, float)
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return v, edges, normals, (normals * v).sum(axis=1)
+
+
+def _polygon(points: np.ndarray) -> Piece:
+    """The convex hull of ``points`` (n, 2) as a counter-clockwise polygon."""
+    pts = np.asarray(points, float)
+    v = pts[ConvexHull(pts).vertices]  # counter-clockwise for 2-D input
+    return Piece(POLYGON, v.mean(axis=0), 0.0, v)
+
+
+def shape_piece(shape: Shape) -> Piece:
+    """A scene shape in its body's frame (its offset applied)."""
+    x, y, th = (float(v) for v in shape.offset)
+    if isinstance(shape, Disc):
+        return Piece(DISC, np.array([x, y]), float(shape.radius))
+    v = shape_vertices(shape) @ rotation_2d(th).T + [x, y]
+    return Piece(POLYGON, v.mean(axis=0), 0.0, v)
+
+
+def drake_piece(shape, X_WG) -> Piece:
+    """A SceneGraph shape at its world pose ``X_WG`` (a RigidTransform), as its section by the
+    plane z = 0 (the shapes of ``mdmp_drake.world``: spheres centred in it, prisms standing on
+    it, capsules lying in it)."""
+    R, p = X_WG.rotation().matrix(), X_WG.translation()
+    if isinstance(shape, Sphere):
+        return Piece(DISC, p[:2].copy(), float(shape.radius()))
+    if isinstance(shape, Capsule):
+        ends = np.array([p + R[:, 2] * s * shape.length() / 2 for s in (-1.0, 1.0)])[:, :2]
+        return Piece(SEGMENT, ends.mean(axis=0), float(shape.radius()), ends)
+    if isinstance(shape, DrakeBox):
+        a, b = shape.width() / 2, shape.depth() / 2
+        local = np.array([[-a, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0]])
+    elif isinstance(shape, Convex):
+        hull = shape.GetConvexHull()
+        local = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+    else:
+        raise TypeError(f"no planar section for a {type(shape).__name__}")
+    return _polygon((local @ R.T + p)[:, :2])
+
+
+class PlanarRows:
+    """The pieces of a world's geometries (its rows), each on a body at a pose, and the
+    clearance of an obstacle's candidate poses to them.
+
+    Args:
+        pieces: one piece per row, in its body's frame.
+        need: (R,) clearance each row requires (m).
+    """
+
+    def __init__(self, pieces: list[Piece], need: np.ndarray):
+        self.need = np.asarray(need, float)
+        self.kind = np.array([p.kind for p in pieces])
+        self.radius = np.array([p.radius for p in pieces], float)
+        self.centre = np.array([p.centre for p in pieces], float).reshape(-1, 2)
+        self.pose = np.zeros((len(pieces), 3))
+        self.groups = {}  # kind -> (rows, local Polygons or None)
+        for kind in (DISC, POLYGON, SEGMENT):
+            rows = np.flatnonzero(self.kind == kind)
+            if len(rows):
+                table = None if kind == DISC else Polygons.stack(
+                    [_table(pieces[r].vertices) for r in rows])
+                self.groups[kind] = (rows, table)
+        self._placed: dict | None = None
+
+    def move(self, rows: np.ndarray, pose) -> None:
+        """Put the body of ``rows`` at ``pose`` (x, y, theta)."""
+        self.pose[rows] = pose
+        self._placed = None
+
+    def placed(self) -> dict:
+        """kind -> (rows, centres (n, 2), Polygons or None) at the rows' poses."""
+        if self._placed is None:
+            self._placed = {}
+            for kind, (rows, table) in self.groups.items():
+                rot, shift = rotations(self.pose[rows, 2]), self.pose[rows, :2]
+                centres = np.einsum("kij,kj->ki", rot, self.centre[rows]) + shift
+                self._placed[kind] = (rows, centres,
+                                      None if table is None else table.moved(rot, shift))
+        return self._placed
+
+    def shortfalls(self, own: list[Piece], poses: np.ndarray, near: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """A body with pieces ``own`` at each of ``poses`` (K, 3) against the rows that
+        ``near`` (K, R) marks: (K,) pairs closer than their rows' need, and (K,) their total
+        shortfall (need - distance)."""
+        total, count = np.zeros(len(poses)), np.zeros(len(poses), int)
+        rot, shift = rotations(poses[:, 2]), poses[:, :2]
+        for kind, (rows, centres, polys) in self.placed().items():
+            at, of = np.nonzero(near[:, rows])
+            if not len(at):
+                continue
+            for piece in own:
+                dist = _distances(piece, rot[at], shift[at], kind, centres[of],
+                                  None if polys is None else polys.take(of))
+                dist = dist - self.radius[rows[of]]
+                short = self.need[rows[of]] - dist
+                np.add.at(total, at, np.where(short > 0.0, short, 0.0))
+                np.add.at(count, at, short > 0.0)
+        return count, total
+
+
+def _distances(piece: Piece, rot: np.ndarray, shift: np.ndarray, kind: str,
+               centres: np.ndarray, polys: Polygons | None) -> np.ndarray:
+    """(K,) signed distances of ``piece`` placed by (rot, shift) to pieces of ``kind`` (their
+    centres or polygons; their radii not yet subtracted)."""
+    if piece.kind == DISC:
+        c = np.einsum("kij,j->ki", rot, piece.centre) + shift
+        if kind == DISC:
+            return np.hypot(*(c - centres).T) - piece.radius
+        if kind == SEGMENT:
+            return points_to_boundary(c[:, None, :], polys) - piece.radius
+        return disc_polygon(c, np.full(len(c), piece.radius), polys)
+    own = Polygons.stack([_table(piece.vertices)]).moved(rot, shift)
+    if kind == DISC:
+        return disc_polygon(centres, np.zeros(len(centres)), own)
+    return polygon_polygon(own, polys)
+
+
+__all__ = ["DISC", "POLYGON", "SEGMENT", "Piece", "PlanarRows", "drake_piece", "shape_piece"]

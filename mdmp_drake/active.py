@@ -30,6 +30,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 """
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mdmp_drake.geometry import TRANSLATING, displacement_parts, segment_distances
 from mdmp_drake.scene import Scene
@@ -39,6 +40,9 @@ from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 #: a member re-grows the set only after its displacement brings it this much closer to an
 #: outside obstacle.
 ACTIVE_MARGIN = 0.25
+#: Slack (m) on the k-d tree's pair radius in ``ActiveSet._crowded``, far above the rounding
+#: of the centres' distances, so that no pair the exact test keeps is missed.
+PAIR_SLACK = 1e-6
 #: When the set would hold more than this fraction of the scene's obstacles it takes them all:
 #: one program over the whole scene costs less than rebuilding it as the set grows.
 FULL_FRACTION = 0.5
@@ -132,14 +136,16 @@ class ActiveSet:
         room = np.minimum.reduce([c[:, 0] - xmin, xmax - c[:, 0], c[:, 1] - ymin,
                                   ymax - c[:, 1]]) - r if len(c) else np.zeros(0)
         out = set(np.flatnonzero(self.movable & (room <= self.clearance)).tolist())
-        rows = np.flatnonzero(self.movable)
-        for s in range(0, len(rows), 256):
-            chunk = rows[s:s + 256]
-            gap = (np.hypot(*(c[chunk, None, :] - c[None, :, :]).transpose(2, 0, 1))
-                   - r[chunk, None] - r[None, :])
-            gap[np.arange(len(chunk)), chunk] = np.inf
-            a, b = np.nonzero(gap <= self.clearance)
-            out |= set(chunk[a].tolist()) | set(b.tolist())
+        if len(c) > 1:
+            # Only centres closer than the clearance and two of the largest radii can be that
+            # close: those pairs from a k-d tree, then each gap as seen from each movable end.
+            pairs = cKDTree(c).query_pairs(self.clearance + 2.0 * r.max() + PAIR_SLACK,
+                                           output_type="ndarray")
+            a, b = pairs[:, 0], pairs[:, 1]
+            dist = np.hypot(*(c[a] - c[b]).T)
+            close = ((self.movable[a] & (dist - r[a] - r[b] <= self.clearance))
+                     | (self.movable[b] & (dist - r[b] - r[a] <= self.clearance)))
+            out |= set(a[close].tolist()) | set(b[close].tolist())
         return np.array(sorted(out), int)
 
     def _reach(self, centre: np.ndarray, radius: float) -> np.ndarray:

@@ -17,6 +17,7 @@ they are exact.
 """
 
 import dataclasses as dc
+import functools
 
 import numpy as np
 from pydrake.geometry import Box as DrakeBox
@@ -52,6 +53,11 @@ class Piece:
     centre: np.ndarray
     radius: float
     vertices: np.ndarray | None = None
+
+    @functools.cached_property
+    def table(self) -> Polygons:
+        """The polygon or segment as a one-row ``Polygons`` table."""
+        return Polygons.stack([_table(self.vertices)])
 
 
 def _table(vertices: np.ndarray) -> tuple:
@@ -123,22 +129,35 @@ class PlanarRows:
                 table = None if kind == DISC else Polygons.stack(
                     [_table(pieces[r].vertices) for r in rows])
                 self.groups[kind] = (rows, table)
-        self._placed: dict | None = None
+        self._placed = {kind: (rows, self.centre[rows].copy(), table)
+                        for kind, (rows, table) in self.groups.items()}
+        self._dirty = np.zeros(len(pieces), bool)
 
     def move(self, rows: np.ndarray, pose) -> None:
         """Put the body of ``rows`` at ``pose`` (x, y, theta)."""
         self.pose[rows] = pose
-        self._placed = None
+        self._dirty[rows] = True
 
     def placed(self) -> dict:
-        """kind -> (rows, centres (n, 2), Polygons or None) at the rows' poses."""
-        if self._placed is None:
-            self._placed = {}
-            for kind, (rows, table) in self.groups.items():
-                rot, shift = rotations(self.pose[rows, 2]), self.pose[rows, :2]
-                centres = np.einsum("kij,kj->ki", rot, self.centre[rows]) + shift
-                self._placed[kind] = (rows, centres,
-                                      None if table is None else table.moved(rot, shift))
+        """kind -> (rows, centres (n, 2), Polygons or None) at the rows' poses (the rows
+        moved since the last call placed again)."""
+        if not self._dirty.any():
+            return self._placed
+        for kind, (rows, table) in self.groups.items():
+            at = np.flatnonzero(self._dirty[rows])
+            if not len(at):
+                continue
+            rot, shift = rotations(self.pose[rows[at], 2]), self.pose[rows[at], :2]
+            _, centres, polys = self._placed[kind]
+            centres[at] = np.einsum("kij,kj->ki", rot, self.centre[rows[at]]) + shift
+            if table is not None:
+                if polys is table:  # first move: the placed table becomes its own
+                    polys = Polygons(*(a.copy() for a in dc.astuple(table)))
+                    self._placed[kind] = (rows, centres, polys)
+                moved = table.take(at).moved(rot, shift)
+                for field in dc.fields(Polygons):
+                    getattr(polys, field.name)[at] = getattr(moved, field.name)
+        self._dirty[:] = False
         return self._placed
 
     def shortfalls(self, own: list[Piece], poses: np.ndarray, near: np.ndarray
@@ -173,7 +192,7 @@ def _distances(piece: Piece, rot: np.ndarray, shift: np.ndarray, kind: str,
         if kind == SEGMENT:
             return points_to_boundary(c[:, None, :], polys) - piece.radius
         return disc_polygon(c, np.full(len(c), piece.radius), polys)
-    own = Polygons.stack([_table(piece.vertices)]).moved(rot, shift)
+    own = piece.table.moved(rot, shift)
     if kind == DISC:
         return disc_polygon(centres, np.zeros(len(centres)), own)
     return polygon_polygon(own, polys)

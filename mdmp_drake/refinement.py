@@ -142,6 +142,7 @@ class RefinementProgram:
                                  margin=ACTIVE_MARGIN + SAMPLING_RESERVE)
         self.index = {o.name: i for i, o in enumerate(scene.obstacles)}
         self.d: dict[int, np.ndarray] = {}
+        self._own_pieces: dict[int, list] = {}
         #: Drake programs built (the first, then one per growth of the active set past what
         #: the world holds, and one over the active set alone after a sampling that grew it).
         self.builds = 0
@@ -340,7 +341,11 @@ class RefinementProgram:
         return count + out, total + out * 1.0
 
     def _pieces_of(self, i: int) -> list:
-        return [shape_piece(s) for s in self.scene.obstacles[i].geometry]
+        pieces = self._own_pieces.get(i)
+        if pieces is None:
+            pieces = self._own_pieces[i] = [shape_piece(s)
+                                            for s in self.scene.obstacles[i].geometry]
+        return pieces
 
 
 def candidate_poses(ob, candidates: list[np.ndarray]) -> np.ndarray:

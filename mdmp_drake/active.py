@@ -30,7 +30,7 @@ clearance a program requires, so none can be a conflict of the plan being refine
 """
 
 import numpy as np
-from scipy.spatial import cKDTree
+import shapely
 
 from mdmp_drake.geometry import TRANSLATING, displacement_parts, segment_distances
 from mdmp_drake.scene import Scene
@@ -40,7 +40,7 @@ from mdmp_drake.world import HULL_MAX_TURN, HULL_ROUND_SIDES, geometry_extent
 #: a member re-grows the set only after its displacement brings it this much closer to an
 #: outside obstacle.
 ACTIVE_MARGIN = 0.25
-#: Slack (m) on the k-d tree's pair radius in ``ActiveSet._crowded``, far above the rounding
+#: Slack (m) on the spatial index's pair radius in ``ActiveSet._crowded``, far above the rounding
 #: of the centres' distances, so that no pair the exact test keeps is missed.
 PAIR_SLACK = 1e-6
 #: When the set would hold more than this fraction of the scene's obstacles it takes them all:
@@ -138,10 +138,12 @@ class ActiveSet:
         out = set(np.flatnonzero(self.movable & (room <= self.clearance)).tolist())
         if len(c) > 1:
             # Only centres closer than the clearance and two of the largest radii can be that
-            # close: those pairs from a k-d tree, then each gap as seen from each movable end.
-            pairs = cKDTree(c).query_pairs(self.clearance + 2.0 * r.max() + PAIR_SLACK,
-                                           output_type="ndarray")
-            a, b = pairs[:, 0], pairs[:, 1]
+            # close: those pairs from a spatial index, then each gap as seen from each movable
+            # end.
+            pts = shapely.points(c)
+            a, b = shapely.STRtree(pts).query(pts, predicate="dwithin", distance=(
+                self.clearance + 2.0 * r.max() + PAIR_SLACK))
+            a, b = a[a < b], b[a < b]
             dist = np.hypot(*(c[a] - c[b]).T)
             close = ((self.movable[a] & (dist - r[a] - r[b] <= self.clearance))
                      | (self.movable[b] & (dist - r[b] - r[a] <= self.clearance)))

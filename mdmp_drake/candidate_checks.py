@@ -20,9 +20,10 @@ import dataclasses as dc
 import functools
 
 import numpy as np
+import shapely
 from pydrake.geometry import Box as DrakeBox
 from pydrake.geometry import Capsule, Convex, Sphere
-from scipy.spatial import ConvexHull
+from shapely.geometry.polygon import orient
 
 from mdmp_drake.geometry import rotation_2d, shape_vertices
 from mdmp_drake.plane_distances import (
@@ -72,8 +73,8 @@ def _table(vertices: np.ndarray) -> tuple:
 
 def _polygon(points: np.ndarray) -> Piece:
     """The convex hull of ``points`` (n, 2) as a counter-clockwise polygon."""
-    pts = np.asarray(points, float)
-    v = pts[ConvexHull(pts).vertices]  # counter-clockwise for 2-D input
+    hull = orient(shapely.convex_hull(shapely.multipoints(np.asarray(points, float))), 1.0)
+    v = np.asarray(hull.exterior.coords, float)[:-1]  # counter-clockwise, not closed
     return Piece(POLYGON, v.mean(axis=0), 0.0, v)
 
 

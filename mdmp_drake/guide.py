@@ -29,12 +29,11 @@ s).
 """
 
 import dataclasses as dc
+import heapq
 import math
 from collections import OrderedDict
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
 import shapely
 import shapely.ops
 
@@ -63,6 +62,8 @@ ROUTE_PENALTY = 2.0
 ROUTE_WIDTH = 1.5
 #: Scenes whose guide fields ``guide_for`` keeps per process (least recently used dropped).
 CACHE_SIZE = 8
+#: Grids of more cells than this are searched by scipy (``_dijkstra``).
+SPARSE_CELLS = 10_000
 _NEIGHBOURS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
 
 
@@ -392,10 +393,46 @@ def _dijkstra(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
     """Cost-to-go to ``goal`` over the free cells (8-connected, edge cost = length x the mean
     weight of its two cells); inf where no route.
 
-    One directed edge from each cell to each free neighbour, searched from the goal by
-    ``scipy.sparse.csgraph.dijkstra``. Each cell's cost is the least over its neighbours of
-    (their cost + the edge's cost), with each edge's cost computed as below, whatever search
-    finds it; so the field is that of a search by hand to the last bit."""
+    Each cell's cost is the least over its neighbours of (their cost + the edge's cost), with
+    each edge's cost computed as below, whatever search finds it; so both searches give the
+    same field to the last bit: by hand on a heap for grids up to SPARSE_CELLS cells (scipy's
+    import, 0.17 s and 22 MiB, costs more than they take), else by
+    ``scipy.sparse.csgraph.dijkstra`` (0.06 s against 0.5 s by hand at 40,000 cells)."""
+    if blocked.size <= SPARSE_CELLS:
+        return _dijkstra_heap(blocked, weight, goal, cell)
+    return _dijkstra_sparse(blocked, weight, goal, cell)
+
+
+def _dijkstra_heap(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
+                   cell: float) -> np.ndarray:
+    """``_dijkstra`` on a heap."""
+    nx, ny = blocked.shape
+    dist = np.full((nx, ny), np.inf)
+    dist[goal] = 0.0
+    heap = [(0.0, goal)]
+    steps = [(di, dj, cell * math.hypot(di, dj)) for di, dj in _NEIGHBOURS]
+    while heap:
+        d, (i, j) = heapq.heappop(heap)
+        if d > dist[i, j]:
+            continue
+        for di, dj, length in steps:
+            a, b = i + di, j + dj
+            if not (0 <= a < nx and 0 <= b < ny) or blocked[a, b]:
+                continue
+            nd = d + length * 0.5 * (weight[i, j] + weight[a, b])
+            if nd < dist[a, b]:
+                dist[a, b] = nd
+                heapq.heappush(heap, (nd, (a, b)))
+    return dist
+
+
+def _dijkstra_sparse(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
+                     cell: float) -> np.ndarray:
+    """``_dijkstra`` by ``scipy.sparse.csgraph``: one directed edge from each cell to each
+    free neighbour, searched from the goal."""
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
     nx, ny = blocked.shape
     ids = np.arange(nx * ny).reshape(nx, ny)
     rows, cols, costs = [], [], []

@@ -76,32 +76,9 @@ def test_blocking_radius_is_a_disc_the_robot_contains(shapes, radius):
     assert blocking_radius(shapes) == pytest.approx(radius)
 
 
-def _heap_dijkstra(blocked, weight, goal, cell):
-    """Reference search by hand: the textbook heap Dijkstra over the same 8-connected grid."""
-    import heapq
-
-    nx, ny = blocked.shape
-    dist = np.full((nx, ny), np.inf)
-    dist[goal] = 0.0
-    heap = [(0.0, goal)]
-    while heap:
-        d, (i, j) = heapq.heappop(heap)
-        if d > dist[i, j]:
-            continue
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                a, b = i + di, j + dj
-                if not (di or dj) or not (0 <= a < nx and 0 <= b < ny) or blocked[a, b]:
-                    continue
-                nd = d + cell * math.hypot(di, dj) * 0.5 * (weight[i, j] + weight[a, b])
-                if nd < dist[a, b]:
-                    dist[a, b] = nd
-                    heapq.heappush(heap, (nd, (a, b)))
-    return dist
-
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_cost_to_go_is_the_heap_search_to_the_last_bit(seed):
+def test_the_sparse_search_is_the_heap_search_to_the_last_bit(seed):
     from mdmp_drake import guide as mut
 
     rng = np.random.default_rng(seed)
@@ -109,7 +86,7 @@ def test_cost_to_go_is_the_heap_search_to_the_last_bit(seed):
     weight = 1.0 + mut.MOVABLE_COST * (rng.random((23, 17)) < 0.3)
     goal = (int(rng.integers(23)), int(rng.integers(17)))
     blocked[goal] = bool(seed % 2)  # a goal cell blocked or not: the search starts there
-    got = mut._dijkstra(blocked, weight, goal, 0.1)
-    want = _heap_dijkstra(blocked, weight, goal, 0.1)
+    got = mut._dijkstra_sparse(blocked, weight, goal, 0.1)
+    want = mut._dijkstra_heap(blocked, weight, goal, 0.1)
     assert np.isinf(want).any() and np.isfinite(want).sum() > 100  # walled-off cells and routes
     np.testing.assert_array_equal(got, want)

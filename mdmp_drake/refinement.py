@@ -2,8 +2,12 @@
 
 Both run on one separate Drake program: a MultibodyPlant + SceneGraph that holds the movable
 obstacles on their joints, fixed geometry, the workspace walls, and the robot's executed path as
-welded "ghost" copies of the robot's shapes. Every collision check is one SceneGraph query on
-that program's context.
+welded "ghost" copies of the robot's shapes. Which obstacles collide is one SceneGraph query
+on that program's context; the candidate poses of an increment of Sample-Displacement are
+checked all at once against the geometry within reach, by exact distances in the plane
+(``mdmp_drake.candidate_checks``: SceneGraph's closed forms for discs, exact where it uses
+GJK/EPA). During the sampling the program's world holds ``SAMPLING_RESERVE`` more than the
+active set, so that the set's growth rebuilds it rarely; outside it, exactly the active set.
 
 Ghost spacing. Ghosts sit along the piecewise-linear path so that no point of the robot moves
 more than ``ghost_spacing`` between two of them. Any robot pose between two ghosts is then within

@@ -62,8 +62,6 @@ ROUTE_PENALTY = 2.0
 ROUTE_WIDTH = 1.5
 #: Scenes whose guide fields ``guide_for`` keeps per process (least recently used dropped).
 CACHE_SIZE = 8
-#: Grids of more cells than this are searched by scipy (``_dijkstra``).
-SPARSE_CELLS = 10_000
 _NEIGHBOURS = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
 
 
@@ -113,7 +111,6 @@ class Guide:
     cell: float             # cell size (m)
     blocked: np.ndarray     # (nx, ny) bool
     cost_to_go: np.ndarray  # (nx, ny) float, inf where no route
-    geodesic: np.ndarray    # (nx, ny) route length (m) ignoring movable obstacles
     fixed: shapely.Geometry
     radius: float           # the robot's blocking radius (m)
     workspace: tuple[float, float, float, float]
@@ -127,6 +124,8 @@ class Guide:
     movable_points: list = dc.field(default_factory=list)
     #: routes from a start, computed once by ``routes``: start (x, y) -> polylines.
     _routes: dict = dc.field(default_factory=dict, repr=False)
+    #: the ``geodesic`` field once searched (a scene without fixed geometry never needs it).
+    _geodesic: np.ndarray | None = dc.field(default=None, repr=False)
 
     @classmethod
     def build(cls, scene: Scene) -> "Guide":
@@ -154,15 +153,25 @@ class Guide:
         movable = [obstacle_geometry(o) for o in scene.movable()]
         if movable:
             weight += MOVABLE_COST * _within(pts, movable, r).reshape(nx, ny)
-        guide = cls(origin, cell, blocked, np.empty(0), np.empty(0), fixed, r,
+        guide = cls(origin, cell, blocked, np.empty(0), fixed, r,
                     tuple(scene.workspace), np.asarray(scene.goal[:2], float), weight)
         goal = guide.index(guide.goal)
         guide.movable_points = [g.point_on_surface() for g in movable]
         guide.goal_in_movable = any(shapely.Point(guide.goal).distance(g) < r for g in movable)
         guide.cost_to_go = _dijkstra(blocked, weight, goal, cell)
-        guide.geodesic = (guide.cost_to_go if not movable else
-                          _dijkstra(blocked, np.ones_like(weight), goal, cell))
+        if not movable:
+            guide._geodesic = guide.cost_to_go
         return guide
+
+    @property
+    def geodesic(self) -> np.ndarray:
+        """(nx, ny) route length (m) to the goal ignoring movable obstacles, inf where no
+        route; searched on first use (only ``route_length`` reads it, where the goal is out
+        of sight behind fixed geometry: 0.2-0.5 s saved at 1,000 obstacles without any)."""
+        if self._geodesic is None:
+            self._geodesic = _dijkstra(self.blocked, np.ones_like(self.weight),
+                                       self.index(self.goal), self.cell)
+        return self._geodesic
 
     def index(self, p) -> tuple[int, int]:
         ij = np.floor((np.asarray(p[:2], float) - self.origin) / self.cell + 0.5).astype(int)
@@ -391,21 +400,7 @@ def _within(pts: np.ndarray, geoms: list, r: float) -> np.ndarray:
 def _dijkstra(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
               cell: float) -> np.ndarray:
     """Cost-to-go to ``goal`` over the free cells (8-connected, edge cost = length x the mean
-    weight of its two cells); inf where no route.
-
-    Each cell's cost is the least over its neighbours of (their cost + the edge's cost), with
-    each edge's cost computed as below, whatever search finds it; so both searches give the
-    same field to the last bit: by hand on a heap for grids up to SPARSE_CELLS cells (scipy's
-    import, 0.17 s and 22 MiB, costs more than they take), else by
-    ``scipy.sparse.csgraph.dijkstra`` (0.06 s against 0.5 s by hand at 40,000 cells)."""
-    if blocked.size <= SPARSE_CELLS:
-        return _dijkstra_heap(blocked, weight, goal, cell)
-    return _dijkstra_sparse(blocked, weight, goal, cell)
-
-
-def _dijkstra_heap(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
-                   cell: float) -> np.ndarray:
-    """``_dijkstra`` on a heap."""
+    weight of its two cells); inf where no route."""
     nx, ny = blocked.shape
     dist = np.full((nx, ny), np.inf)
     dist[goal] = 0.0
@@ -424,30 +419,3 @@ def _dijkstra_heap(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int
                 dist[a, b] = nd
                 heapq.heappush(heap, (nd, (a, b)))
     return dist
-
-
-def _dijkstra_sparse(blocked: np.ndarray, weight: np.ndarray, goal: tuple[int, int],
-                     cell: float) -> np.ndarray:
-    """``_dijkstra`` by ``scipy.sparse.csgraph``: one directed edge from each cell to each
-    free neighbour, searched from the goal."""
-    import scipy.sparse
-    import scipy.sparse.csgraph
-
-    nx, ny = blocked.shape
-    ids = np.arange(nx * ny).reshape(nx, ny)
-    rows, cols, costs = [], [], []
-    for di, dj in _NEIGHBOURS:
-        length = cell * math.hypot(di, dj)
-        i0, i1 = max(0, -di), nx - max(0, di)
-        j0, j1 = max(0, -dj), ny - max(0, dj)
-        src = (slice(i0, i1), slice(j0, j1))
-        dst = (slice(i0 + di, i1 + di), slice(j0 + dj, j1 + dj))
-        free = ~blocked[dst]
-        rows.append(ids[src][free])
-        cols.append(ids[dst][free])
-        costs.append(length * 0.5 * (weight[src][free] + weight[dst][free]))
-    graph = scipy.sparse.csr_array((np.concatenate(costs), (np.concatenate(rows),
-                                                            np.concatenate(cols))),
-                                   shape=(nx * ny, nx * ny))
-    dist = scipy.sparse.csgraph.dijkstra(graph, directed=True, indices=int(ids[goal]))
-    return dist.reshape(nx, ny)

@@ -77,16 +77,17 @@ def test_blocking_radius_is_a_disc_the_robot_contains(shapes, radius):
 
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_sparse_search_is_the_heap_search_to_the_last_bit(seed):
+def test_geodesic_searched_on_first_use_is_the_field_ignoring_movable_obstacles(make_scene):
     from mdmp_drake import guide as mut
 
-    rng = np.random.default_rng(seed)
-    blocked = rng.random((23, 17)) < 0.25
-    weight = 1.0 + mut.MOVABLE_COST * (rng.random((23, 17)) < 0.3)
-    goal = (int(rng.integers(23)), int(rng.integers(17)))
-    blocked[goal] = bool(seed % 2)  # a goal cell blocked or not: the search starts there
-    got = mut._dijkstra_sparse(blocked, weight, goal, 0.1)
-    want = mut._dijkstra_heap(blocked, weight, goal, 0.1)
-    assert np.isinf(want).any() and np.isfinite(want).sum() > 100  # walled-off cells and routes
-    np.testing.assert_array_equal(got, want)
+    scene = make_scene(obstacles=(
+        "  - {name: w, mode: fixed, pose: [0, 0.3, 0], geometry: [!Box {size: [0.2, 1.4]}]}\n"
+        "  - {name: m, pose: [0, -0.75, 0], geometry: [!Disc {radius: 0.25}]}"))
+    guide = Guide.build(scene)
+    assert guide._geodesic is None  # not searched while building
+    unweighted = mut._dijkstra(guide.blocked, np.ones_like(guide.weight),
+                               guide.index(guide.goal), guide.cell)
+    np.testing.assert_array_equal(guide.geodesic, unweighted)
+    assert guide.geodesic is guide._geodesic  # kept
+    start = guide.index(scene.start)
+    assert guide.cost_to_go[start] > guide.geodesic[start]  # the movable disc made it dearer

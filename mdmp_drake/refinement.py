@@ -138,12 +138,11 @@ class RefinementProgram:
         self.ghosts = ghosts
         self.ghost_margin = ghosts.margin
         self.ghost_poses = ghosts.poses
-        clearance = max(ghosts.margin, OBSTACLE_MARGIN)
-        self.active = ActiveSet(scene, trajectory, clearance=clearance)
-        #: A superset of the active set (grown by the same calls, with SAMPLING_RESERVE more
-        #: reach) that the sampling's world holds.
-        self.reserve = ActiveSet(scene, trajectory, clearance=clearance,
-                                 margin=ACTIVE_MARGIN + SAMPLING_RESERVE)
+        self.trajectory = np.asarray(trajectory, float)
+        self.active = ActiveSet(scene, trajectory, clearance=max(ghosts.margin, OBSTACLE_MARGIN))
+        #: A superset of the active set with SAMPLING_RESERVE more reach, grown by the same
+        #: calls, that the sampling's world holds (made when a sampling first grows the set).
+        self.reserve: ActiveSet | None = None
         self.index = {o.name: i for i, o in enumerate(scene.obstacles)}
         self.d: dict[int, np.ndarray] = {}
         self._own_pieces: dict[int, list] = {}
@@ -195,7 +194,14 @@ class RefinementProgram:
         if self.sampling and members <= self._held:
             self._track_members()
             return False
-        self._build(self.reserve.members | members if self.sampling else members)
+        if not self.sampling:
+            self._build(members)
+            return True
+        if self.reserve is None:
+            self.reserve = ActiveSet(self.scene, self.trajectory, clearance=self.active.clearance,
+                                     margin=ACTIVE_MARGIN + SAMPLING_RESERVE)
+            self.reserve.inside |= self.active.inside  # a superset from here on
+        self._build(self.reserve.members | members)
         return True
 
     def reach(self, i: int, distance: float) -> None:
@@ -203,7 +209,8 @@ class RefinementProgram:
         ``distance`` (its next candidates), rebuilding the program when it grows past what
         the world holds."""
         grew = self.active.grow_around(i, distance)
-        self.reserve.grow_around(i, distance)
+        if self.reserve is not None:
+            self.reserve.grow_around(i, distance)
         if grew:
             self._grown()
 
@@ -276,7 +283,8 @@ class RefinementProgram:
         if not self.frozen and not self.active.covers(i, self.d[i]):
             now = {j: self.d[j] for j in self.movable}
             grew = self.active.grow(now)
-            self.reserve.grow(now)
+            if self.reserve is not None:
+                self.reserve.grow(now)
             if grew and self._grown():
                 return
         world = self.world

@@ -337,7 +337,6 @@ class RefinementProgram:
                     out.append((owner.kind, owner.index, need - dist))
         return out
 
-
     def candidate_shortfalls(self, i: int, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Obstacle ``i`` at each of ``poses`` (K x 3, from ``candidate_poses``), the others
         where they are: (K,) how many pairs are closer than their required clearance (as in

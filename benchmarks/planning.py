@@ -5,7 +5,8 @@ receding-horizon steps, the program's build time, the planning wall time and thi
 time (build included: the guide, every step, the executed path's overlap samples), median wall
 and CPU time per step solve (its attempt ladder), max wall time per step,
 overlap evaluations per step, steps that fell back to another solver, sum y, obstacles touched,
-goal reached, and (``--solve``) the end-to-end verified sum d of the whole solve with that
+goal reached, a digest of the executed states (two runs made the same plan when they agree),
+and (``--solve``) the end-to-end verified sum d of the whole solve with that
 planner. With ``--repeat N`` each scene and solver is planned N times and the times are medians.
 
     python benchmarks/planning.py                                 # everything, all solvers
@@ -16,6 +17,7 @@ A solver "rti:NAME" is the rti step with the QP solver NAME (daqp, osqp, clarabe
 """
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -81,6 +83,9 @@ def run(scene, solver: str, *, end_to_end: bool, repeat: int = 1) -> dict:
         "fallback_steps": sum(s.solver != primary for s in p.steps),
         "sum_y": p.sum_y, "touched": p.touched, "reached_goal": p.reached_goal,
         "status": p.status, "sum_d": None, "verified": None,
+        # The executed states to the last bit: two runs made the same plan when these agree.
+        "trajectory_sha1": hashlib.sha1(np.ascontiguousarray(p.trajectory, float).tobytes()
+                                        ).hexdigest(),
     }
     if end_to_end:
         r = solve(scene, planning_options=options)

@@ -23,6 +23,7 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
+from pydrake.geometry import Box, Cylinder, Sphere
 
 from mdmp_drake.geometry import ROTATING, geometry_extent, rotation_length
 from mdmp_drake.scene import Disc, Scene
@@ -52,6 +53,15 @@ def read_pairs(results) -> np.ndarray:
         return np.zeros((0, 9))
     return np.array([(r.distance, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist(),
                       *r.p_ACa.tolist()) for r in results])
+
+
+def read_penetration(results) -> np.ndarray:
+    """The penetrating pairs of one SceneGraph penetration query read once into a P x 6 array:
+    signed distance (minus the depth), id_A, id_B (GeometryId values), nhat_BA_W (3)."""
+    if not results:
+        return np.zeros((0, 6))
+    return np.array([(-r.depth, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist())
+                     for r in results])
 
 
 class RobotPairs:
@@ -84,8 +94,7 @@ class RobotPairs:
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
         self._other = np.full(size, -1, int)  # other geometry id -> its owner's index
-        self._other_shape = np.zeros(size, int)  # other geometry id -> its shape index
-        copies, rotations, offsets, discs = [], [], [], []
+        copies, rotations, offsets, discs, others = [], [], [], [], {}
         for gid, owner in world.owners.items():
             if owner.kind == ROBOT:
                 X_BG = shape_pose(scene.robot.geometry[owner.shape])
@@ -96,7 +105,7 @@ class RobotPairs:
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
             elif owner.kind in other_kinds and (indices is None or owner.index in indices):
                 self._other[gid.get_value()] = owner.index
-                self._other_shape[gid.get_value()] = owner.shape
+                others[gid.get_value()] = (owner.index, owner.shape)
         robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
         other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
         if robot_ids and other_ids and max(robot_ids) > min(other_ids):
@@ -105,8 +114,35 @@ class RobotPairs:
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
         self._geo_disc = np.array(discs, bool)
+        # Other geometry id -> the rank of (owner index, shape) among the other geometry (equal
+        # for equal pairs), -1 for geometry not paired: pairs sort by copy * ranks + rank.
+        keys = sorted(set(others.values()))
+        self._rank = np.full(size, -1, int)
+        for gid, key in others.items():
+            self._rank[gid] = keys.index(key)
+        self._ranks = max(len(keys), 1)
         #: Every robot shape at the robot's origin, unrotated (a centred disc, say).
         self._plain = bool(np.all(self._geo_R == np.eye(2)) and not np.any(self._geo_p))
+        self._radius = self._sphere_radius(world)
+
+    def _sphere_radius(self, world: World) -> np.ndarray | None:
+        """The robot geometries' sphere radii when SceneGraph's penetration query gives every
+        penetrating pair of ``world`` as its signed-distance query does, to the last bit, but
+        several times faster: a robot of spheres at its origin against spheres, boxes and
+        cylinders only (the signed distance of a sphere to those is the distance of its centre
+        less its radius, and so is the depth); None otherwise (convex shapes, boxes on the
+        robot: other algorithms, other witness points)."""
+        if not self._plain:
+            return None
+        shape = world.query_object.inspector().GetShape
+        radius = np.zeros(len(self._geo_copy))
+        for gid, owner in world.owners.items():
+            s = shape(gid)
+            if owner.kind == ROBOT and isinstance(s, Sphere):
+                radius[self._geo[gid.get_value()]] = s.radius()
+            elif owner.kind == ROBOT or not isinstance(s, Sphere | Box | Cylinder):
+                return None
+        return radius
 
     def pairs(self, poses: np.ndarray, max_distance: float = 0.0, only=None):
         """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3); with
@@ -129,36 +165,58 @@ class RobotPairs:
             placed = np.tile(self.park, (len(poses), 1))
             placed[only] = poses[only]
             world.set_robot_poses(placed)
-        rows = read_pairs(world.query_object.ComputeSignedDistancePairwiseClosestPoints(
-            max_distance))
+        query = world.query_object
+        penetration = max_distance <= 0.0 and self._radius is not None
+        rows = (read_penetration(query.ComputePointPairPenetration()) if penetration else
+                read_pairs(query.ComputeSignedDistancePairwiseClosestPoints(max_distance)))
         ids = rows[:, 1:3].astype(int)
-        geo, other = self._geo[ids[:, 0]], self._other[ids[:, 1]]
-        keep = (geo >= 0) & (other >= 0)
+        geo, rank = self._geo[ids[:, 0]], self._rank[ids[:, 1]]
+        keep = (geo >= 0) & (rank >= 0)
         if max_distance <= 0.0:
             keep &= rows[:, 0] < 0.0
         # One order whatever SceneGraph's: by robot geometry (copy, shape), then the other
         # owner's index and shape, so that sums over the pairs do not depend on which other
         # geometry the world holds, how it is attached, or the ids it was given.
-        order = np.lexsort((self._other_shape[ids[:, 1]], other, geo))
-        order = order[keep[order]]
-        rows, geo, other = rows[order], geo[order], other[order]
+        kept = np.flatnonzero(keep)
+        order = kept[np.argsort(geo[kept] * self._ranks + rank[kept], kind="stable")]
+        rows, geo = rows[order], geo[order]
+        other = self._other[ids[order, 1]]
         copies = self._geo_copy[geo]
-        # Witness point in the robot body frame, then rotated into world axes.
-        w = rows[:, 6:8] if self._plain else (
-            np.einsum("pij,pj->pi", self._geo_R[geo], rows[:, 6:8]) + self._geo_p[geo])
         th = poses[copies, 2]
         c, s = np.cos(th), np.sin(th)
-        r = np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=1)
+        p = self._sphere_witness(c, s, geo, rows[:, 3:6]) if penetration else rows[:, 6:8]
+        r, arm = self._witness(c, s, geo, p)
         n = rows[:, 3:5]
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        norm = np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])[:, None]
         n = n / np.where(norm > 0, norm, 1.0)
-        if self._plain:  # every shape at the robot origin: a disc's centre is the origin
-            centre = np.zeros_like(r)
-        else:
-            po = self._geo_p[geo]
-            centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
-        arm = np.where(self._geo_disc[geo][:, None], centre, r)
         return copies, other, rows[:, 0], n, r, arm
+
+    def _sphere_witness(self, c: np.ndarray, s: np.ndarray, geo: np.ndarray, nhat: np.ndarray
+                        ) -> np.ndarray:
+        """The witness points on the robot spheres (P x 2, in their frames) that the signed-
+        distance query reports: -radius R_AW nhat_BA_W for a sphere A at headings (c, s) =
+        (cos, sin), with SceneGraph's own arithmetic (R_AW's three products summed in order)."""
+        radius = -self._radius[geo]
+        p = np.empty((len(geo), 2))
+        p[:, 0] = radius * (c * nhat[:, 0] + s * nhat[:, 1] + 0.0 * nhat[:, 2])
+        p[:, 1] = radius * (-s * nhat[:, 0] + c * nhat[:, 1] + 0.0 * nhat[:, 2])
+        return p
+
+    def _witness(self, c: np.ndarray, s: np.ndarray, geo: np.ndarray, p: np.ndarray):
+        """The robot witness points p (P x 2, in their shapes' frames) relative to the robot
+        origin in world axes, for robot headings (c, s) = (cos, sin), and the points the
+        contacts turn about (``pairs``' r and arm)."""
+        # Witness point in the robot body frame, then rotated into world axes.
+        w = p if self._plain else (
+            np.einsum("pij,pj->pi", self._geo_R[geo], p) + self._geo_p[geo])
+        r = np.empty((len(c), 2))
+        r[:, 0] = c * w[:, 0] - s * w[:, 1]
+        r[:, 1] = s * w[:, 0] + c * w[:, 1]
+        if self._plain:  # every shape at the robot origin: a disc's centre is the origin
+            return r, np.where(self._geo_disc[geo][:, None], 0.0, r)
+        po = self._geo_p[geo]
+        centre = np.stack([c * po[:, 0] - s * po[:, 1], s * po[:, 0] + c * po[:, 1]], axis=1)
+        return r, np.where(self._geo_disc[geo][:, None], centre, r)
 
 
 def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:

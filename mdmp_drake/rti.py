@@ -544,11 +544,8 @@ class RtiSolver:
             Tq = affine[self._qrow]
             H += Tq.T @ lin.Q @ Tq
             g += Tq.T @ gq
-        elif self._q_all_u:  # costs on every control, in order: T is the identity
-            H += lin.Q
-            g += gq
-        else:  # costs on some controls only: T is a row selection
-            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
+        else:  # costs on controls only: T is a row selection (the identity for all of them)
+            H += self._Qu
             g[self._q_on_u] += gq
         H[self._diagonal] += self.options.damping
         R = [affine[self._arow] if self._a_select else lin.A @ affine[self._arow]]
@@ -622,8 +619,9 @@ class RtiSolver:
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
             on_u = (self._qrow >= 1) & (self._qrow <= self.n)
             self._q_on_u = self._qrow - 1 if np.all(on_u) else None
-            self._q_all_u = self._q_on_u is not None and np.array_equal(self._q_on_u,
-                                                                        np.arange(self.n))
+            if self._q_on_u is not None:  # the costs' Hessian over the controls, as H's
+                self._Qu = np.zeros((self.n, self.n))
+                self._Qu[np.ix_(self._q_on_u, self._q_on_u)] = self.linear.Q
             # Rows that are one entry of z each with coefficient 1 (the workspace bounds):
             # A T is then a selection of T's rows, exactly.
             A = self.linear.A

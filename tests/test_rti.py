@@ -302,3 +302,45 @@ def test_a_user_bound_on_the_step_midpoints_of_a_two_input_robot_enters_the_qp(m
     # The executed midpoints keep the bound to the QP's tolerance (as for the knots above).
     mid = (p.trajectory[:-1, 1] + p.trajectory[1:, 1]) / 2
     assert np.all(mid >= 0.15 - 1e-4), mid.min()
+
+
+def _both_paths(pairs, poses):
+    """``RobotPairs.pairs`` at poses through the penetration query and through the signed-
+    distance query (the path a world with other shapes takes)."""
+    fast = pairs.pairs(poses)
+    radius, pairs._radius = pairs._radius, None
+    try:
+        slow = pairs.pairs(poses)
+    finally:
+        pairs._radius = radius
+    return fast, slow
+
+
+@pytest.mark.parametrize("name", ["sofa", "doorway"])
+def test_penetration_pairs_are_the_signed_distance_pairs_to_the_last_bit(name):
+    # A disc robot among discs and boxes: the overlap residuals the rti step (and SNOPT's
+    # cost) read come from the cheaper penetration query, with the same distances, normals and
+    # witness points, bit for bit (the plans are the same plans), at any heading.
+    scene = scenes.load(name)
+    rhp = RecedingHorizonProgram(scene, options=PlanningOptions(solver="rti"))
+    pairs = rhp.overlap.robot_pairs
+    assert pairs._radius is not None
+    rng = np.random.default_rng(0)
+    obstacles = np.array([o.pose for o in scene.obstacles if o.mode != "fixed"], float)
+    compared = 0
+    for _ in range(20):
+        # Robot copies around the obstacles, so that most of them penetrate one.
+        poses = obstacles[rng.integers(len(obstacles), size=rhp.L)]
+        poses = poses + rng.normal(0.0, [0.2, 0.2, 3.0], poses.shape)
+        fast, slow = _both_paths(pairs, poses)
+        for a, b in zip(fast, slow, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        compared += len(fast[0])
+    assert compared > 50
+
+
+def test_a_world_with_convex_obstacles_keeps_the_signed_distance_query():
+    # The penetration query's depths of convex shapes come from another algorithm than the
+    # signed distance's: ias (three convex crates) reads its pairs through the signed distance.
+    rhp = RecedingHorizonProgram(scenes.load("ias"), options=PlanningOptions(solver="rti"))
+    assert rhp.overlap.robot_pairs._radius is None

@@ -51,8 +51,13 @@ def read_pairs(results) -> np.ndarray:
     id_A, id_B (GeometryId values), nhat_BA_W (3), p_ACa (3)."""
     if not results:
         return np.zeros((0, 9))
-    return np.array([(r.distance, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist(),
-                      *r.p_ACa.tolist()) for r in results])
+    values: list[float] = []
+    add = values.extend
+    for r in results:
+        add((r.distance, r.id_A.get_value(), r.id_B.get_value()))
+        add(r.nhat_BA_W.tolist())
+        add(r.p_ACa.tolist())
+    return np.array(values).reshape(-1, 9)
 
 
 def read_penetration(results) -> np.ndarray:
@@ -60,8 +65,12 @@ def read_penetration(results) -> np.ndarray:
     signed distance (minus the depth), id_A, id_B (GeometryId values), nhat_BA_W (3)."""
     if not results:
         return np.zeros((0, 6))
-    return np.array([(-r.depth, r.id_A.get_value(), r.id_B.get_value(), *r.nhat_BA_W.tolist())
-                     for r in results])
+    values: list[float] = []
+    add = values.extend
+    for r in results:
+        add((-r.depth, r.id_A.get_value(), r.id_B.get_value()))
+        add(r.nhat_BA_W.tolist())
+    return np.array(values).reshape(-1, 6)
 
 
 class RobotPairs:
@@ -221,7 +230,10 @@ class RobotPairs:
 
 def pose_gradient(n: np.ndarray, r: np.ndarray) -> np.ndarray:
     """d phi / d (x, y, theta) per pair (P x 3): n in the plane, n . (z x r) for the heading."""
-    return np.stack([n[:, 0], n[:, 1], n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]], axis=1)
+    g = np.empty((len(n), 3))
+    g[:, :2] = n
+    g[:, 2] = n[:, 1] * r[:, 0] - n[:, 0] * r[:, 1]
+    return g
 
 
 def overlap_world(scene: Scene, robot_copies: int, obstacles=None) -> World:
@@ -281,6 +293,7 @@ class OverlapPenalty:
         # Overlaps measured through the lever: rotate (md / lever, rad) and planar (md / max(
         # lever / rho, 1), m: the cheaper first-order clearing, ``mdmp_drake.path._push``).
         self._rotate = np.array([o.mode in ROTATING for o in scene.obstacles] or [False])
+        self._any_rotate = bool(self._rotate.any())
         self._rho = np.array([rotation_length(o) if o.mode == "planar" else 0.0
                               for o in scene.obstacles] or [0.0])
         self._pivot = np.array([o.pose[:2] for o in scene.obstacles] or [[0.0, 0.0]], float)
@@ -343,8 +356,8 @@ class OverlapPenalty:
         g_phi = pose_gradient(n, r)
         rho = sqrt_m * phi
         jac = sqrt_m[:, None] * g_phi
-        rot = self._rotate[i]
-        if np.any(rot):
+        rot = self._rotate[i] if self._any_rotate else None
+        if rot is not None and rot.any():
             lever, g_lever = self._lever(poses, k, i, phi, n, r)
             jac_rot = sqrt_m[:, None] * (g_phi / lever[:, None]
                                          - (phi / lever**2)[:, None] * g_lever)

@@ -126,32 +126,65 @@ _SCALAR = types.SimpleNamespace(
     maximum=max, ceil=math.ceil, floor=math.floor)
 
 
-def _source(e, names: dict) -> str:
-    """Python source of a Drake Expression (its tree read with ``Unapply``)."""
+def _parts(e, names: dict) -> tuple[str, tuple]:
+    """A Drake Expression node (its tree read with ``Unapply``) as Python source: a format
+    with one ``{}`` per argument, and the arguments."""
     if isinstance(e, float | int):
-        return repr(float(e))
+        return repr(float(e)), ()
     kind = e.get_kind().name
     _, args = e.Unapply()
     if kind == "Constant":
-        return repr(float(args[0]))
+        return repr(float(args[0])), ()
     if kind == "Var":
-        return names[args[0].get_id()]
-    parts = [_source(a, names) for a in args]
+        return names[args[0].get_id()], ()
+    slots = ["{}"] * len(args)
     if kind in ("Add", "Mul"):
-        return "(" + (" + " if kind == "Add" else " * ").join(parts) + ")"
+        return "(" + (" + " if kind == "Add" else " * ").join(slots) + ")", tuple(args)
     if kind == "Div":
-        return f"({parts[0]} / {parts[1]})"
+        return "({} / {})", tuple(args)
     if kind in _FUNCTIONS:
-        return f"F.{_FUNCTIONS[kind]}({', '.join(parts)})"
+        return f"F.{_FUNCTIONS[kind]}({', '.join(slots)})", tuple(args)
     raise ValueError(f"the robot step uses {kind}, which the rti solver cannot compile")
+
+
+def _tree(e, names: dict, counts: dict) -> tuple:
+    """(source, format, argument trees) of a Drake Expression; ``counts`` counts each inner
+    node's source."""
+    fmt, args = _parts(e, names)
+    kids = tuple(_tree(a, names, counts) for a in args)
+    src = fmt.format(*(k[0] for k in kids))
+    if kids:
+        counts[src] = counts.get(src, 0) + 1
+    return src, fmt, kids
 
 
 def _compile(exprs, variables, namespace):
     """One Python function of ``variables`` (positional) returning the Drake Expressions'
-    values as a tuple, evaluated with the functions of ``namespace`` (numpy or ``_SCALAR``)."""
+    values as a tuple, evaluated with the functions of ``namespace`` (numpy or ``_SCALAR``).
+    A subexpression that occurs more than once is evaluated once (the same operations on the
+    same values: the same results, to the last bit)."""
     names = {v.get_id(): f"a{j}" for j, v in enumerate(variables)}
-    body = "".join(_source(e, names) + ", " for e in exprs)
-    return eval(f"lambda {', '.join(names.values())}: ({body})", {"F": namespace})
+    counts: dict[str, int] = {}
+    trees = [_tree(e, names, counts) for e in exprs]
+    temps: dict[str, str] = {}
+    lines: list[str] = []
+
+    def emit(node) -> str:
+        src, fmt, kids = node
+        if not kids or src in temps:
+            return temps.get(src, src)
+        text = fmt.format(*(emit(k) for k in kids))
+        if counts[src] == 1:
+            return text
+        temps[src] = f"t{len(temps)}"
+        lines.append(f"    {temps[src]} = {text}\n")
+        return temps[src]
+
+    body = "".join(emit(t) + ", " for t in trees)
+    code = f"def f({', '.join(names.values())}):\n{''.join(lines)}    return ({body})\n"
+    scope = {"F": namespace}
+    exec(code, scope)
+    return scope["f"]
 
 
 class _Entries:
@@ -264,6 +297,8 @@ class _Point:
     overlap: tuple
     fixed: tuple
     goal: tuple
+    #: the program's decision vector at (X, U)
+    z: np.ndarray
 
     @property
     def merit(self) -> float:
@@ -514,7 +549,7 @@ class RtiSolver:
                 fixed = _shift_pairs(previous.fixed, fixed, (0, L))
             violation += float(np.sum(np.maximum(self.margin - fixed[1], 0.0)))
         self.queries += 1
-        return _Point(U, X, cost, violation, overlap, fixed, goal)
+        return _Point(U, X, cost, violation, overlap, fixed, goal, z)
 
     def _qp_data(self, p: _Point):
         """The condensed QP at p: min 0.5 d'Hd + g'd, lo <= d <= hi, rlo <= R d <= rhi."""
@@ -522,8 +557,8 @@ class RtiSolver:
         A, B = self.dynamics.jacobians(p.X, p.U)
         G = self.dynamics.condense(A, B)  # dX[1:] = G dU
         _, gx, Hx = p.goal
-        gx, Hx = gx.copy(), Hx.copy()
         if len(p.overlap) and len(p.overlap[0]):
+            gx, Hx = gx.copy(), Hx.copy()
             k, rho, jac = p.overlap
             np.add.at(gx, k, (2.0 * rho)[:, None] * jac)
             np.add.at(Hx, k, 2.0 * jac[:, :, None] * jac[:, None, :])
@@ -534,10 +569,11 @@ class RtiSolver:
         affine = self._affine
         affine[1 + n:1 + n + 3 * L] = G2
         Gmid = affine[1 + n + 3 * L:].reshape(L, 3, n)  # 0.5 (G[k] + G[k-1]), G[-1] = 0
-        np.add(G[1:], G[:-1], out=Gmid[1:])
-        Gmid[0] = G[0]
-        Gmid *= 0.5
-        z = self._vector(p.X, p.U)
+        if self._imid is not None:  # the program has midpoints (its fixed-geometry rows)
+            np.add(G[1:], G[:-1], out=Gmid[1:])
+            Gmid[0] = G[0]
+            Gmid *= 0.5
+        z = p.z
         zq = z[lin.qcols]
         gq = lin.Q @ zq + lin.b
         if self._q_on_u is None:
@@ -630,7 +666,7 @@ class RtiSolver:
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
         self._end = p if ok else None
-        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.indices)
+        return RtiResult(ok, status, p.z.copy(), p.merit, iterations, self.indices)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
         """One Gauss-Newton iteration from p with the trust region adapted to how well the QP

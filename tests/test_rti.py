@@ -1,6 +1,8 @@
 """Tests of the real-time-iteration step (Gauss-Newton QPs) against SNOPT and known optima."""
 
 import dataclasses as dc
+import math
+import types
 
 import numpy as np
 import pytest
@@ -69,6 +71,26 @@ def test_compiled_step_and_jacobians_match_the_system(model):
     fd = (dyn.rollout(X[0], (U.reshape(-1) + e).reshape(U.shape))
           - dyn.rollout(X[0], (U.reshape(-1) - e).reshape(U.shape)))[1:] / (2 * h)
     np.testing.assert_allclose(G[:, :, j], fd, rtol=0, atol=1e-6)
+
+
+def test_a_repeated_subexpression_is_evaluated_once():
+    # The compiled step evaluates each shared subexpression once (the dct step's Jacobian has
+    # each of its four sines and cosines three times), with the values of the expressions.
+    from pydrake.symbolic import Variable
+
+    x, y = Variable("x"), Variable("y")
+    calls = []
+
+    def counted(v):
+        calls.append(v)
+        return math.cos(v)
+
+    ns = types.SimpleNamespace(**vars(mut._SCALAR))
+    ns.cos = counted
+    f = mut._compile([cos(x + 1.0) * y, cos(x + 1.0) + y, sin(x)], [x, y], ns)
+    values = f(0.3, 2.0)
+    assert len(calls) == 1
+    assert values == (math.cos(1.3) * 2.0, math.cos(1.3) + 2.0, math.sin(0.3))
 
 
 @pytest.mark.parametrize("e", [0.0, 0.15, -0.3])

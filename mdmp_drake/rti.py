@@ -399,7 +399,7 @@ class _LinearParts:
     def violation(self, z: np.ndarray) -> float:
         """Total violation of the rows at the program's decision vector ``z``."""
         Az = self.A @ z[self.acols]
-        return float(np.sum(np.maximum(self.lb - Az, 0.0)) + np.sum(np.maximum(Az - self.ub, 0.0)))
+        return float(np.maximum(self.lb - Az, 0.0).sum() + np.maximum(Az - self.ub, 0.0).sum())
 
 
 def _shift_pairs(old: tuple, new: tuple, dropped: tuple[int, ...]) -> tuple:
@@ -497,20 +497,20 @@ class RtiSolver:
             hp = 1.0 / root  # h'(sq); h'' < 0 is left out (GN)
             if not self._pull_all:
                 terms, hp = np.where(self._pull, terms, 0.0), np.where(self._pull, hp, 0.0)
-            value += float(np.sum(terms))
+            value += float(terms.sum())
             h2 = 2.0 * hp
             grad[:, :2] = h2[:, None] * M[:, :2] * e
             hess[:, 0, 0], hess[:, 1, 1] = h2 * M[:, 0], h2 * M[:, 1]
         eh = P[:, 2] - g[2]
         cos = np.cos(eh)
-        value += float(np.sum(self._m2 * (1.0 - cos)))
+        value += float((self._m2 * (1.0 - cos)).sum())
         grad[:, 2] = self._m2 * np.sin(eh)
         hess[:, 2, 2] = M[:, 2] * (1.0 + cos)  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
         return value, grad, hess
 
     # --------------------------------------------------------------------------------------------
     def _vector(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        z = np.zeros(self.rhp.prog.num_vars())
+        z = np.zeros(self._nz)
         z[self._ix.reshape(-1)] = X.reshape(-1)
         z[self._iu] = U.reshape(-1)
         if self._imid is not None:
@@ -547,7 +547,7 @@ class RtiSolver:
             if shifted:
                 # Copies 0..L-1 are knots 1..L, L..2L-1 the midpoints of steps 0..L-1.
                 fixed = _shift_pairs(previous.fixed, fixed, (0, L))
-            violation += float(np.sum(np.maximum(self.margin - fixed[1], 0.0)))
+            violation += float(np.maximum(self.margin - fixed[1], 0.0).sum())
         self.queries += 1
         return _Point(U, X, cost, violation, overlap, fixed, goal, z)
 
@@ -640,12 +640,13 @@ class RtiSolver:
     def _refresh(self) -> None:
         """(Re)read the program's linear parts when bindings were added since the last step."""
         counts = binding_counts(self.rhp.prog)
+        self._nz = self.rhp.prog.num_vars()
         if counts != self._counts:
             self.linear = _LinearParts(self.rhp, self._base)
             self._counts = counts
             # Each entry of z is affine in dU: its row of [0; I; G; Gmid] (the fixed initial
             # state, a control, a state X[1:], a midpoint).
-            row = np.zeros(self.rhp.prog.num_vars(), int)
+            row = np.zeros(self._nz, int)
             start = 1
             for idx, size in ((self._iu, self.n), (self._ix[1:].reshape(-1), 3 * self.L),
                               (self._imid, 3 * self.L)):

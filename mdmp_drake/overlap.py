@@ -102,7 +102,6 @@ class RobotPairs:
         self.world = world
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
-        self._other = np.full(size, -1, int)  # other geometry id -> its owner's index
         copies, rotations, offsets, discs, others = [], [], [], [], {}
         for gid, owner in world.owners.items():
             if owner.kind == ROBOT:
@@ -113,7 +112,6 @@ class RobotPairs:
                 offsets.append(X_BG.translation()[:2])
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
             elif owner.kind in other_kinds and (indices is None or owner.index in indices):
-                self._other[gid.get_value()] = owner.index
                 others[gid.get_value()] = (owner.index, owner.shape)
         robot_ids = [g.get_value() for g, o in world.owners.items() if o.kind == ROBOT]
         other_ids = [g.get_value() for g, o in world.owners.items() if o.kind in other_kinds]
@@ -126,10 +124,17 @@ class RobotPairs:
         # Other geometry id -> the rank of (owner index, shape) among the other geometry (equal
         # for equal pairs), -1 for geometry not paired: pairs sort by copy * ranks + rank.
         keys = sorted(set(others.values()))
-        self._rank = np.full(size, -1, int)
+        ranks = max(len(keys), 1)
+        #: Sort keys of the pairs' two geometry ids: key_A[id_A] + key_B[id_B] is copy * ranks +
+        #: rank for a robot-other pair, at least ``_unpaired`` for any other pair.
+        self._unpaired = 4 * ranks * (len(copies) + 1)
+        self._key_A = np.full(size, self._unpaired, int)
+        self._key_A[self._geo >= 0] = self._geo[self._geo >= 0] * ranks
+        self._key_B = np.full(size, self._unpaired, int)
         for gid, key in others.items():
-            self._rank[gid] = keys.index(key)
-        self._ranks = max(len(keys), 1)
+            self._key_B[gid] = keys.index(key)
+        self._ranks = ranks
+        self._rank_owner = np.array([k[0] for k in keys] or [-1], int)
         #: Every robot shape at the robot's origin, unrotated (a centred disc, say).
         self._plain = bool(np.all(self._geo_R == np.eye(2)) and not np.any(self._geo_p))
         self._radius = self._sphere_radius(world)
@@ -179,17 +184,17 @@ class RobotPairs:
         rows = (read_penetration(query.ComputePointPairPenetration()) if penetration else
                 read_pairs(query.ComputeSignedDistancePairwiseClosestPoints(max_distance)))
         ids = rows[:, 1:3].astype(int)
-        geo, rank = self._geo[ids[:, 0]], self._rank[ids[:, 1]]
-        keep = (geo >= 0) & (rank >= 0)
+        key = self._key_A[ids[:, 0]] + self._key_B[ids[:, 1]]
         if max_distance <= 0.0:
-            keep &= rows[:, 0] < 0.0
+            key[rows[:, 0] >= 0.0] = self._unpaired
         # One order whatever SceneGraph's: by robot geometry (copy, shape), then the other
         # owner's index and shape, so that sums over the pairs do not depend on which other
-        # geometry the world holds, how it is attached, or the ids it was given.
-        kept = np.flatnonzero(keep)
-        order = kept[np.argsort(geo[kept] * self._ranks + rank[kept], kind="stable")]
-        rows, geo = rows[order], geo[order]
-        other = self._other[ids[order, 1]]
+        # geometry the world holds, how it is attached, or the ids it was given (a stable
+        # sort: the pairs left out go last).
+        order = np.argsort(key, kind="stable")
+        order = order[:np.count_nonzero(key < self._unpaired)]
+        rows, geo, rank = rows[order], *np.divmod(key[order], self._ranks)
+        other = self._rank_owner[rank]
         copies = self._geo_copy[geo]
         th = poses[copies, 2]
         c, s = np.cos(th), np.sin(th)

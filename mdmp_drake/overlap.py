@@ -121,18 +121,19 @@ class RobotPairs:
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
         self._geo_disc = np.array(discs, bool)
-        # Other geometry id -> the rank of (owner index, shape) among the other geometry (equal
-        # for equal pairs), -1 for geometry not paired: pairs sort by copy * ranks + rank.
+        # The rank of each paired geometry's (owner index, shape) among all of them (equal for
+        # equal pairs), and sort keys of a pair's two geometry ids: key_A[id_A] + key_B[id_B] is
+        # robot geometry row * ranks + rank for a robot-other pair, at least ``_unpaired`` for
+        # any other pair.
         keys = sorted(set(others.values()))
         ranks = max(len(keys), 1)
-        #: Sort keys of the pairs' two geometry ids: key_A[id_A] + key_B[id_B] is copy * ranks +
-        #: rank for a robot-other pair, at least ``_unpaired`` for any other pair.
         self._unpaired = 4 * ranks * (len(copies) + 1)
         self._key_A = np.full(size, self._unpaired, int)
         self._key_A[self._geo >= 0] = self._geo[self._geo >= 0] * ranks
         self._key_B = np.full(size, self._unpaired, int)
+        rank = {key: j for j, key in enumerate(keys)}
         for gid, key in others.items():
-            self._key_B[gid] = keys.index(key)
+            self._key_B[gid] = rank[key]
         self._ranks = ranks
         self._rank_owner = np.array([k[0] for k in keys] or [-1], int)
         #: Every robot shape at the robot's origin, unrotated (a centred disc, say).
@@ -141,11 +142,12 @@ class RobotPairs:
 
     def _sphere_radius(self, world: World) -> np.ndarray | None:
         """The robot geometries' sphere radii when SceneGraph's penetration query gives every
-        penetrating pair of ``world`` as its signed-distance query does, to the last bit, but
-        several times faster: a robot of spheres at its origin against spheres, boxes and
-        cylinders only (the signed distance of a sphere to those is the distance of its centre
-        less its radius, and so is the depth); None otherwise (convex shapes, boxes on the
-        robot: other algorithms, other witness points)."""
+        penetrating pair of ``world`` as its signed-distance query does, to the last bit, for
+        less (a little less to compute, and no witness points to read: ``_sphere_witness``
+        gives them): a robot of spheres at its origin against spheres, boxes and cylinders
+        only (the signed distance of a sphere to those is the distance of its centre less its
+        radius, and so is the depth); None otherwise (convex shapes, boxes on the robot: other
+        algorithms, other witness points)."""
         if not self._plain:
             return None
         shape = world.query_object.inspector().GetShape

@@ -498,9 +498,9 @@ class RtiSolver:
             if not self._pull_all:
                 terms, hp = np.where(self._pull, terms, 0.0), np.where(self._pull, hp, 0.0)
             value += float(terms.sum())
-            h2 = 2.0 * hp
-            grad[:, :2] = h2[:, None] * M[:, :2] * e
-            hess[:, 0, 0], hess[:, 1, 1] = h2 * M[:, 0], h2 * M[:, 1]
+            hm = (2.0 * hp)[:, None] * M[:, :2]  # the Hessian's diagonal in x and y
+            grad[:, :2] = hm * e
+            hess[:, 0, 0], hess[:, 1, 1] = hm[:, 0], hm[:, 1]
         eh = P[:, 2] - g[2]
         cos = np.cos(eh)
         value += float((self._m2 * (1.0 - cos)).sum())
@@ -608,14 +608,20 @@ class RtiSolver:
         name = self.options.qp_solver
         if name == "daqp":
             big = 1e30  # DAQP's infinity
-            bu = np.minimum(np.concatenate([hi, rhi]), big)
-            bl = np.maximum(np.concatenate([lo, rlo]), -big)
-            sense = np.where(bu - bl <= 0.0, 5, 0).astype(np.intc)
+            m = self.n + len(R)
+            bu, bl = np.empty(m), np.empty(m)
+            bu[:self.n], bu[self.n:] = hi, rhi
+            bl[:self.n], bl[self.n:] = lo, rlo
+            np.minimum(bu, big, out=bu)
+            np.maximum(bl, -big, out=bl)
+            sense = np.zeros(m, np.intc)
+            sense[bu - bl <= 0.0] = 5
             H, R = np.ascontiguousarray(H), np.ascontiguousarray(R)
             warm = {}
             if self._lam is not None:
                 # Warm start: the bounds active at the last QP, from their multipliers' signs.
-                warm["dual_start"] = np.concatenate([self._lam, np.zeros(len(R))])
+                warm["dual_start"] = np.zeros(m)
+                warm["dual_start"][:self.n] = self._lam
             d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense, **warm)
             if flag < 1 and warm:
                 d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense)

@@ -13,6 +13,11 @@ an obstacle that can only rotate, md is divided by its lever arm about the pivot
 penalty measures the rotation needed (radians) and steers the robot away from the pivot, where no
 rotation clears the way.
 
+The penetrating pairs come from one SceneGraph query for every robot copy at once: the signed-
+distance query, or, for a robot of spheres among spheres, boxes and cylinders only, the
+penetration query, whose depths and normals for those pairs are the signed distance's to the
+last bit (the witness points then follow from the normal as SceneGraph computes them).
+
 SceneGraph's AutoDiff path covers only sphere pairs, so the gradient comes from the witness
 points: with n the unit normal from the obstacle towards the robot (``nhat_BA_W`` when the robot
 is geometry A) and r the robot's witness point relative to the robot's origin,

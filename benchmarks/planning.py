@@ -103,7 +103,8 @@ def _print(row: dict) -> None:
           f"{row['step_median_ms']:>8.2f}{row['step_cpu_median_ms']:>8.2f}"
           f"{row['step_max_ms']:>8.1f}{row['evaluations_median']:>6.0f}"
           f"{row['fallback_steps']:>6}{row['sum_y']:>8.3f}{row['touched']:>8}"
-          f"  {'yes' if row['reached_goal'] else 'NO':<4}{sum_d:>8} {verified}", flush=True)
+          f"  {'yes' if row['reached_goal'] else 'NO':<4}{sum_d:>8} {verified:<9}"
+          f"{row['trajectory_sha1'][:10]}", flush=True)
 
 
 def main() -> None:
@@ -128,7 +129,7 @@ def main() -> None:
     header = (f"{'scene':<20}{'obst':>6} {'solver':<13}{'steps':>6}{'build':>8}{'wall s':>8}"
               f"{'cpu s':>8}{'med ms':>8}{'cpu ms':>8}{'max ms':>8}{'evals':>6}{'fallb':>6}"
               f"{'sum y':>8}{'touched':>8}"
-              f"  {'goal':<4}{'sum d':>8} verified")
+              f"  {'goal':<4}{'sum d':>8} verified plan")
     print(header)
     print("-" * len(header))
     rows = []

@@ -252,6 +252,9 @@ class _Backwards:
     def ComputeSignedDistancePairwiseClosestPoints(self, max_distance):
         return self._q.ComputeSignedDistancePairwiseClosestPoints(max_distance)[::-1]
 
+    def ComputePointPairPenetration(self):  # a disc robot among discs and boxes
+        return self._q.ComputePointPairPenetration()[::-1]
+
 
 def test_local_overlap_worlds_give_the_penalty_of_the_whole_scene():
     # 300 discs: the planner's overlap world holds only those near the robot and is rebuilt as

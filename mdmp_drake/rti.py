@@ -126,32 +126,65 @@ _SCALAR = types.SimpleNamespace(
     maximum=max, ceil=math.ceil, floor=math.floor)
 
 
-def _source(e, names: dict) -> str:
-    """Python source of a Drake Expression (its tree read with ``Unapply``)."""
+def _parts(e, names: dict) -> tuple[str, tuple]:
+    """A Drake Expression node (its tree read with ``Unapply``) as Python source: a format
+    with one ``{}`` per argument, and the arguments."""
     if isinstance(e, float | int):
-        return repr(float(e))
+        return repr(float(e)), ()
     kind = e.get_kind().name
     _, args = e.Unapply()
     if kind == "Constant":
-        return repr(float(args[0]))
+        return repr(float(args[0])), ()
     if kind == "Var":
-        return names[args[0].get_id()]
-    parts = [_source(a, names) for a in args]
+        return names[args[0].get_id()], ()
+    slots = ["{}"] * len(args)
     if kind in ("Add", "Mul"):
-        return "(" + (" + " if kind == "Add" else " * ").join(parts) + ")"
+        return "(" + (" + " if kind == "Add" else " * ").join(slots) + ")", tuple(args)
     if kind == "Div":
-        return f"({parts[0]} / {parts[1]})"
+        return "({} / {})", tuple(args)
     if kind in _FUNCTIONS:
-        return f"F.{_FUNCTIONS[kind]}({', '.join(parts)})"
+        return f"F.{_FUNCTIONS[kind]}({', '.join(slots)})", tuple(args)
     raise ValueError(f"the robot step uses {kind}, which the rti solver cannot compile")
+
+
+def _tree(e, names: dict, counts: dict) -> tuple:
+    """(source, format, argument trees) of a Drake Expression; ``counts`` counts each inner
+    node's source."""
+    fmt, args = _parts(e, names)
+    kids = tuple(_tree(a, names, counts) for a in args)
+    src = fmt.format(*(k[0] for k in kids))
+    if kids:
+        counts[src] = counts.get(src, 0) + 1
+    return src, fmt, kids
 
 
 def _compile(exprs, variables, namespace):
     """One Python function of ``variables`` (positional) returning the Drake Expressions'
-    values as a tuple, evaluated with the functions of ``namespace`` (numpy or ``_SCALAR``)."""
+    values as a tuple, evaluated with the functions of ``namespace`` (numpy or ``_SCALAR``).
+    A subexpression that occurs more than once is evaluated once (the same operations on the
+    same values: the same results, to the last bit)."""
     names = {v.get_id(): f"a{j}" for j, v in enumerate(variables)}
-    body = "".join(_source(e, names) + ", " for e in exprs)
-    return eval(f"lambda {', '.join(names.values())}: ({body})", {"F": namespace})
+    counts: dict[str, int] = {}
+    trees = [_tree(e, names, counts) for e in exprs]
+    temps: dict[str, str] = {}
+    lines: list[str] = []
+
+    def emit(node) -> str:
+        src, fmt, kids = node
+        if not kids or src in temps:
+            return temps.get(src, src)
+        text = fmt.format(*(emit(k) for k in kids))
+        if counts[src] == 1:
+            return text
+        temps[src] = f"t{len(temps)}"
+        lines.append(f"    {temps[src]} = {text}\n")
+        return temps[src]
+
+    body = "".join(emit(t) + ", " for t in trees)
+    code = f"def f({', '.join(names.values())}):\n{''.join(lines)}    return ({body})\n"
+    scope = {"F": namespace}
+    exec(code, scope)
+    return scope["f"]
 
 
 class _Entries:
@@ -264,6 +297,8 @@ class _Point:
     overlap: tuple
     fixed: tuple
     goal: tuple
+    #: the program's decision vector at (X, U)
+    z: np.ndarray
 
     @property
     def merit(self) -> float:
@@ -364,7 +399,7 @@ class _LinearParts:
     def violation(self, z: np.ndarray) -> float:
         """Total violation of the rows at the program's decision vector ``z``."""
         Az = self.A @ z[self.acols]
-        return float(np.sum(np.maximum(self.lb - Az, 0.0)) + np.sum(np.maximum(Az - self.ub, 0.0)))
+        return float(np.maximum(self.lb - Az, 0.0).sum() + np.maximum(Az - self.ub, 0.0).sum())
 
 
 def _shift_pairs(old: tuple, new: tuple, dropped: tuple[int, ...]) -> tuple:
@@ -462,20 +497,20 @@ class RtiSolver:
             hp = 1.0 / root  # h'(sq); h'' < 0 is left out (GN)
             if not self._pull_all:
                 terms, hp = np.where(self._pull, terms, 0.0), np.where(self._pull, hp, 0.0)
-            value += float(np.sum(terms))
-            h2 = 2.0 * hp
-            grad[:, :2] = h2[:, None] * M[:, :2] * e
-            hess[:, 0, 0], hess[:, 1, 1] = h2 * M[:, 0], h2 * M[:, 1]
+            value += float(terms.sum())
+            hm = (2.0 * hp)[:, None] * M[:, :2]  # the Hessian's diagonal in x and y
+            grad[:, :2] = hm * e
+            hess[:, 0, 0], hess[:, 1, 1] = hm[:, 0], hm[:, 1]
         eh = P[:, 2] - g[2]
         cos = np.cos(eh)
-        value += float(np.sum(self._m2 * (1.0 - cos)))
+        value += float((self._m2 * (1.0 - cos)).sum())
         grad[:, 2] = self._m2 * np.sin(eh)
         hess[:, 2, 2] = M[:, 2] * (1.0 + cos)  # 2 J^2 of the residual 2 sqrt(M) sin(e/2)
         return value, grad, hess
 
     # --------------------------------------------------------------------------------------------
     def _vector(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        z = np.zeros(self.rhp.prog.num_vars())
+        z = np.zeros(self._nz)
         z[self._ix.reshape(-1)] = X.reshape(-1)
         z[self._iu] = U.reshape(-1)
         if self._imid is not None:
@@ -512,9 +547,9 @@ class RtiSolver:
             if shifted:
                 # Copies 0..L-1 are knots 1..L, L..2L-1 the midpoints of steps 0..L-1.
                 fixed = _shift_pairs(previous.fixed, fixed, (0, L))
-            violation += float(np.sum(np.maximum(self.margin - fixed[1], 0.0)))
+            violation += float(np.maximum(self.margin - fixed[1], 0.0).sum())
         self.queries += 1
-        return _Point(U, X, cost, violation, overlap, fixed, goal)
+        return _Point(U, X, cost, violation, overlap, fixed, goal, z)
 
     def _qp_data(self, p: _Point):
         """The condensed QP at p: min 0.5 d'Hd + g'd, lo <= d <= hi, rlo <= R d <= rhi."""
@@ -522,8 +557,8 @@ class RtiSolver:
         A, B = self.dynamics.jacobians(p.X, p.U)
         G = self.dynamics.condense(A, B)  # dX[1:] = G dU
         _, gx, Hx = p.goal
-        gx, Hx = gx.copy(), Hx.copy()
         if len(p.overlap) and len(p.overlap[0]):
+            gx, Hx = gx.copy(), Hx.copy()
             k, rho, jac = p.overlap
             np.add.at(gx, k, (2.0 * rho)[:, None] * jac)
             np.add.at(Hx, k, 2.0 * jac[:, :, None] * jac[:, None, :])
@@ -534,21 +569,19 @@ class RtiSolver:
         affine = self._affine
         affine[1 + n:1 + n + 3 * L] = G2
         Gmid = affine[1 + n + 3 * L:].reshape(L, 3, n)  # 0.5 (G[k] + G[k-1]), G[-1] = 0
-        np.add(G[1:], G[:-1], out=Gmid[1:])
-        Gmid[0] = G[0]
-        Gmid *= 0.5
-        z = self._vector(p.X, p.U)
+        if self._imid is not None:  # the program has midpoints (its fixed-geometry rows)
+            np.add(G[1:], G[:-1], out=Gmid[1:])
+            Gmid[0] = G[0]
+            Gmid *= 0.5
+        z = p.z
         zq = z[lin.qcols]
         gq = lin.Q @ zq + lin.b
         if self._q_on_u is None:
             Tq = affine[self._qrow]
             H += Tq.T @ lin.Q @ Tq
             g += Tq.T @ gq
-        elif self._q_all_u:  # costs on every control, in order: T is the identity
-            H += lin.Q
-            g += gq
-        else:  # costs on some controls only: T is a row selection
-            H[np.ix_(self._q_on_u, self._q_on_u)] += lin.Q
+        else:  # costs on controls only: T is a row selection (the identity for all of them)
+            H += self._Qu
             g[self._q_on_u] += gq
         H[self._diagonal] += self.options.damping
         R = [affine[self._arow] if self._a_select else lin.A @ affine[self._arow]]
@@ -575,14 +608,20 @@ class RtiSolver:
         name = self.options.qp_solver
         if name == "daqp":
             big = 1e30  # DAQP's infinity
-            bu = np.minimum(np.concatenate([hi, rhi]), big)
-            bl = np.maximum(np.concatenate([lo, rlo]), -big)
-            sense = np.where(bu - bl <= 0.0, 5, 0).astype(np.intc)
+            m = self.n + len(R)
+            bu, bl = np.empty(m), np.empty(m)
+            bu[:self.n], bu[self.n:] = hi, rhi
+            bl[:self.n], bl[self.n:] = lo, rlo
+            np.minimum(bu, big, out=bu)
+            np.maximum(bl, -big, out=bl)
+            sense = np.zeros(m, np.intc)
+            sense[bu - bl <= 0.0] = 5
             H, R = np.ascontiguousarray(H), np.ascontiguousarray(R)
             warm = {}
             if self._lam is not None:
                 # Warm start: the bounds active at the last QP, from their multipliers' signs.
-                warm["dual_start"] = np.concatenate([self._lam, np.zeros(len(R))])
+                warm["dual_start"] = np.zeros(m)
+                warm["dual_start"][:self.n] = self._lam
             d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense, **warm)
             if flag < 1 and warm:
                 d, _, flag, info = daqp.solve(H, g, R, bu, bl, sense)
@@ -607,12 +646,13 @@ class RtiSolver:
     def _refresh(self) -> None:
         """(Re)read the program's linear parts when bindings were added since the last step."""
         counts = binding_counts(self.rhp.prog)
+        self._nz = self.rhp.prog.num_vars()
         if counts != self._counts:
             self.linear = _LinearParts(self.rhp, self._base)
             self._counts = counts
             # Each entry of z is affine in dU: its row of [0; I; G; Gmid] (the fixed initial
             # state, a control, a state X[1:], a midpoint).
-            row = np.zeros(self.rhp.prog.num_vars(), int)
+            row = np.zeros(self._nz, int)
             start = 1
             for idx, size in ((self._iu, self.n), (self._ix[1:].reshape(-1), 3 * self.L),
                               (self._imid, 3 * self.L)):
@@ -622,8 +662,9 @@ class RtiSolver:
             self._qrow, self._arow = row[self.linear.qcols], row[self.linear.acols]
             on_u = (self._qrow >= 1) & (self._qrow <= self.n)
             self._q_on_u = self._qrow - 1 if np.all(on_u) else None
-            self._q_all_u = self._q_on_u is not None and np.array_equal(self._q_on_u,
-                                                                        np.arange(self.n))
+            if self._q_on_u is not None:  # the costs' Hessian over the controls, as H's
+                self._Qu = np.zeros((self.n, self.n))
+                self._Qu[np.ix_(self._q_on_u, self._q_on_u)] = self.linear.Q
             # Rows that are one entry of z each with coefficient 1 (the workspace bounds):
             # A T is then a selection of T's rows, exactly.
             A = self.linear.A
@@ -632,7 +673,7 @@ class RtiSolver:
     def _result(self, ok: bool, status: str, p: _Point, iterations: int) -> RtiResult:
         self._last = p.U.reshape(-1).copy() if ok else None
         self._end = p if ok else None
-        return RtiResult(ok, status, self._vector(p.X, p.U), p.merit, iterations, self.indices)
+        return RtiResult(ok, status, p.z.copy(), p.merit, iterations, self.indices)
 
     def _iterate(self, x0: np.ndarray, p: _Point) -> tuple[_Point | None, str]:
         """One Gauss-Newton iteration from p with the trust region adapted to how well the QP

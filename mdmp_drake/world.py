@@ -18,8 +18,11 @@ Joints make every displacement part of the plant's q:
   dtheta);
 - ``fixed`` obstacles and the four workspace walls welded to the world.
 
-The planner's overlap penalty and the refinement's collision checks are SceneGraph
-signed-distance queries on a World. Penetration depths are exact or accurate to ~1e-6 m for every
+The planner's overlap penalty is read from SceneGraph queries on a World (signed distance;
+for a robot of centred spheres among spheres, boxes and cylinders, the penetration query, which
+gives the same depths and normals there: ``mdmp_drake.overlap``); the refinement's candidate
+checks and the polish's clearances use exact planar distances (``candidate_checks``,
+``pair_clearance``). Penetration depths are exact or accurate to ~1e-6 m for every
 shape pair; positive distances between boxes and polygons come from FCL's generic convex method
 and may be overstated, which never hides an overlap. The verifier therefore computes those pairs
 exactly in the plane (``mdmp_drake.verify``).

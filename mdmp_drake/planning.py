@@ -59,7 +59,7 @@ from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scene import Scene
 from mdmp_drake.systems import RobotParams, make_robot, step
-from mdmp_drake.terminal import final_turn, heading_fixed
+from mdmp_drake.terminal import Turn, final_turn, heading_fixed
 from mdmp_drake.transcription import (
     add_dynamics,
     add_interpolated_pose,
@@ -594,6 +594,9 @@ class _Loop:
     message: str = ""
     #: the global guide route (``mdmp_drake.guide``).
     guide: Guide | RouteFollower | None = None
+    #: a final turn on arrival at the goal's position failed; not tried again until the robot
+    #: has left that position (the stall check still tries it and reports the cause).
+    turn_refused: bool = False
 
 
 def plan(scene: Scene, *, options: PlanningOptions | None = None,
@@ -704,8 +707,11 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     When the goal lies in a movable obstacle (the robot must overlap it there), the penalty once
     halved is looked at again over a window STALL_RECHECK times shorter (the same least
     progress per step) and cut by that factor: the robot held at the obstacle's edge would
-    otherwise wait a whole window per halving.
+    otherwise wait a whole window per halving. A robot that stands at the goal's position with
+    its heading off turns in place at once (``_turn_on_arrival``), without waiting for a window.
     """
+    if _turn_on_arrival(rhp, loop, scale):
+        return True
     w = options.stall_window
     recheck = 0.0 < scale < 1.0 and loop.guide.goal_in_movable
     if recheck:
@@ -787,16 +793,41 @@ def _turn_clear(rhp: RecedingHorizonProgram, x: np.ndarray) -> bool:
     return all(c.distance >= FIXED_MARGIN for c in rhp.fixed_world.robot_contacts(FIXED_MARGIN))
 
 
-def _turn_at_goal(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:
-    """The robot stands at the goal's position with its heading off: finish with a final turn
-    in place (``mdmp_drake.terminal``). Ends planning (True), reached or with the cause."""
-    scene, x = rhp.scene, loop.x
+def _turn_on_arrival(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:
+    """The robot stands within planner.goal_tolerance of the goal's position (its heading off,
+    or the loop would have ended): the final turn in place at once, so that the step cap
+    cannot come first. True (planning ends, reached) when the turn reaches the goal heading;
+    a turn that does not (blocked, too few steps left, a model that cannot turn in place)
+    changes nothing, and the receding horizon goes on."""
+    if math.hypot(*(loop.x[:2] - rhp.goal[:2])) > rhp.scene.planner.goal_tolerance:
+        loop.turn_refused = False
+        return False
+    if loop.turn_refused:
+        return False
+    turn, wall_ms = _final_turn(rhp, loop.x, len(loop.controls))
+    if not turn.ok:
+        loop.turn_refused = True
+        return False
+    _record_turn(rhp, loop, turn, wall_ms, scale)
+    return True
+
+
+def _final_turn(rhp: RecedingHorizonProgram, x: np.ndarray, steps_done: int
+                ) -> tuple[Turn, float]:
+    """The final turn in place from x within the steps left, and its wall time per step (ms)."""
+    scene = rhp.scene
     t0 = time.perf_counter()
     extent = max(geometry_extent(scene.robot.geometry), 1e-6)
     turn = final_turn(rhp.system, x, float(rhp.goal[2]),
-                      max_steps=scene.planner.max_steps - len(loop.controls),
+                      max_steps=scene.planner.max_steps - steps_done,
                       spacing=TURN_CHECK_SPACING / extent, clear=lambda q: _turn_clear(rhp, q))
-    wall_ms = (time.perf_counter() - t0) * 1e3 / max(1, len(turn.states))
+    return turn, (time.perf_counter() - t0) * 1e3 / max(1, len(turn.states))
+
+
+def _record_turn(rhp: RecedingHorizonProgram, loop: _Loop, turn: Turn, wall_ms: float,
+                 scale: float) -> None:
+    """The turn's steps onto the executed path; the loop's status and message from it."""
+    scene = rhp.scene
     for xs, u in zip(turn.states, turn.controls, strict=True):
         loop.records.append(StepRecord(len(loop.controls), "turn", "final turn in place", 0,
                                        wall_ms, 0, [], scale))
@@ -808,4 +839,11 @@ def _turn_at_goal(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> boo
     loop.message = (turn.message if loop.status == "reached" else
                     f"at the goal's position ({dist:.3f} m away) with the heading "
                     f"{abs(wrap_angle(loop.x[2] - rhp.goal[2])):.4f} rad off: {turn.message}")
+
+
+def _turn_at_goal(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:
+    """The robot stalls at the goal's position with its heading off: finish with a final turn
+    in place (``mdmp_drake.terminal``). Ends planning (True), reached or with the cause."""
+    turn, wall_ms = _final_turn(rhp, loop.x, len(loop.controls))
+    _record_turn(rhp, loop, turn, wall_ms, scale)
     return True

@@ -10,7 +10,7 @@ from mdmp_drake.systems import RobotParams, make_robot
 from mdmp_drake import verify
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.pipeline import solve
-from mdmp_drake.planning import plan
+from mdmp_drake.planning import PlanningOptions, plan
 from mdmp_drake.terminal import HEADING_TOL, final_turn, heading_fixed, turn_input
 
 #: No heading term in the planning cost: the receding horizon brings the robot to the goal's
@@ -20,9 +20,10 @@ QUARTER = "[1.0, 0, 1.5707963]"
 POINT_WEIGHTS = "weights: {M_u: [1, 1]}"
 
 
-def _turning_scene(make_scene, model: str, **kw):
-    return make_scene(model=model, start="[-1.0, 0, 0]", goal=QUARTER, extra=NO_HEADING_PULL,
-                      **kw)
+def _turning_scene(make_scene, model: str, extra_planner: int | None = None, **kw):
+    cap = f"\nplanner: {{max_steps: {extra_planner}}}" if extra_planner else ""
+    return make_scene(model=model, start="[-1.0, 0, 0]", goal=QUARTER,
+                      extra=NO_HEADING_PULL + cap, **kw)
 
 
 @pytest.mark.parametrize("model", ["dct", "body_velocity"])
@@ -49,6 +50,28 @@ def test_final_turn_plan_is_verified_feasible(model, make_scene):
     r = solve(scene)
     assert r.status == "feasible", r.message
     assert verify(scene, r.trajectory, r.displacements()).feasible
+
+
+@pytest.mark.parametrize("model", ["dct", "body_velocity"])
+def test_final_turn_starts_on_arrival_before_the_step_cap(model, make_scene):
+    """The turn starts at the first state within planner.goal_tolerance of the goal's
+    position, not when a stall window ends; so a step cap of the arrival's steps plus the
+    turn's (less than a stall window after the arrival) is enough."""
+    scene = _turning_scene(make_scene, model)
+    p = plan(scene)
+    assert p.status == "reached", p.message
+    T = p.trajectory
+    arrived = np.hypot(T[:, 0] - scene.goal[0], T[:, 1] - scene.goal[1]) \
+        <= scene.planner.goal_tolerance
+    first = int(np.argmax(arrived))
+    turns = [k for k, s in enumerate(p.steps) if s.solver == "turn"]
+    assert arrived[first] and turns and turns[0] == first, "the turn starts on arrival"
+    cap = len(p.controls)
+    assert cap - first < PlanningOptions().stall_window
+    capped = plan(_turning_scene(make_scene, model, extra_planner=cap))
+    assert capped.status == "reached", capped.message
+    assert len(capped.controls) == cap
+    assert abs(wrap_angle(capped.trajectory[-1, 2] - scene.goal[2])) <= HEADING_TOL
 
 
 def test_point_robot_that_cannot_turn_fails_with_the_cause(make_scene):

@@ -59,7 +59,7 @@ from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scene import Scene
 from mdmp_drake.systems import RobotParams, make_robot, step
-from mdmp_drake.terminal import Turn, final_turn, heading_fixed
+from mdmp_drake.terminal import Turn, final_turn, heading_fixed, turn_steps
 from mdmp_drake.transcription import (
     add_dynamics,
     add_interpolated_pose,
@@ -708,9 +708,10 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     halved is looked at again over a window STALL_RECHECK times shorter (the same least
     progress per step) and cut by that factor: the robot held at the obstacle's edge would
     otherwise wait a whole window per halving. A robot that stands at the goal's position with
-    its heading off turns in place at once (``_turn_on_arrival``), without waiting for a window.
+    its heading off turns in place at once when waiting for a window would leave too few steps
+    for the turn (``_turn_on_arrival``).
     """
-    if _turn_on_arrival(rhp, loop, scale):
+    if _turn_on_arrival(rhp, loop, options, scale):
         return True
     w = options.stall_window
     recheck = 0.0 < scale < 1.0 and loop.guide.goal_in_movable
@@ -793,17 +794,25 @@ def _turn_clear(rhp: RecedingHorizonProgram, x: np.ndarray) -> bool:
     return all(c.distance >= FIXED_MARGIN for c in rhp.fixed_world.robot_contacts(FIXED_MARGIN))
 
 
-def _turn_on_arrival(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:
+def _turn_on_arrival(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOptions,
+                     scale: float) -> bool:
     """The robot stands within planner.goal_tolerance of the goal's position (its heading off,
-    or the loop would have ended): the final turn in place at once, so that the step cap
-    cannot come first. True (planning ends, reached) when the turn reaches the goal heading;
-    a turn that does not (blocked, too few steps left, a model that cannot turn in place)
-    changes nothing, and the receding horizon goes on."""
+    or the loop would have ended). The receding horizon may still converge the heading itself
+    (its plans keep the overlaps in their cost, a turn in place does not), and a stall window
+    at the goal's position ends in the final turn; but when the steps left under
+    planner.max_steps are fewer than the turn's plus a stall window, the step cap would come
+    first: the final turn starts at once. True (planning ends, reached) when it reaches the
+    goal heading; a turn that does not (blocked, too few steps, a model that cannot turn in
+    place) changes nothing, and is not tried again until the robot leaves the position."""
     if math.hypot(*(loop.x[:2] - rhp.goal[:2])) > rhp.scene.planner.goal_tolerance:
         loop.turn_refused = False
         return False
     if loop.turn_refused:
         return False
+    need = turn_steps(rhp.system, loop.x, float(rhp.goal[2]))
+    if need is None or rhp.scene.planner.max_steps - len(loop.controls) - need \
+            >= options.stall_window:
+        return False  # time enough for the receding horizon and a stall window
     turn, wall_ms = _final_turn(rhp, loop.x, len(loop.controls))
     if not turn.ok:
         loop.turn_refused = True

@@ -81,6 +81,22 @@ def heading_fixed(system, x: np.ndarray) -> bool:
     return True
 
 
+def turn_steps(system, x: np.ndarray, goal_heading: float) -> int | None:
+    """Steps of the shorter turn in place from x to ``goal_heading`` at the turn input's limit,
+    fixed geometry aside (``final_turn`` checks it); None when the model cannot turn in place."""
+    ti = turn_input(system, x)
+    if ti is None:
+        return None
+    err = wrap_angle(goal_heading - x[2])
+    if abs(err) <= HEADING_TOL:
+        return 0
+    limit = system.control_upper()[ti.index] if err / ti.rate > 0 else \
+        -system.control_lower()[ti.index]
+    if limit <= 0.0:
+        return None
+    return math.ceil(abs(err) / (abs(ti.rate) * limit) - 1e-9)
+
+
 def turn_sweep_clear(x: np.ndarray, heading: float, spacing: float,
                      clear: Callable[[np.ndarray], bool]) -> float | None:
     """Check the headings between x[2] and ``heading`` at most ``spacing`` rad apart with

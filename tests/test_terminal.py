@@ -10,8 +10,8 @@ from mdmp_drake.systems import RobotParams, make_robot
 from mdmp_drake import verify
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.pipeline import solve
-from mdmp_drake.planning import PlanningOptions, plan
-from mdmp_drake.terminal import HEADING_TOL, final_turn, heading_fixed, turn_input
+from mdmp_drake.planning import PlanningOptions, plan, robot_system
+from mdmp_drake.terminal import HEADING_TOL, final_turn, heading_fixed, turn_input, turn_steps
 
 #: No heading term in the planning cost: the receding horizon brings the robot to the goal's
 #: position with its start heading, which is a quarter turn off the goal's.
@@ -53,25 +53,35 @@ def test_final_turn_plan_is_verified_feasible(model, make_scene):
 
 
 @pytest.mark.parametrize("model", ["dct", "body_velocity"])
-def test_final_turn_starts_on_arrival_before_the_step_cap(model, make_scene):
-    """The turn starts at the first state within planner.goal_tolerance of the goal's
-    position, not when a stall window ends; so a step cap of the arrival's steps plus the
-    turn's (less than a stall window after the arrival) is enough."""
-    scene = _turning_scene(make_scene, model)
+def test_final_turn_starts_on_arrival_when_the_step_cap_is_near(model, make_scene):
+    """With steps enough for the arrival and the turn but not for a stall window after the
+    arrival, the turn starts at the first state within planner.goal_tolerance of the goal's
+    position (not when a stall window ends, after the cap) and the plan reaches the goal."""
+    uncapped = _turning_scene(make_scene, model)
+    T = plan(uncapped).trajectory
+    goal = np.asarray(uncapped.goal)
+    arrived = np.flatnonzero(np.hypot(*(T[:, :2] - goal[:2]).T) <= uncapped.planner.goal_tolerance)
+    first = int(arrived[0])
+    need = turn_steps(robot_system(uncapped), T[first], goal[2])
+    assert need > 0
+    cap = first + need + 2
+    assert cap - first < PlanningOptions().stall_window, "the stall window ends after the cap"
+    scene = _turning_scene(make_scene, model, extra_planner=cap)
     p = plan(scene)
     assert p.status == "reached", p.message
-    T = p.trajectory
-    arrived = np.hypot(T[:, 0] - scene.goal[0], T[:, 1] - scene.goal[1]) \
-        <= scene.planner.goal_tolerance
-    first = int(np.argmax(arrived))
     turns = [k for k, s in enumerate(p.steps) if s.solver == "turn"]
-    assert arrived[first] and turns and turns[0] == first, "the turn starts on arrival"
-    cap = len(p.controls)
-    assert cap - first < PlanningOptions().stall_window
-    capped = plan(_turning_scene(make_scene, model, extra_planner=cap))
-    assert capped.status == "reached", capped.message
-    assert len(capped.controls) == cap
-    assert abs(wrap_angle(capped.trajectory[-1, 2] - scene.goal[2])) <= HEADING_TOL
+    assert turns and turns[0] == first, "the turn starts on arrival"
+    assert len(p.controls) <= cap
+    assert abs(wrap_angle(p.trajectory[-1, 2] - scene.goal[2])) <= HEADING_TOL
+
+
+def test_turn_steps_at_the_limit():
+    system = make_robot("dct", RobotParams(0.1, lower=(-0.1, -0.05, -0.3),
+                                           upper=(0.1, 0.05, 0.3)))
+    assert turn_steps(system, np.zeros(3), 1.2) == 4
+    assert turn_steps(system, np.zeros(3), -0.61) == 3
+    assert turn_steps(system, np.array([0, 0, 0.5]), 0.5) == 0
+    assert turn_steps(make_robot("point", RobotParams(0.1)), np.zeros(3), 1.0) is None
 
 
 def test_point_robot_that_cannot_turn_fails_with_the_cause(make_scene):

@@ -20,7 +20,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from mdmp_drake import multistart
+from mdmp_drake import multistart, pinned
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
@@ -34,6 +34,7 @@ from mdmp_drake.polish_program import magnitude
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import (
     FAILED,
+    INFEASIBLE,
     ObstacleResult,
     PolishRecord,
     RefinementRecord,
@@ -141,6 +142,9 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _new_run(scene, seed, options, objective)
+    stuck = pinned.pinned_at_endpoints(scene)
+    if stuck:
+        return _pinned(run, scene, stuck, t0)
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
@@ -155,6 +159,17 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _pinned(run: _Run, scene: Scene, stuck: list[tuple[str, str]], t0: float) -> Result:
+    """Infeasible before planning: a rotate-only obstacle overlaps the robot at the start or
+    the goal at every angle (``mdmp_drake.pinned``)."""
+    start = np.asarray([scene.start], float)
+    _fill_planning(run.result, scene, PlanningResult(
+        start, np.zeros((0, 0)), np.zeros(1), False, "stalled", "", [], {}, 0.0))
+    run.result.status = INFEASIBLE
+    run.result.message = pinned.message(stuck)
+    return _finish(run, Plan(start, np.zeros((0, 0)), {}), {}, t0, verify_now=False)
 
 
 def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int | None,

@@ -707,14 +707,18 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     When the goal lies in a movable obstacle (the robot must overlap it there), the penalty once
     halved is looked at again over a window STALL_RECHECK times shorter (the same least
     progress per step) and cut by that factor: the robot held at the obstacle's edge would
-    otherwise wait a whole window per halving. A robot that stands at the goal's position with
+    otherwise wait a whole window per halving. So is a robot closer to the goal than it can
+    drive in that shorter window (``_goal_near``), from its first stall check on: only an
+    obstacle's penalty holds it there, and a whole window's wait would spend steps the step cap
+    may not have. A robot that stands at the goal's position with
     its heading off turns in place at once when waiting for a window would leave too few steps
     for the turn (``_turn_on_arrival``).
     """
     if _turn_on_arrival(rhp, loop, options, scale):
         return True
     w = options.stall_window
-    recheck = 0.0 < scale < 1.0 and loop.guide.goal_in_movable
+    recheck = 0.0 < scale and ((scale < 1.0 and loop.guide.goal_in_movable)
+                               or _goal_near(rhp, loop, options))
     if recheck:
         w = max(1, w // STALL_RECHECK)
     if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
@@ -733,6 +737,15 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     half = scale / (STALL_RECHECK if recheck else 2.0)
     rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
     return False
+
+
+def _goal_near(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOptions) -> bool:
+    """Whether the goal is closer (along the guide) than the robot can drive in a stall window
+    STALL_RECHECK times shorter, the robot not yet on the goal's position (there the receding
+    horizon converges the heading, and a whole window ends in the final turn)."""
+    _, now = loop.guide.distance(loop.x, loop.x)
+    return (rhp.scene.planner.goal_tolerance < now
+            <= max(1, options.stall_window // STALL_RECHECK) * rhp._reach())
 
 
 def _final_message(scene: Scene, loop: _Loop) -> None:

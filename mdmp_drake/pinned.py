@@ -1,0 +1,53 @@
+"""Rotate-only obstacles that no rotation clears of the robot at the start or the goal.
+
+A rotate-only obstacle turns about its pose's origin (the pivot). When its geometry contains
+the pivot, it covers the disc about the pivot of radius r, the distance from the pivot to its
+boundary, at every angle. A robot whose footprint at the start or at the goal comes closer to
+the pivot than r overlaps the obstacle whatever its angle: every path of the problem begins or
+ends in collision with it, and no plan is feasible (Definition 1). The check is exact on the
+geometry's polygons (a disc is an inscribed polygon, so both r and the footprint err on the
+side of calling an obstacle clear), and cheap: the solve can say so before it plans.
+"""
+
+import shapely
+
+from mdmp_drake.guide import obstacle_geometry, robot_footprint
+from mdmp_drake.scene import Obstacle, Scene
+
+#: Margin (m) below r that the footprint must come to the pivot: touching is not a collision.
+TOUCH = 1e-9
+
+
+def covered_radius(ob: Obstacle) -> float:
+    """Radius of the disc about the obstacle's pivot that it covers at every angle (0 when its
+    geometry does not contain the pivot)."""
+    body = obstacle_geometry(ob)
+    pivot = shapely.Point(ob.pose[0], ob.pose[1])
+    if not body.contains(pivot):
+        return 0.0
+    return float(body.boundary.distance(pivot))
+
+
+def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
+    """(obstacle name, "start" or "goal") for each rotate-only obstacle that overlaps the robot
+    there at every angle."""
+    out = []
+    for ob in scene.obstacles:
+        if ob.mode != "rotate":
+            continue
+        r = covered_radius(ob)
+        if r <= TOUCH:
+            continue
+        pivot = shapely.Point(ob.pose[0], ob.pose[1])
+        for where, pose in (("start", scene.start), ("goal", scene.goal)):
+            if robot_footprint(scene, pose).distance(pivot) < r - TOUCH:
+                out.append((ob.name, where))
+                break
+    return out
+
+
+def message(pinned: list[tuple[str, str]]) -> str:
+    """Why no plan is feasible, naming each pinned obstacle."""
+    parts = [f"{name} overlaps the robot at the {where}" for name, where in pinned]
+    return ("no plan is feasible: " + "; ".join(parts) + " at every angle (a rotate-only "
+            "obstacle covers the disc about its pivot out to its boundary, whatever its angle)")

@@ -1,10 +1,13 @@
-"""Rotate-only obstacles that no rotation clears of the robot at the start or the goal.
+"""Rotate-only obstacles that no rotation clears of the robot at the start or the goal, or of
+fixed geometry.
 
 A rotate-only obstacle turns about its pose's origin (the pivot). When its geometry contains
 the pivot, it covers the disc about the pivot of radius r, the distance from the pivot to its
 boundary, at every angle. A robot whose footprint at the start or at the goal comes closer to
 the pivot than r overlaps the obstacle whatever its angle: every path of the problem begins or
-ends in collision with it, and no plan is feasible (Definition 1). The check is exact on the
+ends in collision with it; a fixed obstacle that comes closer than r overlaps it at every angle
+too, and Definition 1 wants every obstacle clear of fixed geometry. Either way no plan is
+feasible. The check is exact on the
 geometry's polygons (a disc is an inscribed polygon, so both r and the footprint err on the
 side of calling an obstacle clear), and cheap: the solve can say so before it plans.
 """
@@ -29,8 +32,10 @@ def covered_radius(ob: Obstacle) -> float:
 
 
 def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
-    """(obstacle name, "start" or "goal") for each rotate-only obstacle that overlaps the robot
-    there at every angle."""
+    """(obstacle name, what it overlaps at every angle: "the robot at the start", "the robot
+    at the goal" or "fixed <name>") for each rotate-only obstacle that no rotation clears."""
+    fixed = [(f"fixed {o.name}", obstacle_geometry(o)) for o in scene.obstacles
+             if o.mode == "fixed"]
     out = []
     for ob in scene.obstacles:
         if ob.mode != "rotate":
@@ -39,15 +44,16 @@ def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
         if r <= TOUCH:
             continue
         pivot = shapely.Point(ob.pose[0], ob.pose[1])
-        for where, pose in (("start", scene.start), ("goal", scene.goal)):
-            if robot_footprint(scene, pose).distance(pivot) < r - TOUCH:
-                out.append((ob.name, where))
-                break
+        others = [(f"the robot at the {where}", robot_footprint(scene, pose))
+                  for where, pose in (("start", scene.start), ("goal", scene.goal))] + fixed
+        hit = next((what for what, body in others if body.distance(pivot) < r - TOUCH), None)
+        if hit is not None:
+            out.append((ob.name, hit))
     return out
 
 
 def message(pinned: list[tuple[str, str]]) -> str:
     """Why no plan is feasible, naming each pinned obstacle."""
-    parts = [f"{name} overlaps the robot at the {where}" for name, where in pinned]
+    parts = [f"{name} overlaps {what}" for name, what in pinned]
     return ("no plan is feasible: " + "; ".join(parts) + " at every angle (a rotate-only "
             "obstacle covers the disc about its pivot out to its boundary, whatever its angle)")

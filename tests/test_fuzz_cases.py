@@ -104,7 +104,7 @@ def test_covered_radius_of_a_bar_and_of_a_pivot_outside():
 
 def test_goal_on_the_pivot_of_a_rotate_only_bar_is_infeasible_before_planning():
     scene = load_scene_string(GOAL_ON_A_PIVOT)
-    assert pinned_at_endpoints(scene) == [("bar", "goal")]
+    assert pinned_at_endpoints(scene) == [("bar", "the robot at the goal")]
     r = solve(scene, seed=0)
     assert r.status == "infeasible"
     assert "bar overlaps the robot at the goal at every angle" in r.message
@@ -120,3 +120,17 @@ def test_goal_beside_the_pivot_is_not_pinned():
     assert pinned_at_endpoints(scene) == []
     p = plan(scene)
     assert p.status == "reached", p.message
+
+
+def test_rotate_only_bar_pinned_by_a_fixed_disc_is_infeasible_before_planning():
+    """A fixed disc 0.03 m from the bar's pivot overlaps the 0.05 m disc the bar covers at
+    every angle (scene 41 of the run had such a pair): Definition 1 wants every obstacle clear
+    of fixed geometry, so no plan is feasible."""
+    scene = load_scene_string(GOAL_ON_A_PIVOT.replace("goal: [0.8, 0.02, 0]",
+                                                      "goal: [0.8, 0.6, 0]").replace(
+        "geometry: [!Box {size: [0.6, 0.1]}]}",
+        "geometry: [!Box {size: [0.6, 0.1]}]}\n"
+        "  - {name: peg, mode: fixed, pose: [0.8, -0.06, 0], geometry: [!Disc {radius: 0.03}]}"))
+    assert pinned_at_endpoints(scene) == [("bar", "fixed peg")]
+    r = solve(scene, seed=0)
+    assert r.status == "infeasible" and "bar overlaps fixed peg at every angle" in r.message

@@ -8,8 +8,10 @@ tests use through Hypothesis). For each one: load it, ``solve`` it, and check th
 independently: ``solve`` must not raise, the status must be feasible, infeasible or failed, a
 plan that is not feasible must say why, and a feasible plan must pass ``verify`` on its own. The
 table counts the statuses, the exceptions and the feasible plans the verifier rejects (both must
-be 0), and gives the median and largest solve time. The JSON holds the summary and one row per
-scene (with the scene text of every problem case, so that it can be replayed).
+be 0), and gives the median and largest solve time. It also counts the scenes that no plan can
+solve, whatever their status (``mdmp_drake.pinned``: a rotate-only obstacle that covers the robot
+at the start or the goal, or fixed geometry, at every angle). The JSON holds the summary and one
+row per scene (with the scene text of every problem case, so that it can be replayed).
 
 Then each scene's result file is tampered with (``--tampers`` per scene): structural damage
 (a scalar where a list goes and back, wrong types, names that are no strings, unknown or missing
@@ -39,6 +41,7 @@ from pathlib import Path
 from mdmp_drake.fuzz_scenes import random_scenes
 from mdmp_drake.geometry import TRANSLATING, zero_displacement
 from mdmp_drake.loader import load_scene_string
+from mdmp_drake.pinned import pinned_at_endpoints
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import STATUSES, Result, write_atomic
 from mdmp_drake.scene import SceneError
@@ -72,6 +75,7 @@ def run_one(index: int, fz, seed: int) -> dict:
         return row
     row["solve_s"] = time.perf_counter() - t0
     row["status"] = result.status
+    row["pinned"] = [list(p) for p in pinned_at_endpoints(scene)]
     row["message"] = result.message
     row["planning"] = result.steps[-1].status if result.steps else None
     row["sum_d"] = result.sum_d
@@ -233,6 +237,7 @@ def summarize(rows: list[dict]) -> dict:
     return {
         "scenes": len(rows),
         "status": dict(sorted(counts.items())),
+        "proven_infeasible": sum(1 for r in rows if r.get("pinned")),
         "exceptions": problems.get("exception", 0) + problems.get("exception in verify", 0),
         "feasible_but_rejected": problems.get("feasible but rejected", 0),
         "problems": dict(sorted(problems.items())),
@@ -250,6 +255,8 @@ def summarize(rows: list[dict]) -> dict:
 
 def table(summary: dict) -> str:
     rows = [(f"status {k}", str(v)) for k, v in summary["status"].items()]
+    rows += [("  no plan can be feasible (a rotate-only obstacle pinned)",
+              str(summary["proven_infeasible"]))]
     rows += [
         ("exceptions (must be 0)", str(summary["exceptions"])),
         ("feasible but rejected (must be 0)", str(summary["feasible_but_rejected"])),

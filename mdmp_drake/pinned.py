@@ -6,8 +6,9 @@ the pivot, it covers the disc about the pivot of radius r, the distance from the
 boundary, at every angle. A robot whose footprint at the start or at the goal comes closer to
 the pivot than r overlaps the obstacle whatever its angle: every path of the problem begins or
 ends in collision with it; a fixed obstacle that comes closer than r overlaps it at every angle
-too, and Definition 1 wants every obstacle clear of fixed geometry. Either way no plan is
-feasible. The check is exact on the
+too, and so does another rotate-only obstacle whose own covered disc comes closer than r (at
+every angle of both); Definition 1 wants every obstacle clear of fixed geometry and of the
+others. Any of these, and no plan is feasible. The check is exact on the
 geometry's polygons (a disc is an inscribed polygon, so both r and the footprint err on the
 side of calling an obstacle clear), and cheap: the solve can say so before it plans.
 """
@@ -33,19 +34,22 @@ def covered_radius(ob: Obstacle) -> float:
 
 def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
     """(obstacle name, what it overlaps at every angle: "the robot at the start", "the robot
-    at the goal" or "fixed <name>") for each rotate-only obstacle that no rotation clears."""
+    at the goal", "fixed <name>" or "rotate-only <name>") for each rotate-only obstacle that no
+    rotation clears."""
     fixed = [(f"fixed {o.name}", obstacle_geometry(o)) for o in scene.obstacles
              if o.mode == "fixed"]
+    covered = {o.name: covered_radius(o) for o in scene.obstacles if o.mode == "rotate"}
+    discs = {o.name: shapely.Point(o.pose[0], o.pose[1]).buffer(covered[o.name], quad_segs=64)
+             for o in scene.obstacles if covered.get(o.name, 0.0) > TOUCH}
     out = []
     for ob in scene.obstacles:
-        if ob.mode != "rotate":
-            continue
-        r = covered_radius(ob)
+        r = covered.get(ob.name, 0.0)
         if r <= TOUCH:
             continue
         pivot = shapely.Point(ob.pose[0], ob.pose[1])
         others = [(f"the robot at the {where}", robot_footprint(scene, pose))
-                  for where, pose in (("start", scene.start), ("goal", scene.goal))] + fixed
+                  for where, pose in (("start", scene.start), ("goal", scene.goal))]
+        others += fixed + [(f"rotate-only {n}", d) for n, d in discs.items() if n != ob.name]
         hit = next((what for what, body in others if body.distance(pivot) < r - TOUCH), None)
         if hit is not None:
             out.append((ob.name, hit))

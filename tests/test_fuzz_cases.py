@@ -134,3 +134,17 @@ def test_rotate_only_bar_pinned_by_a_fixed_disc_is_infeasible_before_planning():
     assert pinned_at_endpoints(scene) == [("bar", "fixed peg")]
     r = solve(scene, seed=0)
     assert r.status == "infeasible" and "bar overlaps fixed peg at every angle" in r.message
+
+
+def test_two_rotate_only_bars_whose_covered_discs_overlap_are_infeasible():
+    """Pivots 0.06 m apart, each bar covering 0.05 m about its own at every angle (scene 1 of
+    the run had such a pair): they overlap whatever their angles; 0.12 m apart they may not."""
+    bar = "geometry: [!Box {size: [0.6, 0.1]}]}"
+    pair = (f"  - {{name: a, mode: rotate, pose: [0.0, 0.5, 0], {bar}\n"
+            f"  - {{name: b, mode: rotate, pose: [X, 0.5, 1.0], {bar}")
+    text = GOAL_ON_A_PIVOT.replace("goal: [0.8, 0.02, 0]", "goal: [1.0, -0.5, 0]")
+    text = text[:text.index("  - {name: bar")] + pair + text[text.index("\nplanner"):]
+    near = load_scene_string(text.replace("X", "0.06"))
+    assert pinned_at_endpoints(near) == [("a", "rotate-only b"), ("b", "rotate-only a")]
+    assert solve(near, seed=0).status == "infeasible"
+    assert pinned_at_endpoints(load_scene_string(text.replace("X", "0.12"))) == []

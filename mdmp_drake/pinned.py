@@ -13,13 +13,19 @@ geometry's polygons (a disc is an inscribed polygon, so both r and the footprint
 side of calling an obstacle clear), and cheap: the solve can say so before it plans.
 """
 
+import math
+
+import numpy as np
 import shapely
+import shapely.affinity
 
 from mdmp_drake.guide import obstacle_geometry, robot_footprint
 from mdmp_drake.scene import Obstacle, Scene
 
 #: Margin (m) below r that the footprint must come to the pivot: touching is not a collision.
 TOUCH = 1e-9
+#: Angles (rad) between the rotations ``hit_at_every_angle`` samples (1 degree).
+ANGLE_STEP = math.pi / 180
 
 
 def covered_radius(ob: Obstacle) -> float:
@@ -30,6 +36,25 @@ def covered_radius(ob: Obstacle) -> float:
     if not body.contains(pivot):
         return 0.0
     return float(body.boundary.distance(pivot))
+
+
+def hit_at_every_angle(ob: Obstacle, target: shapely.Geometry, step: float = ANGLE_STEP) -> bool:
+    """Whether the rotate-only obstacle overlaps ``target`` (still) at every angle about its
+    pivot. Checked at angles ``step`` apart against ``target`` eroded by e = rho * step / 2
+    (rho: the obstacle's farthest point from the pivot): a point of the obstacle at least e
+    inside the target at one angle stays inside it within step / 2 either side, so a hit at
+    every sample is a hit at every angle (and a miss at a sample is only no proof)."""
+    body = obstacle_geometry(ob)
+    pivot = shapely.Point(ob.pose[0], ob.pose[1])
+    rho = float(shapely.hausdorff_distance(pivot, body))
+    if target.distance(pivot) >= rho:
+        return False
+    inner = target.buffer(-rho * step / 2)
+    if inner.is_empty:
+        return False
+    origin = (float(ob.pose[0]), float(ob.pose[1]))
+    return all(shapely.affinity.rotate(body, a, origin=origin, use_radians=True).intersects(inner)
+               for a in np.arange(0.0, 2 * math.pi, step))
 
 
 def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
@@ -43,14 +68,17 @@ def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
              for o in scene.obstacles if covered.get(o.name, 0.0) > TOUCH}
     out = []
     for ob in scene.obstacles:
-        r = covered.get(ob.name, 0.0)
-        if r <= TOUCH:
+        if ob.mode != "rotate":
             continue
+        r = covered[ob.name]
         pivot = shapely.Point(ob.pose[0], ob.pose[1])
         others = [(f"the robot at the {where}", robot_footprint(scene, pose))
                   for where, pose in (("start", scene.start), ("goal", scene.goal))]
         others += fixed + [(f"rotate-only {n}", d) for n, d in discs.items() if n != ob.name]
         hit = next((what for what, body in others if body.distance(pivot) < r - TOUCH), None)
+        if hit is None:
+            hit = next((what for what, body in others[:2] + fixed
+                        if hit_at_every_angle(ob, body)), None)
         if hit is not None:
             out.append((ob.name, hit))
     return out

@@ -5,8 +5,9 @@ as generated, at the fuzz caps (``planner.max_steps: 80``,
 import pytest
 
 from mdmp_drake import verify
+from mdmp_drake.guide import robot_footprint
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.pinned import covered_radius, pinned_at_endpoints
+from mdmp_drake.pinned import covered_radius, hit_at_every_angle, pinned_at_endpoints
 from mdmp_drake.pipeline import solve
 from mdmp_drake.planning import PlanningOptions, plan
 from mdmp_drake.result import Result
@@ -148,3 +149,21 @@ def test_two_rotate_only_bars_whose_covered_discs_overlap_are_infeasible():
     assert pinned_at_endpoints(near) == [("a", "rotate-only b"), ("b", "rotate-only a")]
     assert solve(near, seed=0).status == "infeasible"
     assert pinned_at_endpoints(load_scene_string(text.replace("X", "0.12"))) == []
+
+
+def test_offset_disc_around_the_goal_is_pinned_though_it_misses_the_pivot():
+    """A disc of radius 0.1 whose centre turns 0.15 m about a pivot on the goal: it never covers
+    the pivot (covered radius 0), but the robot (radius 0.1) at the goal meets it at every
+    angle; 0.25 m out it does not."""
+    def scene(offset: float):
+        return load_scene_string(GOAL_ON_A_PIVOT.replace("goal: [0.8, 0.02, 0]",
+                                                         "goal: [0.8, 0.0, 0]").replace(
+            "geometry: [!Box {size: [0.6, 0.1]}]",
+            f"geometry: [!Disc {{radius: 0.1, offset: [{offset}, 0, 0]}}]"))
+    near = scene(0.15)
+    assert covered_radius(near.obstacles[0]) == 0.0
+    assert hit_at_every_angle(near.obstacles[0], robot_footprint(near, near.goal))
+    assert pinned_at_endpoints(near) == [("bar", "the robot at the goal")]
+    far = scene(0.25)
+    assert not hit_at_every_angle(far.obstacles[0], robot_footprint(far, far.goal))
+    assert pinned_at_endpoints(far) == []

@@ -61,6 +61,8 @@ def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
     """(obstacle name, what it overlaps at every angle: "the robot at the start", "the robot
     at the goal", "fixed <name>" or "rotate-only <name>") for each rotate-only obstacle that no
     rotation clears."""
+    if not any(o.mode == "rotate" for o in scene.obstacles):
+        return []
     fixed = [(f"fixed {o.name}", obstacle_geometry(o)) for o in scene.obstacles
              if o.mode == "fixed"]
     covered = {o.name: covered_radius(o) for o in scene.obstacles if o.mode == "rotate"}

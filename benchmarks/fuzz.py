@@ -41,7 +41,7 @@ from pathlib import Path
 from mdmp_drake.fuzz_scenes import random_scenes
 from mdmp_drake.geometry import TRANSLATING, zero_displacement
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.pinned import pinned_at_endpoints
+from mdmp_drake.pinned import pinned_obstacles
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import STATUSES, Result, write_atomic
 from mdmp_drake.scene import SceneError
@@ -75,7 +75,7 @@ def run_one(index: int, fz, seed: int) -> dict:
         return row
     row["solve_s"] = time.perf_counter() - t0
     row["status"] = result.status
-    row["pinned"] = [list(p) for p in pinned_at_endpoints(scene)]
+    row["pinned"] = [list(p) for p in pinned_obstacles(scene)]
     row["message"] = result.message
     row["planning"] = result.steps[-1].status if result.steps else None
     row["sum_d"] = result.sum_d

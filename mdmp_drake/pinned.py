@@ -57,7 +57,7 @@ def hit_at_every_angle(ob: Obstacle, target: shapely.Geometry, step: float = ANG
                for a in np.arange(0.0, 2 * math.pi, step))
 
 
-def pinned_at_endpoints(scene: Scene) -> list[tuple[str, str]]:
+def pinned_obstacles(scene: Scene) -> list[tuple[str, str]]:
     """(obstacle name, what it overlaps at every angle: "the robot at the start", "the robot
     at the goal", "fixed <name>" or "rotate-only <name>") for each rotate-only obstacle that no
     rotation clears."""

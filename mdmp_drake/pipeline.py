@@ -142,7 +142,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _new_run(scene, seed, options, objective)
-    stuck = pinned.pinned_at_endpoints(scene)
+    stuck = pinned.pinned_obstacles(scene)
     if stuck:
         return _pinned(run, scene, stuck, t0)
     p = plan(scene, options=options, progress=progress, program=program)

@@ -7,7 +7,7 @@ import pytest
 from mdmp_drake import verify
 from mdmp_drake.guide import robot_footprint
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.pinned import covered_radius, hit_at_every_angle, pinned_at_endpoints
+from mdmp_drake.pinned import covered_radius, hit_at_every_angle, pinned_obstacles
 from mdmp_drake.pipeline import solve
 from mdmp_drake.planning import PlanningOptions, plan
 from mdmp_drake.result import Result
@@ -105,7 +105,7 @@ def test_covered_radius_of_a_bar_and_of_a_pivot_outside():
 
 def test_goal_on_the_pivot_of_a_rotate_only_bar_is_infeasible_before_planning():
     scene = load_scene_string(GOAL_ON_A_PIVOT)
-    assert pinned_at_endpoints(scene) == [("bar", "the robot at the goal")]
+    assert pinned_obstacles(scene) == [("bar", "the robot at the goal")]
     r = solve(scene, seed=0)
     assert r.status == "infeasible"
     assert "bar overlaps the robot at the goal at every angle" in r.message
@@ -118,7 +118,7 @@ def test_goal_beside_the_pivot_is_not_pinned():
     every angle: the bar is no proof, and the solve goes on to plan."""
     scene = load_scene_string(GOAL_ON_A_PIVOT.replace("goal: [0.8, 0.02, 0]",
                                                       "goal: [0.8, 0.16, 0]"))
-    assert pinned_at_endpoints(scene) == []
+    assert pinned_obstacles(scene) == []
     p = plan(scene)
     assert p.status == "reached", p.message
 
@@ -132,7 +132,7 @@ def test_rotate_only_bar_pinned_by_a_fixed_disc_is_infeasible_before_planning():
         "geometry: [!Box {size: [0.6, 0.1]}]}",
         "geometry: [!Box {size: [0.6, 0.1]}]}\n"
         "  - {name: peg, mode: fixed, pose: [0.8, -0.06, 0], geometry: [!Disc {radius: 0.03}]}"))
-    assert pinned_at_endpoints(scene) == [("bar", "fixed peg")]
+    assert pinned_obstacles(scene) == [("bar", "fixed peg")]
     r = solve(scene, seed=0)
     assert r.status == "infeasible" and "bar overlaps fixed peg at every angle" in r.message
 
@@ -146,9 +146,9 @@ def test_two_rotate_only_bars_whose_covered_discs_overlap_are_infeasible():
     text = GOAL_ON_A_PIVOT.replace("goal: [0.8, 0.02, 0]", "goal: [1.0, -0.5, 0]")
     text = text[:text.index("  - {name: bar")] + pair + text[text.index("\nplanner"):]
     near = load_scene_string(text.replace("X", "0.06"))
-    assert pinned_at_endpoints(near) == [("a", "rotate-only b"), ("b", "rotate-only a")]
+    assert pinned_obstacles(near) == [("a", "rotate-only b"), ("b", "rotate-only a")]
     assert solve(near, seed=0).status == "infeasible"
-    assert pinned_at_endpoints(load_scene_string(text.replace("X", "0.12"))) == []
+    assert pinned_obstacles(load_scene_string(text.replace("X", "0.12"))) == []
 
 
 def test_offset_disc_around_the_goal_is_pinned_though_it_misses_the_pivot():
@@ -163,7 +163,7 @@ def test_offset_disc_around_the_goal_is_pinned_though_it_misses_the_pivot():
     near = scene(0.15)
     assert covered_radius(near.obstacles[0]) == 0.0
     assert hit_at_every_angle(near.obstacles[0], robot_footprint(near, near.goal))
-    assert pinned_at_endpoints(near) == [("bar", "the robot at the goal")]
+    assert pinned_obstacles(near) == [("bar", "the robot at the goal")]
     far = scene(0.25)
     assert not hit_at_every_angle(far.obstacles[0], robot_footprint(far, far.goal))
-    assert pinned_at_endpoints(far) == []
+    assert pinned_obstacles(far) == []

@@ -163,7 +163,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
 
 def _pinned(run: _Run, scene: Scene, stuck: list[tuple[str, str]], t0: float) -> Result:
     """Infeasible before planning: a rotate-only obstacle overlaps the robot at the start or
-    the goal at every angle (``mdmp_drake.pinned``)."""
+    the goal, fixed geometry or another rotate-only obstacle at every angle
+    (``mdmp_drake.pinned``)."""
     start = np.asarray([scene.start], float)
     _fill_planning(run.result, scene, PlanningResult(
         start, np.zeros((0, 0)), np.zeros(1), False, "stalled", "", [], {}, 0.0))

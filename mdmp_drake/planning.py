@@ -710,9 +710,9 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     otherwise wait a whole window per halving. So is a robot closer to the goal than it can
     drive in that shorter window (``_goal_near``), from its first stall check on: only an
     obstacle's penalty holds it there, and a whole window's wait would spend steps the step cap
-    may not have. A robot that stands at the goal's position with
-    its heading off turns in place at once when waiting for a window would leave too few steps
-    for the turn (``_turn_on_arrival``).
+    may not have. A robot that stands at the goal's position with its heading off turns in
+    place at once when waiting for a window would leave too few steps for the turn
+    (``_turn_on_arrival``).
     """
     if _turn_on_arrival(rhp, loop, options, scale):
         return True

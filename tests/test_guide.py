@@ -74,3 +74,20 @@ def test_movable_obstacles_make_the_route_dearer_but_do_not_block_it(make_scene)
 ])
 def test_blocking_radius_is_a_disc_the_robot_contains(shapes, radius):
     assert blocking_radius(shapes) == pytest.approx(radius)
+
+
+
+def test_geodesic_searched_on_first_use_is_the_field_ignoring_movable_obstacles(make_scene):
+    from mdmp_drake import guide as mut
+
+    scene = make_scene(obstacles=(
+        "  - {name: w, mode: fixed, pose: [0, 0.3, 0], geometry: [!Box {size: [0.2, 1.4]}]}\n"
+        "  - {name: m, pose: [0, -0.75, 0], geometry: [!Disc {radius: 0.25}]}"))
+    guide = Guide.build(scene)
+    assert guide._geodesic is None  # not searched while building
+    unweighted = mut._dijkstra(guide.blocked, np.ones_like(guide.weight),
+                               guide.index(guide.goal), guide.cell)
+    np.testing.assert_array_equal(guide.geodesic, unweighted)
+    assert guide.geodesic is guide._geodesic  # kept
+    start = guide.index(scene.start)
+    assert guide.cost_to_go[start] > guide.geodesic[start]  # the movable disc made it dearer

@@ -210,7 +210,8 @@ def cmd_solve(args) -> int:
             result = solve(scene, seed=args.seed, solver=args.solver,
                            polish_result=False if args.no_polish else None,
                            joint=False if args.no_joint else None, progress=progress,
-                           objective=args.objective, starts=args.starts)
+                           objective=args.objective, starts=args.starts,
+                           joint_starts=args.joint_starts)
             _write_outputs(args, scene, result, staging)
             with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
@@ -325,6 +326,8 @@ PORT_RANGE = (1024, 65535)
 SEED_RANGE = (0, 2**32 - 1)
 #: Starts of the multi-start solve, as planner.starts in ``scene.FIELD_RANGES``.
 STARTS_RANGE = (1, 16)
+#: Starts of the joint polish, as refinement.joint_starts in ``scene.FIELD_RANGES``.
+JOINT_STARTS_RANGE = (0, 64)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -343,6 +346,11 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="K", help="solve once per guide route, up to K routes, in worker "
                                      "processes; keep the best verified (default: the scene's "
                                      "planner.starts)")
+    s.add_argument("--joint-starts", type=_ranged_int(*JOINT_STARTS_RANGE, "--joint-starts"),
+                   default=None, metavar="N",
+                   help="run the joint polish from N - 1 more seeds (guide routes, shifted "
+                        "paths) and keep the best verified (default: the scene's "
+                        "refinement.joint_starts)")
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")

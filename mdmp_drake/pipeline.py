@@ -20,6 +20,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake import joint_starts as jstarts
 from mdmp_drake import multistart
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
@@ -102,7 +103,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
           rounds: int | None = None, objective: str | None = None, starts: int | None = None,
-          workers: int | None = None) -> Result:
+          workers: int | None = None, joint_starts: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -125,6 +126,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         starts: starts of the multi-start, one per guide route (``mdmp_drake.starts``; default
             the scene's planner.starts, 1 for none); ``progress`` is not called then.
         workers: its worker processes (``starts.multi_start``); the result does not depend on it.
+        joint_starts: starts of the joint polish (``mdmp_drake.joint_starts``; default the
+            scene's refinement.joint_starts, 0 or 1 for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -132,7 +135,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         "failed" when the planning phase did not reach the goal.
     """
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-                planning_options=planning_options, objective=objective)
+                planning_options=planning_options, objective=objective,
+                joint_starts=joint_starts)
     outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
     if outer is not None:
         return outer
@@ -141,6 +145,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _new_run(scene, seed, options, objective)
+    n_joint = jstarts.starts_asked(scene, joint_starts)
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
@@ -151,6 +156,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
         current = on_joint_path(run, polish_jointly(run, current))
+        current = more_joint_starts(run, current, n_joint)
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
@@ -260,6 +266,23 @@ def _objective(scene: Scene, objective: str | None) -> str:
         raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
                          f"got {chosen!r}")
     return chosen
+
+
+def more_joint_starts(run: _Run, current: Plan, n: int) -> Plan:
+    """The joint polish from other seeds (``mdmp_drake.joint_starts``), when ``n`` > 1; the
+    best verified plan replaces the current one when it beats it."""
+    if n <= 1:
+        return current
+    t = time.perf_counter()
+    found = jstarts.joint_starts(
+        run.scene, robot_system(run.scene), current.trajectory, current.controls,
+        current.displacements, n, seed=run.result.seed, objective=run.objective,
+        check=lambda X, d: run.verify(X, _as_lists(d)).feasible)
+    run.result.timings.joint_s += time.perf_counter() - t
+    run.result.refinement.joint_starts = found.records
+    run.messages.append(found.message)
+    kept = found.kept
+    return current if kept is None else Plan(kept.trajectory, kept.controls, kept.displacements)
 
 
 def _flag(value: bool | None, default: bool) -> bool:
@@ -478,6 +501,8 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     """The final plan into the Result, and the independent verifier's verdict on it."""
     scene, result = run.scene, run.result
     result.trajectory = np.asarray(final.trajectory).tolist()
+    if len(result.trajectory) != len(result.times):  # a joint start's path has its own steps
+        result.times = (np.arange(len(result.trajectory)) * scene.robot.time_step).tolist()
     result.controls = np.asarray(final.controls).tolist()
     for ob, ob_res in zip(scene.obstacles, result.obstacles, strict=True):
         if ob.mode == "fixed":

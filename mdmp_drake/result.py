@@ -99,6 +99,8 @@ class RefinementRecord:
             was kept (objective displacement).
         starts: the polish from other starts and the fewest-moved rounds
             (``mdmp_drake.multistart``), one record per candidate, when they ran.
+        joint_starts: the joint polish from other seeds (``mdmp_drake.joint_starts``), one
+            record per seed, when refinement.joint_starts is 2 or more.
     """
 
     success: bool = False
@@ -112,14 +114,17 @@ class RefinementRecord:
     joint: PolishRecord | None = None
     path_polish: PolishRecord | None = None
     starts: list[PolishRecord] = dc.field(default_factory=list)
+    joint_starts: list[PolishRecord] = dc.field(default_factory=list)
 
     def __post_init__(self):
         for key in ("polish", "joint"):
             value = getattr(self, key)
             if isinstance(value, dict):
                 setattr(self, key, _record(PolishRecord, value, f"refinement.{key}"))
-        self.starts = [_record(PolishRecord, v, f"refinement.starts[{k}]")
-                       if isinstance(v, dict) else v for k, v in enumerate(self.starts)]
+        for key in ("starts", "joint_starts"):
+            setattr(self, key, [_record(PolishRecord, v, f"refinement.{key}[{k}]")
+                                if isinstance(v, dict) else v
+                                for k, v in enumerate(getattr(self, key))])
 
 
 def _record(cls, value: dict, where: str):

@@ -210,6 +210,11 @@ class Refinement:
     # What the polishes minimise: displacement (sum_i c_i |d_i|) or moved (fewest obstacles
     # moved, ties broken by the displacement; reweighted rounds of the polish).
     objective: str = "displacement"
+    # Starts of the joint polish (0 to 64; 0 and 1 turn it off): after the joint polish, it
+    # runs again from joint_starts - 1 other seeds (guide routes and shifted paths with small
+    # displacements), each verified, and the best verified plan is kept
+    # (mdmp_drake.joint_starts).
+    joint_starts: int = 1
 
 
 @dc.dataclass
@@ -515,7 +520,7 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
               "starts": (1, 16)},
     # The sampling seed is a numpy seed (0 .. 2**32 - 1).
     Refinement: {"delta": (1e-6, 10.0), "samples": (1, 10_000), "max_increments": (1, 100_000),
-                 "seed": (0, 2**32 - 1)},
+                 "seed": (0, 2**32 - 1), "joint_starts": (0, 64)},
 }
 
 

@@ -6,8 +6,9 @@ which gaps the path takes, which obstacles move and to which side. The joint pol
 (on clutter35 every seed near the pipeline's plan, lateral shifts of up to 0.1 m or more
 iterations included, ends at sum d 1.38-1.39). Here it runs again from seeds of other patterns:
 
-* a seed path: the guide's routes (``Guide.routes``, routes that differ in the gaps they take)
-  and the pipeline's path, each also shifted sideways by smooth random offsets (a sum of
+* a seed path: the guide's first route, the pipeline's path, the guide's next routes
+  (``Guide.routes``, routes that differ in the gaps they take; ``ROUTES`` in all), then those
+  again in turn, shifted sideways by smooth random offsets (a sum of
   ``SHIFT_MODES`` sine modes vanishing at both ends, amplitudes N(0, ``SHIFT_SIGMA``) / mode,
   from ``numpy.random.default_rng(seed)``); smoothed, given ``RETIME`` times the pipeline's
   steps per metre (the pipeline's path runs at the speed limit, so a path that bends round other
@@ -107,11 +108,12 @@ def starts_asked(scene: Scene, joint_starts: int | None) -> int:
 
 def seed_paths(scene: Scene, trajectory: np.ndarray, count: int, seed: int
                ) -> list[tuple[str, np.ndarray]]:
-    """``count`` labelled seed polylines (M x 2): the guide's first ``ROUTES`` routes, the
-    pipeline's path, then shifted copies of them in turn (see the module docstring)."""
+    """``count`` labelled seed polylines (M x 2): the guide's first route, the pipeline's path,
+    the guide's next routes (``ROUTES`` in all), then shifted copies of them in turn (see the
+    module docstring)."""
     base = [(f"route {k + 1}", np.asarray(r.coords, float)) for k, r in
             enumerate(_routes(scene, ROUTES))]
-    base.append(("path", np.asarray(trajectory, float)[:, :2]))
+    base.insert(min(1, len(base)), ("path", np.asarray(trajectory, float)[:, :2]))
     rng = np.random.default_rng(seed)
     out = base[:count]
     for k in range(count - len(out)):

@@ -81,6 +81,8 @@ class _Run:
     messages: list[str] = dc.field(default_factory=list)
     verifier: Verifier | None = None
     objective: str = "displacement"
+    #: starts of the joint polish (``mdmp_drake.joint_starts``).
+    joint_starts: int = 1
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -135,8 +137,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         "failed" when the planning phase did not reach the goal.
     """
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-                planning_options=planning_options, objective=objective,
-                joint_starts=joint_starts)
+                planning_options=planning_options, objective=objective, joint_starts=joint_starts)
     outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
     if outer is not None:
         return outer
@@ -144,8 +145,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
-    run = _new_run(scene, seed, options, objective)
-    n_joint = jstarts.starts_asked(scene, joint_starts)
+    run = _new_run(scene, seed, options, objective, joint_starts)
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
@@ -155,8 +155,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     current, sampled, refined = _refine_and_polish(run, p, seed,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
-        current = on_joint_path(run, polish_jointly(run, current))
-        current = more_joint_starts(run, current, n_joint)
+        current = more_joint_starts(run, on_joint_path(run, polish_jointly(run, current)))
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
@@ -180,11 +179,13 @@ def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int |
     return None
 
 
-def _new_run(scene: Scene, seed: int, options: PlanningOptions, objective: str | None) -> _Run:
+def _new_run(scene: Scene, seed: int, options: PlanningOptions, objective: str | None,
+             joint_starts: int | None = None) -> _Run:
     """A solve's state with its Result's scene, seed, version and solver records."""
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
                              seed=seed, version=package_version()),
-               objective=_objective(scene, objective))
+               objective=_objective(scene, objective),
+               joint_starts=jstarts.starts_asked(scene, joint_starts))
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -268,9 +269,11 @@ def _objective(scene: Scene, objective: str | None) -> str:
     return chosen
 
 
-def more_joint_starts(run: _Run, current: Plan, n: int) -> Plan:
-    """The joint polish from other seeds (``mdmp_drake.joint_starts``), when ``n`` > 1; the
-    best verified plan replaces the current one when it beats it."""
+def more_joint_starts(run: _Run, current: Plan) -> Plan:
+    """The joint polish from other seeds (``mdmp_drake.joint_starts``), when the run asks
+    for more than one start; the best verified plan replaces the current one when it beats
+    it."""
+    n = run.joint_starts
     if n <= 1:
         return current
     t = time.perf_counter()

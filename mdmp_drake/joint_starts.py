@@ -3,7 +3,7 @@
 The planning phase, Sample-Displacement and the polishes commit to one displacement pattern:
 which gaps the path takes, which obstacles move and to which side. The joint polish
 (``mdmp_drake.joint.joint_polish``) is local and, seeded with that pattern, settles next to it
-(on clutter35 every seed near the pipeline's plan, lateral shifts of up to 0.1 m or more
+(on clutter35 every seed near the pipeline's plan, lateral shifts of 0.1-0.2 m or more
 iterations included, ends at sum d 1.38-1.39). Here it runs again from seeds of other patterns:
 
 * a seed path: the guide's first route, the pipeline's path, the guide's next routes
@@ -23,6 +23,9 @@ joint program stops at its iteration limit), and the independent verifier (``che
 both; a start's outcome is the better verified one. The caller keeps the best verified outcome
 when it beats its plan. Start 1 is the caller's own plan: ``n`` starts run ``n - 1`` seeds. The
 seeds depend only on the scene, the plan and ``seed``: the same seed gives the same result.
+Measured (``BENCHMARKS.md``): the guide's first route wins on clutter35 (sum d 1.367 -> 1.197),
+the pipeline's path with more steps and small displacements on ias (1.945 -> 1.873); no
+shifted copy beat those, so four starts get the whole gain there.
 """
 
 import dataclasses as dc

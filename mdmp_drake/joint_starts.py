@@ -24,7 +24,8 @@ both; a start's outcome is the better verified one. The caller keeps the best ve
 when it beats its plan. Start 1 is the caller's own plan: ``n`` starts run ``n - 1`` seeds. The
 seeds depend only on the scene, the plan and ``seed``: the same seed gives the same result.
 Measured (``BENCHMARKS.md``): the guide's first route wins on clutter35 (sum d 1.367 -> 1.197),
-the pipeline's path with more steps and small displacements on ias (1.945 -> 1.873); no
+the pipeline's path with more steps and small displacements on ias (1.945 -> 1.873; 1.910 ->
+1.899 since the polish holds pair clearances); no
 shifted copy beat those, so four starts get the whole gain there.
 """
 

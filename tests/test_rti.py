@@ -1,6 +1,8 @@
 """Tests of the real-time-iteration step (Gauss-Newton QPs) against SNOPT and known optima."""
 
 import dataclasses as dc
+import math
+import types
 
 import numpy as np
 import pytest
@@ -69,6 +71,26 @@ def test_compiled_step_and_jacobians_match_the_system(model):
     fd = (dyn.rollout(X[0], (U.reshape(-1) + e).reshape(U.shape))
           - dyn.rollout(X[0], (U.reshape(-1) - e).reshape(U.shape)))[1:] / (2 * h)
     np.testing.assert_allclose(G[:, :, j], fd, rtol=0, atol=1e-6)
+
+
+def test_a_repeated_subexpression_is_evaluated_once():
+    # The compiled step evaluates each shared subexpression once (the dct step's Jacobian has
+    # each of its four sines and cosines three times), with the values of the expressions.
+    from pydrake.symbolic import Variable
+
+    x, y = Variable("x"), Variable("y")
+    calls = []
+
+    def counted(v):
+        calls.append(v)
+        return math.cos(v)
+
+    ns = types.SimpleNamespace(**vars(mut._SCALAR))
+    ns.cos = counted
+    f = mut._compile([cos(x + 1.0) * y, cos(x + 1.0) + y, sin(x)], [x, y], ns)
+    values = f(0.3, 2.0)
+    assert len(calls) == 1
+    assert values == (math.cos(1.3) * 2.0, math.cos(1.3) + 2.0, math.sin(0.3))
 
 
 @pytest.mark.parametrize("e", [0.0, 0.15, -0.3])
@@ -302,3 +324,45 @@ def test_a_user_bound_on_the_step_midpoints_of_a_two_input_robot_enters_the_qp(m
     # The executed midpoints keep the bound to the QP's tolerance (as for the knots above).
     mid = (p.trajectory[:-1, 1] + p.trajectory[1:, 1]) / 2
     assert np.all(mid >= 0.15 - 1e-4), mid.min()
+
+
+def _both_paths(pairs, poses):
+    """``RobotPairs.pairs`` at poses through the penetration query and through the signed-
+    distance query (the path a world with other shapes takes)."""
+    fast = pairs.pairs(poses)
+    radius, pairs._radius = pairs._radius, None
+    try:
+        slow = pairs.pairs(poses)
+    finally:
+        pairs._radius = radius
+    return fast, slow
+
+
+@pytest.mark.parametrize("name", ["sofa", "doorway"])
+def test_penetration_pairs_are_the_signed_distance_pairs_to_the_last_bit(name):
+    # A disc robot among discs and boxes: the overlap residuals the rti step (and SNOPT's
+    # cost) read come from the cheaper penetration query, with the same distances, normals and
+    # witness points, bit for bit (the plans are the same plans), at any heading.
+    scene = scenes.load(name)
+    rhp = RecedingHorizonProgram(scene, options=PlanningOptions(solver="rti"))
+    pairs = rhp.overlap.robot_pairs
+    assert pairs._radius is not None
+    rng = np.random.default_rng(0)
+    obstacles = np.array([o.pose for o in scene.obstacles if o.mode != "fixed"], float)
+    compared = 0
+    for _ in range(20):
+        # Robot copies around the obstacles, so that most of them penetrate one.
+        poses = obstacles[rng.integers(len(obstacles), size=rhp.L)]
+        poses = poses + rng.normal(0.0, [0.2, 0.2, 3.0], poses.shape)
+        fast, slow = _both_paths(pairs, poses)
+        for a, b in zip(fast, slow, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        compared += len(fast[0])
+    assert compared > 50
+
+
+def test_a_world_with_convex_obstacles_keeps_the_signed_distance_query():
+    # The penetration query's depths of convex shapes come from another algorithm than the
+    # signed distance's: ias (three convex crates) reads its pairs through the signed distance.
+    rhp = RecedingHorizonProgram(scenes.load("ias"), options=PlanningOptions(solver="rti"))
+    assert rhp.overlap.robot_pairs._radius is None

@@ -20,6 +20,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake import joint_starts as jstarts
 from mdmp_drake import multistart, pinned
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
@@ -81,6 +82,8 @@ class _Run:
     messages: list[str] = dc.field(default_factory=list)
     verifier: Verifier | None = None
     objective: str = "displacement"
+    #: starts of the joint polish (``mdmp_drake.joint_starts``).
+    joint_starts: int = 1
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -103,7 +106,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
           rounds: int | None = None, objective: str | None = None, starts: int | None = None,
-          workers: int | None = None) -> Result:
+          workers: int | None = None, joint_starts: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -126,6 +129,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         starts: starts of the multi-start, one per guide route (``mdmp_drake.starts``; default
             the scene's planner.starts, 1 for none); ``progress`` is not called then.
         workers: its worker processes (``starts.multi_start``); the result does not depend on it.
+        joint_starts: starts of the joint polish (``mdmp_drake.joint_starts``; default the
+            scene's refinement.joint_starts, 0 or 1 for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -133,7 +138,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         "failed" when the planning phase did not reach the goal.
     """
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-                planning_options=planning_options, objective=objective)
+                planning_options=planning_options, objective=objective, joint_starts=joint_starts)
     outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
     if outer is not None:
         return outer
@@ -141,24 +146,28 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
-    run = _new_run(scene, seed, options, objective)
-    stuck = pinned.pinned_obstacles(scene)
-    if stuck:
+    run = _new_run(scene, seed, options, objective, joint_starts)
+    if stuck := pinned.pinned_obstacles(scene):
         return _pinned(run, scene, stuck, t0)
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
-        run.result.status = FAILED
-        run.result.message = f"planning phase: {p.status}: {p.message}"
-        return _finish(run, Plan(p.trajectory, p.controls, {}), {}, t0, verify_now=False)
+        return _planning_failed(run, p, t0)
     current, sampled, refined = _refine_and_polish(run, p, seed,
                                                    _flag(polish_result, scene.refinement.polish))
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
-        current = on_joint_path(run, polish_jointly(run, current))
+        current = more_joint_starts(run, on_joint_path(run, polish_jointly(run, current)))
     if refined:
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _planning_failed(run: _Run, p: PlanningResult, t0: float) -> Result:
+    """Failed: the planning phase did not reach the goal; its path as far as it went."""
+    run.result.status = FAILED
+    run.result.message = f"planning phase: {p.status}: {p.message}"
+    return _finish(run, Plan(p.trajectory, p.controls, {}), {}, t0, verify_now=False)
 
 
 def _pinned(run: _Run, scene: Scene, stuck: list[tuple[str, str]], t0: float) -> Result:
@@ -190,11 +199,13 @@ def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int |
     return None
 
 
-def _new_run(scene: Scene, seed: int, options: PlanningOptions, objective: str | None) -> _Run:
+def _new_run(scene: Scene, seed: int, options: PlanningOptions, objective: str | None,
+             joint_starts: int | None = None) -> _Run:
     """A solve's state with its Result's scene, seed, version and solver records."""
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
                              seed=seed, version=package_version()),
-               objective=_objective(scene, objective))
+               objective=_objective(scene, objective),
+               joint_starts=jstarts.starts_asked(scene, joint_starts))
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -276,6 +287,25 @@ def _objective(scene: Scene, objective: str | None) -> str:
         raise ValueError(f"objective must be one of {', '.join(multistart.OBJECTIVES)}, "
                          f"got {chosen!r}")
     return chosen
+
+
+def more_joint_starts(run: _Run, current: Plan) -> Plan:
+    """The joint polish from other seeds (``mdmp_drake.joint_starts``), when the run asks
+    for more than one start; the best verified plan replaces the current one when it beats
+    it."""
+    n = run.joint_starts
+    if n <= 1:
+        return current
+    t = time.perf_counter()
+    found = jstarts.joint_starts(
+        run.scene, robot_system(run.scene), current.trajectory, current.controls,
+        current.displacements, n, seed=run.result.seed, objective=run.objective,
+        check=lambda X, d: run.verify(X, _as_lists(d)).feasible)
+    run.result.timings.joint_s += time.perf_counter() - t
+    run.result.refinement.joint_starts = found.records
+    run.messages.append(found.message)
+    kept = found.kept
+    return current if kept is None else Plan(kept.trajectory, kept.controls, kept.displacements)
 
 
 def _flag(value: bool | None, default: bool) -> bool:
@@ -494,6 +524,8 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     """The final plan into the Result, and the independent verifier's verdict on it."""
     scene, result = run.scene, run.result
     result.trajectory = np.asarray(final.trajectory).tolist()
+    if len(result.trajectory) != len(result.times):  # a joint start's path has its own steps
+        result.times = (np.arange(len(result.trajectory)) * scene.robot.time_step).tolist()
     result.controls = np.asarray(final.controls).tolist()
     for ob, ob_res in zip(scene.obstacles, result.obstacles, strict=True):
         if ob.mode == "fixed":

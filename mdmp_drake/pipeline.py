@@ -84,6 +84,9 @@ class _Run:
     objective: str = "displacement"
     #: starts of the joint polish (``mdmp_drake.joint_starts``).
     joint_starts: int = 1
+    #: the joint polish's plan when the verifier rejected it although its sum d was lower
+    #: (``repair_joint``).
+    joint_rejected: "Plan | None" = None
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -390,7 +393,7 @@ def on_joint_path(run: _Run, current: Plan) -> Plan:
     under the objective moved, else the displacement polish (``path_polish``)."""
     joint = run.result.refinement.joint
     if not (joint and joint.kept):
-        return current
+        return repair_joint(run, current)
     if run.objective == "moved":
         return fewest_on_path(run, current)
     return polish_on_path(run, current)
@@ -406,6 +409,23 @@ def polish_on_path(run: _Run, current: Plan) -> Plan:
         refused="polish on the joint path not kept")
     run.result.timings.polish_s += elapsed
     return plan
+
+
+def repair_joint(run: _Run, current: Plan) -> Plan:
+    """When the verifier rejected the joint polish's plan although its sum d was lower (its
+    samples per step miss a corner, or it stopped at its iteration limit a little infeasible),
+    the displacement polish on its path, whose clearances hold on the continuous path, from its
+    displacements; kept only when verified and lower than the current plan."""
+    rejected, run.joint_rejected = run.joint_rejected, None
+    if rejected is None or run.objective != "displacement":
+        return current
+    plan, record, elapsed = _polish_fixed_path(
+        run, RefinementProgram(run.scene, rejected.trajectory), rejected,
+        weighted_sum(run.scene, current.displacements), label="polish on the joint path",
+        refused="polish on the rejected joint path not kept")
+    run.result.timings.polish_s += elapsed
+    run.result.refinement.path_polish = record
+    return plan if record.kept else current
 
 
 def fewest_on_path(run: _Run, current: Plan) -> Plan:
@@ -441,8 +461,12 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     if not jr.success:
         run.messages.append(f"joint polish: {jr.message}")
         return current
-    return _adopt(run, record, current, Plan(jr.trajectory, jr.controls, jr.displacements),
-                  result.sum_d_polish, label="joint polish", refused="joint polish not kept")
+    candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
+    kept = _adopt(run, record, current, candidate, result.sum_d_polish, label="joint polish",
+                  refused="joint polish not kept")
+    if not record.kept and record.sum_d is not None and record.sum_d < result.sum_d_polish:
+        run.joint_rejected = candidate
+    return kept
 
 
 def snap(run: _Run, current: Plan) -> Plan:

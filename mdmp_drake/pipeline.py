@@ -4,7 +4,8 @@
 (Sample-Displacement), ``polish`` (the displacement polish), ``polish_more`` (the polish from
 other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
 when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
-displacements together), ``on_joint_path`` (the displacements again on the joint polish's path),
+displacements together), ``on_joint_path`` (the displacements again on the joint polish's path;
+``repair_joint`` on the path of a lower joint plan the verifier rejected),
 ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent

@@ -5,7 +5,7 @@
 other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
 when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
 displacements together), ``on_joint_path`` (the displacements again on the joint polish's path;
-``repair_joint`` on the path of a lower joint plan the verifier rejected),
+also on the path of a lower joint plan the verifier rejected),
 ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
@@ -85,9 +85,6 @@ class _Run:
     objective: str = "displacement"
     #: starts of the joint polish (``mdmp_drake.joint_starts``).
     joint_starts: int = 1
-    #: the joint polish's plan when the verifier rejected it although its sum d was lower
-    #: (``repair_joint``).
-    joint_rejected: "Plan | None" = None
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -394,39 +391,26 @@ def on_joint_path(run: _Run, current: Plan) -> Plan:
     under the objective moved, else the displacement polish (``path_polish``)."""
     joint = run.result.refinement.joint
     if not (joint and joint.kept):
-        return repair_joint(run, current)
+        return current
     if run.objective == "moved":
         return fewest_on_path(run, current)
     return polish_on_path(run, current)
 
 
-def polish_on_path(run: _Run, current: Plan) -> Plan:
+def polish_on_path(run: _Run, current: Plan, *, fallback: Plan | None = None,
+                   refused: str = "polish on the joint path not kept") -> Plan:
     """The displacement polish on the joint polish's path, from its displacements. The joint
     program stops at its iteration limit with the path nearly settled; on that fixed path the
-    displacement polish converges, and it is kept when verified and lower."""
-    plan, run.result.refinement.path_polish, elapsed = _polish_fixed_path(
-        run, RefinementProgram(run.scene, current.trajectory), current,
-        weighted_sum(run.scene, current.displacements), label="polish on the joint path",
-        refused="polish on the joint path not kept")
-    run.result.timings.polish_s += elapsed
-    return plan
-
-
-def repair_joint(run: _Run, current: Plan) -> Plan:
-    """When the verifier rejected the joint polish's plan although its sum d was lower (its
-    samples per step miss a corner, or it stopped at its iteration limit a little infeasible),
-    the displacement polish on its path, whose clearances hold on the continuous path, from its
-    displacements; kept only when verified and lower than the current plan."""
-    rejected, run.joint_rejected = run.joint_rejected, None
-    if rejected is None or run.objective != "displacement":
-        return current
+    displacement polish converges, and it is kept when verified and lower than ``fallback``
+    (default ``current``), which is returned otherwise."""
+    kept = current if fallback is None else fallback
     plan, record, elapsed = _polish_fixed_path(
-        run, RefinementProgram(run.scene, rejected.trajectory), rejected,
-        weighted_sum(run.scene, current.displacements), label="polish on the joint path",
-        refused="polish on the rejected joint path not kept")
-    run.result.timings.polish_s += elapsed
+        run, RefinementProgram(run.scene, current.trajectory), current,
+        weighted_sum(run.scene, kept.displacements), label="polish on the joint path",
+        refused=refused)
     run.result.refinement.path_polish = record
-    return plan if record.kept else current
+    run.result.timings.polish_s += elapsed
+    return plan if record.kept else kept
 
 
 def fewest_on_path(run: _Run, current: Plan) -> Plan:
@@ -465,8 +449,13 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
     kept = _adopt(run, record, current, candidate, result.sum_d_polish, label="joint polish",
                   refused="joint polish not kept")
-    if not record.kept and record.sum_d is not None and record.sum_d < result.sum_d_polish:
-        run.joint_rejected = candidate
+    if (run.objective == "displacement" and not record.kept
+            and record.sum_d < result.sum_d_polish):
+        # Rejected by the verifier although lower (its samples per step miss a corner, or it
+        # stopped a little infeasible): the polish on its path, whose clearances hold on the
+        # continuous path, may repair it.
+        return polish_on_path(run, candidate, fallback=kept,
+                              refused="polish on the rejected joint path not kept")
     return kept
 
 

@@ -17,6 +17,12 @@ def doorway():
     return scenes.load("doorway")
 
 
+def _verified(scene, r) -> bool:
+    """The independent verifier's verdict on the Result's path and displacements."""
+    return verify(scene, r.trajectory,
+                  {o.name: o.displacement for o in r.obstacles if o.d > 0}).feasible
+
+
 def test_runs_after_a_kept_joint_polish_and_never_raises_sum_d(doorway):
     r = solve(doorway, seed=0)
     joint, pp = r.refinement.joint, r.refinement.path_polish
@@ -30,9 +36,7 @@ def test_runs_after_a_kept_joint_polish_and_never_raises_sum_d(doorway):
     else:
         assert abs(r.sum_d - joint.sum_d) < SUM_TOL
     assert r.status == "feasible"
-    check = verify(doorway, r.trajectory,
-                   {o.name: o.displacement for o in r.obstacles if o.d > 0})
-    assert check.feasible
+    assert _verified(doorway, r)
 
 
 def test_not_run_without_the_joint_polish(doorway):
@@ -66,9 +70,7 @@ def test_a_rejected_joint_plan_is_repaired_on_its_path(doorway, monkeypatch):
     assert r.sum_d < r.sum_d_polish
     assert abs(r.sum_d - pp.sum_d) < SUM_TOL
     assert r.status == "feasible"
-    check = verify(doorway, r.trajectory,
-                   {o.name: o.displacement for o in r.obstacles if o.d > 0})
-    assert check.feasible
+    assert _verified(doorway, r)
 
 
 def test_no_repair_when_the_joint_plan_is_kept(doorway):

@@ -25,9 +25,10 @@ is geometry A) and r the robot's witness point relative to the robot's origin,
     d phi / d(x, y) = n,     d phi / d theta = n . (z x r) = n_y r_x - n_x r_y.
 """
 
+import contextlib
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient
 from pydrake.geometry import Box, Cylinder, Sphere
 
 from mdmp_drake.geometry import ROTATING, geometry_extent, rotation_length
@@ -62,6 +63,27 @@ def read_pairs(results) -> np.ndarray:
         add((r.distance, r.id_A.get_value(), r.id_B.get_value()))
         add(r.nhat_BA_W.tolist())
         add(r.p_ACa.tolist())
+    return np.array(values).reshape(-1, 9)
+
+
+#: The witness point of a pair whose p_ACa ``read_pairs_known`` leaves unread.
+_UNREAD = (np.nan, np.nan, np.nan)
+
+
+def read_pairs_known(results, unknown: list[bool]) -> np.ndarray:
+    """``read_pairs`` for a robot of spheres, reading p_ACa only where ``unknown[id_B]`` (the
+    other pairs' are NaN): SceneGraph's signed distance of a sphere A to a sphere, box or
+    cylinder B gives p_ACa = -radius R_AW nhat_BA_W (``RobotPairs._sphere_witness``), so only
+    the pairs with another shape (a convex one, say) need it read."""
+    if not results:
+        return np.zeros((0, 9))
+    values: list[float] = []
+    add = values.extend
+    for r in results:
+        b = r.id_B.get_value()
+        add((r.distance, r.id_A.get_value(), b))
+        add(r.nhat_BA_W.tolist())
+        add(r.p_ACa.tolist() if unknown[b] else _UNREAD)
     return np.array(values).reshape(-1, 9)
 
 
@@ -143,27 +165,32 @@ class RobotPairs:
         self._rank_owner = np.array([k[0] for k in keys] or [-1], int)
         #: Every robot shape at the robot's origin, unrotated (a centred disc, say).
         self._plain = bool(np.all(self._geo_R == np.eye(2)) and not np.any(self._geo_p))
-        self._radius = self._sphere_radius(world)
+        self._spheres, self._unknown = self._sphere_radii(world, size)
+        self._radius = self._spheres if not any(self._unknown) else None
 
-    def _sphere_radius(self, world: World) -> np.ndarray | None:
-        """The robot geometries' sphere radii when SceneGraph's penetration query gives every
-        penetrating pair of ``world`` as its signed-distance query does, to the last bit, for
-        less (a little less to compute, and no witness points to read: ``_sphere_witness``
-        gives them): a robot of spheres at its origin against spheres, boxes and cylinders
-        only (the signed distance of a sphere to those is the distance of its centre less its
-        radius, and so is the depth); None otherwise (convex shapes, boxes on the robot: other
-        algorithms, other witness points)."""
+    def _sphere_radii(self, world: World, size: int) -> tuple[np.ndarray | None, list[bool]]:
+        """The robot geometries' sphere radii for a robot of spheres at its origin (else None),
+        and which of the other geometry ids (a list over id values) have a shape other than a
+        sphere, box or cylinder. SceneGraph's signed distance of a sphere to those three is the
+        distance of its centre less its radius, with the witness point on the sphere from the
+        normal (``_sphere_witness``); with no other shape at all (``_radius``), its penetration
+        query gives every penetrating pair as the signed-distance query does, to the last bit,
+        for less (a little less to compute, and no witness points to read). Convex shapes and
+        boxes on the robot go through other algorithms, with other witness points."""
+        unknown = [False] * size
         if not self._plain:
-            return None
+            return None, unknown
         shape = world.query_object.inspector().GetShape
         radius = np.zeros(len(self._geo_copy))
         for gid, owner in world.owners.items():
             s = shape(gid)
             if owner.kind == ROBOT and isinstance(s, Sphere):
                 radius[self._geo[gid.get_value()]] = s.radius()
-            elif owner.kind == ROBOT or not isinstance(s, Sphere | Box | Cylinder):
-                return None
-        return radius
+            elif owner.kind == ROBOT:
+                return None, [False] * size
+            elif not isinstance(s, Sphere | Box | Cylinder):
+                unknown[gid.get_value()] = True
+        return radius, unknown
 
     def pairs(self, poses: np.ndarray, max_distance: float = 0.0, only=None):
         """Pairs closer than ``max_distance`` for robot copies at ``poses`` (K x 3); with
@@ -188,8 +215,12 @@ class RobotPairs:
             world.set_robot_poses(placed)
         query = world.query_object
         penetration = max_distance <= 0.0 and self._radius is not None
-        rows = (read_penetration(query.ComputePointPairPenetration()) if penetration else
-                read_pairs(query.ComputeSignedDistancePairwiseClosestPoints(max_distance)))
+        known = not penetration and self._spheres is not None
+        if penetration:
+            rows = read_penetration(query.ComputePointPairPenetration())
+        else:
+            results = query.ComputeSignedDistancePairwiseClosestPoints(max_distance)
+            rows = read_pairs_known(results, self._unknown) if known else read_pairs(results)
         ids = rows[:, 1:3].astype(int)
         key = self._key_A[ids[:, 0]] + self._key_B[ids[:, 1]]
         if max_distance <= 0.0:
@@ -206,6 +237,12 @@ class RobotPairs:
         th = poses[copies, 2]
         c, s = np.cos(th), np.sin(th)
         p = self._sphere_witness(c, s, geo, rows[:, 3:6]) if penetration else rows[:, 6:8]
+        if known:
+            unread = np.isnan(p[:, 0])
+            if unread.any():
+                p = p.copy()
+                p[unread] = self._sphere_witness(c[unread], s[unread], geo[unread],
+                                                 rows[unread, 3:6])
         r, arm = self._witness(c, s, geo, p)
         n = rows[:, 3:5]
         norm = np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])[:, None]
@@ -217,7 +254,7 @@ class RobotPairs:
         """The witness points on the robot spheres (P x 2, in their frames) that the signed-
         distance query reports: -radius R_AW nhat_BA_W for a sphere A at headings (c, s) =
         (cos, sin), with SceneGraph's own arithmetic (R_AW's three products summed in order)."""
-        radius = -self._radius[geo]
+        radius = -self._spheres[geo]
         p = np.empty((len(geo), 2))
         p[:, 0] = radius * (c * nhat[:, 0] + s * nhat[:, 1] + 0.0 * nhat[:, 2])
         p[:, 1] = radius * (-s * nhat[:, 0] + c * nhat[:, 1] + 0.0 * nhat[:, 2])
@@ -295,6 +332,13 @@ class OverlapPenalty:
         self.scene = scene
         self.scale = scale
         self.evaluations = 0
+        #: Whether the AutoDiffXd poses handed to ``__call__`` carry the unit seed: each pose
+        #: entry's gradient the unit vector of its own position, as Drake's SNOPT (without
+        #: variable scaling) and IPOPT interfaces seed a binding's variables. The cost's
+        #: gradient is then returned as it is, without the chain rule through the seed
+        #: (``grad @ I``, the same numbers: ``grad`` holds no -0.0, it is summed onto zeros).
+        #: ``RecedingHorizonProgram.solve`` sets it around its own solves (``unit_seeded``).
+        self.unit_seed = False
         self.knots = world.robot_copies
         # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
         movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
@@ -403,6 +447,17 @@ class OverlapPenalty:
     def __call__(self, z):
         """MathematicalProgram cost over the flattened knot poses (float or AutoDiffXd)."""
         if z.dtype == object:
-            value, grad = self.value_and_gradient(ExtractValue(z).reshape(-1, 3))
-            return AutoDiffXd(value, grad @ ExtractGradient(z))
+            z = z.reshape(-1)
+            poses = np.fromiter(map(AutoDiffXd.value, z), float, len(z)).reshape(-1, 3)
+            value, grad = self.value_and_gradient(poses)
+            return AutoDiffXd(value, grad if self.unit_seed else grad @ ExtractGradient(z))
         return self.value_and_gradient(np.asarray(z, float).reshape(-1, 3))[0]
+
+    @contextlib.contextmanager
+    def unit_seeded(self, on: bool = True):
+        """``unit_seed`` set to ``on`` within the block (restored after it)."""
+        before, self.unit_seed = self.unit_seed, on
+        try:
+            yield self
+        finally:
+            self.unit_seed = before

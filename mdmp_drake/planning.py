@@ -32,6 +32,7 @@ the overlap weights are halved (a continuation) so that it can push through. The
 overlaps come from ``mdmp_drake.path``.
 """
 
+import contextlib
 import dataclasses as dc
 import enum
 import math
@@ -459,7 +460,16 @@ class RecedingHorizonProgram:
         if solver == "rti":
             return self.rti_solver().solve(guess, cold=cold)
         s = self._snopt if solver == "snopt" else self._ipopt
-        return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
+        with self._unit_seeded(solver):
+            return s.Solve(self.prog, guess, self.solver_options(solver, cold=cold))
+
+    def _unit_seeded(self, solver: str):
+        """The overlap penalty told that this solve seeds its poses with the unit gradient
+        (``OverlapPenalty.unit_seed``): IPOPT always does, SNOPT unless the program scales
+        variables."""
+        if self.overlap is None:
+            return contextlib.nullcontext()
+        return self.overlap.unit_seeded(solver == "ipopt" or not self.prog.GetVariableScaling())
 
     def usable(self, result: MathematicalProgramResult, solver: str) -> tuple[bool, str, int]:
         """Whether a solve gives a usable plan: an accepted status and satisfied constraints."""

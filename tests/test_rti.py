@@ -330,11 +330,12 @@ def _both_paths(pairs, poses):
     """``RobotPairs.pairs`` at poses through the penetration query and through the signed-
     distance query (the path a world with other shapes takes)."""
     fast = pairs.pairs(poses)
-    radius, pairs._radius = pairs._radius, None
+    radius, spheres = pairs._radius, pairs._spheres
+    pairs._radius = pairs._spheres = None  # every witness point read from the query
     try:
         slow = pairs.pairs(poses)
     finally:
-        pairs._radius = radius
+        pairs._radius, pairs._spheres = radius, spheres
     return fast, slow
 
 

@@ -1,0 +1,79 @@
+"""Tests of the SNOPT step's overlap cost: the same numbers through its cheaper paths."""
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+from mdmp_drake import scenes
+from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram
+
+
+def _copies_near_obstacles(scene, n: int, seed: int) -> np.ndarray:
+    """n robot poses around the movable obstacles (most of them penetrate one)."""
+    rng = np.random.default_rng(seed)
+    centres = np.array([o.pose for o in scene.obstacles if o.mode != "fixed"], float)
+    poses = centres[rng.integers(len(centres), size=n)]
+    return poses + rng.normal(0.0, [0.2, 0.2, 3.0], poses.shape)
+
+
+def test_sphere_witness_points_equal_the_read_ones_to_the_last_bit():
+    # ias: a disc robot among discs, boxes and convex crates. The witness points of the disc
+    # and box pairs follow from the normal (not read); the crates' are read. Either way the
+    # pairs are those of reading every witness point, bit for bit.
+    rhp = RecedingHorizonProgram(scenes.load("ias"), options=PlanningOptions(solver="snopt"))
+    pairs = rhp.overlap.robot_pairs
+    assert pairs._spheres is not None and pairs._radius is None and any(pairs._unknown)
+    unknown = {i for i, o in enumerate(rhp.scene.obstacles)
+               if any(type(g).__name__ == "Polygon" for g in o.geometry)}
+    computed = read = 0
+    for seed in range(20):
+        poses = _copies_near_obstacles(rhp.scene, rhp.L, seed)
+        fast = pairs.pairs(poses)
+        spheres, pairs._spheres = pairs._spheres, None
+        try:
+            slow = pairs.pairs(poses)
+        finally:
+            pairs._spheres = spheres
+        for a, b in zip(fast, slow, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        hit = np.isin(fast[1], list(unknown))
+        read += int(hit.sum())
+        computed += int((~hit).sum())
+    assert read > 5 and computed > 50, "both kinds of pairs must be compared"
+
+
+@pytest.mark.parametrize("name", ["ias", "rotate_bar"])
+def test_unit_seed_gives_the_chain_rule_gradient_bit_for_bit(name):
+    # Drake's SNOPT and IPOPT seed a cost's variables with the unit gradient: returning the
+    # cost's own gradient then equals the chain rule through the seed, to the last bit (a
+    # rotate obstacle's lever terms included).
+    rhp = RecedingHorizonProgram(scenes.load(name), options=PlanningOptions(solver="snopt"))
+    penalty = rhp.overlap
+    for seed in range(5):
+        z = InitializeAutoDiff(_copies_near_obstacles(rhp.scene, rhp.L, seed).reshape(-1))
+        chain = penalty(z)
+        with penalty.unit_seeded():
+            unit = penalty(z)
+        assert not penalty.unit_seed
+        assert unit.value() == chain.value() > 0.0
+        assert np.array_equal(unit.derivatives(), chain.derivatives())
+
+
+def test_a_scaled_seed_keeps_the_chain_rule():
+    # Another seed (a scaled variable, say) goes through the chain rule: outside the planner's
+    # own solves, and within them when the program scales a variable.
+    rhp = RecedingHorizonProgram(scenes.load("ias"), options=PlanningOptions(solver="snopt"))
+    penalty = rhp.overlap
+    poses = _copies_near_obstacles(rhp.scene, rhp.L, 0).reshape(-1)
+    seed = np.diag(np.linspace(0.5, 2.0, len(poses)))
+    z = InitializeAutoDiff(poses, seed)
+    got = penalty(z)
+    expected = penalty.value_and_gradient(poses.reshape(-1, 3))[1] @ ExtractGradient(z)
+    assert np.array_equal(got.derivatives(), expected)
+    with rhp._unit_seeded("snopt"):
+        assert penalty.unit_seed
+    rhp.prog.SetVariableScaling(rhp.X[1, 0], 2.0)
+    with rhp._unit_seeded("snopt"):
+        assert not penalty.unit_seed
+    with rhp._unit_seeded("ipopt"):  # Drake's IPOPT interface does not scale
+        assert penalty.unit_seed

@@ -121,6 +121,9 @@ class RobotPairs:
         xmax, ymax = scene.workspace[1], scene.workspace[3]
         #: Where copies left out of a query are put: far from everything.
         self.park = np.array([xmax + PARK_DISTANCE, ymax + PARK_DISTANCE, 0.0])
+        #: How many queries ``pairs`` has made (a result kept from before the last one is
+        #: no longer the world's state).
+        self.queries = 0
         self._attach(world)
 
     def _attach(self, world: World) -> None:
@@ -203,6 +206,7 @@ class RobotPairs:
             about which the robot's contact turns: a disc's centre (its contact point is not
             fixed to the body), else the witness point itself (a vertex).
         """
+        self.queries += 1
         shown = poses if only is None else poses[only]
         if self.local is not None and not self.local.covers(shown):
             self._attach(self.local.build(shown))
@@ -339,6 +343,9 @@ class OverlapPenalty:
         #: (``grad @ I``, the same numbers: ``grad`` holds no -0.0, it is summed onto zeros).
         #: ``RecedingHorizonProgram.solve`` sets it around its own solves (``unit_seeded``).
         self.unit_seed = False
+        #: The last ``value_and_gradient``: (key, queries, world and its q then, value,
+        #: gradient).
+        self._last: tuple | None = None
         self.knots = world.robot_copies
         # The movable obstacles, on joints (OBSTACLE) or welded (``overlap_world``).
         movable = {i for i, o in enumerate(scene.obstacles) if o.mode != "fixed"}
@@ -422,8 +429,25 @@ class OverlapPenalty:
         return k, rho, jac
 
     def value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
-        """Penalty and its gradient with respect to ``poses`` flattened (K * 3)."""
+        """Penalty and its gradient with respect to ``poses`` flattened (K * 3).
+
+        The last result is kept: a call at the very same poses and scale, the world unchanged
+        and not queried since (SNOPT evaluates about one point a step twice), returns it
+        without a query (the same numbers: the penalty is a function of the poses, the scale
+        and the world's state)."""
         self.evaluations += 1
+        rp = self.robot_pairs
+        key = (self.scale, poses.shape, np.ascontiguousarray(poses, float).tobytes())
+        last = self._last
+        if (last is not None and last[0] == key and last[1] == rp.queries
+                and last[2] is rp.world and np.array_equal(last[3], rp.world.q)):
+            return last[4], last[5].copy()
+        value, grad = self._value_and_gradient(poses)
+        self._last = (key, rp.queries, rp.world, rp.world.q.copy(), value, grad.copy())
+        return value, grad
+
+    def _value_and_gradient(self, poses: np.ndarray) -> tuple[float, np.ndarray]:
+        """``value_and_gradient`` from the pairs of one query."""
         k, i, phi, n, r = self.pairs(poses)
         grad = np.zeros(poses.shape)
         if len(k) == 0:

@@ -5,7 +5,9 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from mdmp_drake import scenes
+from mdmp_drake.overlap import OverlapPenalty
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram
+from mdmp_drake.world import World
 
 
 def _copies_near_obstacles(scene, n: int, seed: int) -> np.ndarray:
@@ -77,3 +79,34 @@ def test_a_scaled_seed_keeps_the_chain_rule():
         assert not penalty.unit_seed
     with rhp._unit_seeded("ipopt"):  # Drake's IPOPT interface does not scale
         assert penalty.unit_seed
+
+
+def test_a_repeated_point_reuses_the_last_query_and_nothing_else(make_scene):
+    # SNOPT evaluates about one point a step twice: the second call returns the first's value
+    # and gradient without a query; other poses, another scale, a displaced obstacle or a query
+    # in between (the world moved) give a fresh one.
+    scene = make_scene("[!Disc {radius: 0.2}]",
+                       "  - {name: o, pose: [0.1, 0.05, 0], geometry: [!Disc {radius: 0.3}]}")
+    world = World(scene, robot_copies=2, obstacle_pairs=False, robot_fixed_pairs=False)
+    penalty = OverlapPenalty(scene, world)
+    rp = penalty.robot_pairs
+    poses = np.array([[0.0, 0.0, 0.1], [0.15, -0.1, -0.5]])
+    value, grad = penalty.value_and_gradient(poses)
+    assert value > 0.0 and rp.queries == 1
+    again = penalty.value_and_gradient(poses.copy())
+    assert rp.queries == 1 and penalty.evaluations == 2
+    assert again[0] == value and np.array_equal(again[1], grad)
+    again[1][:] = 0.0  # the kept gradient is the caller's copy
+    assert np.array_equal(penalty.value_and_gradient(poses)[1], grad) and rp.queries == 1
+    penalty.value_and_gradient(poses + 1e-3)
+    assert rp.queries == 2
+    penalty.value_and_gradient(poses + 1e-3)
+    penalty.scale = 0.5
+    assert penalty.value_and_gradient(poses + 1e-3)[0] > 0.0 and rp.queries == 3
+    penalty.scale = 1.0
+    assert penalty.value_and_gradient(poses)[0] == value and rp.queries == 4
+    world.set_displacement(0, [0.05, 0.0])  # the obstacle moves towards the copies
+    moved = penalty.value_and_gradient(poses)
+    assert rp.queries == 5 and moved[0] != value
+    rp.pairs(poses + 0.2)  # a query elsewhere leaves the world at other poses
+    assert penalty.value_and_gradient(poses)[0] == moved[0] and rp.queries == 7

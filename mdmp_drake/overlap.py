@@ -133,11 +133,13 @@ class RobotPairs:
         size = max(g.get_value() for g in world.owners) + 1
         self._geo = np.full(size, -1, int)  # robot geometry id -> row of the arrays below
         copies, rotations, offsets, discs, others = [], [], [], [], {}
+        shapes = []
         for gid, owner in world.owners.items():
             if owner.kind == ROBOT:
                 X_BG = shape_pose(scene.robot.geometry[owner.shape])
                 self._geo[gid.get_value()] = len(copies)
                 copies.append(owner.index)
+                shapes.append(owner.shape)
                 rotations.append(X_BG.rotation().matrix()[:2, :2])
                 offsets.append(X_BG.translation()[:2])
                 discs.append(isinstance(scene.robot.geometry[owner.shape], Disc))
@@ -148,6 +150,13 @@ class RobotPairs:
         if robot_ids and other_ids and max(robot_ids) > min(other_ids):
             raise ValueError("the world must register the robot before the other geometry")
         self._geo_copy = np.array(copies, int)
+        self._geo_shape = np.array(shapes, int)
+        # (copy, shape) -> robot geometry row
+        self._geo_row = np.full((max(copies, default=-1) + 1, max(shapes, default=-1) + 1), -1)
+        self._geo_row[self._geo_copy, self._geo_shape] = np.arange(len(copies))
+        #: The last full query's (poses, pairs' rows, geometry rows, ranks, its mode, the
+        #: obstacles' q), for ``_reused``.
+        self._kept: tuple | None = None
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
         self._geo_disc = np.array(discs, bool)
@@ -206,36 +215,11 @@ class RobotPairs:
             about which the robot's contact turns: a disc's centre (its contact point is not
             fixed to the body), else the witness point itself (a vertex).
         """
-        self.queries += 1
-        shown = poses if only is None else poses[only]
-        if self.local is not None and not self.local.covers(shown):
-            self._attach(self.local.build(shown))
-        world = self.world
-        if only is None:
-            world.set_robot_poses(poses)
-        else:
-            placed = np.tile(self.park, (len(poses), 1))
-            placed[only] = poses[only]
-            world.set_robot_poses(placed)
-        query = world.query_object
         penetration = max_distance <= 0.0 and self._radius is not None
         known = not penetration and self._spheres is not None
-        if penetration:
-            rows = read_penetration(query.ComputePointPairPenetration())
-        else:
-            results = query.ComputeSignedDistancePairwiseClosestPoints(max_distance)
-            rows = read_pairs_known(results, self._unknown) if known else read_pairs(results)
-        ids = rows[:, 1:3].astype(int)
-        key = self._key_A[ids[:, 0]] + self._key_B[ids[:, 1]]
-        if max_distance <= 0.0:
-            key[rows[:, 0] >= 0.0] = self._unpaired
-        # One order whatever SceneGraph's: by robot geometry (copy, shape), then the other
-        # owner's index and shape, so that sums over the pairs do not depend on which other
-        # geometry the world holds, how it is attached, or the ids it was given (a stable
-        # sort: the pairs left out go last).
-        order = np.argsort(key, kind="stable")
-        order = order[:np.count_nonzero(key < self._unpaired)]
-        rows, geo, rank = rows[order], *np.divmod(key[order], self._ranks)
+        found = self._reused(poses, (max_distance, penetration, known)) if only is None else None
+        rows, geo, rank = found if found is not None else self._query(
+            poses, max_distance, only, penetration, known)
         other = self._rank_owner[rank]
         copies = self._geo_copy[geo]
         th = poses[copies, 2]
@@ -252,6 +236,80 @@ class RobotPairs:
         norm = np.sqrt(n[:, 0] * n[:, 0] + n[:, 1] * n[:, 1])[:, None]
         n = n / np.where(norm > 0, norm, 1.0)
         return copies, other, rows[:, 0], n, r, arm
+
+    def _query(self, poses: np.ndarray, max_distance: float, only, penetration: bool,
+               known: bool):
+        """One SceneGraph query for the copies at ``poses`` (those ``only``): its rows in
+        ``_ordered``'s order, with their robot geometry rows and ranks. A full query is kept
+        for ``_reused``."""
+        self.queries += 1
+        shown = poses if only is None else poses[only]
+        if self.local is not None and not self.local.covers(shown):
+            self._attach(self.local.build(shown))
+        world = self.world
+        if only is None:
+            world.set_robot_poses(poses)
+        else:
+            placed = np.tile(self.park, (len(poses), 1))
+            placed[only] = poses[only]
+            world.set_robot_poses(placed)
+        query = world.query_object
+        if penetration:
+            rows = read_penetration(query.ComputePointPairPenetration())
+        else:
+            results = query.ComputeSignedDistancePairwiseClosestPoints(max_distance)
+            rows = read_pairs_known(results, self._unknown) if known else read_pairs(results)
+        rows, geo, rank = self._ordered(rows, max_distance)
+        self._kept = None if only is not None else (
+            poses.copy(), rows, geo, rank, (max_distance, penetration, known), self._obstacle_q())
+        return rows, geo, rank
+
+    def _ordered(self, rows: np.ndarray, max_distance: float):
+        """A query's rows of the robot-other pairs closer than ``max_distance``, in one order,
+        with their robot geometry rows and the other geometry's ranks."""
+        ids = rows[:, 1:3].astype(int)
+        key = self._key_A[ids[:, 0]] + self._key_B[ids[:, 1]]
+        if max_distance <= 0.0:
+            key[rows[:, 0] >= 0.0] = self._unpaired
+        # One order whatever SceneGraph's: by robot geometry (copy, shape), then the other
+        # owner's index and shape, so that sums over the pairs do not depend on which other
+        # geometry the world holds, how it is attached, or the ids it was given (a stable
+        # sort: the pairs left out go last).
+        order = np.argsort(key, kind="stable")
+        order = order[:np.count_nonzero(key < self._unpaired)]
+        rows, geo, rank = rows[order], *np.divmod(key[order], self._ranks)
+        return rows, geo, rank
+
+    def _obstacle_q(self) -> np.ndarray:
+        """The world's positions other than the robot copies' (the obstacles' joints)."""
+        q = self.world.q
+        keep = np.ones(len(q), bool)
+        keep[self.world.robot_q_indices().reshape(-1)] = False
+        return q[keep]
+
+    def _reused(self, poses: np.ndarray, mode: tuple):
+        """The rows of a query at ``poses`` from the last full query, when every copy's pose
+        is one of its copies' poses to the last bit (the shifted warm start of a step: its
+        knots are the last plan's), in the same world with the obstacles where they were and
+        the same ``mode`` (max_distance, and how the rows were read); else None. A pair's
+        SceneGraph numbers depend on its two shapes and their poses alone, not on the other
+        copies or on which copy it is, so these are the rows such a query gives, bit for bit
+        (then put in ``_ordered``'s order)."""
+        kept = self._kept
+        if kept is None or kept[4] != mode or len(poses) != len(kept[0]):
+            return None
+        source = {row.tobytes(): j for j, row in enumerate(kept[0])}
+        src = [source.get(row.tobytes()) for row in np.ascontiguousarray(poses, float)]
+        if None in src or not np.array_equal(kept[5], self._obstacle_q()):
+            return None
+        _, rows, geo, rank, _, _ = kept
+        old_copy = self._geo_copy[geo]
+        picked = [np.flatnonzero(old_copy == j) for j in src]
+        idx = np.concatenate(picked)
+        new_copy = np.repeat(np.arange(len(src)), [len(sel) for sel in picked])
+        new_geo = self._geo_row[new_copy, self._geo_shape[geo[idx]]]
+        order = np.argsort(new_geo * self._ranks + rank[idx], kind="stable")
+        return rows[idx][order], new_geo[order], rank[idx][order]
 
     def _sphere_witness(self, c: np.ndarray, s: np.ndarray, geo: np.ndarray, nhat: np.ndarray
                         ) -> np.ndarray:

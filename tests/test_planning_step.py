@@ -83,8 +83,8 @@ def test_a_scaled_seed_keeps_the_chain_rule():
 
 def test_a_repeated_point_reuses_the_last_query_and_nothing_else(make_scene):
     # SNOPT evaluates about one point a step twice: the second call returns the first's value
-    # and gradient without a query; other poses, another scale, a displaced obstacle or a query
-    # in between (the world moved) give a fresh one.
+    # and gradient without a query; other poses, a displaced obstacle or a query elsewhere in
+    # between (the world moved) give a fresh one, another scale reuses the query's pairs only.
     scene = make_scene("[!Disc {radius: 0.2}]",
                        "  - {name: o, pose: [0.1, 0.05, 0], geometry: [!Disc {radius: 0.3}]}")
     world = World(scene, robot_copies=2, obstacle_pairs=False, robot_fixed_pairs=False)
@@ -98,15 +98,46 @@ def test_a_repeated_point_reuses_the_last_query_and_nothing_else(make_scene):
     assert again[0] == value and np.array_equal(again[1], grad)
     again[1][:] = 0.0  # the kept gradient is the caller's copy
     assert np.array_equal(penalty.value_and_gradient(poses)[1], grad) and rp.queries == 1
-    penalty.value_and_gradient(poses + 1e-3)
+    moved_value = penalty.value_and_gradient(poses + 1e-3)[0]
     assert rp.queries == 2
-    penalty.value_and_gradient(poses + 1e-3)
-    penalty.scale = 0.5
-    assert penalty.value_and_gradient(poses + 1e-3)[0] > 0.0 and rp.queries == 3
+    penalty.scale = 0.5  # the same pairs, every weight halved (exactly, in binary)
+    assert penalty.value_and_gradient(poses + 1e-3)[0] == 0.5 * moved_value
+    assert rp.queries == 2
     penalty.scale = 1.0
-    assert penalty.value_and_gradient(poses)[0] == value and rp.queries == 4
+    assert penalty.value_and_gradient(poses)[0] == value and rp.queries == 3
     world.set_displacement(0, [0.05, 0.0])  # the obstacle moves towards the copies
-    moved = penalty.value_and_gradient(poses)
-    assert rp.queries == 5 and moved[0] != value
+    displaced = penalty.value_and_gradient(poses)[0]
+    assert rp.queries == 4 and displaced != value
     rp.pairs(poses + 0.2)  # a query elsewhere leaves the world at other poses
-    assert penalty.value_and_gradient(poses)[0] == moved[0] and rp.queries == 7
+    assert penalty.value_and_gradient(poses)[0] == displaced and rp.queries == 6
+
+
+@pytest.mark.parametrize("name", ["ias", "sofa", "ias_lshape_short"])
+def test_a_shifted_warm_start_reuses_the_last_query_bit_for_bit(name):
+    # The first point of a step is the last plan shifted by one knot (the last knot doubled):
+    # every copy's pose is one the last query had, and its pairs are that query's, bit for bit
+    # the pairs of a fresh query (signed distance with convex crates, the penetration query of
+    # discs among discs and boxes, a robot of two shapes).
+    rhp = RecedingHorizonProgram(scenes.load(name), options=PlanningOptions(solver="snopt"))
+    rp = rhp.overlap.robot_pairs
+    reused = 0
+    for seed in range(5):
+        poses = _copies_near_obstacles(rhp.scene, rhp.L, seed)
+        rp.pairs(poses)
+        shifted = np.vstack([poses[1:], poses[-1:]])
+        n = rp.queries
+        got = rp.pairs(shifted)
+        assert rp.queries == n, "the shifted poses must come from the last query"
+        rp._kept = None
+        fresh = rp.pairs(shifted)
+        assert rp.queries == n + 1
+        for a, b in zip(got, fresh, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        reused += len(got[0])
+    assert reused > 20
+    rp.pairs(poses)
+    moved = poses.copy()
+    moved[3, 0] += 1e-12  # one copy's pose not among the last query's: a fresh query
+    n = rp.queries
+    rp.pairs(moved)
+    assert rp.queries == n + 1

@@ -37,6 +37,11 @@ from mdmp_drake.scene import Disc, Shape
 
 #: Piece kinds: a disc, a convex polygon, a segment grown by a radius (a capsule).
 DISC, POLYGON, SEGMENT = "disc", "polygon", "segment"
+#: Slack (m) above a pair's need beyond which its separating-axis gap, a lower bound on its
+#: distance, shows it clear without the exact distance: far above the rounding of both (the
+#: gap and the exact distance agree to about 1e-15 m where they coincide), so no pair's count
+#: or shortfall changes.
+CLEAR_SLACK = 1e-9
 
 
 @dc.dataclass
@@ -165,38 +170,53 @@ class PlanarRows:
                    ) -> tuple[np.ndarray, np.ndarray]:
         """A body with pieces ``own`` at each of ``poses`` (K, 3) against the rows that
         ``near`` (K, R) marks: (K,) pairs closer than their rows' need, and (K,) their total
-        shortfall (need - distance)."""
+        shortfall (need - distance). Each own piece is placed once per pose; a polygon pair
+        whose separating-axis gap already clears its need by ``CLEAR_SLACK`` counts nothing
+        and skips the exact distance."""
         total, count = np.zeros(len(poses)), np.zeros(len(poses), int)
         rot, shift = rotations(poses[:, 2]), poses[:, :2]
+        placed = [_place(piece, rot, shift) for piece in own]
         for kind, (rows, centres, polys) in self.placed().items():
             at, of = np.nonzero(near[:, rows])
             if not len(at):
                 continue
-            for piece in own:
-                dist = _distances(piece, rot[at], shift[at], kind, centres[of],
-                                  None if polys is None else polys.take(of))
-                dist = dist - self.radius[rows[of]]
-                short = self.need[rows[of]] - dist
+            need, radius = self.need[rows[of]], self.radius[rows[of]]
+            for piece, here in zip(own, placed, strict=True):
+                dist = _distances(piece, here, at, kind, centres[of],
+                                  None if polys is None else polys.take(of),
+                                  need + radius + CLEAR_SLACK)
+                dist = dist - radius
+                short = need - dist
                 np.add.at(total, at, np.where(short > 0.0, short, 0.0))
                 np.add.at(count, at, short > 0.0)
         return count, total
 
 
-def _distances(piece: Piece, rot: np.ndarray, shift: np.ndarray, kind: str,
-               centres: np.ndarray, polys: Polygons | None) -> np.ndarray:
-    """(K,) signed distances of ``piece`` placed by (rot, shift) to pieces of ``kind`` (their
-    centres or polygons; their radii not yet subtracted)."""
+def _place(piece: Piece, rot: np.ndarray, shift: np.ndarray):
+    """``piece`` moved by each (rot, shift): its centres (K, 2) for a disc, else its
+    Polygons."""
     if piece.kind == DISC:
-        c = np.einsum("kij,j->ki", rot, piece.centre) + shift
+        return np.einsum("kij,j->ki", rot, piece.centre) + shift
+    return piece.table.moved(rot, shift)
+
+
+def _distances(piece: Piece, placed, at: np.ndarray, kind: str, centres: np.ndarray,
+               polys: Polygons | None, clear_above: np.ndarray) -> np.ndarray:
+    """(len(at),) signed distances of ``piece`` at the poses ``at`` (``placed``: the piece at
+    every pose, from ``_place``) to pieces of ``kind`` (their centres or polygons; their radii
+    not yet subtracted). Polygon pairs apart by more than ``clear_above`` get their
+    separating-axis gap, a lower bound, instead (``polygon_polygon``)."""
+    if piece.kind == DISC:
+        c = placed[at]
         if kind == DISC:
             return np.hypot(*(c - centres).T) - piece.radius
         if kind == SEGMENT:
             return points_to_boundary(c[:, None, :], polys) - piece.radius
         return disc_polygon(c, np.full(len(c), piece.radius), polys)
-    own = piece.table.moved(rot, shift)
+    own = placed.take(at)
     if kind == DISC:
         return disc_polygon(centres, np.zeros(len(centres)), own)
-    return polygon_polygon(own, polys)
+    return polygon_polygon(own, polys, clear_above)
 
 
 __all__ = ["DISC", "POLYGON", "SEGMENT", "Piece", "PlanarRows", "drake_piece", "shape_piece"]

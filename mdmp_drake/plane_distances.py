@@ -101,11 +101,19 @@ def _axis_gap(a: Polygons, b: Polygons) -> np.ndarray:
     return (proj.min(axis=2) - a.offsets).max(axis=1)
 
 
-def polygon_polygon(a: Polygons, b: Polygons) -> np.ndarray:
-    """(K,) signed distance between polygons a_k and b_k (equal leading lengths)."""
+def polygon_polygon(a: Polygons, b: Polygons, clear_above: np.ndarray | None = None
+                    ) -> np.ndarray:
+    """(K,) signed distance between polygons a_k and b_k (equal leading lengths).
+
+    With ``clear_above`` (K,), a pair whose separating-axis gap exceeds it keeps that gap, a
+    lower bound on its distance, instead of the exact distance (for callers that only ask
+    whether a pair comes closer than a bound below ``clear_above``)."""
     gap = np.maximum(_axis_gap(a, b), _axis_gap(b, a))
     out = gap.copy()
-    apart = np.flatnonzero(gap > 0.0)
+    apart = gap > 0.0
+    if clear_above is not None:
+        apart &= gap <= clear_above
+    apart = np.flatnonzero(apart)
     if len(apart):
         pa, pb = a.take(apart), b.take(apart)
         out[apart] = np.minimum(points_to_boundary(pa.starts, pb),

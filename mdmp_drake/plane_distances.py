@@ -96,8 +96,8 @@ def disc_polygon(centres: np.ndarray, radii: np.ndarray, poly: Polygons) -> np.n
 
 def _axis_gap(a: Polygons, b: Polygons) -> np.ndarray:
     """(K,) largest separation of b from a along a's edge normals."""
-    proj = np.einsum("kmj,knj->kmn", a.normals, np.broadcast_to(
-        b.starts, (len(a.normals), *b.starts.shape[1:])))
+    n, v = a.normals, b.starts  # n_i . v_j, the two products summed in order as einsum does
+    proj = n[:, :, None, 0] * v[:, None, :, 0] + n[:, :, None, 1] * v[:, None, :, 1]
     return (proj.min(axis=2) - a.offsets).max(axis=1)
 
 
@@ -105,14 +105,24 @@ def polygon_polygon(a: Polygons, b: Polygons, clear_above: np.ndarray | None = N
                     ) -> np.ndarray:
     """(K,) signed distance between polygons a_k and b_k (equal leading lengths).
 
-    With ``clear_above`` (K,), a pair whose separating-axis gap exceeds it keeps that gap, a
-    lower bound on its distance, instead of the exact distance (for callers that only ask
-    whether a pair comes closer than a bound below ``clear_above``)."""
-    gap = np.maximum(_axis_gap(a, b), _axis_gap(b, a))
+    With ``clear_above`` (K,), a pair whose separating-axis gap along a's normals already
+    exceeds it keeps that gap, a lower bound on its distance, and one whose gap along both
+    polygons' normals does keeps the larger, instead of the exact distance (for callers that
+    only ask whether a pair comes closer than a bound below ``clear_above``)."""
+    if clear_above is None:
+        gap = np.maximum(_axis_gap(a, b), _axis_gap(b, a))
+        return _exact_apart(a, b, gap, gap > 0.0)
+    gap = _axis_gap(a, b)
+    rest = np.flatnonzero(gap <= clear_above)
+    if len(rest):
+        gap[rest] = np.maximum(gap[rest], _axis_gap(b.take(rest), a.take(rest)))
+    return _exact_apart(a, b, gap, (gap > 0.0) & (gap <= clear_above))
+
+
+def _exact_apart(a: Polygons, b: Polygons, gap: np.ndarray, apart: np.ndarray) -> np.ndarray:
+    """``gap``, with the exact distance (the smallest vertex-to-edge distance either way
+    round) where ``apart``."""
     out = gap.copy()
-    apart = gap > 0.0
-    if clear_above is not None:
-        apart &= gap <= clear_above
     apart = np.flatnonzero(apart)
     if len(apart):
         pa, pb = a.take(apart), b.take(apart)

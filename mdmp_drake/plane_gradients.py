@@ -132,7 +132,9 @@ def _edges(v: np.ndarray, count: np.ndarray):
 def _axis_gaps(va, normals, valid, vb):
     """(K,) largest separation of core b from core a along a's valid edge normals, its edge
     and b's deepest vertex along it (-inf with no valid edge)."""
-    proj = np.einsum("kmj,knj->kmn", normals, vb)  # n_i . b_j
+    # n_i . b_j, the two products summed in order as einsum does (bit for bit), for less.
+    proj = (normals[:, :, None, 0] * vb[:, None, :, 0]
+            + normals[:, :, None, 1] * vb[:, None, :, 1])
     deepest = proj.argmin(axis=2)  # (K, m)
     offsets = normals[..., 0] * va[..., 0] + normals[..., 1] * va[..., 1]
     gaps = np.take_along_axis(proj, deepest[..., None], axis=2)[..., 0] - offsets

@@ -170,3 +170,34 @@ def test_sampling_does_not_depend_on_the_reserve_its_world_holds(monkeypatch):
     assert wide_program.builds < none_program.builds
     # Out of the sampling, the world holds the active set alone (the polishes' plants).
     assert set(wide_program.world.obstacle_indices) == wide_program.active.members
+
+
+def test_shortfalls_are_those_of_exact_distances_to_the_last_bit():
+    # Pairs that the separating axes show clear skip the exact distance: the counts and the
+    # shortfalls stay those of every pair's exact distance, bit for bit.
+    rng = np.random.default_rng(5)
+    pieces, need = [], []
+    for _ in range(40):
+        for row, _, _ in _rows(rng):
+            pieces.append(row)
+            need.append(rng.uniform(0.0, 0.3))
+    rows = mut.PlanarRows(pieces, np.array(need))
+    own = [mut.shape_piece(s) for s in OWN]
+    poses = np.column_stack([rng.uniform(-2, 2, (30, 2)), rng.uniform(-math.pi, math.pi, 30)])
+    near = rng.uniform(size=(30, len(pieces))) < 0.7
+    count, total = rows.shortfalls(own, poses, near)
+    want_count, want_total = np.zeros(30, int), np.zeros(30)
+    rot = mut.rotations(poses[:, 2])
+    for kind, (idx, centres, polys) in rows.placed().items():
+        at, of = np.nonzero(near[:, idx])
+        for piece in own:  # every pair's exact distance (no threshold), in the same order
+            placed = mut._place(piece, rot, poses[:, :2])
+            dist = mut._distances(piece, placed, at, kind, centres[of],
+                                  None if polys is None else polys.take(of),
+                                  np.full(len(at), np.inf)) - rows.radius[idx[of]]
+            short = rows.need[idx[of]] - dist
+            np.add.at(want_total, at, np.where(short > 0.0, short, 0.0))
+            np.add.at(want_count, at, short > 0.0)
+    assert 0 < count.sum() < near.sum()  # some pairs short, most not
+    np.testing.assert_array_equal(count, want_count)
+    np.testing.assert_array_equal(total, want_total)

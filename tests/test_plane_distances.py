@@ -58,3 +58,43 @@ def test_moved_is_the_rigid_motion_of_the_vertices():
         for got, want in zip((moved.starts[k, :3], moved.edges[k, :3], moved.normals[k, :3],
                               moved.offsets[k, :3]), expected, strict=True):
             np.testing.assert_allclose(got, want, rtol=0, atol=ATOL_EXACT)
+
+
+def _random_pairs(rng, k):
+    """k random convex polygons (3 to 8 vertices, padded) against k random others, placed
+    from overlapping to 3 m apart."""
+    def table():
+        polys = []
+        for _ in range(k):
+            n = int(rng.integers(3, 9))
+            angles = np.sort(rng.uniform(0, 2 * math.pi, n))
+            polys.append(polygon(np.column_stack([np.cos(angles), np.sin(angles)])
+                                 * rng.uniform(0.2, 1.0)))
+        return mut.Polygons.stack(polys)
+    a, b = table(), table()
+    shift = rng.uniform(-3.0, 3.0, (k, 2))
+    return a, b.moved(mut.rotations(rng.uniform(-3, 3, k)), shift)
+
+
+def test_axis_gap_is_einsums_to_the_last_bit():
+    # The projections are the two products summed in einsum's order: callers' sums, and so
+    # the planner's and the refinement's results, stay bit for bit those of the einsum form.
+    a, b = _random_pairs(np.random.default_rng(1), 400)
+    proj = np.einsum("kmj,knj->kmn", a.normals, b.starts)
+    want = (proj.min(axis=2) - a.offsets).max(axis=1)
+    np.testing.assert_array_equal(mut._axis_gap(a, b), want)
+
+
+def test_clear_above_keeps_every_near_distance_exact_and_bounds_the_rest():
+    a, b = _random_pairs(np.random.default_rng(2), 600)
+    exact = mut.polygon_polygon(a, b)
+    clear_above = np.full(len(exact), 0.4)
+    got = mut.polygon_polygon(a, b, clear_above)
+    near = exact <= 0.4
+    assert 50 < near.sum() < len(exact) - 50  # both kinds of pair occur
+    # Every pair not shown clear gets the very same value; the others a lower bound above
+    # the threshold (their separating-axis gap).
+    shown = got > clear_above
+    np.testing.assert_array_equal(got[~shown], exact[~shown])
+    assert np.all(exact[shown] >= got[shown] - ATOL_EXACT)
+    assert not np.any(shown & near)

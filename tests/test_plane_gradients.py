@@ -154,3 +154,21 @@ def test_normal_is_a_unit_vector_from_a_to_b():
                                b.placed(np.array([[1.0, 0.0, 0.0]])))
     np.testing.assert_allclose(res.distance, [0.4], rtol=0, atol=PLANE_ATOL)
     np.testing.assert_allclose(res.normal, [[1.0, 0.0]], rtol=0, atol=PLANE_ATOL)
+
+
+def test_axis_gaps_are_einsums_to_the_last_bit():
+    # The projections are the two products summed in einsum's order, so the polish's
+    # constraint values stay bit for bit those of the einsum form.
+    a, b = _random_pairs(3, 300, 2.0)
+    _, normals, valid = mut._edges(a.vertices, a.count)
+    proj = np.einsum("kmj,knj->kmn", normals, b.vertices)
+    deepest = proj.argmin(axis=2)
+    offsets = normals[..., 0] * a.vertices[..., 0] + normals[..., 1] * a.vertices[..., 1]
+    gaps = np.take_along_axis(proj, deepest[..., None], axis=2)[..., 0] - offsets
+    gaps = np.where(valid, gaps, -np.inf)
+    edge = gaps.argmax(axis=1)
+    rows = np.arange(len(gaps))
+    got = mut._axis_gaps(a.vertices, normals, valid, b.vertices)
+    np.testing.assert_array_equal(got[0], gaps[rows, edge])
+    np.testing.assert_array_equal(got[1], edge)
+    np.testing.assert_array_equal(got[2], deepest[rows, edge])

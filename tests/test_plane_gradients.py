@@ -159,7 +159,8 @@ def test_normal_is_a_unit_vector_from_a_to_b():
 def test_axis_gaps_are_einsums_to_the_last_bit():
     # The projections are the two products summed in einsum's order, so the polish's
     # constraint values stay bit for bit those of the einsum form.
-    a, b = _random_pairs(3, 300, 2.0)
+    a, b, pa, pb, _ = _random_pairs(3, 300, 2.0)
+    a, b = a.placed(pa), b.placed(pb)
     _, normals, valid = mut._edges(a.vertices, a.count)
     proj = np.einsum("kmj,knj->kmn", normals, b.vertices)
     deepest = proj.argmin(axis=2)

@@ -15,6 +15,8 @@ scene in its body frame and move with its displaced pose (``mdmp_drake.geometry.
 the shift (dx, dy) of its origin and the turn dtheta about that origin).
 """
 
+import weakref
+
 import numpy as np
 import shapely
 from pydrake.geometry import Box as DrakeBox
@@ -24,7 +26,7 @@ from mdmp_drake.geometry import displacement_parts, rotation_2d, shape_vertices
 from mdmp_drake.plane_gradients import Pieces, signed_distances
 from mdmp_drake.polish_program import autodiff_eval
 from mdmp_drake.scene import Disc, Scene, Shape
-from mdmp_drake.world import OBSTACLE, World
+from mdmp_drake.world import FIXED, GHOST, OBSTACLE, WALL, World
 
 #: Core = (vertices (n, 2), radius): see ``mdmp_drake.plane_gradients``.
 Core = tuple[np.ndarray, float]
@@ -57,6 +59,25 @@ def drake_core(shape, X_WG) -> Core:
         ring = shapely.geometry.polygon.orient(ring, 1.0)
         return np.asarray(ring.exterior.coords)[:-1], 0.0
     raise TypeError(f"no planar form for {type(shape).__name__}")
+
+
+#: Cores of a world's geometry welded to the world (ghosts, fixed geometry, walls), by world and
+#: geometry id: they never move, and every polish round on the world asks for them again.
+_WELDED_CORES: "weakref.WeakKeyDictionary[World, dict]" = weakref.WeakKeyDictionary()
+
+
+def _other_core(world: World, gid, kind: str) -> Core:
+    """``drake_core`` of a geometry that is not a free obstacle's at its current world pose;
+    kept per world for the welded kinds."""
+    welded = kind in (GHOST, FIXED, WALL)
+    cache = _WELDED_CORES.setdefault(world, {}) if welded else {}
+    core = cache.get(gid)
+    if core is None:
+        qo = world.query_object
+        core = drake_core(qo.inspector().GetShape(gid), qo.GetPoseInWorld(gid))
+        if welded:
+            cache[gid] = core
+    return core
 
 
 class PairClearance:
@@ -95,9 +116,7 @@ class PairClearance:
                     cores.append(shape_core(shape))
                     owner_body.append(body[owner.index])
                 else:
-                    qo = world.query_object
-                    cores.append(drake_core(qo.inspector().GetShape(gid),
-                                            qo.GetPoseInWorld(gid)))
+                    cores.append(_other_core(world, gid, owner.kind))
                     owner_body.append(-1)
                 rows[gid] = len(cores) - 1
             return rows[gid]

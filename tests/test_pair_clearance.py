@@ -203,3 +203,30 @@ def test_swept_hulls_match_shapely():
             assert abs(value - want) < SHAPELY_ATOL, (value, want)
             checked += 1
     assert checked > 5
+
+
+def test_welded_cores_are_kept_per_world_and_a_new_world_reads_its_own():
+    # The cores of ghosts, fixed geometry and walls are read once per world: another polish
+    # round on the same world reuses them (the very arrays), and a world on another path (new
+    # ghosts, hence other cores under possibly equal geometry ids) reads its own.
+    scene = scenes.load("ias_lshape_short")
+    paths = [np.array([scene.start, scene.goal], float),
+             np.array([scene.start, [1.0, 1.0, 0.5], scene.goal], float)]
+    tables = []
+    for path in paths:
+        program = RefinementProgram(scene, path)
+        free = sorted(program.movable)[:12]
+        pairs = [(a, b) for a, b, _ in _pairs(program, free, 0.6)]
+        first = mut.PairClearance(program.world, free, pairs)
+        again = mut.PairClearance(program.world, free, pairs)
+        np.testing.assert_array_equal(first.table.vertices, again.table.vertices)
+        cached = mut._WELDED_CORES[program.world]
+        assert cached and all(program.world.owners[g].kind in ("ghost", "fixed", "wall")
+                              for g in cached)
+        inspector, qo = program.world.query_object.inspector(), program.world.query_object
+        for gid, (vertices, radius) in cached.items():  # each the world's own geometry
+            want, want_r = mut.drake_core(inspector.GetShape(gid), qo.GetPoseInWorld(gid))
+            np.testing.assert_array_equal(vertices, want)
+            assert radius == want_r
+        tables.append(first.table.vertices)
+    assert tables[0].shape != tables[1].shape or not np.array_equal(*tables)

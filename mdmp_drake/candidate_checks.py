@@ -10,6 +10,12 @@ the disc of radius r about the origin), apart and in penetration alike, with sd 
 and segments by ``mdmp_drake.plane_distances``. A segment has no interior, so a disc's distance
 to it is the distance to the segment itself.
 
+A candidate only asks whether each pair comes closer than its need, and by how much: a polygon
+pair is measured in stages, each only where the one before leaves it near (the separating-axis
+gap along the own piece's normals, then along the other's, then the exact distance), the gap
+being a lower bound on the distance; a pair it clears by ``CLEAR_SLACK`` counts nothing either
+way, so counts and shortfalls are those of the exact distances to the last bit.
+
 SceneGraph computes disc-disc, disc-box and disc-capsule pairs in closed form, so on scenes of
 discs these checks agree with its queries to rounding; pairs with a polygon go through FCL's
 GJK/EPA there, whose positive distances are upper bounds (``mdmp_drake.verify``), and here

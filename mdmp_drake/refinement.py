@@ -51,7 +51,7 @@ from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet
 from mdmp_drake.candidate_checks import PlanarRows, drake_piece, shape_piece
-from mdmp_drake.geometry import TRANSLATING, rotation_length
+from mdmp_drake.geometry import TRANSLATING, displacement_parts, rotation_length
 from mdmp_drake.pair_clearance import PairClearance
 from mdmp_drake.path import GHOST_SPACING, ObstacleOverlap, path_ghosts
 from mdmp_drake.polish_program import (
@@ -627,10 +627,26 @@ def _polish_free(program: RefinementProgram, displacements: Displacements,
     stand where they are), its clearances ``PairClearance`` constraints."""
     world = program.world
     q0 = world.q.copy()
-    prog = MathematicalProgram()
-    x = [prog.NewContinuousVariables(len(world.obstacle_q_indices(i)), f"d{i}") for i in free]
-    add_displacement_costs(prog, program.scene, free, np.concatenate(x))
-    r = _polish_rounds(program, prog, np.concatenate(x), q0, free, start, major_iterations)
+
+    def rounds(sweep: dict[int, float] | None) -> _Rounds:
+        prog = MathematicalProgram()
+        x = [prog.NewContinuousVariables(len(world.obstacle_q_indices(i)), f"d{i}")
+             for i in free]
+        add_displacement_costs(prog, program.scene, free, np.concatenate(x))
+        world.set_q(q0)
+        return _polish_rounds(program, prog, np.concatenate(x), q0, free, start,
+                              major_iterations, sweep)
+
+    r = rounds(None)
+    if r.left and not r.error:
+        # The first pairs were those near the start; a free obstacle's way back can cross
+        # geometry farther off (a block turned flat returning upright through the path), and
+        # from inside it the solve cannot recover. Once more with every pair its way back
+        # can reach, kept only when it leaves no conflict.
+        again = rounds({i: way_back(program.scene.obstacles[i], start.get(i, 0.0))
+                        for i in free})
+        if not again.left and not again.error:
+            r = again
     if r.error:
         return PolishResult(False, r.error, dict(displacements), r.status,
                             time.perf_counter() - t0)
@@ -671,11 +687,24 @@ def _free_q(world: World, q0: np.ndarray, free: list[int]) -> tuple[np.ndarray, 
     return idx, q0[idx].copy()
 
 
+def way_back(ob, d) -> float:
+    """How far (m) any point of obstacle ``ob`` can travel as its displacement shrinks from
+    ``d`` to zero: |t| for the translation, plus the chord 2 R sin(|dtheta| / 2) (at most 2 R)
+    that a point at the circumradius R about the pivot sweeps for the rotation."""
+    shift, turn = displacement_parts(ob.mode, d)
+    size = float(np.linalg.norm(np.asarray(shift, float))) if shift else 0.0
+    if turn:
+        angle = min(abs(float(turn[0])), math.pi)
+        size += 2 * geometry_extent(ob.geometry) * math.sin(angle / 2)
+    return size
+
+
 def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0: np.ndarray,
-                   free: list[int], start: dict[int, np.ndarray], major_iterations: int
-                   ) -> _Rounds:
+                   free: list[int], start: dict[int, np.ndarray], major_iterations: int,
+                   sweep: dict[int, float] | None = None) -> _Rounds:
     """Up to POLISH_ROUNDS solves, each after adding, as one constraint, the pairs now within
-    reach; the clearance is checked on the program world after each."""
+    reach (in the first, with ``sweep``, also those a free obstacle's way back can reach:
+    index -> m); the clearance is checked on the program world after each."""
     world = program.world
     pairs: set[tuple] = set()
     solver, opts = snopt(major_iterations, 1e-5)
@@ -685,7 +714,8 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0:
     for _ in range(POLISH_ROUNDS):
         q[idx] = guess
         world.set_q(q)
-        new = [(a, b, kind) for a, b, kind in _near_pairs(world, set(free), POLISH_PAIR_DISTANCE)
+        new = [(a, b, kind) for a, b, kind in _near_pairs(world, set(free), POLISH_PAIR_DISTANCE,
+                                                          sweep if not pairs else None)
                if (a, b) not in pairs]
         if not new and out:
             break
@@ -716,14 +746,22 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0:
     return _Rounds(out, left, status, len(pairs))
 
 
-def _near_pairs(world: World, free: set[int], distance: float):
+def _near_pairs(world: World, free: set[int], distance: float,
+                sweep: dict[int, float] | None = None):
     """(geometry of a free obstacle, other geometry, other kind) for every pair closer than
-    ``distance`` at the world's current configuration (other obstacles' pairs once)."""
+    ``distance`` at the world's current configuration (other obstacles' pairs once), or with
+    ``sweep`` (free obstacle index -> m) closer than ``distance`` plus the sweeps of its
+    free obstacles."""
     owners = world.owners
-    for r in world.query_object.ComputeSignedDistancePairwiseClosestPoints(distance):
+    sweep = sweep or {}
+    for r in world.query_object.ComputeSignedDistancePairwiseClosestPoints(
+            distance + 2 * max(sweep.values(), default=0.0)):
         oa, ob = owners[r.id_A], owners[r.id_B]
         a_free = oa.kind == OBSTACLE and oa.index in free
         b_free = ob.kind == OBSTACLE and ob.index in free
+        if sweep and r.distance >= distance + (sweep.get(oa.index, 0.0) if a_free else 0.0) + (
+                sweep.get(ob.index, 0.0) if b_free else 0.0):
+            continue
         if a_free:
             yield r.id_A, r.id_B, ob.kind
         elif b_free:

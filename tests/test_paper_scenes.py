@@ -23,8 +23,10 @@ import pytest
 import mdmp_drake.scenes as mut
 from mdmp_drake.discs import scene_with_disc_covers, shape_polygon
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.pipeline import solve
+from mdmp_drake.pipeline import solve, weighted_sum
+from mdmp_drake.refinement import RefinementProgram, polish
 from mdmp_drake.scene import Box, Disc
+from mdmp_drake.verify import verify
 from mdmp_drake.world import World
 
 PAPER_SCENES = ["ias_dct_few", "ias_dct_less", "ias_lshape_heavy", "ias_lshape_short",
@@ -188,12 +190,26 @@ def test_minimum_displacement_is_not_the_minimum_number_moved():
     assert few.sum_d > less.sum_d
 
 
+#: How far apart (relative) the exact and the disc solves' sum d may end: each solve ends in a
+#: local optimum of the polishes from its own plan, and SNOPT's iteration-limited solves move
+#: with the last bits of the linear algebra (rotation_exact: 1.063 and 1.095 on two x86-64
+#: CPUs with the same wheels; rotation_discs 1.093 and 1.085).
+LOCAL_OPTIMUM_SPREAD = 0.05
+
+
 def test_exact_rectangles_need_no_more_rotation_than_bounding_discs():
-    """Paper Fig. "rot": 0.98 rad exact against 1.01 rad with spheres."""
+    """Paper Fig. "rot": 0.98 rad exact against 1.01 rad with spheres. The covers contain the
+    blocks, so the discs' plan is a plan for the blocks, and the polish on the blocks from it
+    turns them no further; the exact solve from its own plan ends within the spread."""
     exact, discs = solved("rotation_exact"), solved("rotation_discs")
     assert exact.feasible and discs.feasible
     assert exact.moved == 2 and discs.moved == 2
-    assert exact.sum_d <= discs.sum_d + 1e-6
+    blocks = mut.load("rotation_exact")
+    polished = polish(RefinementProgram(blocks, discs.trajectory), discs.displacements())
+    assert polished.success, polished.message
+    assert verify(blocks, discs.trajectory, polished.displacements).feasible
+    assert weighted_sum(blocks, polished.displacements) <= discs.sum_d + 1e-6
+    assert exact.sum_d <= discs.sum_d * (1 + LOCAL_OPTIMUM_SPREAD)
 
 
 def test_rotation_plan_clears_the_blocks_for_the_discs_too():

@@ -217,3 +217,28 @@ def test_joint_polish_is_not_kept_when_rejected_or_worse(monkeypatch, change, wh
     np.testing.assert_allclose(joint.sum_d, change * result.sum_d_polish, rtol=1e-12)
     assert result.sum_d == result.sum_d_polish
     assert result.status == "feasible", result.message
+
+
+def test_polish_from_blocks_turned_flat_finds_the_small_turns():
+    # rotation_exact's blocks turned flat (by pi/2) clear a path near the band's upper edge, but
+    # no pair is near at that start: the way back upright crosses the path 0.4 m off, and a
+    # first solve over the near pairs alone turns them into it. The pairs of each block's way
+    # back then keep it clear, and it stops at the small turns that let the path by.
+    scene = scenes.load("rotation_exact")
+    X = np.zeros((341, 3))
+    X[:, 0], X[:, 1] = np.linspace(-1.7, 1.7, 341), 0.4
+    flat = {"block_west": [-math.pi / 2], "block_east": [math.pi / 2]}
+    assert verify(scene, X, flat).feasible
+    r = mut.polish(mut.RefinementProgram(scene, X), flat)
+    assert r.success, r.message
+    assert verify(scene, X, r.displacements).feasible
+    assert all(0.3 < abs(float(d[0])) < 1.0 for d in r.displacements.values())
+
+
+def test_way_back_bounds_every_point_of_the_obstacle():
+    ob = scenes.load("rotation_exact").obstacles[0]
+    R = mut.geometry_extent(ob.geometry)
+    assert mut.way_back(ob, [math.pi / 2]) == pytest.approx(2 * R * math.sin(math.pi / 4))
+    assert mut.way_back(ob, [3 * math.pi]) == pytest.approx(2 * R)  # a turn past pi: the diameter
+    mover = dc.replace(ob, mode="planar")
+    assert mut.way_back(mover, [0.3, 0.4, 0.0]) == pytest.approx(0.5)

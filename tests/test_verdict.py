@@ -2,12 +2,14 @@
 ``mdmp_drake.pipeline`` and ``mdmp_drake.rounds``): no solution is verified twice, and the
 verdict recorded is the one a fresh ``verify`` gives on the saved result."""
 
+import dataclasses as dc
 import importlib
 
+import numpy as np
 import pytest
 
 from mdmp_drake import hard_scenes, scenes
-from mdmp_drake.pipeline import solve
+from mdmp_drake.pipeline import SNAP_TOL, Plan, _Run, snap, solve
 from mdmp_drake.result import FEASIBLE, INFEASIBLE, Result
 
 vmod = importlib.import_module("mdmp_drake.verify")
@@ -40,10 +42,11 @@ def pivot():
 def test_no_solution_of_a_solve_is_verified_twice(pivot, fresh_checks):
     r = solve(pivot)
     assert r.status == FEASIBLE and [k.status for k in r.rounds] == [INFEASIBLE, FEASIBLE]
-    assert "dropped" in r.message  # the snap checked a plan of its own
-    # Round 1's plan; round 2's polish, joint polish and snap candidates (its final plan is the
-    # snapped one, whose verdict was kept).
-    assert len(fresh_checks) >= 4
+    # Round 1's plan; round 2's polish and joint polish candidates, and the snap's when it had
+    # sub-millimetre displacements to drop (where the joint polish ends on exact zeros it has
+    # none; the final plan's verdict is the kept one of its candidate either way).
+    snapped = "dropped" in r.message
+    assert len(fresh_checks) >= 3 + snapped
     assert len(set(fresh_checks)) == len(fresh_checks)
 
 
@@ -72,3 +75,20 @@ def test_a_round_that_changed_no_mode_keeps_its_verdict(monkeypatch):
     monkeypatch.setattr(rounds, "record_verdict", refuse)
     kept = rounds.in_scene(scene, r)
     assert (kept.status, kept.feasible, kept.violations) == recorded
+
+
+def test_the_snap_drops_only_what_the_verifier_lets_go():
+    # A sub-millimetre displacement no obstacle needs is dropped after a fresh check; one the
+    # path needs (a sofa it drives through when undone) stays, and so does the plan.
+    scene = scenes.load("sofa")
+    r = solve(scene)
+    moved = {n: np.asarray(d, float) for n, d in r.displacements().items() if any(d)}
+    plan = Plan(np.asarray(r.trajectory), np.asarray(r.controls), dict(moved))
+    run = _Run(scene, Result(scene={"name": scene.name}))
+    tiny = np.array([SNAP_TOL / 2, 0.0])
+    kept = snap(run, dc.replace(plan, displacements={**moved, "coffee_table": tiny}))
+    assert set(kept.displacements) == set(moved) and "dropped" in run.messages[-1]
+    needed = max(moved, key=lambda n: np.linalg.norm(moved[n]))
+    shrunk = dc.replace(plan, displacements={
+        **moved, needed: moved[needed] / np.linalg.norm(moved[needed]) * SNAP_TOL / 2})
+    assert snap(run, shrunk) is shrunk

@@ -157,8 +157,7 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     if len(U0) == 0 or not free:
         return JointResult(False, "nothing to optimise", X0, U0, dict(displacements), "none",
                            time.perf_counter() - t0)
-    margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
-                            step_turn(system, scene.robot.time_step))
+    margin = sample_margin(scene, system)
     seed_d = {i: start_d[i] for i in free}
     seed_sum = _weighted_sum(scene, seed_d)
     reach = None
@@ -190,14 +189,7 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     """The joint program on ``reach`` (default: ``_seed_reach``), solved; the result (its
     trajectory the rollout of the optimised controls) and the reach used."""
     free = sorted(seed_d)
-    if reach is None:
-        reach = _seed_reach(scene, X0, seed_d, margin)
-    jp = _new_program(scene, len(U0[0]), len(U0), free, reach)
-    _add_path(jp, scene, system, X0)
-    for i in free:
-        add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
-    _add_robot_clearance(jp, margin, X0, U0, seed_d)
-    count = _add_obstacle_pairs(jp, seed_d)
+    jp, count = build_program(scene, system, X0, U0, seed_d, margin, reach)
     seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
         res = _solve(jp.prog, major_iterations)
@@ -217,6 +209,29 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
                        np.array(Xs), Us, out, status, 0.0), jp.reach
+
+
+def build_program(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
+                  seed_d: dict[int, np.ndarray], margin: float,
+                  reach: "_Reach | None" = None) -> tuple[_JointProgram, int]:
+    """The joint program on ``reach`` (default: ``_seed_reach``) with its initial guess (the
+    seed: path X0, controls U0, displacements ``seed_d`` by obstacle index), and its number of
+    obstacle pairs. ``_solve`` solves it; ``benchmarks/joint_eval.py`` profiles it."""
+    free = sorted(seed_d)
+    if reach is None:
+        reach = _seed_reach(scene, X0, seed_d, margin)
+    jp = _new_program(scene, len(U0[0]), len(U0), free, reach)
+    _add_path(jp, scene, system, X0)
+    for i in free:
+        add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
+    _add_robot_clearance(jp, margin, X0, U0, seed_d)
+    return jp, _add_obstacle_pairs(jp, seed_d)
+
+
+def sample_margin(scene: Scene, system) -> float:
+    """The robot clearance's margin for ``system`` on ``scene`` (see the module docstring)."""
+    return _sample_margin(scene, step_reach(system, scene.robot.time_step),
+                          step_turn(system, scene.robot.time_step))
 
 
 def _solve(prog: MathematicalProgram, major_iterations: int):
@@ -274,6 +289,17 @@ def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, i
     return _Reach(members, _groups(scene, r.trajectory, d, clearance + INFLUENCE, every))
 
 
+class _ProximityWorld(World):
+    """A World without illustration geometry: the joint program's plants are only queried for
+    distances, and each illustration shape costs a registration at build time and a pose
+    update at every evaluation of a constraint on the plant (the distances are unchanged:
+    queries see proximity geometry only)."""
+
+    def _register(self, *args, **kwargs):
+        kwargs["illustrate"] = False
+        super()._register(*args, **kwargs)
+
+
 def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
                  ) -> _JointProgram:
     """Variables over T steps, and the plants of ``reach``: the obstacle-pair plant over its
@@ -285,7 +311,8 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
                                        else dc.replace(o, mode="fixed")
                                        for i, o in enumerate(scene.obstacles)])
     robot_worlds = _shared_worlds(sub, reach.groups)
-    obstacle_world = World(sub, robot_copies=0, obstacle_pairs=True, obstacles=reach.members)
+    obstacle_world = _ProximityWorld(sub, robot_copies=0, obstacle_pairs=True,
+                                     obstacles=reach.members)
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
     U = prog.NewContinuousVariables(T, n_u, "u")
@@ -300,8 +327,9 @@ def _shared_worlds(sub: Scene, groups: list[set[int]]) -> list[World]:
     built: list[tuple[set[int], World]] = []
     for group in sorted({frozenset(g) for g in groups}, key=len, reverse=True):
         if not any(group <= held for held, _ in built):
-            built.append((set(group), World(sub, robot_copies=1, obstacle_pairs=False,
-                                            robot_fixed_pairs=True, obstacles=group)))
+            built.append((set(group), _ProximityWorld(
+                sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
+                obstacles=group)))
     return [min((w for held, w in built if g <= held), key=lambda w: len(w.obstacle_indices))
             for g in groups]
 

@@ -291,9 +291,8 @@ def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, i
 
 class _ProximityWorld(World):
     """A World without illustration geometry: the joint program's plants are only queried for
-    distances, and each illustration shape costs a registration at build time and a pose
-    update at every evaluation of a constraint on the plant (the distances are unchanged:
-    queries see proximity geometry only)."""
+    distances, and registering an illustration shape costs about as much as its proximity
+    shape (the distances are unchanged: queries see proximity geometry only)."""
 
     def _register(self, *args, **kwargs):
         kwargs["illustrate"] = False

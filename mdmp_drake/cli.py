@@ -211,7 +211,8 @@ def cmd_solve(args) -> int:
                            polish_result=False if args.no_polish else None,
                            joint=False if args.no_joint else None, progress=progress,
                            objective=args.objective, starts=args.starts,
-                           joint_starts=args.joint_starts)
+                           joint_starts=args.joint_starts,
+                           global_starts=args.global_starts)
             _write_outputs(args, scene, result, staging)
             with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
@@ -328,6 +329,8 @@ SEED_RANGE = (0, 2**32 - 1)
 STARTS_RANGE = (1, 16)
 #: Starts of the joint polish, as refinement.joint_starts in ``scene.FIELD_RANGES``.
 JOINT_STARTS_RANGE = (0, 64)
+#: Starts of the holonomic NLP, as refinement.global_starts in ``scene.FIELD_RANGES``.
+GLOBAL_STARTS_RANGE = (0, 256)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -351,6 +354,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the joint polish from N - 1 more seeds (guide routes, shifted "
                         "paths) and keep the best verified (default: the scene's "
                         "refinement.joint_starts)")
+    s.add_argument("--global-starts", type=_ranged_int(*GLOBAL_STARTS_RANGE, "--global-starts"),
+                   default=None, metavar="N",
+                   help="solve a holonomic NLP over the path and the displacements from N "
+                        "random starts, polish its best results for the robot and keep the "
+                        "best verified (default: the scene's refinement.global_starts)")
     s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")

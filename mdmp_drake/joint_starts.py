@@ -32,7 +32,7 @@ shifted copy beat those, so four starts get the whole gain there.
 import dataclasses as dc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -116,7 +116,7 @@ def seed_paths(scene: Scene, trajectory: np.ndarray, count: int, seed: int
     the guide's next routes (``ROUTES`` in all), then shifted copies of them in turn (see the
     module docstring)."""
     base = [(f"route {k + 1}", np.asarray(r.coords, float)) for k, r in
-            enumerate(_routes(scene, ROUTES))]
+            enumerate(guide_routes(scene, ROUTES))]
     base.insert(min(1, len(base)), ("path", np.asarray(trajectory, float)[:, :2]))
     rng = np.random.default_rng(seed)
     out = base[:count]
@@ -126,12 +126,12 @@ def seed_paths(scene: Scene, trajectory: np.ndarray, count: int, seed: int
     return out
 
 
-def _routes(scene: Scene, k: int) -> list:
+def guide_routes(scene: Scene, k: int) -> list:
     guide = guide_for(scene)
     return guide.routes(scene.start, k) if guide.reachable(scene.start) else []
 
 
-def _resampled(line: np.ndarray, n: int) -> np.ndarray:
+def resampled(line: np.ndarray, n: int) -> np.ndarray:
     """``n`` points evenly spaced along the polyline."""
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -141,7 +141,7 @@ def _resampled(line: np.ndarray, n: int) -> np.ndarray:
 
 def _smoothed(line: np.ndarray) -> np.ndarray:
     """The polyline resampled and smoothed (its ends kept): grid routes have corners."""
-    p = _resampled(line, RESAMPLE)
+    p = resampled(line, RESAMPLE)
     for _ in range(SMOOTHING):
         p[1:-1] = 0.25 * p[:-2] + 0.5 * p[1:-1] + 0.25 * p[2:]
     return p
@@ -172,7 +172,7 @@ def seed_path(system, trajectory: np.ndarray, line: np.ndarray
     p = _smoothed(line)
     per_metre = (len(X) - 1) / max(_length(X[:, :2]), 1e-9)
     steps = max(len(X) - 1, math.ceil(RETIME * per_metre * _length(p)))
-    xy = _resampled(p, steps + 1)
+    xy = resampled(p, steps + 1)
     frac = np.linspace(0.0, 1.0, len(X))
     heading = np.interp(np.linspace(0.0, 1.0, steps + 1), frac, np.unwrap(X[:, 2]))
     return controls_for(system, X[0], np.column_stack([xy, heading]))
@@ -277,13 +277,14 @@ class JointStarts:
 
 def joint_starts(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
                  displacements: dict[str, np.ndarray], n: int, *, seed: int, check: Check,
-                 objective: str = "displacement") -> JointStarts:
-    """``n`` starts of the joint polish, start 1 the plan given (see the module docstring);
-    the best verified outcome by ``objective`` is kept when it beats that plan."""
+                 objective: str = "displacement", extra: Sequence[Seed] = ()) -> JointStarts:
+    """``n`` starts of the joint polish, start 1 the plan given (see the module docstring),
+    then the ``extra`` seeds (``mdmp_drake.global_joint``); the best verified outcome by
+    ``objective`` is kept when it beats that plan."""
     incumbent = _outcome(scene, "the plan", trajectory, controls, displacements,
                          lambda X, d: True)
     outcomes = [run_seed(scene, system, s, check)
-                for s in seeds(scene, system, trajectory, n - 1, seed)]
+                for s in [*seeds(scene, system, trajectory, n - 1, seed), *extra]]
     verified = [o for o in outcomes if o.verified]
     best = min(verified, key=lambda o: rank(objective, o), default=None)
     kept = best if best is not None and rank(objective, best) < rank(objective, incumbent) \

@@ -21,8 +21,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
+from mdmp_drake import global_joint, multistart, pinned
 from mdmp_drake import joint_starts as jstarts
-from mdmp_drake import multistart, pinned
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
 from mdmp_drake.planning import (
@@ -85,6 +85,8 @@ class _Run:
     objective: str = "displacement"
     #: starts of the joint polish (``mdmp_drake.joint_starts``).
     joint_starts: int = 1
+    #: starts of the holonomic NLP (``mdmp_drake.global_joint``).
+    global_starts: int = 0
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -107,7 +109,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,
           program: RecedingHorizonProgram | None = None, joint: bool | None = None,
           rounds: int | None = None, objective: str | None = None, starts: int | None = None,
-          workers: int | None = None, joint_starts: int | None = None) -> Result:
+          workers: int | None = None, joint_starts: int | None = None,
+          global_starts: int | None = None) -> Result:
     """Solve a minimum displacement motion planning problem.
 
     Args:
@@ -132,6 +135,9 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         workers: its worker processes (``starts.multi_start``); the result does not depend on it.
         joint_starts: starts of the joint polish (``mdmp_drake.joint_starts``; default the
             scene's refinement.joint_starts, 0 or 1 for none).
+        global_starts: starts of the holonomic NLP whose best results seed the joint polish
+            too (``mdmp_drake.global_joint``; default the scene's refinement.global_starts, 0
+            for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -139,7 +145,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         "failed" when the planning phase did not reach the goal.
     """
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
-                planning_options=planning_options, objective=objective, joint_starts=joint_starts)
+                planning_options=planning_options, objective=objective, joint_starts=joint_starts,
+                global_starts=global_starts)
     outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
     if outer is not None:
         return outer
@@ -147,7 +154,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     seed = scene.refinement.seed if seed is None else int(seed)
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
-    run = _new_run(scene, seed, options, objective, joint_starts)
+    run = _new_run(scene, seed, options, objective, joint_starts, global_starts)
     if stuck := pinned.pinned_obstacles(scene):
         return _pinned(run, scene, stuck, t0)
     p = plan(scene, options=options, progress=progress, program=program)
@@ -201,12 +208,13 @@ def _outer(scene: Scene, once: dict, progress, rounds: int | None, starts: int |
 
 
 def _new_run(scene: Scene, seed: int, options: PlanningOptions, objective: str | None,
-             joint_starts: int | None = None) -> _Run:
+             joint_starts: int | None = None, global_starts: int | None = None) -> _Run:
     """A solve's state with its Result's scene, seed, version and solver records."""
     run = _Run(scene, Result(scene={"name": scene.name, "hash": scene.content_hash()},
                              seed=seed, version=package_version()),
                objective=_objective(scene, objective),
-               joint_starts=jstarts.starts_asked(scene, joint_starts))
+               joint_starts=jstarts.starts_asked(scene, joint_starts),
+               global_starts=global_joint.starts_asked(scene, global_starts))
     run.result.solver = SolverRecord(planning=options.solver or scene.planner.solver,
                                      major_iterations=options.major_iterations,
                                      optimality_tolerance=options.optimality_tolerance)
@@ -291,19 +299,26 @@ def _objective(scene: Scene, objective: str | None) -> str:
 
 
 def more_joint_starts(run: _Run, current: Plan) -> Plan:
-    """The joint polish from other seeds (``mdmp_drake.joint_starts``), when the run asks
-    for more than one start; the best verified plan replaces the current one when it beats
-    it."""
-    n = run.joint_starts
-    if n <= 1:
+    """The joint polish from other seeds (``mdmp_drake.joint_starts``) and from the best
+    results of the holonomic NLP (``mdmp_drake.global_joint``), when the run asks for more
+    than one joint start or for global starts; the best verified plan replaces the current
+    one when it beats it."""
+    n, g = run.joint_starts, run.global_starts
+    if n <= 1 and g == 0:
         return current
     t = time.perf_counter()
+    system = robot_system(run.scene)
+    extra = global_joint.global_seeds(run.scene, system, current.trajectory, g,
+                                      seed=run.result.seed) if g else None
     found = jstarts.joint_starts(
-        run.scene, robot_system(run.scene), current.trajectory, current.controls,
-        current.displacements, n, seed=run.result.seed, objective=run.objective,
-        check=lambda X, d: run.verify(X, _as_lists(d)).feasible)
+        run.scene, system, current.trajectory, current.controls,
+        current.displacements, max(n, 1), seed=run.result.seed, objective=run.objective,
+        check=lambda X, d: run.verify(X, _as_lists(d)).feasible,
+        extra=extra.seeds if extra else ())
     run.result.timings.joint_s += time.perf_counter() - t
     run.result.refinement.joint_starts = found.records
+    if extra is not None:
+        run.messages.append(extra.summary())
     run.messages.append(found.message)
     kept = found.kept
     return current if kept is None else Plan(kept.trajectory, kept.controls, kept.displacements)

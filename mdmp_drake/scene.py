@@ -217,6 +217,10 @@ class Refinement:
     # displacements), each verified, and the best verified plan is kept
     # (mdmp_drake.joint_starts).
     joint_starts: int = 1
+    # Starts of the holonomic NLP over a path and every displacement near the corridor (0 to
+    # 256; 0 turns it off): its best results seed the joint polish as well, each verified, and
+    # the best verified plan is kept (mdmp_drake.global_joint).
+    global_starts: int = 0
 
 
 @dc.dataclass
@@ -543,7 +547,8 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
               "starts": (1, 16)},
     # The sampling seed is a numpy seed (0 .. 2**32 - 1).
     Refinement: {"delta": (1e-6, 10.0), "samples": (1, 10_000), "max_increments": (1, 100_000),
-                 "seed": (0, 2**32 - 1), "joint_starts": (0, 64)},
+                 "seed": (0, 2**32 - 1), "joint_starts": (0, 64),
+                 "global_starts": (0, 256)},
 }
 
 

@@ -1,0 +1,455 @@
+"""Global joint starts: a holonomic path and every displacement near the corridor as one NLP,
+solved from many random starts, whose best results seed the joint polish of the real robot.
+
+The joint polish (``mdmp_drake.joint``) and its other seeds (``mdmp_drake.joint_starts``) are
+local: seeded from the pipeline's plan or the guide's routes they settle in those plans' basins.
+This stage searches more widely on a simpler problem, Definition 1 for a holonomic disc:
+
+    min  sum_i c_i sqrt(|d_i|^2 + eps^2) + w sum_k |x_{k+1} - x_k|^2
+    s.t. x_0 = start, x_K = goal (positions in the plane), |x_{k+1} - x_k| <= L,
+         the disc clear of every obstacle (displaced), the fixed geometry and the walls at the
+         knots and the midpoints between them, by ``MARGIN``,
+         displaced obstacles clear of each other and of the fixed geometry by ``MARGIN``,
+         translated obstacles inside the walls.
+
+L is ``STEP_FRACTION`` of the robot's reach per step and K = ``SLACK`` times the straight
+distance over L, so the path may bend round the clutter. The disc's radius is the robot's when
+it is one centred disc, else the radius of the smallest disc holding it. The free obstacles are
+the translating ones within ``CORRIDOR`` of the start-goal segment; obstacles that rotate or
+move in the plane stay put here (the joint polish frees them later). Distances are the exact
+planar ones of ``mdmp_drake.plane_gradients``, all pairs in one vectorised constraint with its
+sparsity given to SNOPT.
+
+Starts (``start_guess``): start k draws from ``numpy.random.default_rng((seed, k))`` a lateral
+offset of the straight line (``MODES`` sine modes vanishing at both ends, amplitudes N(0, s) / j
+with s the k-th of ``SCALES`` in turn; start 0 is the straight line) and, per free obstacle the
+path runs through, a side (the one it lies on with probability ``SAME_SIDE``) and a push
+across to that side by a uniform fraction of what clears it. A start depends only on the scene,
+``seed`` and k: the same seed gives the same results.
+
+``global_seeds`` turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
+``joint_starts.run_seed``: the path retimed for the robot (``joint_starts.seed_path``), the
+NLP's displacements, every other movable obstacle near the path free at a tiny displacement.
+"""
+
+import dataclasses as dc
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from mdmp_drake.geometry import (
+    displacement_cost,
+    geometry_extent,
+    segment_distances,
+)
+from mdmp_drake.joint_starts import (
+    ROUTES,
+    Seed,
+    guide_routes,
+    resampled,
+    seed_path,
+    small_displacements,
+)
+from mdmp_drake.pair_clearance import shape_core
+from mdmp_drake.plane_gradients import Distances, Pieces, signed_distances
+from mdmp_drake.polish_program import DisplacementCost, autodiff_eval, snopt, solution_status
+from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
+from mdmp_drake.transcription import step_reach
+from mdmp_drake.world import centred_disc_radius
+
+#: Largest step of the holonomic path, as a fraction of the robot's reach per step.
+STEP_FRACTION = 0.9
+#: Knots of the holonomic path: this times the start-goal distance over the step bound.
+SLACK = 1.4
+#: Translating obstacles within this distance (m) of the start-goal segment are free.
+CORRIDOR = 1.0
+#: Clearance (m) the NLP keeps between the disc and the obstacles and between obstacles
+#: (above the sagitta between a knot and a midpoint, 1.6 mm for r = 0.2 m, L = 0.1 m).
+MARGIN = 5e-3
+#: Obstacle pairs closer than this (m) at rest get a clearance constraint.
+PAIR_REACH = 0.6
+#: Largest |dx|, |dy| (m) of a free obstacle.
+D_MAX = 2.0
+#: Weight of the path's sum of squared steps (keeps the knots evenly spaced).
+PATH_WEIGHT = 1e-2
+#: Sine modes of a start's lateral offset, and the amplitude scales (m) the starts cycle through.
+MODES = 4
+SCALES = (0.15, 0.4, 0.8)
+#: Probability that a start keeps an obstacle on the side of the path it lies on.
+SAME_SIDE = 0.85
+#: Fraction of the push that clears an obstacle from the start's path (None: uniform in [0, 1)).
+PUSH = None
+#: SNOPT major iterations and optimality tolerance of each start.
+MAJOR_ITERATIONS = 400
+OPTIMALITY_TOL = 1e-4
+#: Results turned into joint-polish seeds, and the sum d (m) below which two count as one.
+KEEP = 3
+DISTINCT = 1e-3
+#: Displacements below this (m) in a result are taken as none.
+ZERO = 1e-4
+#: Largest value of ``refinement.global_starts`` (its range in ``scene.FIELD_RANGES``).
+MAX_STARTS = FIELD_RANGES[Refinement]["global_starts"][1]
+
+
+@dc.dataclass
+class Holonomic:
+    """One start's result: the path's knots (K + 1 x 2), the displacements by obstacle name,
+    sum_i c_i |d_i|, whether SNOPT ended feasible, its status and the solve's wall time."""
+
+    label: str
+    path: np.ndarray
+    displacements: dict[str, np.ndarray]
+    sum_d: float
+    feasible: bool
+    status: str
+    wall_s: float
+
+
+def starts_asked(scene: Scene, global_starts: int | None) -> int:
+    """The starts asked for, else the scene's refinement.global_starts; ValueError naming
+    ``global_starts`` outside [0, MAX_STARTS] or not an integer."""
+    n = scene.refinement.global_starts if global_starts is None else global_starts
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= MAX_STARTS:
+        raise ValueError(f"global_starts must be an integer in [0, {MAX_STARTS}], got {n!r}")
+    return int(n)
+
+
+def robot_radius(scene: Scene) -> float:
+    """The robot's disc radius (the smallest origin-centred disc holding it, if not a disc)."""
+    r = centred_disc_radius(scene.robot.geometry)
+    return float(r if r is not None else geometry_extent(scene.robot.geometry))
+
+
+def _placed_cores(ob, pose) -> list:
+    """Cores of an obstacle's shapes in the world at body pose ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    R = np.array([[c, -s], [s, c]])
+    return [(v @ R.T + pose[:2], r) for v, r in (shape_core(sh) for sh in ob.geometry)]
+
+
+def _box_bounds(ob, workspace) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on a translated obstacle's (dx, dy) that keep every shape inside the walls."""
+    lo, hi = np.full(2, -D_MAX), np.full(2, D_MAX)
+    for v, r in _placed_cores(ob, np.asarray(ob.pose, float)):
+        lo = np.maximum(lo, [workspace[0] + r - v[:, 0].min(), workspace[2] + r - v[:, 1].min()])
+        hi = np.minimum(hi, [workspace[1] - r - v[:, 0].max(), workspace[3] - r - v[:, 1].max()])
+    return lo, np.maximum(hi, lo)
+
+
+#: Pairs closer than this (m) at a round's guess are constrained in that round; after a round,
+#: pairs of the result that come closer join and the NLP is solved again (``ROUNDS`` at most).
+ROW_REACH = 0.3
+ROUNDS = 4
+#: Steps of the path whose robot pairs form one constraint (over their knots' variables).
+GROUP_STEPS = 8
+#: Shortfall (m) below ``MARGIN`` a result's unconstrained pairs may have and still count as
+#: clear (SNOPT's feasibility tolerance is far below it).
+SHORTFALL = 1e-6
+
+
+def _distances(a: Pieces, b: Pieces) -> Distances:
+    """``signed_distances``, also of no pairs."""
+    if len(a) == 0:
+        return Distances(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)))
+    return signed_distances(a, b)
+
+
+class HolonomicProgram:
+    """The NLP of the module docstring for one scene and robot system: its knots, free
+    obstacles and geometry pairs, with the vectorised distances and their Jacobian."""
+
+    def __init__(self, scene: Scene, system):
+        self.scene = scene
+        self.r = robot_radius(scene)
+        self.a = np.asarray(scene.start[:2], float)
+        self.b = np.asarray(scene.goal[:2], float)
+        self.step = STEP_FRACTION * step_reach(system, scene.robot.time_step)
+        if not self.step > 0:
+            raise ValueError("global starts: the robot's reach per step must be positive")
+        dist = float(np.linalg.norm(self.b - self.a))
+        self.K = max(2, math.ceil(SLACK * dist / self.step))
+        self._pieces(scene)
+        # Samples: the interior knots, then the midpoints of every step (weights on two knots).
+        k = np.arange(1, self.K)
+        m = np.arange(self.K)
+        self.s_knots = np.concatenate([np.c_[k, k], np.c_[m, m + 1]])
+        self.s_weights = np.concatenate([np.c_[np.ones(len(k)), np.zeros(len(k))],
+                                         np.full((len(m), 2), 0.5)])
+        S, n = len(self.s_knots), len(self.body)
+        self.robot_pairs = np.array(np.meshgrid(np.arange(S), np.arange(n), indexing="ij")
+                                    ).reshape(2, -1).T
+        p, q = np.triu_indices(n, 1)
+        keep = (self.body[p] != self.body[q]) & ((self.body[p] >= 0) | (self.body[q] >= 0))
+        p, q = p[keep], q[keep]
+        swap = self.body[p] < 0  # the first of a pair is a free obstacle's piece
+        self.obstacle_pairs = np.c_[np.where(swap, q, p), np.where(swap, p, q)]
+        self.nz = 2 * (self.K - 1) + 2 * len(self.free)
+
+    def _pieces(self, scene: Scene) -> None:
+        """The free obstacles and the world cores of every obstacle near the corridor."""
+        self.free, cores, body = [], [], []
+        for i, ob in enumerate(scene.obstacles):
+            placed = _placed_cores(ob, np.asarray(ob.pose, float))
+            near = min(float(segment_distances(v, self.a[None], self.b[None]).min()) - r
+                       for v, r in placed)
+            if near > CORRIDOR + PAIR_REACH:
+                continue
+            mine = -1
+            if ob.mode == "translate" and near <= CORRIDOR:
+                mine = len(self.free)
+                self.free.append(i)
+            cores += placed
+            body += [mine] * len(placed)
+        if not cores:  # nothing near: one far-away point keeps the tables non-empty
+            cores, body = [(np.array([[1e6, 1e6]]), 0.0)], [-1]
+        self.table = Pieces.stack(cores)
+        self.body = np.array(body, int)
+
+    def split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(knots (K + 1 x 2), free displacements (free x 2)) of the decision vector."""
+        z = np.asarray(z, float)
+        P = np.vstack([self.a, z[:2 * (self.K - 1)].reshape(-1, 2), self.b])
+        return P, z[2 * (self.K - 1):].reshape(-1, 2)
+
+    def join(self, P: np.ndarray, D: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(P, float)[1:-1].ravel(), np.asarray(D, float).ravel()])
+
+    def _placed(self, D: np.ndarray) -> np.ndarray:
+        v = self.table.vertices.copy()
+        moving = self.body >= 0
+        v[moving] += D[self.body[moving]][:, None, :]
+        return v
+
+    def distances(self, z: np.ndarray, robot_rows: np.ndarray, obstacle_rows: np.ndarray,
+                  *, jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Signed distances of the given robot pairs (sample, piece) and obstacle pairs
+        (piece, piece), and their Jacobian (rows x nz) with respect to ``z``."""
+        P, D = self.split(z)
+        v, t = self._placed(D), self.table
+        s, p = robot_rows[:, 0], robot_rows[:, 1]
+        w, kn = self.s_weights[s], self.s_knots[s]
+        pos = w[:, :1] * P[kn[:, 0]] + w[:, 1:] * P[kn[:, 1]]
+        disc = Pieces(pos[:, None, :], np.ones(len(s), int), np.full(len(s), self.r))
+        rd = _distances(disc, Pieces(v[p], t.count[p], t.radius[p]))
+        pa, pb = obstacle_rows[:, 0], obstacle_rows[:, 1]
+        od = _distances(Pieces(v[pa], t.count[pa], t.radius[pa]),
+                        Pieces(v[pb], t.count[pb], t.radius[pb]))
+        values = np.concatenate([rd.distance, od.distance])
+        if not jacobian:
+            return values, None
+        jac = np.zeros((len(values), self.nz))
+        rows = np.arange(len(s))
+        for j in range(2):  # d / d knot = -n * weight, for interior knots only
+            inner = (kn[:, j] >= 1) & (kn[:, j] <= self.K - 1)
+            col = 2 * (kn[inner, j] - 1)
+            for c in range(2):
+                np.add.at(jac, (rows[inner], col + c), -rd.normal[inner, c] * w[inner, j])
+        self._add_body(jac, rows, self.body[p], rd.normal)
+        orows = len(s) + np.arange(len(pa))
+        self._add_body(jac, orows, self.body[pa], -od.normal)
+        self._add_body(jac, orows, self.body[pb], od.normal)
+        return values, jac
+
+    def _add_body(self, jac, rows, bodies, grad) -> None:
+        """Adds ``grad`` (rows x 2) to the columns of each row's free body (none for -1)."""
+        ok = bodies >= 0
+        col = 2 * (self.K - 1) + 2 * bodies[ok]
+        for c in range(2):
+            np.add.at(jac, (rows[ok], col + c), grad[ok, c])
+
+    def sparsity(self, robot_rows: np.ndarray, obstacle_rows: np.ndarray
+                 ) -> list[tuple[int, int]]:
+        """(row, column) of every Jacobian entry of ``distances`` that can be non-zero."""
+        out = []
+        for r, (s, p) in enumerate(robot_rows):
+            for k in set(self.s_knots[s]) & set(range(1, self.K)):
+                out += [(r, 2 * (k - 1)), (r, 2 * (k - 1) + 1)]
+            out += self._body_columns(r, self.body[p])
+        for r, (pa, pb) in enumerate(obstacle_rows, start=len(robot_rows)):
+            out += self._body_columns(r, self.body[pa]) + self._body_columns(r, self.body[pb])
+        return out
+
+    def _body_columns(self, row: int, body: int) -> list[tuple[int, int]]:
+        if body < 0:
+            return []
+        col = 2 * (self.K - 1) + 2 * body
+        return [(row, col), (row, col + 1)]
+
+    def clear(self, z: np.ndarray) -> bool:
+        """Whether every pair (constrained or not) keeps ``MARGIN`` at ``z``."""
+        values, _ = self.distances(z, self.robot_pairs, self.obstacle_pairs, jacobian=False)
+        return bool(values.min(initial=np.inf) >= MARGIN - SHORTFALL)
+
+    def _near(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, _ = self.distances(z, self.robot_pairs, self.obstacle_pairs, jacobian=False)
+        n = len(self.robot_pairs)
+        return (self.robot_pairs[values[:n] < ROW_REACH],
+                self.obstacle_pairs[values[n:] < ROW_REACH])
+
+    def _program(self, rows: tuple[np.ndarray, np.ndarray]):
+        """The NLP with the clearance of the given pairs; (program, its variables)."""
+        prog = MathematicalProgram()
+        z = prog.NewContinuousVariables(self.nz, "z")
+        ws = self.scene.workspace
+        nk = 2 * (self.K - 1)
+        prog.AddBoundingBoxConstraint(np.tile([ws[0] + self.r, ws[2] + self.r], self.K - 1),
+                                      np.tile([ws[1] - self.r, ws[3] - self.r], self.K - 1),
+                                      z[:nk])
+        for f, i in enumerate(self.free):
+            lo, hi = _box_bounds(self.scene.obstacles[i], ws)
+            prog.AddBoundingBoxConstraint(lo, hi, z[nk + 2 * f:nk + 2 * f + 2])
+        if self.free:
+            prog.AddCost(DisplacementCost(self.scene, self.free), z[nk:])
+        # sum_k |x_{k+1} - x_k|^2 = |A z_knots + c|^2 with A the differences of the knots.
+        A = np.zeros((2 * self.K, nk))
+        c = np.zeros(2 * self.K)
+        for k in range(self.K):
+            for j in range(2):
+                if k >= 1:
+                    A[2 * k + j, 2 * (k - 1) + j] -= 1.0
+                else:
+                    c[j] -= self.a[j]
+                if k + 1 <= self.K - 1:
+                    A[2 * k + j, 2 * k + j] += 1.0
+                else:
+                    c[2 * k + j] += self.b[j]
+        prog.AddQuadraticCost(2 * PATH_WEIGHT * A.T @ A, 2 * PATH_WEIGHT * A.T @ c, z[:nk],
+                              is_convex=True)
+        P = np.vstack([self.a, z[:nk].reshape(-1, 2), self.b])
+        for k in range(self.K):
+            e = P[k + 1] - P[k]
+            prog.AddConstraint(e[0] * e[0] + e[1] * e[1] <= self.step**2)
+        for group in self._groups(*rows):
+            self._add_clearance(prog, z, *group)
+        return prog, z
+
+    def _groups(self, robot_rows: np.ndarray, obstacle_rows: np.ndarray) -> list[tuple]:
+        """The pairs split into constraints over few variables: the robot pairs by
+        ``GROUP_STEPS`` steps of their samples' first knot, the obstacle pairs together."""
+        empty = np.zeros((0, 2), int)
+        first = self.s_knots[robot_rows[:, 0], 0] // GROUP_STEPS if len(robot_rows) else []
+        out = [(robot_rows[first == g], empty) for g in np.unique(first)]
+        return out + ([(empty, obstacle_rows)] if len(obstacle_rows) else [])
+
+    def _add_clearance(self, prog, z, robot_rows: np.ndarray, obstacle_rows: np.ndarray
+                       ) -> None:
+        """One vectorised clearance constraint over the pairs' own variables."""
+        pattern = self.sparsity(robot_rows, obstacle_rows)
+        cols = np.unique([c for _, c in pattern])
+        local = {c: j for j, c in enumerate(cols)}
+
+        def evaluate(v, rows=(robot_rows, obstacle_rows), cols=cols):
+            x = np.zeros(self.nz)  # the rows depend on ``cols`` only
+            x[cols] = v
+            values, jac = self.distances(x, *rows)
+            return values, jac[:, cols]
+
+        n = len(robot_rows) + len(obstacle_rows)
+        binding = prog.AddConstraint(lambda v: autodiff_eval(evaluate, v), np.full(n, MARGIN),
+                                     np.full(n, np.inf), z[cols])
+        binding.evaluator().SetGradientSparsityPattern([(r, local[c]) for r, c in pattern])
+
+    def solve(self, guess: np.ndarray, label: str = "") -> Holonomic:
+        """The NLP from ``guess`` in rounds (pairs that come near join; see ``ROW_REACH``)."""
+        t = time.perf_counter()
+        solver, opts = snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
+        z = np.asarray(guess, float)
+        rows = self._near(z)
+        status, feasible = "not solved", False
+        for _ in range(ROUNDS):
+            prog, var = self._program(rows)
+            res = solver.Solve(prog, z, opts)
+            zs = res.GetSolution(var)
+            status = solution_status(res)
+            if not np.all(np.isfinite(zs)):
+                break
+            z = zs
+            feasible = self.clear(z)
+            if feasible:
+                break
+            near = self._near(z)
+            rows = tuple(np.unique(np.vstack([a, b]), axis=0) for a, b in zip(rows, near,
+                                                                               strict=True))
+        return self._result(label, z, feasible, status, time.perf_counter() - t)
+
+    def _result(self, label, z, feasible, status, wall_s) -> Holonomic:
+        P, D = self.split(z)
+        d = {self.scene.obstacles[i].name: D[f].copy() for f, i in enumerate(self.free)
+             if np.linalg.norm(D[f]) > ZERO}
+        by_name = {o.name: o for o in self.scene.obstacles}
+        total = float(sum(displacement_cost(by_name[n], v) for n, v in d.items()))
+        return Holonomic(label, P, d, total, feasible, status, wall_s)
+
+    def start_guess(self, k: int, seed: int, lines: Sequence[np.ndarray] = ()) -> np.ndarray:
+        """Start k's decision vector (see the module docstring); starts below len(lines)
+        follow those polylines (from the start to the goal) instead of a random path."""
+        rng = np.random.default_rng((int(seed), int(k)))
+        u = (self.b - self.a) / max(float(np.linalg.norm(self.b - self.a)), 1e-12)
+        normal = np.array([-u[1], u[0]])
+        s = np.linspace(0.0, 1.0, self.K + 1)
+        amps = rng.normal(0.0, SCALES[k % len(SCALES)], MODES) / np.arange(1, MODES + 1)
+        offset = sum(a * np.sin((j + 1) * math.pi * s) for j, a in enumerate(amps)) * (k > 0)
+        P = self.a + s[:, None] * (self.b - self.a) + offset[:, None] * normal
+        if k < len(lines):
+            P = resampled(np.asarray(lines[k], float)[:, :2], self.K + 1)
+            P[0], P[-1] = self.a, self.b
+        D = np.zeros((len(self.free), 2))
+        for f, i in enumerate(self.free):
+            ob = self.scene.obstacles[i]
+            c = np.asarray(ob.pose[:2], float)
+            lateral = float((c - P[np.argmin(np.linalg.norm(P - c, axis=1))]) @ normal)
+            need = self.r + geometry_extent(ob.geometry) + MARGIN
+            side = math.copysign(1.0, lateral) if lateral else 1.0
+            side = side if rng.random() < SAME_SIDE else -side
+            fraction = rng.random() if PUSH is None else PUSH
+            if abs(lateral) < need:
+                D[f] = fraction * (side * need - lateral) * normal
+        return self.join(P, D)
+
+
+@dc.dataclass
+class GlobalSeeds:
+    """Every start's holonomic result, the joint-polish seeds made of the best ones, and the
+    NLP's wall time."""
+
+    results: list[Holonomic]
+    seeds: list[Seed]
+    wall_s: float
+
+    def summary(self) -> str:
+        ok = [h for h in self.results if h.feasible]
+        best = min((h.sum_d for h in ok), default=math.inf)
+        return (f"global starts: {len(ok)} of {len(self.results)} holonomic starts clear, "
+                f"best sum d {best:.4f}, {len(self.seeds)} seeds ({self.wall_s:.1f} s)")
+
+
+def best_results(results: list[Holonomic], keep: int = KEEP) -> list[Holonomic]:
+    """The ``keep`` lowest clear results, one per sum d (within ``DISTINCT``)."""
+    out: list[Holonomic] = []
+    for h in sorted((h for h in results if h.feasible), key=lambda h: h.sum_d):
+        if all(abs(h.sum_d - o.sum_d) > DISTINCT for o in out):
+            out.append(h)
+    return out[:keep]
+
+
+def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: int
+                 ) -> GlobalSeeds:
+    """``n`` starts of the holonomic NLP; the best ``KEEP`` results as joint-polish seeds for
+    the real robot: the path retimed along the pipeline's ``trajectory``
+    (``joint_starts.seed_path``), the NLP's displacements, and every other movable obstacle
+    near the path free at a tiny displacement (``joint_starts.small_displacements``)."""
+    t = time.perf_counter()
+    hp = HolonomicProgram(scene, system)
+    lines = [np.asarray(trajectory, float)[:, :2],
+             *(np.asarray(r.coords, float) for r in guide_routes(scene, ROUTES))]
+    results = [hp.solve(hp.start_guess(k, seed, lines), f"global {k + 1}") for k in range(n)]
+    out = []
+    for h in best_results(results):
+        X, U = seed_path(system, trajectory, h.path)
+        d = small_displacements(scene, X)
+        d.update({name: np.asarray(v, float) for name, v in h.displacements.items()})
+        out.append(Seed(f"{h.label} (holonomic sum d {h.sum_d:.4f})", X, U, d))
+    return GlobalSeeds(results, out, time.perf_counter() - t)

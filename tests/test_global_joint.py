@@ -1,0 +1,115 @@
+"""The holonomic multi-start NLP and its seeds of the joint polish (mdmp_drake.global_joint,
+refinement.global_starts)."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+from mdmp_drake import global_joint as mut
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.pipeline import solve
+from mdmp_drake.planning import robot_system
+from mdmp_drake.scene import SceneError
+
+#: Clearance (m) every pair of a clear result keeps: the NLP's margin less SHORTFALL.
+CLEAR = mut.MARGIN - mut.SHORTFALL
+
+# A wide disc straight across the corridor and a small one beside it: going straight costs
+# pushing the wide disc aside; the cheap plan bends round it and nudges the small one.
+SCENE = """
+name: global_two
+robot: {model: dct, geometry: [!Disc {radius: 0.2}]}
+start: [-1.5, 0.0, 0.0]
+goal: [1.5, 0.0, 0.0]
+workspace: [-2.0, 2.0, -1.2, 1.2]
+planner: {goal_angle_tolerance: 3.2, rounds: 1}
+obstacles:
+  - {name: wide, pose: [0.0, 0.05, 0.0], geometry: [!Disc {radius: 0.45}]}
+  - {name: small, pose: [0.0, -0.75, 0.0], geometry: [!Disc {radius: 0.12}]}
+"""
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene_string(SCENE)
+
+
+@pytest.fixture(scope="module")
+def program(scene):
+    return mut.HolonomicProgram(scene, robot_system(scene))
+
+
+def test_starts_asked_names_bad_values(scene):
+    assert mut.starts_asked(scene, None) == 0
+    assert mut.starts_asked(scene, 5) == 5
+    for bad in (-1, mut.MAX_STARTS + 1, 2.5, True, "4"):
+        with pytest.raises(ValueError, match="global_starts"):
+            mut.starts_asked(scene, bad)
+    with pytest.raises(SceneError, match="global_starts"):
+        load_scene_string(SCENE + "refinement: {global_starts: -3}\n")
+
+
+def test_start_guesses_are_deterministic_and_differ(program):
+    a, b = program.start_guess(3, 7), program.start_guess(3, 7)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(program.start_guess(4, 7), a)
+    assert not np.array_equal(program.start_guess(3, 8), a)
+
+
+def test_jacobian_matches_finite_differences(program):
+    z = program.start_guess(2, 0)
+    rows = (program.robot_pairs, program.obstacle_pairs)
+    values, jac = program.distances(z, *rows)
+    h = 1e-7
+    for c in (0, 5, program.nz - 4, program.nz - 1):
+        e = np.zeros(program.nz)
+        e[c] = h
+        fd = (program.distances(z + e, *rows, jacobian=False)[0] - values) / h
+        # The distances are piecewise smooth; 1e-5 allows the finite difference's own error.
+        np.testing.assert_allclose(jac[:, c], fd, rtol=0, atol=1e-5, err_msg=f"column {c}")
+
+
+def test_a_clear_result_keeps_every_pair_apart(program):
+    h = program.solve(program.start_guess(0, 0))
+    assert h.feasible, h.status
+    z = program.join(h.path, np.array([h.displacements.get(program.scene.obstacles[i].name,
+                                                           np.zeros(2)) for i in program.free]))
+    values, _ = program.distances(z, program.robot_pairs, program.obstacle_pairs,
+                                  jacobian=False)
+    assert values.min() >= CLEAR - mut.ZERO * 2  # dropped displacements are below ZERO
+    steps = np.linalg.norm(np.diff(h.path, axis=0), axis=1)
+    assert steps.max() <= program.step * (1 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def single(scene):
+    return solve(scene, global_starts=0)
+
+
+@pytest.fixture(scope="module")
+def global_run(scene):
+    return solve(scene, global_starts=4)
+
+
+def test_global_starts_beat_the_single_solve_verified(single, global_run):
+    assert single.status == "feasible" and global_run.status == "feasible"
+    assert global_run.feasible and not global_run.violations
+    assert global_run.sum_d < single.sum_d - 0.05, (single.sum_d, global_run.sum_d)
+    kept = [r for r in global_run.refinement.joint_starts if r.kept]
+    assert len(kept) == 1 and kept[0].message.startswith("global"), kept
+    assert "global starts:" in global_run.message
+
+
+def test_global_starts_are_deterministic(scene, global_run):
+    again = solve(scene, global_starts=4)
+    assert again.sum_d == global_run.sum_d
+    assert [o.displacement for o in again.obstacles] == \
+        [o.displacement for o in global_run.obstacles]
+
+
+def test_rotating_obstacles_stay_put_in_the_nlp(scene):
+    turned = dc.replace(scene, obstacles=[dc.replace(scene.obstacles[0], mode="rotate"),
+                                          scene.obstacles[1]])
+    hp = mut.HolonomicProgram(turned, robot_system(turned))
+    assert [turned.obstacles[i].name for i in hp.free] == ["small"]

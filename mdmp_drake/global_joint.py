@@ -20,12 +20,14 @@ move in the plane stay put here (the joint polish frees them later). Distances a
 planar ones of ``mdmp_drake.plane_gradients``, all pairs in one vectorised constraint with its
 sparsity given to SNOPT.
 
-Starts (``start_guess``): start k draws from ``numpy.random.default_rng((seed, k))`` a lateral
-offset of the straight line (``MODES`` sine modes vanishing at both ends, amplitudes N(0, s) / j
-with s the k-th of ``SCALES`` in turn; start 0 is the straight line) and, per free obstacle the
-path runs through, a side (the one it lies on with probability ``SAME_SIDE``) and a push
-across to that side by a uniform fraction of what clears it. A start depends only on the scene,
-``seed`` and k: the same seed gives the same results.
+Starts (``start_guess``): start 1 follows the pipeline's path from its displacements, the
+next ``joint_starts.ROUTES`` the guide's routes; every other start k draws from
+``numpy.random.default_rng((seed, k))`` a lateral offset of the straight line (``MODES`` sine
+modes vanishing at both ends, amplitudes N(0, s) / j with s the k-th of ``SCALES`` in turn).
+Every start but the first draws per free obstacle the path runs through a side (the one it
+lies on with probability ``SAME_SIDE``) and a push across to that side by a uniform fraction of
+what clears it. A start depends only on the scene, the plan, ``seed`` and k: the same seed
+gives the same results.
 
 ``global_seeds`` turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
 ``joint_starts.run_seed``: the path retimed for the robot (``joint_starts.seed_path``), the
@@ -318,10 +320,11 @@ class HolonomicProgram:
                     c[2 * k + j] += self.b[j]
         prog.AddQuadraticCost(2 * PATH_WEIGHT * A.T @ A, 2 * PATH_WEIGHT * A.T @ c, z[:nk],
                               is_convex=True)
-        P = np.vstack([self.a, z[:nk].reshape(-1, 2), self.b])
+        P = [list(self.a), *(list(z[2 * k:2 * k + 2]) for k in range(self.K - 1)),
+             list(self.b)]
         for k in range(self.K):
-            e = P[k + 1] - P[k]
-            prog.AddConstraint(e[0] * e[0] + e[1] * e[1] <= self.step**2)
+            ex, ey = P[k + 1][0] - P[k][0], P[k + 1][1] - P[k][1]
+            prog.AddConstraint(ex * ex + ey * ey <= self.step**2)
         for group in self._groups(*rows):
             self._add_clearance(prog, z, *group)
         return prog, z
@@ -383,9 +386,11 @@ class HolonomicProgram:
         total = float(sum(displacement_cost(by_name[n], v) for n, v in d.items()))
         return Holonomic(label, P, d, total, feasible, status, wall_s)
 
-    def start_guess(self, k: int, seed: int, lines: Sequence[np.ndarray] = ()) -> np.ndarray:
+    def start_guess(self, k: int, seed: int, lines: Sequence[np.ndarray] = (),
+                    displacements: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """Start k's decision vector (see the module docstring); starts below len(lines)
-        follow those polylines (from the start to the goal) instead of a random path."""
+        follow those polylines (from the start to the goal) instead of a random path, start 0
+        with ``displacements`` (by obstacle name) when given."""
         rng = np.random.default_rng((int(seed), int(k)))
         u = (self.b - self.a) / max(float(np.linalg.norm(self.b - self.a)), 1e-12)
         normal = np.array([-u[1], u[0]])
@@ -407,6 +412,10 @@ class HolonomicProgram:
             fraction = rng.random() if PUSH is None else PUSH
             if abs(lateral) < need:
                 D[f] = fraction * (side * need - lateral) * normal
+        if k == 0 and displacements is not None:
+            names = [self.scene.obstacles[i].name for i in self.free]
+            D = np.array([np.asarray(displacements.get(n, np.zeros(2)), float)[:2]
+                          for n in names]).reshape(-1, 2)
         return self.join(P, D)
 
 
@@ -435,17 +444,20 @@ def best_results(results: list[Holonomic], keep: int = KEEP) -> list[Holonomic]:
     return out[:keep]
 
 
-def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: int
-                 ) -> GlobalSeeds:
+def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: int,
+                 displacements: dict[str, np.ndarray] | None = None) -> GlobalSeeds:
     """``n`` starts of the holonomic NLP; the best ``KEEP`` results as joint-polish seeds for
     the real robot: the path retimed along the pipeline's ``trajectory``
     (``joint_starts.seed_path``), the NLP's displacements, and every other movable obstacle
-    near the path free at a tiny displacement (``joint_starts.small_displacements``)."""
+    near the path free at a tiny displacement (``joint_starts.small_displacements``). Start 1
+    follows ``trajectory`` from its ``displacements``, the next ``ROUTES`` the guide's
+    routes, the others random paths."""
     t = time.perf_counter()
     hp = HolonomicProgram(scene, system)
     lines = [np.asarray(trajectory, float)[:, :2],
              *(np.asarray(r.coords, float) for r in guide_routes(scene, ROUTES))]
-    results = [hp.solve(hp.start_guess(k, seed, lines), f"global {k + 1}") for k in range(n)]
+    results = [hp.solve(hp.start_guess(k, seed, lines, displacements), f"global {k + 1}")
+               for k in range(n)]
     out = []
     for h in best_results(results):
         X, U = seed_path(system, trajectory, h.path)

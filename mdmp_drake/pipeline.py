@@ -309,7 +309,8 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
     t = time.perf_counter()
     system = robot_system(run.scene)
     extra = global_joint.global_seeds(run.scene, system, current.trajectory, g,
-                                      seed=run.result.seed) if g else None
+                                      seed=run.result.seed,
+                                      displacements=current.displacements) if g else None
     found = jstarts.joint_starts(
         run.scene, system, current.trajectory, current.controls,
         current.displacements, max(n, 1), seed=run.result.seed, objective=run.objective,

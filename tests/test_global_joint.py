@@ -113,3 +113,13 @@ def test_rotating_obstacles_stay_put_in_the_nlp(scene):
                                           scene.obstacles[1]])
     hp = mut.HolonomicProgram(turned, robot_system(turned))
     assert [turned.obstacles[i].name for i in hp.free] == ["small"]
+
+
+def test_cli_takes_global_starts_and_names_bad_values(capsys):
+    from mdmp_drake.cli import build_parser
+
+    assert build_parser().parse_args(["solve", "--global-starts", "8"]).global_starts == 8
+    for bad in ("-1", "257", "x"):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["solve", "--global-starts", bad])
+        assert "--global-starts" in capsys.readouterr().err

@@ -8,8 +8,9 @@ This stage searches more widely on a simpler problem, Definition 1 for a holonom
     min  sum_i c_i sqrt(|d_i|^2 + eps^2) + w sum_k |x_{k+1} - x_k|^2
     s.t. x_0 = start, x_K = goal (positions in the plane), |x_{k+1} - x_k| <= L,
          the disc clear of every obstacle (displaced), the fixed geometry and the walls at the
-         knots and the midpoints between them, by ``MARGIN``,
-         displaced obstacles clear of each other and of the fixed geometry by ``MARGIN``,
+         knots and the midpoints between them, by the sagitta of the samples' chord plus
+         ``MARGIN``, displaced obstacles clear of each other and of the fixed geometry by
+         ``MARGIN``,
          translated obstacles inside the walls.
 
 L is ``STEP_FRACTION`` of the robot's reach per step and K = ``SLACK`` times the straight
@@ -17,7 +18,8 @@ distance over L, so the path may bend round the clutter. The disc's radius is th
 it is one centred disc, else the radius of the smallest disc holding it. The free obstacles are
 the translating ones within ``CORRIDOR`` of the start-goal segment; obstacles that rotate or
 move in the plane stay put here (the joint polish frees them later). Distances are the exact
-planar ones of ``mdmp_drake.plane_gradients``, all pairs in one vectorised constraint with its
+planar ones of ``mdmp_drake.plane_gradients``, vectorised: one constraint per ``GROUP_STEPS``
+steps' robot pairs and one for the obstacle pairs, each over its own variables with its
 sparsity given to SNOPT.
 
 Starts (``start_guess``): start 1 follows the pipeline's path from its displacements, the
@@ -25,9 +27,10 @@ next ``joint_starts.ROUTES`` the guide's routes; every other start k draws from
 ``numpy.random.default_rng((seed, k))`` a lateral offset of the straight line (``MODES`` sine
 modes vanishing at both ends, amplitudes N(0, s) / j with s the k-th of ``SCALES`` in turn).
 Every start but the first draws per free obstacle the path runs through a side (the one it
-lies on with probability ``SAME_SIDE``) and a push across to that side by a uniform fraction of
-what clears it. A start depends only on the scene, the plan, ``seed`` and k: the same seed
-gives the same results.
+lies on with probability ``SAME_SIDE``) and pushes it across to that side by ``PUSH`` times
+what clears it (by default none: the measured random starts ended lower from no push). A
+start depends only on the scene, the plan, ``seed`` and k: the same seed gives the same
+results.
 
 ``global_seeds`` turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
 ``joint_starts.run_seed``: the path retimed for the robot (``joint_starts.seed_path``), the
@@ -69,21 +72,25 @@ SLACK = 1.4
 #: Translating obstacles within this distance (m) of the start-goal segment are free.
 CORRIDOR = 1.0
 #: Clearance (m) the NLP keeps between the disc and the obstacles and between obstacles
-#: (above the sagitta between a knot and a midpoint, 1.6 mm for r = 0.2 m, L = 0.1 m).
-MARGIN = 5e-3
+#: Clearance (m) the NLP keeps between obstacles, and beyond the sagitta between the disc's
+#: samples (a knot and a midpoint, at most L / 2 apart: 1.3 mm for r = 0.2 m, L = 0.09 m).
+MARGIN = 1e-3
 #: Obstacle pairs closer than this (m) at rest get a clearance constraint.
 PAIR_REACH = 0.6
 #: Largest |dx|, |dy| (m) of a free obstacle.
 D_MAX = 2.0
 #: Weight of the path's sum of squared steps (keeps the knots evenly spaced).
 PATH_WEIGHT = 1e-2
-#: Sine modes of a start's lateral offset, and the amplitude scales (m) the starts cycle through.
+#: Sine modes of a start's lateral offset, and the amplitude scales (m) the starts cycle through
+#: (0.15 / 0.4 / 0.8 m ended higher on clutter35: the wider paths cross more clutter).
 MODES = 4
-SCALES = (0.15, 0.4, 0.8)
+SCALES = (0.05, 0.1, 0.2)
 #: Probability that a start keeps an obstacle on the side of the path it lies on.
 SAME_SIDE = 0.85
 #: Fraction of the push that clears an obstacle from the start's path (None: uniform in [0, 1)).
-PUSH = None
+#: Random starts on clutter35 (starts 1-4, ``BENCHMARKS.md``): none (0.0) ends lower than a
+#: uniform push, so the random starts begin with every obstacle in place and SNOPT picks sides.
+PUSH = 0.0
 #: SNOPT major iterations and optimality tolerance of each start.
 MAJOR_ITERATIONS = 400
 OPTIMALITY_TOL = 1e-4
@@ -171,6 +178,8 @@ class HolonomicProgram:
         self.step = STEP_FRACTION * step_reach(system, scene.robot.time_step)
         if not self.step > 0:
             raise ValueError("global starts: the robot's reach per step must be positive")
+        chord = self.step / 2
+        self.sample_margin = self.r - math.sqrt(max(self.r**2 - chord**2 / 4, 0.0)) + MARGIN
         dist = float(np.linalg.norm(self.b - self.a))
         self.K = max(2, math.ceil(SLACK * dist / self.step))
         self._pieces(scene)
@@ -281,9 +290,14 @@ class HolonomicProgram:
         return [(row, col), (row, col + 1)]
 
     def clear(self, z: np.ndarray) -> bool:
-        """Whether every pair (constrained or not) keeps ``MARGIN`` at ``z``."""
+        """Whether every pair (constrained or not) keeps its clearance at ``z``."""
         values, _ = self.distances(z, self.robot_pairs, self.obstacle_pairs, jacobian=False)
-        return bool(values.min(initial=np.inf) >= MARGIN - SHORTFALL)
+        need = self.required(len(self.robot_pairs), len(self.obstacle_pairs))
+        return bool((values >= need - SHORTFALL).all())
+
+    def required(self, robot: int, obstacle: int) -> np.ndarray:
+        """Lower bounds of ``robot`` robot pairs then ``obstacle`` obstacle pairs."""
+        return np.concatenate([np.full(robot, self.sample_margin), np.full(obstacle, MARGIN)])
 
     def _near(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values, _ = self.distances(z, self.robot_pairs, self.obstacle_pairs, jacobian=False)
@@ -351,16 +365,22 @@ class HolonomicProgram:
             return values, jac[:, cols]
 
         n = len(robot_rows) + len(obstacle_rows)
-        binding = prog.AddConstraint(lambda v: autodiff_eval(evaluate, v), np.full(n, MARGIN),
+        binding = prog.AddConstraint(lambda v: autodiff_eval(evaluate, v),
+                                     self.required(len(robot_rows), len(obstacle_rows)),
                                      np.full(n, np.inf), z[cols])
         binding.evaluator().SetGradientSparsityPattern([(r, local[c]) for r, c in pattern])
 
     def solve(self, guess: np.ndarray, label: str = "") -> Holonomic:
-        """The NLP from ``guess`` in rounds (pairs that come near join; see ``ROW_REACH``)."""
+        """The NLP from ``guess`` (see ``_rounds``)."""
         t = time.perf_counter()
-        solver, opts = snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
         z = np.asarray(guess, float)
-        rows = self._near(z)
+        z, _, feasible, status = self._rounds(z, self._near(z))
+        return self._result(label, z, feasible, status, time.perf_counter() - t)
+
+    def _rounds(self, z: np.ndarray, rows: tuple) -> tuple:
+        """The NLP from ``z`` in rounds (pairs that come near join; see ``ROW_REACH``);
+        (z, rows, clear, SNOPT's status)."""
+        solver, opts = snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
         status, feasible = "not solved", False
         for _ in range(ROUNDS):
             prog, var = self._program(rows)
@@ -376,7 +396,7 @@ class HolonomicProgram:
             near = self._near(z)
             rows = tuple(np.unique(np.vstack([a, b]), axis=0) for a, b in zip(rows, near,
                                                                                strict=True))
-        return self._result(label, z, feasible, status, time.perf_counter() - t)
+        return z, rows, feasible, status
 
     def _result(self, label, z, feasible, status, wall_s) -> Holonomic:
         P, D = self.split(z)
@@ -406,7 +426,7 @@ class HolonomicProgram:
             ob = self.scene.obstacles[i]
             c = np.asarray(ob.pose[:2], float)
             lateral = float((c - P[np.argmin(np.linalg.norm(P - c, axis=1))]) @ normal)
-            need = self.r + geometry_extent(ob.geometry) + MARGIN
+            need = self.r + geometry_extent(ob.geometry) + self.sample_margin
             side = math.copysign(1.0, lateral) if lateral else 1.0
             side = side if rng.random() < SAME_SIDE else -side
             fraction = rng.random() if PUSH is None else PUSH

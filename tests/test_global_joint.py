@@ -13,7 +13,7 @@ from mdmp_drake.planning import robot_system
 from mdmp_drake.scene import SceneError
 
 #: Clearance (m) every pair of a clear result keeps: the NLP's margin less SHORTFALL.
-CLEAR = mut.MARGIN - mut.SHORTFALL
+CLEAR = mut.MARGIN - mut.SHORTFALL  # the least of the two bounds (obstacle pairs)
 
 # A wide disc straight across the corridor and a small one beside it: going straight costs
 # pushing the wide disc aside; the cheap plan bends round it and nudges the small one.

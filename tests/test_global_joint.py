@@ -123,3 +123,12 @@ def test_cli_takes_global_starts_and_names_bad_values(capsys):
         with pytest.raises(SystemExit):
             build_parser().parse_args(["solve", "--global-starts", bad])
         assert "--global-starts" in capsys.readouterr().err
+
+
+def test_a_box_robot_is_its_circumscribed_disc(scene):
+    box = load_scene_string(SCENE.replace("[!Disc {radius: 0.2}]", "[!Box {size: [0.3, 0.4]}]"))
+    hp = mut.HolonomicProgram(box, robot_system(box))
+    # Half the box's diagonal, sqrt(0.15^2 + 0.2^2) = 0.25 m.
+    assert hp.r == pytest.approx(0.25, abs=1e-12)
+    values, jac = hp.distances(hp.start_guess(1, 0), hp.robot_pairs, hp.obstacle_pairs)
+    assert np.all(np.isfinite(values)) and jac.shape == (len(values), hp.nz)

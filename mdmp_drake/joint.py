@@ -40,6 +40,12 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.scene import Scene
+from mdmp_drake.swept_clearance import (
+    add_step_bounds,
+    sample_clearances,
+    step_bounds,
+    step_samples,
+)
 from mdmp_drake.systems import step
 from mdmp_drake.transcription import (
     add_dynamics,
@@ -48,10 +54,16 @@ from mdmp_drake.transcription import (
     step_reach,
     step_turn,
 )
-from mdmp_drake.world import OBSTACLE, World, geometry_extent
+from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
 
 #: Robot poses checked per step of the path.
 SAMPLES_PER_STEP = 2
+#: Robot poses checked per step for a robot that is not one centred disc
+#: (``mdmp_drake.swept_clearance``).
+SWEPT_SAMPLES_PER_STEP = 2
+#: Gap (m) between samples that a step's samples are added for, up to SWEPT_SAMPLES_MOST.
+SWEPT_GAP = 0.005
+SWEPT_SAMPLES_MOST = 8
 #: Steps per robot-clearance plant: each holds only the obstacles its samples can reach.
 GROUP_STEPS = 8
 #: Weight of the control effort that keeps the optimised path smooth.
@@ -159,11 +171,15 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
                            time.perf_counter() - t0)
     margin = _sample_margin(scene, step_reach(system, scene.robot.time_step),
                             step_turn(system, scene.robot.time_step))
+    steps = _step_clearance(scene, system, X0)
+    if steps is not None:
+        margin = float(steps.clearance.max())
     seed_d = {i: start_d[i] for i in free}
     seed_sum = _weighted_sum(scene, seed_d)
     reach = None
     for _ in range(2):  # once more on grown sets if the result reached beyond the first
-        r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach)
+        r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach,
+                             steps)
         if not r.success:
             break
         if _weighted_sum(scene, {index[n]: d for n, d in r.displacements.items()}) >= seed_sum:
@@ -186,9 +202,12 @@ def _weighted_sum(scene: Scene, d: dict[int, np.ndarray]) -> float:
 
 def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
               seed_d: dict[int, np.ndarray], margin: float, major_iterations: int,
-              reach: "_Reach | None") -> tuple[JointResult, "_Reach"]:
+              reach: "_Reach | None", steps: "_StepClearance | None" = None
+              ) -> tuple[JointResult, "_Reach"]:
     """The joint program on ``reach`` (default: ``_seed_reach``), solved; the result (its
-    trajectory the rollout of the optimised controls) and the reach used."""
+    trajectory the rollout of the optimised controls) and the reach used. ``steps``: the
+    per-step clearances of a robot that is not one centred disc (else ``margin`` at every
+    sample)."""
     free = sorted(seed_d)
     if reach is None:
         reach = _seed_reach(scene, X0, seed_d, margin)
@@ -196,7 +215,10 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     _add_path(jp, scene, system, X0)
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
-    _add_robot_clearance(jp, margin, X0, U0, seed_d)
+    if steps is None:
+        _add_robot_clearance(jp, margin, X0, U0, seed_d)
+    else:
+        _add_stepwise_clearance(jp, steps, X0, U0, seed_d)
     count = _add_obstacle_pairs(jp, seed_d)
     seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
@@ -215,7 +237,9 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         Xs.append(np.asarray(step(system, Xs[-1], Us[k]), float))
     out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
-    return JointResult(True, f"joint polish ({count} obstacle pairs, margin {margin:.2e} m)",
+    what = (f"margin {margin:.2e} m" if steps is None else
+            f"margins {steps.clearance.min():.2e}-{margin:.2e} m")
+    return JointResult(True, f"joint polish ({count} obstacle pairs, {what})",
                        np.array(Xs), Us, out, status, 0.0), jp.reach
 
 
@@ -360,6 +384,74 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
                 P = prog.NewContinuousVariables(3, f"p{k}_{j}")
                 add_interpolated_pose(prog, P, X[k], X[k + 1], a)
                 prog.AddConstraint(robot_c, robot_vars(P))
+                prog.SetInitialGuess(P, (1 - a) * X0[k] + a * X0[k + 1])
+
+
+@dc.dataclass
+class _StepClearance:
+    """A robot that is not one centred disc: per step, the trust region on its motion
+    (``mdmp_drake.swept_clearance``) and the clearance at its samples."""
+
+    rho: np.ndarray
+    tau: np.ndarray
+    reach: float
+    samples: np.ndarray
+    clearance: np.ndarray
+
+
+def _step_clearance(scene: Scene, system, X0: np.ndarray) -> "_StepClearance | None":
+    """The per-step clearances of a robot that is not one centred disc; None for a disc robot,
+    whose samples keep the sagitta (``_sample_margin``)."""
+    geometry = scene.robot.geometry
+    if centred_disc_radius(geometry) is not None:
+        return None
+    reach = step_reach(system, scene.robot.time_step)
+    rho, tau = step_bounds(X0, reach, step_turn(system, scene.robot.time_step))
+    samples = step_samples(geometry, rho, tau, SWEPT_GAP, SWEPT_SAMPLES_PER_STEP,
+                           SWEPT_SAMPLES_MOST)
+    return _StepClearance(rho, tau, reach, samples,
+                          sample_clearances(geometry, rho, tau, samples, OBSTACLE_MARGIN))
+
+
+def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.ndarray,
+                            U0: np.ndarray, seed_d: dict[int, np.ndarray]) -> None:
+    """As ``_add_robot_clearance``, with ``steps.samples`` samples per step, each step's own
+    clearance and its trust region (``swept_clearance.add_step_bounds``)."""
+    prog, X = jp.prog, jp.X
+    prog.SetInitialGuess(X, X0)
+    prog.SetInitialGuess(jp.U, U0)
+    for i, d in jp.D.items():
+        prog.SetInitialGuess(d, seed_d[i])
+    add_step_bounds(prog, X, steps.rho, steps.tau, steps.reach)
+    constraints = {}
+    for g, rw in enumerate(jp.robot_worlds):
+        held = [i for i in sorted(jp.D) if i in rw.obstacle_indices]
+        rq = rw.robot_q_indices()[0]
+
+        def robot_vars(pose_vars, rw=rw, rq=rq, held=held):
+            v = np.empty(rw.nq, dtype=object)
+            v[rq] = pose_vars
+            for i in held:
+                v[rw.obstacle_q_indices(i)] = jp.D[i]
+            return v
+
+        def clear(bound, rw=rw):
+            bound = float(bound)
+            if (id(rw), bound) not in constraints:
+                constraints[id(rw), bound] = MinimumDistanceLowerBoundConstraint(
+                    rw.plant, bound, rw.plant_context, None, INFLUENCE)
+            return constraints[id(rw), bound]
+
+        if g == 0:  # the start: the first sample of the first gap
+            prog.AddConstraint(clear(steps.clearance[0]), robot_vars(X[0]))
+        for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
+            # A knot ends this step's last gap and starts the next step's first.
+            prog.AddConstraint(clear(max(steps.clearance[k:k + 2])), robot_vars(X[k + 1]))
+            for j in range(1, steps.samples[k]):
+                a = j / steps.samples[k]
+                P = prog.NewContinuousVariables(3, f"p{k}_{j}")
+                add_interpolated_pose(prog, P, X[k], X[k + 1], a)
+                prog.AddConstraint(clear(steps.clearance[k]), robot_vars(P))
                 prog.SetInitialGuess(P, (1 - a) * X0[k] + a * X0[k + 1])
 
 

@@ -1,0 +1,94 @@
+"""Per-step sample clearances of the joint polish for a robot that is not one centred disc.
+
+Between two robot samples of a step the robot sweeps an area the samples do not see. With
+samples s apart along a step whose translation is dt and rotation dtheta (poses interpolated
+linearly in (x, y, theta), as the verifier reads the path), a robot point at radius rho moves
+at most m = (|dt| + rho |dtheta|) / S between neighbouring samples (S samples per step), along
+a path of that length: at the fraction a of the way it is within a m of where it was at the
+first sample and (1 - a) m of where it is at the second, so every point the robot sweeps lies
+within m / 2 of one of the two sample shapes. A robot whose samples are m / 2 + c clear of an
+obstacle is c clear of it over the whole gap.
+
+A bound from the largest step the system can take (``transcription.step_reach``,
+``step_turn``) is 4.5 cm for the paper's L-shaped robot at two samples per step, although its
+seed paths move far less in most steps (ias_lshape_heavy: median 1 cm and 0.007 rad). The joint
+polish therefore bounds each step's motion near the seed's (a trust region, linear in the
+states): |dt_k| <= rho_k (an octagon inside that disc) and |dtheta_k| <= tau_k, with
+rho_k = |dt_k^0| / cos(pi / 8) + TRUST_SHIFT and tau_k = |dtheta_k^0| + TRUST_TURN, both capped
+at the system's own step bounds; the step's sample clearance m_k / 2 then holds for every path
+the program can return. The direction of each step stays free, so the path can still bend
+around an obstacle. Clearances are rounded up to LEVEL so that steps share constraint objects.
+"""
+
+import math
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from mdmp_drake.geometry import geometry_extent
+
+#: Slack (m) of a step's translation bound beyond the seed's.
+TRUST_SHIFT = 0.01
+#: Slack (rad) of a step's rotation bound beyond the seed's.
+TRUST_TURN = 0.02
+#: Sample clearances are rounded up to a multiple of this (m).
+LEVEL = 5e-4
+#: Directions of the octagon that bounds a step's translation.
+_OCTAGON = np.array([[math.cos(j * math.pi / 4), math.sin(j * math.pi / 4)] for j in range(4)])
+
+
+def step_bounds(X0: np.ndarray, reach: float, turn: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per step of the seed path X0 (T + 1 states), the translation bound rho_k (m) and the
+    rotation bound tau_k (rad) of the trust region (see the module docstring), capped at the
+    system's ``reach`` and ``turn`` when those are finite."""
+    X0 = np.asarray(X0, float)
+    dt = np.hypot(*np.diff(X0[:, :2], axis=0).T)
+    dth = np.abs(np.diff(X0[:, 2]))
+    rho = dt / math.cos(math.pi / 8) + TRUST_SHIFT
+    tau = dth + TRUST_TURN
+    if math.isfinite(reach):
+        rho = np.minimum(rho, reach)
+    if math.isfinite(turn):
+        tau = np.minimum(tau, turn)
+    return rho, tau
+
+
+def step_samples(geometry, rho: np.ndarray, tau: np.ndarray, gap: float, least: int,
+                 most: int) -> np.ndarray:
+    """Per step, the samples that keep the gap between neighbouring samples (half the largest
+    motion of a robot point between them) at most ``gap``, within [least, most]."""
+    if not 1 <= least <= most:
+        raise ValueError(f"samples per step must satisfy 1 <= least <= most, got {least}, {most}")
+    motion = np.asarray(rho, float) + geometry_extent(geometry) * np.asarray(tau, float)
+    return np.clip(np.ceil(motion / (2 * gap)), least, most).astype(int)
+
+
+def sample_clearances(geometry, rho: np.ndarray, tau: np.ndarray, samples,
+                      margin: float) -> np.ndarray:
+    """Per step, the robot's clearance at its samples (``samples`` per step, a number or one per
+    step): half the largest motion of a robot point between neighbouring samples, plus
+    ``margin``, rounded up to LEVEL."""
+    samples = np.broadcast_to(np.asarray(samples), np.shape(rho))
+    if np.any(samples < 1):
+        raise ValueError(f"samples per step must be at least 1, got {samples.min()}")
+    motion = np.asarray(rho, float) + geometry_extent(geometry) * np.asarray(tau, float)
+    gap = motion / samples / 2 + margin
+    return np.ceil(gap / LEVEL) * LEVEL
+
+
+def add_step_bounds(prog: MathematicalProgram, X: np.ndarray, rho: np.ndarray,
+                    tau: np.ndarray, reach: float) -> list[list]:
+    """|(x, y)_{k+1} - (x, y)_k| <= rho_k (an octagon inscribed in that disc: its faces at
+    rho_k cos(pi / 8)) where rho_k < ``reach`` (the system's step bounds the others), and
+    |theta_{k+1} - theta_k| <= tau_k, for every step k; the bindings of each step."""
+    A = np.hstack([-_OCTAGON, _OCTAGON])  # rows n_j . ((x, y)_{k+1} - (x, y)_k)
+    out = []
+    for k in range(len(rho)):
+        step = [prog.AddLinearConstraint(np.array([[-1.0, 1.0]]), [-tau[k]], [tau[k]],
+                                         np.array([X[k, 2], X[k + 1, 2]]))]
+        if rho[k] < reach:
+            c = rho[k] * math.cos(math.pi / 8)
+            step.append(prog.AddLinearConstraint(A, np.full(4, -c), np.full(4, c),
+                                                 np.concatenate([X[k, :2], X[k + 1, :2]])))
+        out.append(step)
+    return out

@@ -14,9 +14,13 @@ refined solution, this program moves both at once:
 
 Between two samples of a step the robot may cut a corner the samples do not see; the sample
 clearance covers it: for a robot that is one centred disc of radius r and samples s apart, the
-sagitta r - sqrt(r^2 - (s/2)^2); otherwise half the largest motion of a robot point between
-samples. The result's trajectory is the rollout of the optimised controls through the system's
-step, and the caller keeps it only when the independent verifier passes and sum d drops. A
+sagitta r - sqrt(r^2 - (s/2)^2). Any other robot gets a clearance per step, half the largest
+motion of a robot point between its samples, under a trust region on that step's motion near
+the seed's, and more samples in the steps that move more (``mdmp_drake.swept_clearance``): the
+bound from the system's largest step alone (4.5 cm for the paper's L-shaped robot) kept every
+contact so far apart that the result was never below its seed (ias_lshape_heavy). The result's
+trajectory is the rollout of the optimised controls through the system's step, and the caller
+keeps it only when the independent verifier passes and sum d drops. A
 result whose path or displacements reach beyond the program's plants is solved once more on the
 grown plants, unless its sum d is not below its seed's (the stop rule: no caller keeps it).
 """

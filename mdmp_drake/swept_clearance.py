@@ -27,10 +27,13 @@ from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.geometry import geometry_extent
 
-#: Slack (m) of a step's translation bound beyond the seed's.
-TRUST_SHIFT = 0.01
+#: Slack (m) of a step's translation bound beyond the seed's. Tighter regions give smaller
+#: clearances but hold the path nearer its seed: with (0.01 m, 0.02 rad) the final sum d of
+#: ias_lshape_short was 2.537 (main: 2.402), with (0.01, 0.1) 2.295, with (0.05, 0.1) 2.220;
+#: ias_lshape_heavy 2.058, 2.042 and 1.962 (main: 2.689), the last for 25 s more CPU.
+TRUST_SHIFT = 0.05
 #: Slack (rad) of a step's rotation bound beyond the seed's.
-TRUST_TURN = 0.02
+TRUST_TURN = 0.1
 #: Sample clearances are rounded up to a multiple of this (m).
 LEVEL = 5e-4
 #: Directions of the octagon that bounds a step's translation.

@@ -88,14 +88,15 @@ def test_the_step_bounds_hold_the_seed_and_bound_the_motion():
     rng = np.random.default_rng(1)
     T = 30
     steps = np.c_[rng.uniform(-0.05, 0.05, (T + 1, 2)), rng.uniform(-0.1, 0.1, T + 1)]
-    steps[5, :2] = [0.1, 0.0]  # step 4 at the reach
+    steps[5, :2] = [0.2, 0.0]  # step 4 at the reach
     X0 = np.cumsum(steps, axis=0)
-    rho, tau = mut.step_bounds(X0, 0.1, 0.15)
-    assert rho[4] == 0.1 and np.all(rho <= 0.1) and np.all(tau <= 0.15)
+    rho, tau = mut.step_bounds(X0, 0.2, 0.15)
+    assert rho[4] == 0.2 and np.all(rho <= 0.2) and np.all(tau <= 0.15)
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(T + 1, 3, "x")
-    steps = mut.add_step_bounds(prog, X, rho, tau, 0.1)
-    assert [len(s) for s in steps] == [1 if k == 4 else 2 for k in range(T)]
+    steps = mut.add_step_bounds(prog, X, rho, tau, 0.2)
+    assert [len(s) for s in steps] == [1 if r >= 0.2 else 2 for r in rho]
+    assert sum(r >= 0.2 for r in rho) == 1
 
     order = prog.FindDecisionVariableIndices(X.reshape(-1))
 

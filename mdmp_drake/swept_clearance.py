@@ -9,6 +9,18 @@ first sample and (1 - a) m of where it is at the second, so every point the robo
 within m / 2 of one of the two sample shapes. A robot whose samples are m / 2 + c clear of an
 obstacle is c clear of it over the whole gap.
 
+A disc shape (radius r, centre at c from the robot origin) gets a tighter gap. Take the first
+sample's heading as 0 and let phi be the turn between the samples. The point of the disc at
+c + u (|u| <= r) lies on the chord between its two sample positions up to
+|e^{i a phi} - (1 - a) - a e^{i phi}| |c + u| <= (|c| + r) phi^2 / 8 (a function vanishing
+at both ends whose second derivative is at most phi^2 in size), and the chord points of the
+disc at the fraction a form a disc of radius at most r (the map (1 - a) R_0 + a R_phi scales by
+at most 1) centred on the segment between the two sample centres, which are at most
+l = m_t + |c| phi apart (m_t the translation between the samples). Every point within r of
+that segment is within sqrt((l / 2)^2 + r^2) - r of one of the two sample discs (the farthest
+is at the middle of the segment, r to the side), so the disc's gap is that plus
+(|c| + r) phi^2 / 8, which for the disc covers of the L-shaped robot is a fraction of m / 2.
+
 A bound from the largest step the system can take (``transcription.step_reach``,
 ``step_turn``) is 4.5 cm for the paper's L-shaped robot at two samples per step, although its
 seed paths move far less in most steps (ias_lshape_heavy: median 1 cm and 0.007 rad). The joint
@@ -25,7 +37,8 @@ import math
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-from mdmp_drake.geometry import geometry_extent
+from mdmp_drake.geometry import shape_extent
+from mdmp_drake.scene import Disc
 
 #: Slack (m) of a step's translation bound beyond the seed's. Tighter regions give smaller
 #: clearances but hold the path nearer its seed: with (0.01 m, 0.02 rad) the final sum d of
@@ -56,26 +69,43 @@ def step_bounds(X0: np.ndarray, reach: float, turn: float) -> tuple[np.ndarray, 
     return rho, tau
 
 
+def piece_gaps(geometry, rho: np.ndarray, tau: np.ndarray, samples) -> np.ndarray:
+    """Per step, the gap between neighbouring samples (``samples`` per step, a number or one per
+    step): the largest distance from a point the robot sweeps to the two samples' shapes (see
+    the module docstring), the largest over the robot's shapes."""
+    samples = np.broadcast_to(np.asarray(samples), np.shape(rho))
+    if np.any(samples < 1):
+        raise ValueError(f"samples per step must be at least 1, got {samples.min()}")
+    shift, turn = np.asarray(rho, float) / samples, np.asarray(tau, float) / samples
+    gaps = []
+    for shape in geometry:
+        if isinstance(shape, Disc):
+            centre = math.hypot(shape.offset[0], shape.offset[1])
+            chord = shift + centre * turn  # how far the disc's centre moves
+            bow = (centre + shape.radius) * turn**2 / 8
+            gaps.append(np.hypot(chord / 2, shape.radius) - shape.radius + bow)
+        else:
+            gaps.append((shift + shape_extent(shape) * turn) / 2)
+    return np.max(gaps, axis=0)
+
+
 def step_samples(geometry, rho: np.ndarray, tau: np.ndarray, gap: float, least: int,
                  most: int) -> np.ndarray:
-    """Per step, the samples that keep the gap between neighbouring samples (half the largest
-    motion of a robot point between them) at most ``gap``, within [least, most]."""
+    """Per step, the fewest samples in [least, most] whose gap (``piece_gaps``) is at most
+    ``gap`` (``most`` where none is)."""
     if not 1 <= least <= most:
         raise ValueError(f"samples per step must satisfy 1 <= least <= most, got {least}, {most}")
-    motion = np.asarray(rho, float) + geometry_extent(geometry) * np.asarray(tau, float)
-    return np.clip(np.ceil(motion / (2 * gap)), least, most).astype(int)
+    counts = np.full(np.shape(rho), most)
+    for n in range(most - 1, least - 1, -1):
+        counts[piece_gaps(geometry, rho, tau, n) <= gap] = n
+    return counts
 
 
 def sample_clearances(geometry, rho: np.ndarray, tau: np.ndarray, samples,
                       margin: float) -> np.ndarray:
-    """Per step, the robot's clearance at its samples (``samples`` per step, a number or one per
-    step): half the largest motion of a robot point between neighbouring samples, plus
-    ``margin``, rounded up to LEVEL."""
-    samples = np.broadcast_to(np.asarray(samples), np.shape(rho))
-    if np.any(samples < 1):
-        raise ValueError(f"samples per step must be at least 1, got {samples.min()}")
-    motion = np.asarray(rho, float) + geometry_extent(geometry) * np.asarray(tau, float)
-    gap = motion / samples / 2 + margin
+    """Per step, the robot's clearance at its samples: the gap between them
+    (``piece_gaps``) plus ``margin``, rounded up to LEVEL."""
+    gap = piece_gaps(geometry, rho, tau, samples) + margin
     return np.ceil(gap / LEVEL) * LEVEL
 
 

@@ -8,12 +8,11 @@ import pytest
 from pydrake.solvers import MathematicalProgram
 from shapely import points as shapely_points
 from shapely.geometry import Polygon as ShapelyPolygon
-from shapely.ops import unary_union
 
 import mdmp_drake.swept_clearance as mut
 from mdmp_drake import scenes, solve
 from mdmp_drake.geometry import rotation_2d, shape_vertices
-from mdmp_drake.scene import Box, Polygon
+from mdmp_drake.scene import Box, Disc, Polygon
 
 #: Dense poses per gap between samples in the soundness check: a robot point moves at most
 #: 0.2 m over a step in these cases, so a point of the robot moves under 1 mm between
@@ -25,33 +24,39 @@ ROUND = 1e-9
 
 
 def _random_geometry(rng):
-    """An L-like robot of a box and a convex polygon, each offset from the origin."""
+    """An L-like robot of a box, a convex polygon and a disc, each offset from the origin."""
     box = Box(size=list(rng.uniform(0.05, 0.6, 2)),
               offset=[*rng.uniform(-0.2, 0.2, 2), rng.uniform(-math.pi, math.pi)])
     angles = np.sort(rng.uniform(0, 2 * math.pi, 6))
     radius = rng.uniform(0.05, 0.25)
     poly = Polygon(vertices=(radius * np.c_[np.cos(angles), np.sin(angles)]).tolist(),
                    offset=[*rng.uniform(-0.3, 0.3, 2), rng.uniform(-math.pi, math.pi)])
-    return [box, poly]
-
-
-def _placed(geometry, pose):
-    """The robot at ``pose`` as one shapely shape."""
-    parts = []
-    for s in geometry:
-        local = shape_vertices(s) @ rotation_2d(s.offset[2]).T + s.offset[:2]
-        parts.append(ShapelyPolygon(local @ rotation_2d(pose[2]).T + pose[:2]))
-    return unary_union(parts)
+    disc = Disc(radius=float(rng.uniform(0.02, 0.2)), offset=[*rng.uniform(-0.4, 0.4, 2), 0.0])
+    return [box, poly, disc]
 
 
 def _distance(geometry, poses, obstacle_points) -> np.ndarray:
-    """Per obstacle point, its smallest distance to the robot over ``poses``."""
+    """Per obstacle point, its smallest distance to the robot over ``poses`` (polygons by
+    shapely, discs in closed form)."""
     pts = shapely_points(obstacle_points)
-    return np.min([_placed(geometry, p).distance(pts) for p in poses], axis=0)
+    out = np.full(len(obstacle_points), np.inf)
+    for pose in poses:
+        rot = rotation_2d(pose[2])
+        for s in geometry:
+            if isinstance(s, Disc):
+                centre = rot @ np.asarray(s.offset[:2]) + pose[:2]
+                d = np.hypot(*(obstacle_points - centre).T) - s.radius
+            else:
+                local = shape_vertices(s) @ rotation_2d(s.offset[2]).T + s.offset[:2]
+                d = ShapelyPolygon(local @ rot.T + pose[:2]).distance(pts)
+            out = np.minimum(out, d)
+    return out
 
 
-def test_the_sample_clearance_covers_the_path_between_samples():
-    # Random robots and steps within the trust region of a random seed step: an obstacle point
+@pytest.mark.parametrize("kinds", [(Box, Polygon), (Disc,)])
+def test_the_sample_clearance_covers_the_path_between_samples(kinds):
+    # Random robots (polygons; off-centre discs, whose gap is the tighter one) and steps within
+    # the trust region of a random seed step: an obstacle point
     # whose distance to every sample is at least the clearance is never closer than that minus
     # the clearance (margin 0 here) at any pose between them. The bound is not vacuous: some
     # point gets closer by more than a quarter of it (the steps are drawn inside the trust
@@ -59,7 +64,7 @@ def test_the_sample_clearance_covers_the_path_between_samples():
     rng = np.random.default_rng(0)
     tightest = 0.0
     for _ in range(15):
-        geometry = _random_geometry(rng)
+        geometry = [g for g in _random_geometry(rng) if isinstance(g, kinds)]
         a = np.array([*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi)])
         delta = np.array([*rng.uniform(-0.07, 0.07, 2), rng.uniform(-0.1, 0.1)])
         seed = np.array([a, a + delta])
@@ -76,8 +81,8 @@ def test_the_sample_clearance_covers_the_path_between_samples():
         obstacle = a[:2] + rng.uniform(-0.8, 0.8, (300, 2))
         at_samples = _distance(geometry, sample_poses, obstacle)
         between = _distance(geometry, dense_poses, obstacle)
-        assert np.all(between >= at_samples - clearance - ROUND)
-        outside = at_samples > 0
+        outside = at_samples > 0  # the claim is about points clear of every sample
+        assert np.all(between[outside] >= at_samples[outside] - clearance - ROUND)
         tightest = max(tightest, float(np.max((at_samples - between)[outside])) / clearance)
     assert tightest > 0.25
 

@@ -122,22 +122,18 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         progress: called after every planning step with (k, x_k).
         joint: run the joint polish of path and displacements (default: the scene's
             refinement.joint); kept only when the verifier passes and sum d drops.
-        program: a prebuilt (possibly customised) receding-horizon program, for example one
-            built with your own robot system: ``RecedingHorizonProgram(scene, system=...)``.
-            Its costs belong to this scene, so it runs one round (no closed loop).
-        rounds: rounds of the closed loop between the phases (``mdmp_drake.rounds``; default
-            the scene's planner.rounds, 1 for none).
+        program: a prebuilt (possibly customised) receding-horizon program, for example with
+            your own robot: ``RecedingHorizonProgram(scene, system=...)``; one round only.
+        rounds: rounds of the closed loop (``mdmp_drake.rounds``; default planner.rounds).
         objective: "displacement" (lowest sum d) or "moved" (fewest obstacles moved, ties
             broken by sum d; ``mdmp_drake.multistart``); default the scene's
             refinement.objective.
         starts: starts of the multi-start, one per guide route (``mdmp_drake.starts``; default
             the scene's planner.starts, 1 for none); ``progress`` is not called then.
         workers: its worker processes (``starts.multi_start``); the result does not depend on it.
-        joint_starts: starts of the joint polish (``mdmp_drake.joint_starts``; default the
-            scene's refinement.joint_starts, 0 or 1 for none).
-        global_starts: starts of the holonomic NLP whose best results seed the joint polish
-            too (``mdmp_drake.global_joint``; default the scene's refinement.global_starts, 0
-            for none).
+        joint_starts, global_starts: starts of the joint polish (``mdmp_drake.joint_starts``)
+            and of the holonomic NLP seeding it (``mdmp_drake.global_joint``); default the
+            scene's refinement.joint_starts (0 or 1 for none) and global_starts (0 for none).
 
     Returns:
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
@@ -147,8 +143,7 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
                 planning_options=planning_options, objective=objective, joint_starts=joint_starts,
                 global_starts=global_starts)
-    outer = None if program is not None else _outer(scene, once, progress, rounds, starts, workers)
-    if outer is not None:
+    if program is None and (outer := _outer(scene, once, progress, rounds, starts, workers)):
         return outer
     t0 = time.perf_counter()
     seed = scene.refinement.seed if seed is None else int(seed)

@@ -53,6 +53,7 @@ from mdmp_drake.geometry import (
 from mdmp_drake.joint_starts import (
     ROUTES,
     Seed,
+    count_asked,
     guide_routes,
     resampled,
     seed_path,
@@ -120,10 +121,8 @@ class Holonomic:
 def starts_asked(scene: Scene, global_starts: int | None) -> int:
     """The starts asked for, else the scene's refinement.global_starts; ValueError naming
     ``global_starts`` outside [0, MAX_STARTS] or not an integer."""
-    n = scene.refinement.global_starts if global_starts is None else global_starts
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= MAX_STARTS:
-        raise ValueError(f"global_starts must be an integer in [0, {MAX_STARTS}], got {n!r}")
-    return int(n)
+    return count_asked("global_starts", global_starts, scene.refinement.global_starts,
+                       MAX_STARTS)
 
 
 def robot_radius(scene: Scene) -> float:

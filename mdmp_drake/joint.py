@@ -385,31 +385,45 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
                           U.reshape(-1), is_convex=True)
 
 
+def _seed_guess(jp: _JointProgram, X0: np.ndarray, U0: np.ndarray,
+                seed_d: dict[int, np.ndarray]) -> None:
+    """The initial guess: the seed's path, controls and displacements."""
+    jp.prog.SetInitialGuess(jp.X, X0)
+    jp.prog.SetInitialGuess(jp.U, U0)
+    for i, d in jp.D.items():
+        jp.prog.SetInitialGuess(d, seed_d[i])
+
+
+def _plant_vars(jp: _JointProgram, rw: World):
+    """pose variables -> the q of robot-clearance plant ``rw``: the robot's pose and the
+    displacements of the free obstacles it holds."""
+    held = [i for i in sorted(jp.D) if i in rw.obstacle_indices]
+    rq = rw.robot_q_indices()[0]
+
+    def robot_vars(pose_vars):
+        v = np.empty(rw.nq, dtype=object)
+        v[rq] = pose_vars
+        for i in held:
+            v[rw.obstacle_q_indices(i)] = jp.D[i]
+        return v
+
+    return robot_vars
+
+
 def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: np.ndarray,
                          seed_d: dict[int, np.ndarray]) -> None:
     """The robot clear of everything at SAMPLES_PER_STEP poses per step (each knot and the
     poses between knots), on the plant of the step's group, and the initial guess (the
     seed)."""
     prog, X = jp.prog, jp.X
-    prog.SetInitialGuess(X, X0)
-    prog.SetInitialGuess(jp.U, U0)
-    for i, d in jp.D.items():
-        prog.SetInitialGuess(d, seed_d[i])
+    _seed_guess(jp, X0, U0, seed_d)
     constraints = {}
     for g, rw in enumerate(jp.robot_worlds):
         if id(rw) not in constraints:
             constraints[id(rw)] = MinimumDistanceLowerBoundConstraint(
                 rw.plant, margin, rw.plant_context, None, INFLUENCE)
         robot_c = constraints[id(rw)]
-        held = [i for i in sorted(jp.D) if i in rw.obstacle_indices]
-        rq = rw.robot_q_indices()[0]
-
-        def robot_vars(pose_vars, rw=rw, rq=rq, held=held):
-            v = np.empty(rw.nq, dtype=object)
-            v[rq] = pose_vars
-            for i in held:
-                v[rw.obstacle_q_indices(i)] = jp.D[i]
-            return v
+        robot_vars = _plant_vars(jp, rw)
 
         for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
             prog.AddConstraint(robot_c, robot_vars(X[k + 1]))
@@ -452,22 +466,11 @@ def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.nda
     """As ``_add_robot_clearance``, with ``steps.samples`` samples per step, each step's own
     clearance and its trust region (``swept_clearance.add_step_bounds``)."""
     prog, X = jp.prog, jp.X
-    prog.SetInitialGuess(X, X0)
-    prog.SetInitialGuess(jp.U, U0)
-    for i, d in jp.D.items():
-        prog.SetInitialGuess(d, seed_d[i])
+    _seed_guess(jp, X0, U0, seed_d)
     add_step_bounds(prog, X, steps.rho, steps.tau, steps.reach)
     constraints = {}
     for g, rw in enumerate(jp.robot_worlds):
-        held = [i for i in sorted(jp.D) if i in rw.obstacle_indices]
-        rq = rw.robot_q_indices()[0]
-
-        def robot_vars(pose_vars, rw=rw, rq=rq, held=held):
-            v = np.empty(rw.nq, dtype=object)
-            v[rq] = pose_vars
-            for i in held:
-                v[rw.obstacle_q_indices(i)] = jp.D[i]
-            return v
+        robot_vars = _plant_vars(jp, rw)
 
         def clear(bound, rw=rw):
             bound = float(bound)

@@ -104,9 +104,15 @@ class Outcome:
 def starts_asked(scene: Scene, joint_starts: int | None) -> int:
     """The starts asked for, else the scene's refinement.joint_starts; ValueError naming
     ``joint_starts`` outside [0, MAX_STARTS] or not an integer."""
-    n = scene.refinement.joint_starts if joint_starts is None else joint_starts
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= MAX_STARTS:
-        raise ValueError(f"joint_starts must be an integer in [0, {MAX_STARTS}], got {n!r}")
+    return count_asked("joint_starts", joint_starts, scene.refinement.joint_starts, MAX_STARTS)
+
+
+def count_asked(name: str, asked, default: int, most: int) -> int:
+    """``asked``, else ``default``; ValueError naming ``name`` when it is not an integer in
+    [0, most]."""
+    n = default if asked is None else asked
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= most:
+        raise ValueError(f"{name} must be an integer in [0, {most}], got {n!r}")
     return int(n)
 
 

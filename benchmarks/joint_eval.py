@@ -1,16 +1,18 @@
 """Joint polish profile: what one joint solve spends on building, evaluating and SNOPT.
 
-Per scene: the planning phase, Sample-Displacement and the displacement polish run once (seed
-0, not timed), as in ``benchmarks/polish_speed.py``; from that seed the joint program is built
+Per scene: the planning phase, Sample-Displacement and the displacement polish run once (seed 0,
+not timed), as in ``benchmarks/polish_speed.py``; from that seed the joint program is built
 (``mdmp_drake.joint.build_program``) and solved ``--repeat`` times, timed with
 ``time.process_time``. Also measured at the seed: the CPU time of one evaluation of every
 binding of each kind, with AutoDiff (what SNOPT asks for) and with doubles, called from Python
 (so each includes the conversion of its arguments, an overstatement of the in-solver cost); and,
 in one more solve with a zero cost that counts SNOPT's function calls (which moves SNOPT's path
-a little, so the count is approximate), the number of evaluations. ``eval share`` is
-evaluations x (one AutoDiff evaluation of all bindings) / solve CPU: an upper bound of the share
-of the solve spent in the nonlinear constraints and costs; the rest is SNOPT's own work. Writes JSON
-(default benchmarks/out/joint_eval.json).
+a little, so the count is approximate), the number of evaluations. The program is the one
+``joint_polish`` solves first (its window, its per-step clearances for a robot that is not one
+centred disc); ``--full`` builds it over the whole path. ``eval share`` is evaluations x (one
+AutoDiff evaluation of all bindings) / solve CPU: an upper bound of the share of the solve spent
+in the nonlinear constraints and costs; the rest is SNOPT's own work. Writes JSON (default
+benchmarks/out/joint_eval.json).
 
     python benchmarks/joint_eval.py --bundled ias ias_dct_few --clutter 35
 """
@@ -28,7 +30,7 @@ from pydrake.geometry import Role
 
 from mdmp_drake import scenes
 from mdmp_drake.generate import clutter_scene
-from mdmp_drake.joint import _solve, build_program, sample_margin
+from mdmp_drake.joint import _solve, _step_clearance, build_program, sample_margin, seed_reach
 from mdmp_drake.planning import plan, robot_system
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import write_atomic
@@ -91,15 +93,23 @@ def _geometries(jp) -> dict[str, int]:
     return counts
 
 
-def measure(scene, seed: int, repeat: int, eval_reps: int) -> dict:
+def measure(scene, seed: int, repeat: int, eval_reps: int, full: bool = False) -> dict:
     """The profile of one scene's joint solve (see the module docstring)."""
     system = robot_system(scene)
     X0, U0, d = _seed(scene, seed)
     margin = sample_margin(scene, system)
+    steps = _step_clearance(scene, system, X0)
+    if steps is not None:
+        margin = float(steps.clearance.max())
     build_s, solve_s = [], []
+
+    def program():
+        reach = None if full else seed_reach(scene, X0, d, margin)[0]
+        return build_program(scene, system, X0, U0, d, margin, reach, steps)[0]
+
     for _ in range(repeat):
         t = time.process_time()
-        jp, _ = build_program(scene, system, X0, U0, d, margin)
+        jp = program()
         build_s.append(time.process_time() - t)
         t = time.process_time()
         _solve(jp.prog, MAJOR_ITERATIONS)
@@ -111,12 +121,14 @@ def measure(scene, seed: int, repeat: int, eval_reps: int) -> dict:
         calls[0] += 1
         return x[0] * 0.0
 
-    counted, _ = build_program(scene, system, X0, U0, d, margin)
+    counted = program()
     counted.prog.AddCost(counter, [counted.X[1, 0]])
     _solve(counted.prog, MAJOR_ITERATIONS)
     one_eval = sum(ad for k, (_, ad, _) in kinds.items() if k not in LINEAR)
     solve = statistics.median(solve_s)
-    return {"scene": scene.name, "variables": jp.prog.num_vars(), **_geometries(jp),
+    window = len(U0) if jp.reach.steps is None else len(jp.reach.steps)
+    return {"scene": scene.name, "variables": jp.prog.num_vars(), "steps": len(U0),
+            "window": window, **_geometries(jp),
             "build_cpu_s": statistics.median(build_s), "solve_cpu_s": solve,
             "evaluations": calls[0], "eval_ad_s": one_eval,
             "eval_share": calls[0] * one_eval / solve,
@@ -132,19 +144,22 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--eval-reps", type=int, default=20)
+    ap.add_argument("--full", action="store_true",
+                    help="the program over the whole path (no window)")
     ap.add_argument("--out", default="benchmarks/out/joint_eval.json")
     args = ap.parse_args()
     todo = [scenes.load(n) for n in args.bundled]
     todo += [clutter_scene(n, seed=args.seed) for n in args.clutter]
-    print(f"{'scene':<14}{'vars':>6}{'plants':>7}{'geoms':>7}{'build s':>9}{'solve s':>9}"
-          f"{'evals':>7}{'eval ms':>9}{'eval share':>11}  per kind: bindings, AD ms")
+    print(f"{'scene':<18}{'window':>8}{'vars':>6}{'plants':>7}{'geoms':>7}{'build s':>9}"
+          f"{'solve s':>9}{'evals':>7}{'eval ms':>9}{'eval share':>11}  per kind: bindings, AD ms")
     rows = []
     for scene in todo:
-        row = measure(scene, args.seed, args.repeat, args.eval_reps)
+        row = measure(scene, args.seed, args.repeat, args.eval_reps, args.full)
         rows.append(row)
         kinds = ", ".join(f"{k} {v['bindings']} {v['ad_s'] * 1e3:.2f}"
                           for k, v in row["kinds"].items())
-        print(f"{scene.name:<14}{row['variables']:>6}{row['plants']:>7}"
+        print(f"{scene.name:<18}{row['window']:>4}/{row['steps']:<3}{row['variables']:>6}"
+              f"{row['plants']:>7}"
               f"{row['proximity'] + row['illustration']:>7}{row['build_cpu_s']:>9.3f}"
               f"{row['solve_cpu_s']:>9.3f}{row['evaluations']:>7}{row['eval_ad_s'] * 1e3:>9.2f}"
               f"{row['eval_share']:>11.2f}  {kinds}", flush=True)

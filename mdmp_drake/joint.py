@@ -23,6 +23,12 @@ trajectory is the rollout of the optimised controls through the system's step, a
 keeps it only when the independent verifier passes and sum d drops. A
 result whose path or displacements reach beyond the program's plants is solved once more on the
 grown plants, unless its sum d is not below its seed's (the stop rule: no caller keeps it).
+
+The program optimises only a window of the path (``mdmp_drake.joint_window``): the steps near a
+displaced obstacle and a few on each side; the other steps are the seed's, and the knots that
+end a run of the window are held at the seed. A result whose displaced obstacles come near a
+held step, or whose pins bind (the objective would drop with that stretch free, ``PIN_DUAL``),
+is solved once more with those steps in the window, as for the plants.
 """
 
 import dataclasses as dc
@@ -33,6 +39,7 @@ import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.solvers import MathematicalProgram, SolutionResult
 
+from mdmp_drake import joint_window as jw
 from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet, near_path
 from mdmp_drake.geometry import displacement_cost, wrap_angle
 from mdmp_drake.polish_program import (
@@ -100,6 +107,14 @@ PATH_REACH = ACTIVE_MARGIN
 #: Margin (m) of each robot-clearance plant beyond the constraint's reach.
 GROUP_REACH = PATH_REACH
 
+#: A knot held at the seed whose pin has a multiplier above this (objective per m or rad)
+#: binds: the result would be lower with the path free there, so the held steps next to it join
+#: the window and the program is solved again. Measured at the seed's window: doorway 300,
+#: sofa and planar_bar 2.4-2.7, ias_dct_few 0.31 (all of them lower once solved again);
+#: ias_lshape_heavy at most 0.029, ias, rotate_bar and rotation_discs at most 5e-5 (no
+#: better without the pins).
+PIN_DUAL = 0.05
+
 #: Noted in the message of a result whose sum d is not below its seed's: it is returned as it
 #: is, not solved again on grown sets.
 NOT_IMPROVING = "not improving on its seed, not solved again"
@@ -130,15 +145,20 @@ class _JointProgram:
     """The joint program's variables and its two plants (robot clearance, obstacle pairs)."""
 
     prog: MathematicalProgram
+    #: (T + 1) x 3 states: variables at the window's knots, None elsewhere.
     X: np.ndarray
+    #: T x n_u controls: variables at the window's steps, None elsewhere.
     U: np.ndarray
     #: obstacle index -> displacement variables (free obstacles only).
     D: dict[int, np.ndarray]
     #: the robot-clearance plant of each group of GROUP_STEPS steps (``_Reach.groups``;
-    #: groups whose obstacles another plant holds share it).
-    robot_worlds: list[World]
+    #: groups whose obstacles another plant holds share it; None for a group with no window
+    #: step).
+    robot_worlds: list["World | None"]
     obstacle_world: World
     reach: "_Reach"
+    #: the knots held at the seed that end a run of the window, with their bindings.
+    pins: list = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -148,14 +168,47 @@ class _Reach:
 
     members: set[int]
     groups: list[set[int]]
+    #: the window: the steps the program optimises (``mdmp_drake.joint_window``); None: all.
+    steps: "set[int] | None" = None
+    #: after a solve: the held steps next to a knot whose pin binds (``PIN_DUAL``).
+    wanted: set[int] = dc.field(default_factory=set)
 
     def covers(self, other: "_Reach") -> bool:
+        if self.steps is not None and (other.steps is None or not other.steps <= self.steps):
+            return False
+        used = (set(range(len(self.groups))) if other.steps is None
+                else {k // GROUP_STEPS for k in other.steps})
         return other.members <= self.members and all(
-            b <= a for a, b in zip(self.groups, other.groups, strict=True))
+            b <= a for g, (a, b) in enumerate(zip(self.groups, other.groups, strict=True))
+            if g in used)
 
     def union(self, other: "_Reach") -> "_Reach":
+        steps = (None if self.steps is None or other.steps is None
+                 else self.steps | other.steps)
         return _Reach(self.members | other.members,
-                      [a | b for a, b in zip(self.groups, other.groups, strict=True)])
+                      [a | b for a, b in zip(self.groups, other.groups, strict=True)], steps)
+
+
+@dc.dataclass
+class _Window:
+    """What the joint program's window needs (``mdmp_drake.joint_window``): a plant of the
+    robot and the active set (the free obstacles on their joints), the seed and its
+    displacements, the robot's extent and the program's largest clearance."""
+
+    world: World
+    X0: np.ndarray
+    seed_d: dict[int, np.ndarray]
+    extent: float
+    clearance: float
+
+    def grown(self, also: set[int] = frozenset()) -> set[int]:
+        """The seed's window with the steps ``also``."""
+        return jw.seed_window(self.world, self.X0, self.seed_d, self.extent, self.clearance,
+                              also)
+
+    def needed(self, d: dict[int, np.ndarray], steps: set[int]) -> set[int]:
+        """The steps outside ``steps`` that the free obstacles at ``d`` come too close to."""
+        return jw.steps_needed(self.world, self.X0, d, steps, set(self.seed_d), self.extent)
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
@@ -179,7 +232,7 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
         margin = float(steps.clearance.max())
     seed_d = {i: start_d[i] for i in free}
     seed_sum = _weighted_sum(scene, seed_d)
-    reach = None
+    reach, window = seed_reach(scene, X0, seed_d, margin)
     for _ in range(2):  # once more on grown sets if the result reached beyond the first
         r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach,
                              steps)
@@ -192,9 +245,14 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
             r = dc.replace(r, message=f"{r.message}; {NOT_IMPROVING}")
             break
         needed = _reach_of(scene, r, margin, index)
+        if reach.steps is not None:
+            needed.steps = reach.steps | reach.wanted | window.needed(
+                {index[n]: v for n, v in r.displacements.items()}, reach.steps)
         if reach.covers(needed):
             break
         reach = reach.union(needed)
+        if reach.steps is not None:
+            reach.steps = window.grown(reach.steps)
     return dc.replace(r, wall_s=time.perf_counter() - t0)
 
 
@@ -220,7 +278,12 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         return JointResult(False, f"joint solve raised: {e}", X0, U0, seed, "error",
                            0.0), jp.reach
     status = solution_status(res)
-    Us = res.GetSolution(jp.U)
+    jp.reach.wanted = jw.held_runs(
+        {j for j, b in jp.pins if np.max(np.abs(res.GetDualSolution(b))) > PIN_DUAL},
+        set(_window_steps(jp)), len(U0))
+    Us = np.array(U0, float)
+    window = _window_steps(jp)
+    Us[window] = res.GetSolution(jp.U[window])
     if not np.all(np.isfinite(Us)):
         return JointResult(False, "joint solve returned non-finite values", X0, U0, seed,
                            status, 0.0), jp.reach
@@ -232,19 +295,20 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     what = (f"margin {margin:.2e} m" if steps is None else
             f"margins {steps.clearance.min():.2e}-{margin:.2e} m")
-    return JointResult(True, f"joint polish ({count} obstacle pairs, {what})",
-                       np.array(Xs), Us, out, status, 0.0), jp.reach
+    return JointResult(True, f"joint polish ({count} obstacle pairs, {what}, window "
+                       f"{len(window)} of {len(Us)} steps)", np.array(Xs), Us, out, status,
+                       0.0), jp.reach
 
 
 def build_program(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
                   seed_d: dict[int, np.ndarray], margin: float,
                   reach: "_Reach | None" = None, steps: "_StepClearance | None" = None
                   ) -> tuple[_JointProgram, int]:
-    """The joint program on ``reach`` (default: ``_seed_reach``) with its initial guess (the
-    seed: path X0, controls U0, displacements ``seed_d`` by obstacle index), and its number of
-    obstacle pairs. ``steps``: the per-step clearances of a robot that is not one centred disc
-    (else ``margin`` at every sample). ``_solve`` solves it; ``benchmarks/joint_eval.py``
-    profiles it."""
+    """The joint program on ``reach`` (default: ``_seed_reach``, over the whole path) with its
+    initial guess (the seed: path X0, controls U0, displacements ``seed_d`` by obstacle index),
+    and its number of obstacle pairs. ``steps``: the per-step clearances of a robot that is not
+    one centred disc (else ``margin`` at every sample). ``_solve`` solves it;
+    ``benchmarks/joint_eval.py`` profiles it."""
     free = sorted(seed_d)
     if reach is None:
         reach = _seed_reach(scene, X0, seed_d, margin)
@@ -309,6 +373,26 @@ def _seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
                                    members))
 
 
+def seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
+               clearance: float) -> tuple[_Reach, _Window]:
+    """``_seed_reach`` with the seed's window (``mdmp_drake.joint_window``), and what the window
+    needs to grow."""
+    reach = _seed_reach(scene, X0, seed_d, clearance)
+    sub = _welded_scene(scene, set(seed_d))
+    world = _ProximityWorld(sub, robot_copies=1, obstacle_pairs=False,
+                            robot_fixed_pairs=True, obstacles=reach.members)
+    window = _Window(world, X0, seed_d, jw.robot_extent(scene), clearance)
+    reach.steps = window.grown()
+    return reach, window
+
+
+def _welded_scene(scene: Scene, free: set[int]) -> Scene:
+    """``scene`` with every movable obstacle but the ``free`` ones fixed."""
+    return dc.replace(scene, obstacles=[o if (i in free or o.mode == "fixed")
+                                        else dc.replace(o, mode="fixed")
+                                        for i, o in enumerate(scene.obstacles)])
+
+
 def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, int]
               ) -> _Reach:
     """What a program must hold for the result ``r``: the active set of its path and
@@ -336,16 +420,19 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
     members, one robot-clearance plant per group of steps over what that group reaches.
     Obstacles that stay put are welded: the constraints' gradients then cover only the path
     and the free obstacles (of that plant)."""
-    free_set = set(free)
-    sub = dc.replace(scene, obstacles=[o if (i in free_set or o.mode == "fixed")
-                                       else dc.replace(o, mode="fixed")
-                                       for i, o in enumerate(scene.obstacles)])
-    robot_worlds = _shared_worlds(sub, reach.groups)
+    sub = _welded_scene(scene, set(free))
+    window = set(range(T)) if reach.steps is None else reach.steps
+    used = {k // GROUP_STEPS for k in window}
+    robot_worlds = _shared_worlds(sub, [g if n in used else None
+                                        for n, g in enumerate(reach.groups)])
     obstacle_world = _ProximityWorld(sub, robot_copies=0, obstacle_pairs=True,
                                      obstacles=reach.members)
     prog = MathematicalProgram()
-    X = prog.NewContinuousVariables(T + 1, 3, "x")
-    U = prog.NewContinuousVariables(T, n_u, "u")
+    X = np.full((T + 1, 3), None, dtype=object)
+    U = np.full((T, n_u), None, dtype=object)
+    for a, b in jw.runs(window):
+        X[a:b + 1] = prog.NewContinuousVariables(b + 1 - a, 3, "x")
+        U[a:b] = prog.NewContinuousVariables(b - a, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
     return _JointProgram(prog, X, U, D, robot_worlds, obstacle_world, reach)
@@ -355,21 +442,49 @@ def _shared_worlds(sub: Scene, groups: list[set[int]]) -> list[World]:
     """A robot-clearance World per group, built once per distinct set of obstacles: a group
     whose set lies within a larger group's uses that group's World (the smallest such)."""
     built: list[tuple[set[int], World]] = []
-    for group in sorted({frozenset(g) for g in groups}, key=len, reverse=True):
+    for group in sorted({frozenset(g) for g in groups if g is not None}, key=len,
+                        reverse=True):
         if not any(group <= held for held, _ in built):
             built.append((set(group), _ProximityWorld(
                 sub, robot_copies=1, obstacle_pairs=False, robot_fixed_pairs=True,
                 obstacles=group)))
-    return [min((w for held, w in built if g <= held), key=lambda w: len(w.obstacle_indices))
+    return [None if g is None else
+            min((w for held, w in built if g <= held), key=lambda w: len(w.obstacle_indices))
             for g in groups]
 
 
+def _window_steps(jp: _JointProgram) -> list[int]:
+    """The steps of the program's window, in order."""
+    return [k for k in range(len(jp.U)) if jp.U[k, 0] is not None]
+
+
 def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
-    """x_0 = x^0, x_T within the goal tolerance, the dynamics, u in U and the control effort."""
+    """Per run of the window: its first knot x_0 = x^0 (the start) or held at the seed, its
+    last within the goal tolerance (x_T) or held at the seed, the dynamics; u in U and the
+    control effort over the window's steps."""
     prog, X, U = jp.prog, jp.X, jp.U
     T, n_u = U.shape
-    start, goal = np.asarray(scene.start, float), np.asarray(scene.goal, float)
-    prog.AddBoundingBoxConstraint(start, start, X[0])
+    start = np.asarray(scene.start, float)
+    for a, b in jw.runs(set(_window_steps(jp))):
+        first = start if a == 0 else X0[a]
+        pin = prog.AddBoundingBoxConstraint(first, first, X[a])
+        if a > 0:
+            jp.pins.append((a, pin))
+        if b == T:
+            prog.AddBoundingBoxConstraint(*_goal_box(scene, X0), X[T])
+        else:
+            jp.pins.append((b, prog.AddBoundingBoxConstraint(X0[b], X0[b], X[b])))
+        add_dynamics(prog, system, X[a:b + 1], U[a:b])
+    window = _window_steps(jp)
+    Uw, m = U[window].reshape(-1), len(window) * n_u
+    lo_u, hi_u = system.control_lower(), system.control_upper()
+    prog.AddBoundingBoxConstraint(np.tile(lo_u, len(window)), np.tile(hi_u, len(window)), Uw)
+    prog.AddQuadraticCost(2 * CONTROL_WEIGHT * np.eye(m), np.zeros(m), Uw, is_convex=True)
+
+
+def _goal_box(scene: Scene, X0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of x_T: within the goal tolerance, the heading near the seed's."""
+    goal = np.asarray(scene.goal, float)
     tol = scene.planner.goal_tolerance / math.sqrt(2) * 0.9
     ang = scene.planner.goal_angle_tolerance
     g_lo = np.array([goal[0] - tol, goal[1] - tol, -np.inf if ang >= math.pi else X0[-1, 2]])
@@ -377,19 +492,16 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
     if ang < math.pi:  # keep the heading within the tolerance of the goal's, near the seed's
         near = X0[-1, 2] - wrap_angle(X0[-1, 2] - goal[2])
         g_lo[2], g_hi[2] = near - 0.9 * ang, near + 0.9 * ang
-    prog.AddBoundingBoxConstraint(g_lo, g_hi, X[T])
-    add_dynamics(prog, system, X, U)
-    lo_u, hi_u = system.control_lower(), system.control_upper()
-    prog.AddBoundingBoxConstraint(np.tile(lo_u, T), np.tile(hi_u, T), U.reshape(-1))
-    prog.AddQuadraticCost(2 * CONTROL_WEIGHT * np.eye(T * n_u), np.zeros(T * n_u),
-                          U.reshape(-1), is_convex=True)
+    return g_lo, g_hi
 
 
 def _seed_guess(jp: _JointProgram, X0: np.ndarray, U0: np.ndarray,
                 seed_d: dict[int, np.ndarray]) -> None:
     """The initial guess: the seed's path, controls and displacements."""
-    jp.prog.SetInitialGuess(jp.X, X0)
-    jp.prog.SetInitialGuess(jp.U, U0)
+    window = _window_steps(jp)
+    knots = sorted({j for k in window for j in (k, k + 1)})
+    jp.prog.SetInitialGuess(jp.X[knots], X0[knots])
+    jp.prog.SetInitialGuess(jp.U[window], U0[window])
     for i, d in jp.D.items():
         jp.prog.SetInitialGuess(d, seed_d[i])
 
@@ -417,8 +529,11 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
     seed)."""
     prog, X = jp.prog, jp.X
     _seed_guess(jp, X0, U0, seed_d)
+    window = set(_window_steps(jp))
     constraints = {}
     for g, rw in enumerate(jp.robot_worlds):
+        if rw is None:
+            continue
         if id(rw) not in constraints:
             constraints[id(rw)] = MinimumDistanceLowerBoundConstraint(
                 rw.plant, margin, rw.plant_context, None, INFLUENCE)
@@ -426,6 +541,10 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
         robot_vars = _plant_vars(jp, rw)
 
         for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
+            if k not in window:
+                continue
+            if k > 0 and k - 1 not in window:  # a knot held at the seed starts the run
+                prog.AddConstraint(robot_c, robot_vars(X[k]))
             prog.AddConstraint(robot_c, robot_vars(X[k + 1]))
             for j in range(1, SAMPLES_PER_STEP):
                 a = j / SAMPLES_PER_STEP
@@ -467,9 +586,13 @@ def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.nda
     clearance and its trust region (``swept_clearance.add_step_bounds``)."""
     prog, X = jp.prog, jp.X
     _seed_guess(jp, X0, U0, seed_d)
-    add_step_bounds(prog, X, steps.rho, steps.tau, steps.reach)
+    window = set(_window_steps(jp))
+    for a, b in jw.runs(window):
+        add_step_bounds(prog, X[a:b + 1], steps.rho[a:b], steps.tau[a:b], steps.reach)
     constraints = {}
     for g, rw in enumerate(jp.robot_worlds):
+        if rw is None:
+            continue
         robot_vars = _plant_vars(jp, rw)
 
         def clear(bound, rw=rw):
@@ -479,9 +602,11 @@ def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.nda
                     rw.plant, bound, rw.plant_context, None, INFLUENCE)
             return constraints[id(rw), bound]
 
-        if g == 0:  # the start: the first sample of the first gap
-            prog.AddConstraint(clear(steps.clearance[0]), robot_vars(X[0]))
         for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
+            if k not in window:
+                continue
+            if k == 0 or k - 1 not in window:  # the start, or a knot held at the seed
+                prog.AddConstraint(clear(steps.clearance[k]), robot_vars(X[k]))
             # A knot ends this step's last gap and starts the next step's first.
             prog.AddConstraint(clear(max(steps.clearance[k:k + 2])), robot_vars(X[k + 1]))
             for j in range(1, steps.samples[k]):

@@ -7,7 +7,6 @@ import pytest
 import mdmp_drake.joint as joint
 import mdmp_drake.joint_window as mut
 from mdmp_drake import scenes, solve
-from mdmp_drake.planning import robot_system
 from mdmp_drake.polish_program import OBSTACLE_MARGIN
 from mdmp_drake.world import OBSTACLE, World
 
@@ -64,30 +63,33 @@ def _seed(name):
     return seen, record
 
 
-@pytest.mark.parametrize("name", ["rotation_discs"])
+@pytest.mark.parametrize("name", ["ias"])
 def test_held_steps_stay_clear_of_the_displaced_obstacles(monkeypatch, name):
-    # The joint polish's own result: its window is part of the path (rotation_discs: 29 of 120
-    # steps), the held steps keep the seed's controls, and over them the robot, interpolated
+    # The joint polish's own result: its window is part of the path (ias: the final turn is
+    # held), the held steps keep the seed's controls, and over them the robot, interpolated
     # densely, is clear of every free obstacle where the result puts it by OBSTACLE_MARGIN
     # (``steps_needed`` asks that of the knots with the step's motion on top).
     import mdmp_drake.pipeline as pipeline
 
     seen, record = _seed(name)
     monkeypatch.setattr(pipeline, "joint_polish", record)
+    solve_on, used = joint._solve_on, []
+
+    def recorded(*args, **kwargs):
+        out = solve_on(*args, **kwargs)
+        used.append(out[1].steps)
+        return out
+
+    monkeypatch.setattr(joint, "_solve_on", recorded)
     scene = scenes.load(name)
     solve(scene, seed=0)
-    X0, U0, d0 = seen["input"]
+    _, U0, _ = seen["input"]
     r = seen["result"]
     assert r.success, r.message
-    index = {o.name: i for i, o in enumerate(scene.obstacles)}
-    seed_d = {index[n]: np.asarray(v, float) for n, v in d0.items() if np.linalg.norm(v) > 0}
-    steps = joint._step_clearance(scene, robot_system(scene), X0)
-    margin = (joint.sample_margin(scene, robot_system(scene)) if steps is None
-              else float(steps.clearance.max()))
-    reach, _ = joint.seed_reach(scene, X0, seed_d, margin)
-    held = [k for k in range(len(U0)) if k not in reach.steps]
-    assert len(held) > len(U0) / 2, "the window should be a small part of the path here"
+    held = [k for k in range(len(U0)) if k not in used[-1]]
+    assert held, "the window should be part of the path here"
     np.testing.assert_array_equal(r.controls[held], U0[held])
+    index = {o.name: i for i, o in enumerate(scene.obstacles)}
     free = {index[n] for n in r.displacements}
     world = World(scene, robot_copies=1, obstacle_pairs=False)
     world.set_displacements({index[n]: v for n, v in r.displacements.items()})

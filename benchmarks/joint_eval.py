@@ -84,7 +84,7 @@ def _eval_cpu(prog, bindings, reps: int) -> tuple[float, float]:
 
 
 def _geometries(jp) -> dict[str, int]:
-    worlds = {id(w): w for w in [*jp.robot_worlds, jp.obstacle_world]}.values()
+    worlds = {id(w): w for w in [*jp.robot_worlds, jp.obstacle_world] if w is not None}.values()
     counts = {"plants": len(worlds), "proximity": 0, "illustration": 0}
     for w in worlds:
         inspector = w.query_object.inspector()
@@ -122,7 +122,7 @@ def measure(scene, seed: int, repeat: int, eval_reps: int, full: bool = False) -
         return x[0] * 0.0
 
     counted = program()
-    counted.prog.AddCost(counter, [counted.X[1, 0]])
+    counted.prog.AddCost(counter, [next(iter(counted.D.values()))[0]])
     _solve(counted.prog, MAJOR_ITERATIONS)
     one_eval = sum(ad for k, (_, ad, _) in kinds.items() if k not in LINEAR)
     solve = statistics.median(solve_s)

@@ -98,10 +98,11 @@ def shape_piece(shape: Shape) -> Piece:
     return Piece(POLYGON, v.mean(axis=0), 0.0, v)
 
 
-def drake_piece(shape, X_WG) -> Piece:
+def drake_piece(shape, X_WG, hull: np.ndarray | None = None) -> Piece:
     """A SceneGraph shape at its world pose ``X_WG`` (a RigidTransform), as its section by the
     plane z = 0 (the shapes of ``mdmp_drake.world``: spheres centred in it, prisms standing on
-    it, capsules lying in it)."""
+    it, capsules lying in it). ``hull``: a ``Convex`` shape's hull vertices when already read
+    (``World.hull_vertices``)."""
     R, p = X_WG.rotation().matrix(), X_WG.translation()
     if isinstance(shape, Sphere):
         return Piece(DISC, p[:2].copy(), float(shape.radius()))
@@ -112,11 +113,15 @@ def drake_piece(shape, X_WG) -> Piece:
         a, b = shape.width() / 2, shape.depth() / 2
         local = np.array([[-a, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0]])
     elif isinstance(shape, Convex):
-        hull = shape.GetConvexHull()
-        local = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+        local = hull if hull is not None else _hull_vertices(shape)
     else:
         raise TypeError(f"no planar section for a {type(shape).__name__}")
     return _polygon((local @ R.T + p)[:, :2])
+
+
+def _hull_vertices(shape) -> np.ndarray:
+    hull = shape.GetConvexHull()
+    return np.array([hull.vertex(k) for k in range(hull.num_vertices())])
 
 
 class PlanarRows:

@@ -155,7 +155,7 @@ class RobotPairs:
         self._geo_row = np.full((max(copies, default=-1) + 1, max(shapes, default=-1) + 1), -1)
         self._geo_row[self._geo_copy, self._geo_shape] = np.arange(len(copies))
         #: The last full query's (poses, pairs' rows, geometry rows, ranks, its mode, the
-        #: obstacles' q), for ``_reused``.
+        #: obstacles' q, each copy's pose bytes -> the copy), for ``_reused``.
         self._kept: tuple | None = None
         self._geo_R = np.array(rotations).reshape(-1, 2, 2)
         self._geo_p = np.array(offsets).reshape(-1, 2)
@@ -261,7 +261,8 @@ class RobotPairs:
             rows = read_pairs_known(results, self._unknown) if known else read_pairs(results)
         rows, geo, rank = self._ordered(rows, max_distance)
         self._kept = None if only is not None else (
-            poses.copy(), rows, geo, rank, (max_distance, penetration, known), self._obstacle_q())
+            poses.copy(), rows, geo, rank, (max_distance, penetration, known), self._obstacle_q(),
+            {row.tobytes(): j for j, row in enumerate(np.ascontiguousarray(poses, float))})
         return rows, geo, rank
 
     def _ordered(self, rows: np.ndarray, max_distance: float):
@@ -298,11 +299,15 @@ class RobotPairs:
         kept = self._kept
         if kept is None or kept[4] != mode or len(poses) != len(kept[0]):
             return None
-        source = {row.tobytes(): j for j, row in enumerate(kept[0])}
-        src = [source.get(row.tobytes()) for row in np.ascontiguousarray(poses, float)]
-        if None in src or not np.array_equal(kept[5], self._obstacle_q()):
+        source, src = kept[6], []
+        for row in np.ascontiguousarray(poses, float):  # stops at the first pose not kept
+            j = source.get(row.tobytes())
+            if j is None:
+                return None
+            src.append(j)
+        if not np.array_equal(kept[5], self._obstacle_q()):
             return None
-        _, rows, geo, rank, _, _ = kept
+        rows, geo, rank = kept[1:4]
         old_copy = self._geo_copy[geo]
         picked = [np.flatnonzero(old_copy == j) for j in src]
         idx = np.concatenate(picked)

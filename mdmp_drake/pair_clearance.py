@@ -40,8 +40,9 @@ def shape_core(shape: Shape) -> Core:
     return shape_vertices(shape) @ rotation_2d(th).T + [x, y], 0.0
 
 
-def drake_core(shape, X_WG) -> Core:
-    """A Drake proximity shape at world pose ``X_WG`` as a core in the world's plane."""
+def drake_core(shape, X_WG, hull: np.ndarray | None = None) -> Core:
+    """A Drake proximity shape at world pose ``X_WG`` as a core in the world's plane
+    (``hull``: a ``Convex`` shape's hull vertices when already read, ``World.hull_vertices``)."""
     p, R = X_WG.translation(), X_WG.rotation().matrix()
     if isinstance(shape, Sphere):
         return p[None, :2].copy(), shape.radius()
@@ -53,8 +54,10 @@ def drake_core(shape, X_WG) -> Core:
         local = np.array([[-a, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0]])
         return (local @ R.T + p)[:, :2], 0.0
     if isinstance(shape, Convex):
-        hull = shape.GetConvexHull()
-        local = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+        if hull is None:
+            mesh = shape.GetConvexHull()
+            hull = np.array([mesh.vertex(k) for k in range(mesh.num_vertices())])
+        local = hull
         ring = shapely.MultiPoint((local @ R.T + p)[:, :2]).convex_hull
         ring = shapely.geometry.polygon.orient(ring, 1.0)
         return np.asarray(ring.exterior.coords)[:-1], 0.0
@@ -74,7 +77,9 @@ def _other_core(world: World, gid, kind: str) -> Core:
     core = cache.get(gid)
     if core is None:
         qo = world.query_object
-        core = drake_core(qo.inspector().GetShape(gid), qo.GetPoseInWorld(gid))
+        shape = qo.inspector().GetShape(gid)
+        core = drake_core(shape, qo.GetPoseInWorld(gid),
+                          world.hull_vertices(gid) if isinstance(shape, Convex) else None)
         if welded:
             cache[gid] = core
     return core

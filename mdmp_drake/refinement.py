@@ -47,6 +47,8 @@ import time
 from collections.abc import Iterable
 
 import numpy as np
+from pydrake.geometry import Box as DrakeBox
+from pydrake.geometry import Capsule, Convex, Sphere
 from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet
@@ -244,9 +246,10 @@ class RefinementProgram:
                 continue
             X = world.query_object.GetPoseInWorld(gid)
             shape = inspector.GetShape(gid)
+            hull = world.hull_vertices(gid) if isinstance(shape, Convex) else None
             centres.append(X.translation()[:2].copy())
-            radii.append(_shape_radius(shape))
-            pieces.append(drake_piece(shape, X))
+            radii.append(_shape_radius(shape, hull))
+            pieces.append(drake_piece(shape, X, hull))
         self._gid = ids
         self._owner = owners
         self._centre = np.array(centres, float).reshape(-1, 2)
@@ -383,11 +386,9 @@ def candidate_poses(ob, candidates: list[np.ndarray]) -> np.ndarray:
     return poses
 
 
-def _shape_radius(shape) -> float:
-    """Radius of a Drake shape's bounding circle in its own x-y plane."""
-    from pydrake.geometry import Box as DrakeBox
-    from pydrake.geometry import Capsule, Convex, Sphere
-
+def _shape_radius(shape, hull: np.ndarray | None = None) -> float:
+    """Radius of a Drake shape's bounding circle in its own x-y plane (``hull``: a ``Convex``
+    shape's hull vertices, ``World.hull_vertices``)."""
     if isinstance(shape, Sphere):
         return shape.radius()
     if isinstance(shape, Capsule):
@@ -395,9 +396,10 @@ def _shape_radius(shape) -> float:
     if isinstance(shape, DrakeBox):
         return math.hypot(shape.width(), shape.depth()) / 2 + 1e-9
     if isinstance(shape, Convex):
-        hull = shape.GetConvexHull()
-        return float(max((math.hypot(*hull.vertex(k)[:2]) for k in range(hull.num_vertices())),
-                         default=0.0))
+        if hull is None:
+            mesh = shape.GetConvexHull()
+            hull = [mesh.vertex(k) for k in range(mesh.num_vertices())]
+        return float(max((math.hypot(*v[:2]) for v in hull), default=0.0))
     return math.inf
 
 

@@ -132,9 +132,17 @@ def shape_diameter(shape: Shape) -> float:
     """In-plane diameter of a shape (largest distance between two of its points), in meters."""
     if isinstance(shape, Disc):
         return 2.0 * shape.radius
-    v = shape_vertices(shape)
-    diff = v[:, None, :] - v[None, :, :]
-    return float(np.sqrt((diff**2).sum(-1)).max())
+    return point_set_diameter(shape_vertices(shape))
+
+
+def point_set_diameter(points: np.ndarray) -> float:
+    """Largest distance between two of ``points`` (n x 2): the same float as
+    ``float(np.sqrt(((v[:, None] - v[None]) ** 2).sum(-1)).max())``, for less (each pair's
+    dx^2 + dy^2 summed in that order, and sqrt, being monotone, taken once of the largest)."""
+    v = np.asarray(points, float)
+    dx = v[:, None, 0] - v[None, :, 0]
+    dy = v[:, None, 1] - v[None, :, 1]
+    return math.sqrt(float((dx * dx + dy * dy).max()))
 
 
 def drake_shape(shape: Shape, *, label: str, height: float | None = None):
@@ -230,6 +238,7 @@ class World:
         self.source_id = self.plant.get_source_id()
         self.owners: dict[GeometryId, GeometryOwner] = {}
         self._ids: dict[tuple[str, int], list[GeometryId]] = {}
+        self._hulls: dict[GeometryId, np.ndarray] = {}
         self._inertia = _INERTIA
         n = len(scene.obstacles)
         self.obstacle_indices = list(range(n)) if obstacles is None else sorted(set(obstacles))
@@ -388,8 +397,7 @@ class World:
             return
         centre = piece.points.mean(axis=0)
         v = piece.points - centre
-        diff = v[:, None, :] - v[None, :, :]
-        h = PRISM_HEIGHT_FACTOR * float(np.sqrt((diff**2).sum(-1)).max())
+        h = PRISM_HEIGHT_FACTOR * point_set_diameter(v)
         pts = np.vstack([np.hstack([v, np.full((len(v), 1), -h / 2)]),
                          np.hstack([v, np.full((len(v), 1), h / 2)])]).T
         label = f"ghost_{piece.segment}_{piece.shape}_{len(self.owners)}"
@@ -427,6 +435,18 @@ class World:
         """Indices in q of obstacle ``index``'s displacement (2 for translate, 1 for rotate,
         3 for planar: dx, dy, dtheta)."""
         return self._obstacle_q[index]
+
+    def hull_vertices(self, gid: GeometryId) -> np.ndarray:
+        """The vertices (n x 3, in the geometry's frame) of the hull of convex geometry
+        ``gid`` as SceneGraph holds them, in its order: read once per world (reading a hull is
+        one call per vertex, and the refinement's planar pieces and the polish's cores both
+        ask for it)."""
+        found = self._hulls.get(gid)
+        if found is None:
+            hull = self.query_object.inspector().GetShape(gid).GetConvexHull()
+            found = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+            self._hulls[gid] = found
+        return found
 
     def geometry_ids(self, kind: str, index: int) -> list[GeometryId]:
         return list(self._ids.get((kind, index), []))
@@ -795,6 +815,7 @@ __all__ = [
     "internal_name",
     "joint_poses",
     "planar_transform",
+    "point_set_diameter",
     "shape_diameter",
     "shape_vertices",
     "swept_hulls",

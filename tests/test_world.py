@@ -592,6 +592,35 @@ def test_ghost_hull_world_has_one_geometry_per_segment_and_shape():
     assert d == pytest.approx(0.5, abs=1e-3)
 
 
+def test_point_set_diameter_is_the_pairwise_formula_to_the_last_bit():
+    # The swept hulls' prism heights used the full pairwise array; the shorter form must give
+    # the same float (sqrt is monotone, dx^2 + dy^2 summed in the same order), or the ghosts'
+    # Convex vertices, and SceneGraph's numbers on them, would change.
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        v = rng.normal(size=(int(rng.integers(1, 70)), 2)) * 10 ** rng.uniform(-6, 2)
+        diff = v[:, None, :] - v[None, :, :]
+        assert mut.point_set_diameter(v) == float(np.sqrt((diff**2).sum(-1)).max())
+    assert mut.shape_diameter(Box(size=[0.3, 0.4])) == pytest.approx(0.5, abs=1e-15)
+
+
+def test_hull_vertices_are_the_drake_hull_read_once_per_world():
+    robot = Robot(geometry=[Box(size=[0.6, 0.05], offset=[0.3, 0.0, 0.0])])
+    scene = make_scene([Obstacle(name="a", mode="translate", pose=[1.0, 1.0, 0.0],
+                                 geometry=[Disc(radius=0.2)])], robot=robot)
+    path = np.linspace([-1.0, 0.0, 0.0], [1.0, 0.0, 0.02], 4)
+    world = mut.World(scene, robot_copies=0, ghosts=path, ghost_hulls=True)
+    gid = next(g for g, o in world.owners.items() if o.kind == mut.GHOST)
+    hull = world.query_object.inspector().GetShape(gid).GetConvexHull()
+    want = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+    got = world.hull_vertices(gid)
+    assert np.array_equal(got, want)
+    assert world.hull_vertices(gid) is got  # kept, not read again
+    other = mut.World(scene, robot_copies=0, ghosts=path, ghost_hulls=True)
+    with pytest.raises(RuntimeError):  # a geometry of another world is not this one's
+        other.hull_vertices(gid)
+
+
 def test_world_over_a_subset_keeps_scene_indices():
     obstacles = [Obstacle(name=f"o{i}", mode="translate", pose=[i * 1.0, 0.0, 0.0],
                           geometry=[Disc(radius=0.2)]) for i in range(5)]

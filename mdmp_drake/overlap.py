@@ -364,7 +364,8 @@ def overlap_world(scene: Scene, robot_copies: int, obstacles=None) -> World:
     held = range(len(scene.obstacles)) if obstacles is None else obstacles
     movable = [i for i in held if scene.obstacles[i].mode != "fixed"]
     return World(scene, robot_copies=robot_copies, obstacle_pairs=False, robot_fixed_pairs=False,
-                 obstacles=obstacles, anchored=True, rest_poses=joint_poses(scene, movable))
+                 obstacles=obstacles, anchored=True, rest_poses=joint_poses(scene, movable),
+                 illustrate=False)
 
 
 def local_overlap_worlds(scene: Scene, robot_copies: int, reach: float) -> LocalWorlds | None:

@@ -118,7 +118,7 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
     if pairs is None:
         near = ActiveSet(scene, trajectory, clearance=0.0, margin=resolution).members
         world = World(scene, robot_copies=min(len(P), OVERLAP_BATCH), obstacle_pairs=False,
-                      robot_fixed_pairs=False, obstacles=near, anchored=True)
+                      robot_fixed_pairs=False, obstacles=near, anchored=True, illustrate=False)
         pairs = RobotPairs(scene, world, (OBSTACLE,))
     K = pairs.world.robot_copies
     found = []

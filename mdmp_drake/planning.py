@@ -329,7 +329,8 @@ class RecedingHorizonProgram:
         """
         scene, prog, X = self.scene, self.prog, self.X
         fixed_scene = dc.replace(scene, obstacles=_fixed_obstacles(scene))
-        self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False)
+        self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False,
+                                 illustrate=False)
         self.fixed_influence = influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
         self.fixed_margin = fixed_clearance(scene, self._reach())
         c = MinimumDistanceLowerBoundConstraint(

@@ -177,7 +177,7 @@ class RefinementProgram:
         scene, ghosts = self.scene, self.ghosts
         self._world = World(scene, robot_copies=0, obstacle_pairs=True, ghosts=ghosts.poses,
                             ghost_capsules=ghosts.capsules, ghost_hulls=ghosts.hulls,
-                            obstacles=members)
+                            obstacles=members, illustrate=False)
         self._held = set(members)
         held = [i for i in sorted(members) if scene.obstacles[i].mode != "fixed"]
         self._track_members()

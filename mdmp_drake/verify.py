@@ -1200,7 +1200,7 @@ class Verifier:
         if self._world is None or not needed <= self._held:
             self._held |= needed
             self._world = World(self.scene, robot_copies=1, obstacle_pairs=False,
-                                robot_fixed_pairs=True, obstacles=self._held)
+                                robot_fixed_pairs=True, obstacles=self._held, illustrate=False)
             _exclude_inexact_pairs(self._world)
             self.worlds_built += 1
         world = self._world

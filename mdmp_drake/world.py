@@ -223,6 +223,9 @@ class World:
             poses); ``joint_poses`` gives them where their joints put them.
         builder: add the plant to this builder instead of building a Diagram here (the caller
             then builds it and calls ``attach_context``).
+        illustrate: register illustration shapes for drawing (False for worlds that are only
+            queried: registering one costs about as much as its proximity shape, and queries
+            see proximity geometry only, in the same order).
     """
 
     def __init__(self, scene: Scene, *, robot_copies: int = 1, obstacle_pairs: bool = True,
@@ -230,8 +233,9 @@ class World:
                  ghost_capsules: bool = False, ghost_hulls: bool = False,
                  obstacles: Iterable[int] | None = None, anchored: bool | Iterable[int] = False,
                  rest_poses: dict[int, RigidTransform] | None = None,
-                 builder: DiagramBuilder | None = None):
+                 builder: DiagramBuilder | None = None, illustrate: bool = True):
         self.scene = scene
+        self.illustrated = illustrate
         own_builder = builder is None
         self.builder = builder if builder is not None else DiagramBuilder()
         self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(self.builder, time_step=0.0)
@@ -367,7 +371,7 @@ class World:
                 body, X_BG, drake_shape(shape, label=label, height=height), label, props)
             self.owners[gid] = GeometryOwner(kind, index, j)
             ids.append(gid)
-            if illustrate:
+            if illustrate and self.illustrated:
                 vis = drake_shape(shape, label=label + "_vis", height=ILLUSTRATION_HEIGHT)
                 self.plant.RegisterVisualGeometry(body, X_BG, vis, label + "_vis",
                                                  np.array([rgba.r(), rgba.g(), rgba.b(), rgba.a()]))

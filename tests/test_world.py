@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.geometry import Role
 from pydrake.math import RigidTransform, RotationMatrix
 
 import mdmp_drake.world as mut
@@ -619,6 +620,26 @@ def test_hull_vertices_are_the_drake_hull_read_once_per_world():
     other = mut.World(scene, robot_copies=0, ghosts=path, ghost_hulls=True)
     with pytest.raises(RuntimeError):  # a geometry of another world is not this one's
         other.hull_vertices(gid)
+
+
+def test_a_world_without_illustration_answers_queries_the_same():
+    # Worlds that are only queried skip the illustration shapes; the proximity geometry, its
+    # order and every pair's numbers stay those of the illustrated world.
+    obstacles = [Obstacle(name="b", mode="translate", pose=[0.3, 0.1, 0.4],
+                          geometry=[Box(size=[0.4, 0.2])]),
+                 Obstacle(name="p", mode="rotate", pose=[-0.2, 0.0, 0.0],
+                          geometry=[Polygon(vertices=[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]])])]
+    scene = make_scene(obstacles)
+    worlds = [mut.World(scene, robot_copies=2, illustrate=flag) for flag in (True, False)]
+    shown = [w.scene_graph.model_inspector().NumGeometriesWithRole(Role.kIllustration)
+             for w in worlds]
+    assert shown[0] > 0 and shown[1] == 0
+    rows = []
+    for world in worlds:
+        world.set_robot_poses(np.array([[0.1, 0.0, 0.3], [0.25, 0.2, -1.0]]))
+        rows.append([(c.a, c.b, c.distance, *c.normal, *c.p_a, *c.p_b)
+                     for c in world.signed_distances(0.5)])
+    assert rows[0] and rows[0] == rows[1]
 
 
 def test_world_over_a_subset_keeps_scene_indices():

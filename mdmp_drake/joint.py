@@ -53,6 +53,7 @@ from mdmp_drake.polish_program import (
 from mdmp_drake.scene import Scene
 from mdmp_drake.swept_clearance import (
     add_step_bounds,
+    bound_steps,
     sample_clearances,
     step_bounds,
     step_samples,
@@ -131,6 +132,9 @@ class JointResult:
     displacements: dict[str, np.ndarray]
     solver_status: str
     wall_s: float
+    #: a robot that is not one centred disc: the steps of the result whose motion reaches its
+    #: trust region's bound (``swept_clearance.bound_steps``); empty for a disc robot.
+    bound_steps: tuple[int, ...] = ()
 
 
 def _sample_margin(scene: Scene, reach: float, turn: float) -> float:
@@ -293,11 +297,14 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         Xs.append(np.asarray(step(system, Xs[-1], Us[k]), float))
     out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
+    bound = () if steps is None else tuple(int(k) for k in bound_steps(
+        Xs, steps.rho, steps.tau, steps.reach, steps.turn))
     what = (f"margin {margin:.2e} m" if steps is None else
-            f"margins {steps.clearance.min():.2e}-{margin:.2e} m")
+            f"margins {steps.clearance.min():.2e}-{margin:.2e} m, trust bound at "
+            f"{len(bound)} steps")
     return JointResult(True, f"joint polish ({count} obstacle pairs, {what}, window "
                        f"{len(window)} of {len(Us)} steps)", np.array(Xs), Us, out, status,
-                       0.0), jp.reach
+                       0.0, bound), jp.reach
 
 
 def build_program(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
@@ -562,6 +569,7 @@ class _StepClearance:
     rho: np.ndarray
     tau: np.ndarray
     reach: float
+    turn: float
     samples: np.ndarray
     clearance: np.ndarray
 
@@ -573,10 +581,11 @@ def _step_clearance(scene: Scene, system, X0: np.ndarray) -> "_StepClearance | N
     if centred_disc_radius(geometry) is not None:
         return None
     reach = step_reach(system, scene.robot.time_step)
-    rho, tau = step_bounds(X0, reach, step_turn(system, scene.robot.time_step))
+    turn = step_turn(system, scene.robot.time_step)
+    rho, tau = step_bounds(X0, reach, turn)
     samples = step_samples(geometry, rho, tau, SWEPT_GAP, SWEPT_SAMPLES_PER_STEP,
                            SWEPT_SAMPLES_MOST)
-    return _StepClearance(rho, tau, reach, samples,
+    return _StepClearance(rho, tau, reach, turn, samples,
                           sample_clearances(geometry, rho, tau, samples, OBSTACLE_MARGIN))
 
 

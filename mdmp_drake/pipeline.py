@@ -5,7 +5,8 @@
 other starts when the result overshoots its overlap, and the fewest-moved rounds; ``rescue``
 when the sampling stopped at its cap; ``mdmp_drake.multistart``), ``polish_jointly`` (path and
 displacements together), ``on_joint_path`` (the displacements again on the joint polish's path;
-also on the path of a lower joint plan the verifier rejected),
+also on the path of a lower joint plan the verifier rejected; ``joint_again``: a second joint
+polish and the polish on its path, when the first reached its trust region's bound),
 ``snap`` (drop sub-millimetre leftovers) and ``_finish`` (the
 independent verifier and the Result). Each step hands the next a ``Plan``: the path, its
 controls and the displacements keyed by obstacle name; a polish's plan replaces the incumbent
@@ -87,6 +88,8 @@ class _Run:
     joint_starts: int = 1
     #: starts of the holonomic NLP (``mdmp_drake.global_joint``).
     global_starts: int = 0
+    #: the steps where the joint polish's result reaches its trust region's bound.
+    joint_bound: tuple[int, ...] = ()
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -405,7 +408,43 @@ def on_joint_path(run: _Run, current: Plan) -> Plan:
         return current
     if run.objective == "moved":
         return fewest_on_path(run, current)
-    return polish_on_path(run, current)
+    return joint_again(run, polish_on_path(run, current))
+
+
+def joint_again(run: _Run, current: Plan) -> Plan:
+    """One more joint polish, then the polish on its path, from the plan the first round left,
+    when the first round's result reached its trust region's bound at some step. For a robot
+    that is not one centred disc the joint program bounds each step's motion near the seed's
+    (``mdmp_drake.swept_clearance``), so one solve moves the path only so far; the second is
+    bounded around the first round's path (ias_lshape_short on bounding discs, bound at 1 step:
+    sum d 4.158 -> 2.967; ias_lshape_short, 9 steps: 2.220 -> 2.161). A result bound nowhere
+    is not solved again (ias_lshape_heavy: a second round would cost 30 s for 1.991 -> 1.942).
+    Kept when verified and lower; its time goes to the joint and polish timings."""
+    if not run.joint_bound:
+        return current
+    scene, result = run.scene, run.result
+    t = time.perf_counter()
+    jr = joint_polish(scene, robot_system(scene), current.trajectory, current.controls,
+                      current.displacements)
+    result.timings.joint_s += time.perf_counter() - t
+    if not jr.success:
+        run.messages.append(f"second joint polish: {jr.message}")
+        return current
+    incumbent = weighted_sum(scene, current.displacements)
+    candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
+    t = time.perf_counter()
+    pr = polish(RefinementProgram(scene, candidate.trajectory), candidate.displacements)
+    result.timings.polish_s += time.perf_counter() - t
+    if pr.success:
+        candidate = dc.replace(candidate, displacements={
+            n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+    kept, total, why = _better(run, candidate, incumbent)
+    if not kept:
+        run.messages.append(f"second joint polish not kept ({why})")
+        return current
+    run.messages.append(f"second joint polish and the polish on its path: sum d "
+                        f"{incumbent:.4f} -> {total:.4f}")
+    return candidate
 
 
 def polish_on_path(run: _Run, current: Plan, *, fallback: Plan | None = None,
@@ -454,6 +493,7 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     result.timings.joint_s = time.perf_counter() - t4
     record = PolishRecord(jr.success, jr.message, jr.solver_status)
     result.refinement.joint = record
+    run.joint_bound = jr.bound_steps
     if not jr.success:
         run.messages.append(f"joint polish: {jr.message}")
         return current

@@ -47,6 +47,9 @@ from mdmp_drake.scene import Disc
 TRUST_SHIFT = 0.05
 #: Slack (rad) of a step's rotation bound beyond the seed's.
 TRUST_TURN = 0.1
+#: A step's motion within this (m or rad) of its trust bound binds there (``bound_steps``):
+#: far above SNOPT's feasibility tolerance (1e-6), far below the slack TRUST_SHIFT, TRUST_TURN.
+BOUND_TOL = 1e-4
 #: Sample clearances are rounded up to a multiple of this (m).
 LEVEL = 5e-4
 #: Directions of the octagon that bounds a step's translation.
@@ -67,6 +70,21 @@ def step_bounds(X0: np.ndarray, reach: float, turn: float) -> tuple[np.ndarray, 
     if math.isfinite(turn):
         tau = np.minimum(tau, turn)
     return rho, tau
+
+
+def bound_steps(X: np.ndarray, rho: np.ndarray, tau: np.ndarray, reach: float,
+                turn: float) -> np.ndarray:
+    """The steps of the path X (T + 1 states) whose motion reaches its trust bound
+    (``add_step_bounds``: the octagon of rho_k, or tau_k) within BOUND_TOL, where that bound is
+    tighter than the system's own (``reach``, ``turn``): a result bounded there could go
+    further from a region centred on it."""
+    X = np.asarray(X, float)
+    dxy, dth = np.diff(X[:, :2], axis=0), np.abs(np.diff(X[:, 2]))
+    face = np.abs(dxy @ _OCTAGON.T).max(axis=1)
+    rho, tau = np.asarray(rho, float), np.asarray(tau, float)
+    shift = (rho < reach) & (face >= rho * math.cos(math.pi / 8) - BOUND_TOL)
+    rotation = (tau < turn) & (dth >= tau - BOUND_TOL)
+    return np.flatnonzero(shift | rotation)
 
 
 def piece_gaps(geometry, rho: np.ndarray, tau: np.ndarray, samples) -> np.ndarray:

@@ -146,3 +146,41 @@ def test_the_lshape_joint_result_is_kept_and_verified():
     joint = result.refinement.joint
     assert joint.kept, result.message
     assert joint.sum_d < result.sum_d_polish
+    # Its result reached the trust bound at some step: the second round ran (kept or not).
+    assert "second joint polish" in result.message, result.message
+
+
+def test_bound_steps_are_the_steps_at_their_trust_bound():
+    # A path whose step 2 moves to its octagon's face and step 5 turns to its bound; step 4 at
+    # the system's reach (no trust bound there) and the others inside their bounds.
+    T = 8
+    X0 = np.c_[np.arange(T + 1) * 0.01, np.zeros(T + 1), np.zeros(T + 1)]
+    X0[5:, 0] += 0.19  # step 4 at the reach 0.2
+    reach, turn = 0.2, 0.3
+    rho, tau = mut.step_bounds(X0, reach, turn)
+    assert rho[4] == reach and np.all(rho[[0, 1, 2, 3, 5, 6, 7]] < reach)
+    assert list(mut.bound_steps(X0, rho, tau, reach, turn)) == []
+    X = X0.copy()
+    X[3:, 0] += rho[2] * math.cos(math.pi / 8) - 0.01  # step 2 reaches its face along x
+    X[6:, 2] += tau[5]  # step 5 turns by its bound
+    assert list(mut.bound_steps(X, rho, tau, reach, turn)) == [2, 5]
+    X[3:, 0] -= 2 * mut.BOUND_TOL  # just inside the face: not bound
+    assert list(mut.bound_steps(X, rho, tau, reach, turn)) == [5]
+    assert list(mut.bound_steps(X, rho, np.full(T, turn), reach, turn)) == []  # at the system's
+
+
+def test_no_second_joint_polish_without_a_bound_step(monkeypatch):
+    # pipeline.joint_again solves again only from a result that reached its trust bound.
+    from mdmp_drake import pipeline
+
+    def fail(*args, **kwargs):
+        raise AssertionError("joint polish called")
+
+    monkeypatch.setattr(pipeline, "joint_polish", fail)
+    scene = scenes.load("ias_lshape_short")
+    run = pipeline._Run(scene, pipeline.Result())
+    current = pipeline.Plan(np.zeros((2, 3)), np.zeros((1, 3)), {"a": np.ones(2)})
+    assert pipeline.joint_again(run, current) is current
+    run.joint_bound = (3,)
+    with pytest.raises(AssertionError, match="joint polish called"):
+        pipeline.joint_again(run, current)

@@ -43,7 +43,7 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from mdmp_drake.geometry import (
     displacement_cost,
@@ -54,6 +54,7 @@ from mdmp_drake.joint_starts import (
     ROUTES,
     Seed,
     count_asked,
+    follow,
     guide_routes,
     resampled,
     seed_path,
@@ -61,7 +62,13 @@ from mdmp_drake.joint_starts import (
 )
 from mdmp_drake.pair_clearance import shape_core
 from mdmp_drake.plane_gradients import Distances, Pieces, signed_distances
-from mdmp_drake.polish_program import DisplacementCost, autodiff_eval, snopt, solution_status
+from mdmp_drake.polish_program import (
+    POLISH_EPS,
+    DisplacementCost,
+    autodiff_eval,
+    snopt,
+    solution_status,
+)
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
 from mdmp_drake.transcription import step_reach
 from mdmp_drake.world import centred_disc_radius
@@ -95,6 +102,11 @@ PUSH = 0.0
 #: SNOPT major iterations and optimality tolerance of each start.
 MAJOR_ITERATIONS = 400
 OPTIMALITY_TOL = 1e-4
+#: Solvers of the NLP (``HolonomicProgram(solver=...)``), and IPOPT's iteration limit and
+#: tolerance.
+SOLVERS = ("snopt", "ipopt")
+IPOPT_ITERATIONS = 1000
+IPOPT_TOL = 1e-6
 #: Results turned into joint-polish seeds, and the sum d (m) below which two count as one.
 KEEP = 3
 DISTINCT = 1e-3
@@ -165,12 +177,51 @@ def _distances(a: Pieces, b: Pieces) -> Distances:
     return signed_distances(a, b)
 
 
+class _SmoothCost(DisplacementCost):
+    """``DisplacementCost`` with its own smoothing: sum_i c_i sqrt(|d_i|^2 + eps^2)."""
+
+    def __init__(self, scene: Scene, obstacles: list[int], eps: float):
+        super().__init__(scene, obstacles)
+        self.eps = float(eps)
+
+    def evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        v = np.where(self.real, np.asarray(x, float)[self.columns], 0.0)
+        norm = np.sqrt((v * v).sum(axis=1) + self.eps**2)
+        grad = np.zeros(self.nx)
+        np.add.at(grad, self.columns[self.real],
+                  (self.scales[:, None] * v / norm[:, None])[self.real])
+        return float(self.scales @ norm), grad
+
+
+def _solver(name: str):
+    """The solver and its options for one solve of the NLP (``SOLVERS``)."""
+    if name == "snopt":
+        return snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
+    solver, opts = IpoptSolver(), SolverOptions()
+    opts.SetOption(solver.id(), "max_iter", IPOPT_ITERATIONS)
+    opts.SetOption(solver.id(), "tol", IPOPT_TOL)
+    opts.SetOption(solver.id(), "print_level", 0)
+    return solver, opts
+
+
+def _status(name: str, res) -> str:
+    if name == "snopt":
+        return solution_status(res)
+    return f"{res.get_solution_result().name} (ipopt {res.get_solver_details().status})"
+
+
 class HolonomicProgram:
     """The NLP of the module docstring for one scene and robot system: its knots, free
     obstacles and geometry pairs, with the vectorised distances and their Jacobian."""
 
-    def __init__(self, scene: Scene, system):
-        self.scene = scene
+    def __init__(self, scene: Scene, system, *, solver: str = "snopt",
+                 eps: Sequence[float] = (POLISH_EPS,)):
+        if solver not in SOLVERS:
+            raise ValueError(f"global starts: solver must be one of {', '.join(SOLVERS)}, "
+                             f"got {solver!r}")
+        if not eps or any(not e > 0 for e in eps):
+            raise ValueError(f"global starts: eps must be positive values, got {eps!r}")
+        self.scene, self.solver, self.eps = scene, solver, tuple(float(e) for e in eps)
         self.r = robot_radius(scene)
         self.a = np.asarray(scene.start[:2], float)
         self.b = np.asarray(scene.goal[:2], float)
@@ -304,8 +355,9 @@ class HolonomicProgram:
         return (self.robot_pairs[values[:n] < ROW_REACH],
                 self.obstacle_pairs[values[n:] < ROW_REACH])
 
-    def _program(self, rows: tuple[np.ndarray, np.ndarray]):
-        """The NLP with the clearance of the given pairs; (program, its variables)."""
+    def _program(self, rows: tuple[np.ndarray, np.ndarray], eps: float = POLISH_EPS):
+        """The NLP with the clearance of the given pairs and the cost's smoothing ``eps``;
+        (program, its variables)."""
         prog = MathematicalProgram()
         z = prog.NewContinuousVariables(self.nz, "z")
         ws = self.scene.workspace
@@ -317,7 +369,7 @@ class HolonomicProgram:
             lo, hi = _box_bounds(self.scene.obstacles[i], ws)
             prog.AddBoundingBoxConstraint(lo, hi, z[nk + 2 * f:nk + 2 * f + 2])
         if self.free:
-            prog.AddCost(DisplacementCost(self.scene, self.free), z[nk:])
+            prog.AddCost(_SmoothCost(self.scene, self.free, eps), z[nk:])
         # sum_k |x_{k+1} - x_k|^2 = |A z_knots + c|^2 with A the differences of the knots.
         A = np.zeros((2 * self.K, nk))
         c = np.zeros(2 * self.K)
@@ -370,22 +422,25 @@ class HolonomicProgram:
         binding.evaluator().SetGradientSparsityPattern([(r, local[c]) for r, c in pattern])
 
     def solve(self, guess: np.ndarray, label: str = "") -> Holonomic:
-        """The NLP from ``guess`` (see ``_rounds``)."""
+        """The NLP from ``guess`` (see ``_rounds``), once per value of the eps schedule, each
+        from the last one's result (a smooth cost first)."""
         t = time.perf_counter()
         z = np.asarray(guess, float)
-        z, _, feasible, status = self._rounds(z, self._near(z))
+        rows = self._near(z)
+        for eps in self.eps:
+            z, rows, feasible, status = self._rounds(z, rows, eps)
         return self._result(label, z, feasible, status, time.perf_counter() - t)
 
-    def _rounds(self, z: np.ndarray, rows: tuple) -> tuple:
+    def _rounds(self, z: np.ndarray, rows: tuple, eps: float = POLISH_EPS) -> tuple:
         """The NLP from ``z`` in rounds (pairs that come near join; see ``ROW_REACH``);
-        (z, rows, clear, SNOPT's status)."""
-        solver, opts = snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
+        (z, rows, clear, the solver's status)."""
+        solver, opts = _solver(self.solver)
         status, feasible = "not solved", False
         for _ in range(ROUNDS):
-            prog, var = self._program(rows)
+            prog, var = self._program(rows, eps)
             res = solver.Solve(prog, z, opts)
             zs = res.GetSolution(var)
-            status = solution_status(res)
+            status = _status(self.solver, res)
             if not np.all(np.isfinite(zs)):
                 break
             z = zs
@@ -477,10 +532,20 @@ def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: 
              *(np.asarray(r.coords, float) for r in guide_routes(scene, ROUTES))]
     results = [hp.solve(hp.start_guess(k, seed, lines, displacements), f"global {k + 1}")
                for k in range(n)]
-    out = []
-    for h in best_results(results):
-        X, U = seed_path(system, trajectory, h.path)
-        d = small_displacements(scene, X)
-        d.update({name: np.asarray(v, float) for name, v in h.displacements.items()})
-        out.append(Seed(f"{h.label} (holonomic sum d {h.sum_d:.4f})", X, U, d))
+    out = [as_seed(scene, system, trajectory, h) for h in best_results(results)]
     return GlobalSeeds(results, out, time.perf_counter() - t)
+
+
+def as_seed(scene: Scene, system, trajectory: np.ndarray, h: Holonomic) -> Seed:
+    """A joint-polish seed of a holonomic result: its path as the robot follows it
+    (``joint_starts.follow``), with the result as the seed's own plan; for a robot that
+    cannot follow it, the path retimed along ``trajectory`` (``joint_starts.seed_path``).
+    Every other movable obstacle near the path is free at a tiny displacement."""
+    plan = {name: np.asarray(v, float) for name, v in h.displacements.items()}
+    followed = follow(system, np.asarray(scene.start, float), np.asarray(scene.goal, float),
+                      h.path)
+    X, U = followed if followed is not None else seed_path(system, trajectory, h.path)
+    d = small_displacements(scene, X)
+    d.update(plan)
+    return Seed(f"{h.label} (holonomic sum d {h.sum_d:.4f})", X, U, d,
+                plan if followed is not None else None)

@@ -67,6 +67,10 @@ RESAMPLE = 200
 SMOOTHING = 20
 #: Gauss-Newton iterations per step of ``controls_for``.
 NEWTON_ITERATIONS = 4
+#: A followed path's steps, as a fraction of the robot's smallest planar control bound per step
+#: (``follow``), and how far (m) its rollout may stray from the path.
+FOLLOW_FRACTION = 0.95
+FOLLOW_TOL = 1e-6
 #: Displacements below this (m or rad) in a polish's output are taken as none.
 ZERO = 1e-9
 #: Largest value of ``refinement.joint_starts`` (its range in ``scene.FIELD_RANGES``).
@@ -78,12 +82,15 @@ Check = Callable[[np.ndarray, dict[str, np.ndarray]], bool]
 
 @dc.dataclass
 class Seed:
-    """A seed of the joint polish: the path (N x 3), its controls and the displacements."""
+    """A seed of the joint polish: the path (N x 3), its controls and the displacements;
+    ``plan``: displacements with which the path is a plan itself (a holonomic result the robot
+    follows, ``follow``), or None."""
 
     label: str
     trajectory: np.ndarray
     controls: np.ndarray
     displacements: dict[str, np.ndarray]
+    plan: dict[str, np.ndarray] | None = None
 
 
 @dc.dataclass
@@ -184,6 +191,31 @@ def seed_path(system, trajectory: np.ndarray, line: np.ndarray
     return controls_for(system, X[0], np.column_stack([xy, heading]))
 
 
+def follow(system, x0: np.ndarray, goal: np.ndarray, line: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The polyline ``line`` (M x 2, from x0's position) as the robot's own path: each segment
+    cut into steps no longer than ``FOLLOW_FRACTION`` of the smallest planar control bound per
+    step (so that the robot can take it sideways too), the heading turning evenly from x0's to
+    ``goal``'s; the rollout of ``controls_for`` and its controls, or None when the rollout
+    strays more than ``FOLLOW_TOL`` from the polyline (a robot that cannot follow it)."""
+    lo, hi = system.control_lower()[:2], system.control_upper()[:2]
+    h = 1.0 if system.is_discrete() else system.time_step()
+    reach = FOLLOW_FRACTION * float(np.min(np.minimum(-lo, hi))) * h
+    if not reach > 0:
+        return None
+    line = np.asarray(line, float)
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    parts = [np.linspace(a, b, m + 1)[1:] for a, b, m in
+             zip(line[:-1], line[1:], np.maximum(1, np.ceil(seg / reach)).astype(int),
+                 strict=True)]
+    xy = np.vstack([line[:1], *parts])
+    x0 = np.asarray(x0, float)
+    turn = float(np.angle(np.exp(1j * (float(goal[2]) - x0[2]))))
+    heading = x0[2] + turn * np.linspace(0.0, 1.0, len(xy))
+    X, U = controls_for(system, x0, np.column_stack([xy, heading]))
+    return (X, U) if np.abs(X[:, :2] - xy).max() <= FOLLOW_TOL else None
+
+
 def controls_for(system, x0: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Controls that follow ``poses`` (N x 3) from x0 through the system's step, each step's
     by Gauss-Newton on the step's finite-difference Jacobian within the control bounds;
@@ -244,25 +276,43 @@ def _outcome(scene: Scene, label: str, X, U, displacements, check: Check) -> Out
 
 
 def run_seed(scene: Scene, system, s: Seed, check: Check) -> Outcome:
-    """The joint polish from a seed, then the displacement polish on its path; the verified
-    one with the lower sum d (else the joint polish's, unverified)."""
+    """The joint polish from a seed, then the displacement polish on its path; for a seed
+    with a ``plan``, that plan and the displacement polish on the seed's own path too (which
+    still give a plan where the joint polish fails); the verified one with the lowest sum d
+    (else the joint polish's, unverified)."""
     t = time.perf_counter()
+    found = []
+    if s.plan is not None:
+        found += [dc.replace(o, message=f"{how} of the seed's path")
+                  for how, o in _on_path(scene, s.label, s.trajectory, s.controls, s.plan,
+                                         check)]
     jr = joint_polish(scene, system, s.trajectory, s.controls, s.displacements,
                       major_iterations=MAJOR_ITERATIONS)
-    if not jr.success:
+    if jr.success:
+        found += [dc.replace(o, message=f"{how} after the joint polish {jr.solver_status}")
+                  for how, o in _on_path(scene, s.label, jr.trajectory, jr.controls,
+                                         jr.displacements, check)]
+    if not found:
         return Outcome(s.label, False, math.inf, 0, s.trajectory, s.controls, {},
                        f"joint polish: {jr.message}", time.perf_counter() - t)
-    found = [_outcome(scene, s.label, jr.trajectory, jr.controls, jr.displacements, check)]
-    pr = polish(RefinementProgram(scene, jr.trajectory), jr.displacements)
-    if pr.success:
-        found.append(_outcome(scene, s.label, jr.trajectory, jr.controls,
-                              {n: d for n, d in pr.displacements.items()
-                               if magnitude(d) > ZERO}, check))
     best = min(found, key=lambda o: (not o.verified, o.sum_d))
-    best.message = f"joint polish {jr.solver_status}" + (
-        "" if best.verified else "; the verifier rejected it")
+    if not best.verified:
+        best.message += "; the verifier rejected it"
     best.wall_s = time.perf_counter() - t
     return best
+
+
+def _on_path(scene: Scene, label: str, X, U, displacements, check: Check
+             ) -> list[tuple[str, Outcome]]:
+    """The plan (path X, displacements) and the displacement polish on its path from those
+    displacements, each judged by ``check``."""
+    out = [("the plan", _outcome(scene, label, X, U, displacements, check))]
+    pr = polish(RefinementProgram(scene, X), displacements)
+    if pr.success:
+        out.append(("the polish", _outcome(scene, label, X, U,
+                                           {n: d for n, d in pr.displacements.items()
+                                            if magnitude(d) > ZERO}, check)))
+    return out
 
 
 def rank(objective: str, o: Outcome) -> tuple:

@@ -132,3 +132,67 @@ def test_a_box_robot_is_its_circumscribed_disc(scene):
     assert hp.r == pytest.approx(0.25, abs=1e-12)
     values, jac = hp.distances(hp.start_guess(1, 0), hp.robot_pairs, hp.obstacle_pairs)
     assert np.all(np.isfinite(values)) and jac.shape == (len(values), hp.nz)
+
+
+def _clearances(program, h):
+    """Every pair's distance of a result (constrained or not)."""
+    z = program.join(h.path, np.array([h.displacements.get(program.scene.obstacles[i].name,
+                                                           np.zeros(2)) for i in program.free]))
+    return program.distances(z, program.robot_pairs, program.obstacle_pairs, jacobian=False)[0]
+
+
+@pytest.fixture(scope="module")
+def ipopt_result(scene):
+    hp = mut.HolonomicProgram(scene, robot_system(scene), solver="ipopt")
+    return hp, hp.solve(hp.start_guess(1, 0))
+
+
+def test_ipopt_clears_every_pair(ipopt_result):
+    hp, h = ipopt_result
+    assert h.feasible, h.status
+    assert "ipopt" in h.status
+    assert _clearances(hp, h).min() >= CLEAR - mut.ZERO * 2  # as for SNOPT's result above
+    # The wide disc blocks the straight line: something moves or the path bends round it.
+    assert h.sum_d > 0 or np.abs(h.path[:, 1]).max() > 0.3
+
+
+def test_ipopt_is_deterministic(scene, ipopt_result):
+    hp, h = ipopt_result
+    again = mut.HolonomicProgram(scene, robot_system(scene), solver="ipopt").solve(
+        hp.start_guess(1, 0))
+    np.testing.assert_array_equal(again.path, h.path)
+    assert again.sum_d == h.sum_d
+
+
+def test_eps_schedule_ends_clear_at_the_last_smoothing(scene, program):
+    smooth = mut.HolonomicProgram(scene, robot_system(scene), eps=(0.1, 0.01, 1e-3))
+    h = smooth.solve(smooth.start_guess(1, 0))
+    assert h.feasible, h.status
+    assert _clearances(smooth, h).min() >= CLEAR - mut.ZERO * 2
+    # On this scene the two basins are far apart (about 0.1 m of displacement; see SCENE):
+    # the smooth start must not end in a worse one than the plain solve.
+    plain = program.solve(program.start_guess(1, 0))
+    assert h.sum_d <= plain.sum_d + 0.01, (h.sum_d, plain.sum_d)
+
+
+def test_bad_solver_or_eps_is_named(scene):
+    with pytest.raises(ValueError, match="solver"):
+        mut.HolonomicProgram(scene, robot_system(scene), solver="cplex")
+    for bad in ((), (0.1, 0.0), (-1e-3,)):
+        with pytest.raises(ValueError, match="eps"):
+            mut.HolonomicProgram(scene, robot_system(scene), eps=bad)
+
+
+def test_a_result_the_robot_follows_is_its_own_verified_plan(scene, program):
+    from mdmp_drake.verify import verify
+
+    h = program.solve(program.start_guess(0, 0))
+    assert h.feasible
+    system = robot_system(scene)
+    s = mut.as_seed(scene, system, np.array([scene.start, scene.goal], float), h)
+    assert s.plan is not None  # the dct disc moves sideways: it follows any such path
+    # The rollout through the robot's own step passes through every knot of the path.
+    for p in h.path:
+        assert np.linalg.norm(s.trajectory[:, :2] - p, axis=1).min() <= 1e-6
+    v = verify(scene, s.trajectory, {n: list(d) for n, d in s.plan.items()})
+    assert v.feasible, v.violations[:3]

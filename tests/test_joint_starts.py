@@ -1,5 +1,7 @@
 """The multi-start of the joint polish (mdmp_drake.joint_starts, refinement.joint_starts)."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,33 @@ def test_bad_arguments_refused(make_scene, capsys):
 def test_zero_and_one_are_the_single_joint_polish(scene, single):
     zero = solve(scene, joint_starts=0)
     assert zero.sum_d == single.sum_d and zero.refinement.joint_starts == []
+
+
+def test_a_seed_whose_joint_polish_fails_still_gives_its_verified_plan(scene, monkeypatch):
+    """A holonomic result that the robot follows is a plan itself: where the joint polish
+    fails on it, the seed's own plan and the displacement polish on its path remain."""
+    from mdmp_drake import global_joint
+    from mdmp_drake.joint import JointResult
+
+    system = robot_system(scene)
+    hp = global_joint.HolonomicProgram(scene, system)
+    h = hp.solve(hp.start_guess(0, 0))
+    assert h.feasible and h.displacements
+    s = global_joint.as_seed(scene, system, np.array([scene.start, scene.goal], float), h)
+    assert s.plan is not None
+
+    def failing(scene, system, X, U, d, **kw):
+        return JointResult(False, "forced failure", X, U, d, "none", 0.0)
+
+    monkeypatch.setattr(mut, "joint_polish", failing)
+    o = mut.run_seed(scene, system, s, lambda X, d: verify(scene, X, d).feasible)
+    assert o.verified and "of the seed's path" in o.message, o.message
+    assert verify(scene, o.trajectory, o.displacements).feasible
+    # The polish on the seed's path keeps the seed's clearances or tighter ones (the NLP's
+    # margins are a millimetre or two above the polish's): never above the seed's sum d.
+    assert o.sum_d <= h.sum_d + 1e-9
+    assert CHEAP_PUSH <= o.sum_d <= DEAR_PUSH + PUSH_SLACK
+    # Without a plan the same failure leaves nothing verified.
+    bare = mut.run_seed(scene, system, dc.replace(s, plan=None),
+                        lambda X, d: verify(scene, X, d).feasible)
+    assert not bare.verified and "forced failure" in bare.message

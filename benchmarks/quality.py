@@ -7,7 +7,8 @@ joint polish from N - 1 more seeds, ``mdmp_drake.joint_starts``) and per refinem
 G (0: none; G: the holonomic NLP from G starts, its best results polished for the robot,
 ``mdmp_drake.global_joint``): status, sum y, the final sum
 d, obstacles moved, the rounds run, the starts run and the kept one, the joint starts verified
-and the kept one, and the solve time (wall, all starts together). Scenes are
+and the kept one, and the solve time (wall, all starts together; CPU, this process and its
+worker processes). Scenes are
 bundled ones, generated clutter (``clutter<N>``) or the scenes of ``mdmp_drake.hard_scenes``
 (pivot, pivot_square, building, walled_off). Prints a table, writes JSON (default
 benchmarks/out/quality.json).
@@ -23,6 +24,7 @@ import argparse
 import dataclasses as dc
 import json
 import platform
+import resource
 import time
 
 from mdmp_drake import hard_scenes, scenes
@@ -41,13 +43,19 @@ def load(name: str, seed: int):
     return scenes.load(name)
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished worker processes."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
 def run(name: str, rounds: int, seed: int, starts: int = 1, workers: int | None = None,
         joint_starts: int = 1, global_starts: int = 0) -> dict:
     scene = load(name, seed)
     scene = dc.replace(scene, planner=dc.replace(scene.planner, rounds=rounds, starts=starts),
                        refinement=dc.replace(scene.refinement, joint_starts=joint_starts,
                                              global_starts=global_starts))
-    t, cpu = time.perf_counter(), time.process_time()
+    t, cpu = time.perf_counter(), _cpu()
     r = solve(scene, seed=seed, workers=workers)
     js = r.refinement.joint_starts if r.refinement else []
     return {"scene": name, "rounds_cap": rounds, "starts_cap": starts,
@@ -62,7 +70,7 @@ def run(name: str, rounds: int, seed: int, starts: int = 1, workers: int | None 
             "joint_verified": sum(1 for j in js if j.success),
             "joint_kept": next((k + 2 for k, j in enumerate(js) if j.kept), 1),
             "joint_starts": [dc.asdict(j) for j in js],
-            "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - cpu,
+            "time_s": time.perf_counter() - t, "cpu_s": _cpu() - cpu,
             "message": r.message}
 
 

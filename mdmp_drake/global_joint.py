@@ -37,8 +37,10 @@ results.
 NLP's displacements, every other movable obstacle near the path free at a tiny displacement.
 """
 
+import concurrent.futures as cf
 import dataclasses as dc
 import math
+import multiprocessing
 import time
 from collections.abc import Sequence
 
@@ -60,6 +62,7 @@ from mdmp_drake.joint_starts import (
     seed_path,
     small_displacements,
 )
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.pair_clearance import shape_core
 from mdmp_drake.plane_gradients import Distances, Pieces, signed_distances
 from mdmp_drake.polish_program import (
@@ -70,6 +73,7 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
+from mdmp_drake.starts import default_workers
 from mdmp_drake.transcription import step_reach
 from mdmp_drake.world import centred_disc_radius
 
@@ -215,7 +219,7 @@ class HolonomicProgram:
     obstacles and geometry pairs, with the vectorised distances and their Jacobian."""
 
     def __init__(self, scene: Scene, system, *, solver: str = "snopt",
-                 eps: Sequence[float] = (POLISH_EPS,)):
+                 eps: Sequence[float] = (POLISH_EPS,), reach: float | None = None):
         if solver not in SOLVERS:
             raise ValueError(f"global starts: solver must be one of {', '.join(SOLVERS)}, "
                              f"got {solver!r}")
@@ -225,7 +229,8 @@ class HolonomicProgram:
         self.r = robot_radius(scene)
         self.a = np.asarray(scene.start[:2], float)
         self.b = np.asarray(scene.goal[:2], float)
-        self.step = STEP_FRACTION * step_reach(system, scene.robot.time_step)
+        self.reach = step_reach(system, scene.robot.time_step) if reach is None else reach
+        self.step = STEP_FRACTION * self.reach
         if not self.step > 0:
             raise ValueError("global starts: the robot's reach per step must be positive")
         chord = self.step / 2
@@ -519,21 +524,48 @@ def best_results(results: list[Holonomic], keep: int = KEEP) -> list[Holonomic]:
 
 
 def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: int,
-                 displacements: dict[str, np.ndarray] | None = None) -> GlobalSeeds:
-    """``n`` starts of the holonomic NLP; the best ``KEEP`` results as joint-polish seeds for
-    the real robot: the path retimed along the pipeline's ``trajectory``
-    (``joint_starts.seed_path``), the NLP's displacements, and every other movable obstacle
-    near the path free at a tiny displacement (``joint_starts.small_displacements``). Start 1
+                 displacements: dict[str, np.ndarray] | None = None,
+                 workers: int | None = None) -> GlobalSeeds:
+    """``n`` starts of the holonomic NLP (in ``workers`` processes, this one included; default
+    one per start and CPU, ``starts.default_workers``; the results do not depend on it); the
+    best ``KEEP`` results as joint-polish seeds for the real robot (``as_seed``). Start 1
     follows ``trajectory`` from its ``displacements``, the next ``ROUTES`` the guide's
     routes, the others random paths."""
     t = time.perf_counter()
     hp = HolonomicProgram(scene, system)
     lines = [np.asarray(trajectory, float)[:, :2],
              *(np.asarray(r.coords, float) for r in guide_routes(scene, ROUTES))]
-    results = [hp.solve(hp.start_guess(k, seed, lines, displacements), f"global {k + 1}")
-               for k in range(n)]
+    guesses = [hp.start_guess(k, seed, lines, displacements) for k in range(n)]
+    results = solve_starts(hp, guesses, [f"global {k + 1}" for k in range(n)],
+                           default_workers(n) if workers is None else max(1, int(workers)))
     out = [as_seed(scene, system, trajectory, h) for h in best_results(results)]
     return GlobalSeeds(results, out, time.perf_counter() - t)
+
+
+def solve_starts(hp: HolonomicProgram, guesses: list[np.ndarray], labels: list[str],
+                 workers: int = 1) -> list[Holonomic]:
+    """``hp.solve`` from each guess, in order; with more than one worker, this process solves
+    every ``workers``-th start and a pool of spawned processes the others, each on the NLP
+    rebuilt from the scene's text (the same program: the same results)."""
+    w = min(int(workers), len(guesses))
+    if w <= 1:
+        return [hp.solve(g, label) for g, label in zip(guesses, labels, strict=True)]
+    job = (hp.scene.to_yaml(), hp.reach, hp.solver, hp.eps)
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=w - 1, mp_context=context) as pool:
+        theirs = {k: pool.submit(_solve_start, job, guesses[k], labels[k])
+                  for k in range(len(guesses)) if k % w}
+        mine = {k: hp.solve(guesses[k], labels[k]) for k in range(0, len(guesses), w)}
+        return [mine[k] if k in mine else theirs[k].result() for k in range(len(guesses))]
+
+
+def _solve_start(job: tuple, guess: np.ndarray, label: str) -> Holonomic:
+    """One start in a worker process: the NLP of ``job`` (the scene's text, the robot's reach
+    per step, the solver, the eps schedule) from ``guess``."""
+    text, reach, solver, eps = job
+    scene = load_scene_string(text, source="<global starts scene>")
+    return HolonomicProgram(scene, None, solver=solver, eps=eps, reach=reach).solve(guess,
+                                                                                   label)
 
 
 def as_seed(scene: Scene, system, trajectory: np.ndarray, h: Holonomic) -> Seed:

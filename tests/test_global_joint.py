@@ -196,3 +196,15 @@ def test_a_result_the_robot_follows_is_its_own_verified_plan(scene, program):
         assert np.linalg.norm(s.trajectory[:, :2] - p, axis=1).min() <= 1e-6
     v = verify(scene, s.trajectory, {n: list(d) for n, d in s.plan.items()})
     assert v.feasible, v.violations[:3]
+
+
+def test_worker_processes_give_the_same_results(scene, program):
+    guesses = [program.start_guess(k, 3) for k in range(3)]
+    labels = [f"s{k}" for k in range(3)]
+    here = mut.solve_starts(program, guesses, labels, workers=1)
+    pooled = mut.solve_starts(program, guesses, labels, workers=2)
+    assert [h.label for h in pooled] == labels
+    for a, b in zip(here, pooled, strict=True):
+        np.testing.assert_array_equal(a.path, b.path)
+        assert a.sum_d == b.sum_d and a.feasible == b.feasible and a.status == b.status
+        assert a.displacements.keys() == b.displacements.keys()

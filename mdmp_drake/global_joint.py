@@ -24,17 +24,32 @@ sparsity given to SNOPT.
 
 Starts (``start_guess``): start 1 follows the pipeline's path from its displacements, the
 next ``joint_starts.ROUTES`` the guide's routes; every other start k draws from
-``numpy.random.default_rng((seed, k))`` a lateral offset of the straight line (``MODES`` sine
-modes vanishing at both ends, amplitudes N(0, s) / j with s the k-th of ``SCALES`` in turn).
+``numpy.random.default_rng((seed, k, 1))`` a random route of the guide's grid search
+(``random_route``) or, for k a multiple of ``ROUTE_EVERY``, a lateral offset of the straight
+line (from ``default_rng((seed, k))``: ``MODES`` sine modes vanishing at both ends, amplitudes
+N(0, s) / j with s the k-th of ``SCALES`` in turn).
 Every start but the first draws per free obstacle the path runs through a side (the one it
 lies on with probability ``SAME_SIDE``) and pushes it across to that side by ``PUSH`` times
 what clears it (by default none: the measured random starts ended lower from no push). A
 start depends only on the scene, the plan, ``seed`` and k: the same seed gives the same
 results.
 
-``global_seeds`` turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
-``joint_starts.run_seed``: the path retimed for the robot (``joint_starts.seed_path``), the
-NLP's displacements, every other movable obstacle near the path free at a tiny displacement.
+The solver is SNOPT by default; ``HolonomicProgram(solver="ipopt")`` solves the same program
+with IPOPT, and ``eps`` gives a schedule of the cost's smoothing (each solve from the last
+one's result, a smooth cost first). Measured on clutter35 (``BENCHMARKS.md``): IPOPT lands in
+the same basins as SNOPT from the same starts at about 4 times the CPU time, and the schedule
+0.1, 0.01, 1e-3 m in the same ones too, so both stay options.
+
+``global_seeds`` solves the starts in worker processes (``solve_starts``; the same results for
+any number of workers) and turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
+``joint_starts.run_seed`` (``as_seed``): the path as the robot follows it
+(``joint_starts.follow``: a robot that moves sideways, as the dct model does, follows any
+such path), with the
+NLP's displacements as the seed's own plan, which is verified and polished on its path beside
+the joint polish (on clutter35 the joint polish fails on the best seed, and the seed's own plan
+polished on its path gives the best verified plan); for a robot that cannot follow it, the path
+retimed for the robot (``joint_starts.seed_path``). Every other movable obstacle near the path
+is free at a tiny displacement.
 """
 
 import concurrent.futures as cf
@@ -52,6 +67,7 @@ from mdmp_drake.geometry import (
     geometry_extent,
     segment_distances,
 )
+from mdmp_drake.guide import _dijkstra, guide_for
 from mdmp_drake.joint_starts import (
     ROUTES,
     Seed,
@@ -97,6 +113,15 @@ PATH_WEIGHT = 1e-2
 #: (0.15 / 0.4 / 0.8 m ended higher on clutter35: the wider paths cross more clutter).
 MODES = 4
 SCALES = (0.05, 0.1, 0.2)
+#: Random starts of index k not a multiple of ``ROUTE_EVERY`` follow a random route
+#: (``random_route``; on clutter35 and ias they end lower than the sine offsets): the guide's
+#: grid search (``mdmp_drake.guide``) with each movable obstacle's cells dearer by
+#: s * m_i * (reach_i - distance to its origin), reach_i its extent plus the robot's blocking
+#: radius, s uniform in ``ROUTE_SCALE`` and m_i log-normal of spread ``ROUTE_SPREAD`` (on
+#: clutter35, 2 of 10 such routes led the NLP to 1.180 where the guide's routes reach 1.218).
+ROUTE_EVERY = 4
+ROUTE_SCALE = (2.0, 16.0)
+ROUTE_SPREAD = 0.7
 #: Probability that a start keeps an obstacle on the side of the path it lies on.
 SAME_SIDE = 0.85
 #: Fraction of the push that clears an obstacle from the start's path (None: uniform in [0, 1)).
@@ -477,8 +502,11 @@ class HolonomicProgram:
         amps = rng.normal(0.0, SCALES[k % len(SCALES)], MODES) / np.arange(1, MODES + 1)
         offset = sum(a * np.sin((j + 1) * math.pi * s) for j, a in enumerate(amps)) * (k > 0)
         P = self.a + s[:, None] * (self.b - self.a) + offset[:, None] * normal
-        if k < len(lines):
-            P = resampled(np.asarray(lines[k], float)[:, :2], self.K + 1)
+        route_rng = np.random.default_rng((int(seed), int(k), 1))
+        line = lines[k] if k < len(lines) else (random_route(self.scene, route_rng)
+                                                   if k % ROUTE_EVERY else None)
+        if line is not None:
+            P = resampled(np.asarray(line, float)[:, :2], self.K + 1)
             P[0], P[-1] = self.a, self.b
         D = np.zeros((len(self.free), 2))
         for f, i in enumerate(self.free):
@@ -496,6 +524,28 @@ class HolonomicProgram:
             D = np.array([np.asarray(displacements.get(n, np.zeros(2)), float)[:2]
                           for n in names]).reshape(-1, 2)
         return self.join(P, D)
+
+
+def random_route(scene: Scene, rng: np.random.Generator) -> np.ndarray | None:
+    """A start-to-goal polyline (M x 2) of the guide's grid search with the movable obstacles'
+    cells dearer by random weights (see ``ROUTE_SCALE``); None when the guide has no route."""
+    guide = guide_for(scene)
+    if not guide.reachable(scene.start) or guide.index(scene.start) == guide.index(guide.goal):
+        return None
+    nx, ny = guide.blocked.shape
+    gx, gy = np.meshgrid(guide.origin[0] + guide.cell * np.arange(nx),
+                         guide.origin[1] + guide.cell * np.arange(ny), indexing="ij")
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    scale = rng.uniform(*ROUTE_SCALE)
+    weight = np.ones(len(xy))
+    for ob in scene.movable():
+        reach = guide.radius + geometry_extent(ob.geometry)
+        depth = np.clip(reach - np.linalg.norm(xy - np.asarray(ob.pose[:2], float), axis=1),
+                        0.0, None)
+        weight += scale * rng.lognormal(0.0, ROUTE_SPREAD) * depth
+    field = _dijkstra(guide.blocked, weight.reshape(nx, ny), guide.index(guide.goal),
+                      guide.cell)
+    return np.asarray(guide._polyline(scene.start, field).coords, float)
 
 
 @dc.dataclass

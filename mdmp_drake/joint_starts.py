@@ -20,7 +20,10 @@ iterations included, ends at sum d 1.38-1.39). Here it runs again from seeds of 
 Each seed's joint polish (``MAJOR_ITERATIONS``; its start is far from feasible) is followed by
 the displacement polish on its path (``mdmp_drake.refinement.polish``, which converges where the
 joint program stops at its iteration limit), and the independent verifier (``check``) judges
-both; a start's outcome is the better verified one. The caller keeps the best verified outcome
+both; a start's outcome is the better verified one. A seed with a ``plan`` (a holonomic
+result of ``mdmp_drake.global_joint`` that the robot follows, ``follow``) is a plan itself:
+that plan and the displacement polish on its path are judged too, so that it still gives a
+verified plan where the joint polish fails on it. The caller keeps the best verified outcome
 when it beats its plan. Start 1 is the caller's own plan: ``n`` starts run ``n - 1`` seeds. The
 seeds depend only on the scene, the plan and ``seed``: the same seed gives the same result.
 Measured (``BENCHMARKS.md``): the guide's first route wins on clutter35 (sum d 1.367 -> 1.197),

@@ -5,6 +5,7 @@ import dataclasses as dc
 
 import numpy as np
 import pytest
+import shapely
 
 from mdmp_drake import global_joint as mut
 from mdmp_drake.loader import load_scene_string
@@ -208,3 +209,17 @@ def test_worker_processes_give_the_same_results(scene, program):
         np.testing.assert_array_equal(a.path, b.path)
         assert a.sum_d == b.sum_d and a.feasible == b.feasible and a.status == b.status
         assert a.displacements.keys() == b.displacements.keys()
+
+
+def test_random_routes_run_from_start_to_goal_and_repeat_for_a_seed(scene, program):
+    a = mut.random_route(scene, np.random.default_rng(4))
+    b = mut.random_route(scene, np.random.default_rng(4))
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(a[0], scene.start[:2], atol=1e-12)
+    np.testing.assert_allclose(a[-1], scene.goal[:2], atol=1e-12)
+    # Starts k not a multiple of ROUTE_EVERY follow such a route: their knots lie on it.
+    k = mut.ROUTE_EVERY + 1
+    P, D = program.split(program.start_guess(k, 0))
+    route = shapely.LineString(mut.random_route(scene, np.random.default_rng((0, k, 1))))
+    assert max(route.distance(shapely.Point(p)) for p in P) < 1e-9
+    assert np.all(D == 0)  # no initial push (PUSH = 0)

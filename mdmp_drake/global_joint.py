@@ -24,45 +24,72 @@ sparsity given to SNOPT.
 
 Starts (``start_guess``): start 1 follows the pipeline's path from its displacements, the
 next ``joint_starts.ROUTES`` the guide's routes; every other start k draws from
-``numpy.random.default_rng((seed, k))`` a lateral offset of the straight line (``MODES`` sine
-modes vanishing at both ends, amplitudes N(0, s) / j with s the k-th of ``SCALES`` in turn).
+``numpy.random.default_rng((seed, k, 1))`` a random route of the guide's grid search
+(``random_route``) or, for k a multiple of ``ROUTE_EVERY``, a lateral offset of the straight
+line (from ``default_rng((seed, k))``: ``MODES`` sine modes vanishing at both ends, amplitudes
+N(0, s) / j with s the k-th of ``SCALES`` in turn).
 Every start but the first draws per free obstacle the path runs through a side (the one it
 lies on with probability ``SAME_SIDE``) and pushes it across to that side by ``PUSH`` times
 what clears it (by default none: the measured random starts ended lower from no push). A
 start depends only on the scene, the plan, ``seed`` and k: the same seed gives the same
 results.
 
-``global_seeds`` turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
-``joint_starts.run_seed``: the path retimed for the robot (``joint_starts.seed_path``), the
-NLP's displacements, every other movable obstacle near the path free at a tiny displacement.
+The solver is SNOPT by default; ``HolonomicProgram(solver="ipopt")`` solves the same program
+with IPOPT, and ``eps`` gives a schedule of the cost's smoothing (each solve from the last
+one's result, a smooth cost first). Measured on clutter35 (``BENCHMARKS.md``): IPOPT lands in
+the same basins as SNOPT from the same starts at about 4 times the CPU time, and the schedule
+0.1, 0.01, 1e-3 m in the same ones too, so both stay options.
+
+``global_seeds`` solves the starts in worker processes (``solve_starts``; the same results for
+any number of workers) and turns the ``KEEP`` lowest results (distinct by sum d) into seeds of
+``joint_starts.run_seed`` (``as_seed``): the path as the robot follows it
+(``joint_starts.follow``: a robot that moves sideways, as the dct model does, follows any
+such path), with the
+NLP's displacements as the seed's own plan, which is verified and polished on its path beside
+the joint polish (on clutter35 the joint polish fails on the best seed, and the seed's own plan
+polished on its path gives the best verified plan); for a robot that cannot follow it, the path
+retimed for the robot (``joint_starts.seed_path``). Every other movable obstacle near the path
+is free at a tiny displacement.
 """
 
+import concurrent.futures as cf
 import dataclasses as dc
 import math
+import multiprocessing
 import time
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SolverOptions
 
 from mdmp_drake.geometry import (
     displacement_cost,
     geometry_extent,
     segment_distances,
 )
+from mdmp_drake.guide import _dijkstra, guide_for
 from mdmp_drake.joint_starts import (
     ROUTES,
     Seed,
     count_asked,
+    follow,
     guide_routes,
     resampled,
     seed_path,
     small_displacements,
 )
+from mdmp_drake.loader import load_scene_string
 from mdmp_drake.pair_clearance import shape_core
 from mdmp_drake.plane_gradients import Distances, Pieces, signed_distances
-from mdmp_drake.polish_program import DisplacementCost, autodiff_eval, snopt, solution_status
+from mdmp_drake.polish_program import (
+    POLISH_EPS,
+    DisplacementCost,
+    autodiff_eval,
+    snopt,
+    solution_status,
+)
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
+from mdmp_drake.starts import default_workers
 from mdmp_drake.transcription import step_reach
 from mdmp_drake.world import centred_disc_radius
 
@@ -86,6 +113,15 @@ PATH_WEIGHT = 1e-2
 #: (0.15 / 0.4 / 0.8 m ended higher on clutter35: the wider paths cross more clutter).
 MODES = 4
 SCALES = (0.05, 0.1, 0.2)
+#: Random starts of index k not a multiple of ``ROUTE_EVERY`` follow a random route
+#: (``random_route``; on clutter35 and ias they end lower than the sine offsets): the guide's
+#: grid search (``mdmp_drake.guide``) with each movable obstacle's cells dearer by
+#: s * m_i * (reach_i - distance to its origin), reach_i its extent plus the robot's blocking
+#: radius, s uniform in ``ROUTE_SCALE`` and m_i log-normal of spread ``ROUTE_SPREAD`` (on
+#: clutter35, 2 of 10 such routes led the NLP to 1.180 where the guide's routes reach 1.218).
+ROUTE_EVERY = 4
+ROUTE_SCALE = (2.0, 16.0)
+ROUTE_SPREAD = 0.7
 #: Probability that a start keeps an obstacle on the side of the path it lies on.
 SAME_SIDE = 0.85
 #: Fraction of the push that clears an obstacle from the start's path (None: uniform in [0, 1)).
@@ -95,6 +131,11 @@ PUSH = 0.0
 #: SNOPT major iterations and optimality tolerance of each start.
 MAJOR_ITERATIONS = 400
 OPTIMALITY_TOL = 1e-4
+#: Solvers of the NLP (``HolonomicProgram(solver=...)``), and IPOPT's iteration limit and
+#: tolerance.
+SOLVERS = ("snopt", "ipopt")
+IPOPT_ITERATIONS = 1000
+IPOPT_TOL = 1e-6
 #: Results turned into joint-polish seeds, and the sum d (m) below which two count as one.
 KEEP = 3
 DISTINCT = 1e-3
@@ -165,16 +206,56 @@ def _distances(a: Pieces, b: Pieces) -> Distances:
     return signed_distances(a, b)
 
 
+class _SmoothCost(DisplacementCost):
+    """``DisplacementCost`` with its own smoothing: sum_i c_i sqrt(|d_i|^2 + eps^2)."""
+
+    def __init__(self, scene: Scene, obstacles: list[int], eps: float):
+        super().__init__(scene, obstacles)
+        self.eps = float(eps)
+
+    def evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        v = np.where(self.real, np.asarray(x, float)[self.columns], 0.0)
+        norm = np.sqrt((v * v).sum(axis=1) + self.eps**2)
+        grad = np.zeros(self.nx)
+        np.add.at(grad, self.columns[self.real],
+                  (self.scales[:, None] * v / norm[:, None])[self.real])
+        return float(self.scales @ norm), grad
+
+
+def _solver(name: str):
+    """The solver and its options for one solve of the NLP (``SOLVERS``)."""
+    if name == "snopt":
+        return snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
+    solver, opts = IpoptSolver(), SolverOptions()
+    opts.SetOption(solver.id(), "max_iter", IPOPT_ITERATIONS)
+    opts.SetOption(solver.id(), "tol", IPOPT_TOL)
+    opts.SetOption(solver.id(), "print_level", 0)
+    return solver, opts
+
+
+def _status(name: str, res) -> str:
+    if name == "snopt":
+        return solution_status(res)
+    return f"{res.get_solution_result().name} (ipopt {res.get_solver_details().status})"
+
+
 class HolonomicProgram:
     """The NLP of the module docstring for one scene and robot system: its knots, free
     obstacles and geometry pairs, with the vectorised distances and their Jacobian."""
 
-    def __init__(self, scene: Scene, system):
-        self.scene = scene
+    def __init__(self, scene: Scene, system, *, solver: str = "snopt",
+                 eps: Sequence[float] = (POLISH_EPS,), reach: float | None = None):
+        if solver not in SOLVERS:
+            raise ValueError(f"global starts: solver must be one of {', '.join(SOLVERS)}, "
+                             f"got {solver!r}")
+        if not eps or any(not e > 0 for e in eps):
+            raise ValueError(f"global starts: eps must be positive values, got {eps!r}")
+        self.scene, self.solver, self.eps = scene, solver, tuple(float(e) for e in eps)
         self.r = robot_radius(scene)
         self.a = np.asarray(scene.start[:2], float)
         self.b = np.asarray(scene.goal[:2], float)
-        self.step = STEP_FRACTION * step_reach(system, scene.robot.time_step)
+        self.reach = step_reach(system, scene.robot.time_step) if reach is None else reach
+        self.step = STEP_FRACTION * self.reach
         if not self.step > 0:
             raise ValueError("global starts: the robot's reach per step must be positive")
         chord = self.step / 2
@@ -304,8 +385,9 @@ class HolonomicProgram:
         return (self.robot_pairs[values[:n] < ROW_REACH],
                 self.obstacle_pairs[values[n:] < ROW_REACH])
 
-    def _program(self, rows: tuple[np.ndarray, np.ndarray]):
-        """The NLP with the clearance of the given pairs; (program, its variables)."""
+    def _program(self, rows: tuple[np.ndarray, np.ndarray], eps: float = POLISH_EPS):
+        """The NLP with the clearance of the given pairs and the cost's smoothing ``eps``;
+        (program, its variables)."""
         prog = MathematicalProgram()
         z = prog.NewContinuousVariables(self.nz, "z")
         ws = self.scene.workspace
@@ -317,7 +399,7 @@ class HolonomicProgram:
             lo, hi = _box_bounds(self.scene.obstacles[i], ws)
             prog.AddBoundingBoxConstraint(lo, hi, z[nk + 2 * f:nk + 2 * f + 2])
         if self.free:
-            prog.AddCost(DisplacementCost(self.scene, self.free), z[nk:])
+            prog.AddCost(_SmoothCost(self.scene, self.free, eps), z[nk:])
         # sum_k |x_{k+1} - x_k|^2 = |A z_knots + c|^2 with A the differences of the knots.
         A = np.zeros((2 * self.K, nk))
         c = np.zeros(2 * self.K)
@@ -370,22 +452,25 @@ class HolonomicProgram:
         binding.evaluator().SetGradientSparsityPattern([(r, local[c]) for r, c in pattern])
 
     def solve(self, guess: np.ndarray, label: str = "") -> Holonomic:
-        """The NLP from ``guess`` (see ``_rounds``)."""
+        """The NLP from ``guess`` (see ``_rounds``), once per value of the eps schedule, each
+        from the last one's result (a smooth cost first)."""
         t = time.perf_counter()
         z = np.asarray(guess, float)
-        z, _, feasible, status = self._rounds(z, self._near(z))
+        rows = self._near(z)
+        for eps in self.eps:
+            z, rows, feasible, status = self._rounds(z, rows, eps)
         return self._result(label, z, feasible, status, time.perf_counter() - t)
 
-    def _rounds(self, z: np.ndarray, rows: tuple) -> tuple:
+    def _rounds(self, z: np.ndarray, rows: tuple, eps: float = POLISH_EPS) -> tuple:
         """The NLP from ``z`` in rounds (pairs that come near join; see ``ROW_REACH``);
-        (z, rows, clear, SNOPT's status)."""
-        solver, opts = snopt(MAJOR_ITERATIONS, OPTIMALITY_TOL)
+        (z, rows, clear, the solver's status)."""
+        solver, opts = _solver(self.solver)
         status, feasible = "not solved", False
         for _ in range(ROUNDS):
-            prog, var = self._program(rows)
+            prog, var = self._program(rows, eps)
             res = solver.Solve(prog, z, opts)
             zs = res.GetSolution(var)
-            status = solution_status(res)
+            status = _status(self.solver, res)
             if not np.all(np.isfinite(zs)):
                 break
             z = zs
@@ -417,8 +502,11 @@ class HolonomicProgram:
         amps = rng.normal(0.0, SCALES[k % len(SCALES)], MODES) / np.arange(1, MODES + 1)
         offset = sum(a * np.sin((j + 1) * math.pi * s) for j, a in enumerate(amps)) * (k > 0)
         P = self.a + s[:, None] * (self.b - self.a) + offset[:, None] * normal
-        if k < len(lines):
-            P = resampled(np.asarray(lines[k], float)[:, :2], self.K + 1)
+        route_rng = np.random.default_rng((int(seed), int(k), 1))
+        line = lines[k] if k < len(lines) else (random_route(self.scene, route_rng)
+                                                   if k % ROUTE_EVERY else None)
+        if line is not None:
+            P = resampled(np.asarray(line, float)[:, :2], self.K + 1)
             P[0], P[-1] = self.a, self.b
         D = np.zeros((len(self.free), 2))
         for f, i in enumerate(self.free):
@@ -436,6 +524,28 @@ class HolonomicProgram:
             D = np.array([np.asarray(displacements.get(n, np.zeros(2)), float)[:2]
                           for n in names]).reshape(-1, 2)
         return self.join(P, D)
+
+
+def random_route(scene: Scene, rng: np.random.Generator) -> np.ndarray | None:
+    """A start-to-goal polyline (M x 2) of the guide's grid search with the movable obstacles'
+    cells dearer by random weights (see ``ROUTE_SCALE``); None when the guide has no route."""
+    guide = guide_for(scene)
+    if not guide.reachable(scene.start) or guide.index(scene.start) == guide.index(guide.goal):
+        return None
+    nx, ny = guide.blocked.shape
+    gx, gy = np.meshgrid(guide.origin[0] + guide.cell * np.arange(nx),
+                         guide.origin[1] + guide.cell * np.arange(ny), indexing="ij")
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    scale = rng.uniform(*ROUTE_SCALE)
+    weight = np.ones(len(xy))
+    for ob in scene.movable():
+        reach = guide.radius + geometry_extent(ob.geometry)
+        depth = np.clip(reach - np.linalg.norm(xy - np.asarray(ob.pose[:2], float), axis=1),
+                        0.0, None)
+        weight += scale * rng.lognormal(0.0, ROUTE_SPREAD) * depth
+    field = _dijkstra(guide.blocked, weight.reshape(nx, ny), guide.index(guide.goal),
+                      guide.cell)
+    return np.asarray(guide._polyline(scene.start, field).coords, float)
 
 
 @dc.dataclass
@@ -464,23 +574,60 @@ def best_results(results: list[Holonomic], keep: int = KEEP) -> list[Holonomic]:
 
 
 def global_seeds(scene: Scene, system, trajectory: np.ndarray, n: int, *, seed: int,
-                 displacements: dict[str, np.ndarray] | None = None) -> GlobalSeeds:
-    """``n`` starts of the holonomic NLP; the best ``KEEP`` results as joint-polish seeds for
-    the real robot: the path retimed along the pipeline's ``trajectory``
-    (``joint_starts.seed_path``), the NLP's displacements, and every other movable obstacle
-    near the path free at a tiny displacement (``joint_starts.small_displacements``). Start 1
+                 displacements: dict[str, np.ndarray] | None = None,
+                 workers: int | None = None) -> GlobalSeeds:
+    """``n`` starts of the holonomic NLP (in ``workers`` processes, this one included; default
+    one per start and CPU, ``starts.default_workers``; the results do not depend on it); the
+    best ``KEEP`` results as joint-polish seeds for the real robot (``as_seed``). Start 1
     follows ``trajectory`` from its ``displacements``, the next ``ROUTES`` the guide's
     routes, the others random paths."""
     t = time.perf_counter()
     hp = HolonomicProgram(scene, system)
     lines = [np.asarray(trajectory, float)[:, :2],
              *(np.asarray(r.coords, float) for r in guide_routes(scene, ROUTES))]
-    results = [hp.solve(hp.start_guess(k, seed, lines, displacements), f"global {k + 1}")
-               for k in range(n)]
-    out = []
-    for h in best_results(results):
-        X, U = seed_path(system, trajectory, h.path)
-        d = small_displacements(scene, X)
-        d.update({name: np.asarray(v, float) for name, v in h.displacements.items()})
-        out.append(Seed(f"{h.label} (holonomic sum d {h.sum_d:.4f})", X, U, d))
+    guesses = [hp.start_guess(k, seed, lines, displacements) for k in range(n)]
+    results = solve_starts(hp, guesses, [f"global {k + 1}" for k in range(n)],
+                           default_workers(n) if workers is None else max(1, int(workers)))
+    out = [as_seed(scene, system, trajectory, h) for h in best_results(results)]
     return GlobalSeeds(results, out, time.perf_counter() - t)
+
+
+def solve_starts(hp: HolonomicProgram, guesses: list[np.ndarray], labels: list[str],
+                 workers: int = 1) -> list[Holonomic]:
+    """``hp.solve`` from each guess, in order; with more than one worker, this process solves
+    every ``workers``-th start and a pool of spawned processes the others, each on the NLP
+    rebuilt from the scene's text (the same program: the same results)."""
+    w = min(int(workers), len(guesses))
+    if w <= 1:
+        return [hp.solve(g, label) for g, label in zip(guesses, labels, strict=True)]
+    job = (hp.scene.to_yaml(), hp.reach, hp.solver, hp.eps)
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=w - 1, mp_context=context) as pool:
+        theirs = {k: pool.submit(_solve_start, job, guesses[k], labels[k])
+                  for k in range(len(guesses)) if k % w}
+        mine = {k: hp.solve(guesses[k], labels[k]) for k in range(0, len(guesses), w)}
+        return [mine[k] if k in mine else theirs[k].result() for k in range(len(guesses))]
+
+
+def _solve_start(job: tuple, guess: np.ndarray, label: str) -> Holonomic:
+    """One start in a worker process: the NLP of ``job`` (the scene's text, the robot's reach
+    per step, the solver, the eps schedule) from ``guess``."""
+    text, reach, solver, eps = job
+    scene = load_scene_string(text, source="<global starts scene>")
+    return HolonomicProgram(scene, None, solver=solver, eps=eps, reach=reach).solve(guess,
+                                                                                   label)
+
+
+def as_seed(scene: Scene, system, trajectory: np.ndarray, h: Holonomic) -> Seed:
+    """A joint-polish seed of a holonomic result: its path as the robot follows it
+    (``joint_starts.follow``), with the result as the seed's own plan; for a robot that
+    cannot follow it, the path retimed along ``trajectory`` (``joint_starts.seed_path``).
+    Every other movable obstacle near the path is free at a tiny displacement."""
+    plan = {name: np.asarray(v, float) for name, v in h.displacements.items()}
+    followed = follow(system, np.asarray(scene.start, float), np.asarray(scene.goal, float),
+                      h.path)
+    X, U = followed if followed is not None else seed_path(system, trajectory, h.path)
+    d = small_displacements(scene, X)
+    d.update(plan)
+    return Seed(f"{h.label} (holonomic sum d {h.sum_d:.4f})", X, U, d,
+                plan if followed is not None else None)

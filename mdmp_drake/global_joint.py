@@ -117,11 +117,14 @@ SCALES = (0.05, 0.1, 0.2)
 #: (``random_route``; on clutter35 and ias they end lower than the sine offsets): the guide's
 #: grid search (``mdmp_drake.guide``) with each movable obstacle's cells dearer by
 #: s * m_i * (reach_i - distance to its origin), reach_i its extent plus the robot's blocking
-#: radius, s uniform in ``ROUTE_SCALE`` and m_i log-normal of spread ``ROUTE_SPREAD`` (on
-#: clutter35, 2 of 10 such routes led the NLP to 1.180 where the guide's routes reach 1.218).
+#: radius, s uniform in ``ROUTE_SCALE`` and m_i log-normal of spread ``ROUTE_SPREAD``: some
+#: obstacles nearly free to cross, others nearly walls, so that routes commit to other gaps.
+#: Best holonomic sum d over 24 such routes (seeds 0 / 1): ias 1.708 / 1.812 with (2, 16) and
+#: spread 0.7, 1.601 / 1.455 with (1, 64) and 1.5, 1.490 / 1.565 with these; clutter35 (12
+#: routes) 1.147 / 1.147, 1.149 / 1.149, 1.147 / 1.149 (``BENCHMARKS.md``).
 ROUTE_EVERY = 4
-ROUTE_SCALE = (2.0, 16.0)
-ROUTE_SPREAD = 0.7
+ROUTE_SCALE = (0.5, 128.0)
+ROUTE_SPREAD = 2.0
 #: Probability that a start keeps an obstacle on the side of the path it lies on.
 SAME_SIDE = 0.85
 #: Fraction of the push that clears an obstacle from the start's path (None: uniform in [0, 1)).

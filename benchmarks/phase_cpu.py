@@ -25,9 +25,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_scenes import load
 
-from mdmp_drake import pipeline, scenes
-from mdmp_drake.generate import clutter_scene
+from mdmp_drake import pipeline
 from mdmp_drake.result import write_atomic
 
 #: Pipeline steps timed, by the name of the column they are added to.
@@ -73,12 +73,6 @@ def digest(result) -> str:
     for ob in result.obstacles:
         h.update(np.asarray(ob.displacement, float).tobytes())
     return h.hexdigest()[:12]
-
-
-def load(name: str):
-    if name.startswith("clutter"):
-        return clutter_scene(int(name[len("clutter"):]), seed=0)
-    return scenes.load(name)
 
 
 def run_scene(name: str, repeat: int, timers: Timers) -> dict:

@@ -27,20 +27,12 @@ import platform
 import resource
 import time
 
-from mdmp_drake import hard_scenes, scenes
-from mdmp_drake.generate import clutter_scene
+from bench_scenes import load
+
 from mdmp_drake.pipeline import solve
 from mdmp_drake.result import write_atomic
 
 DEFAULT_SCENES = ["pivot", "pivot_square", "building", "walled_off", "doorway", "clutter35"]
-
-
-def load(name: str, seed: int):
-    if name in hard_scenes.SCENES:
-        return hard_scenes.SCENES[name]()
-    if name.startswith("clutter"):
-        return clutter_scene(int(name[len("clutter"):]), seed=seed)
-    return scenes.load(name)
 
 
 def _cpu() -> float:

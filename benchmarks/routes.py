@@ -19,19 +19,15 @@ import platform
 import time
 from pathlib import Path
 
-from mdmp_drake import global_joint, scenes
-from mdmp_drake.generate import clutter_scene
+import numpy as np
+from bench_scenes import load
+
+from mdmp_drake import global_joint
 from mdmp_drake.planning import robot_system
 from mdmp_drake.result import write_atomic
 
 #: Settings compared by default: the earlier one, a middle one and the current default.
 SETTINGS = ["2,16,0.7", "1,64,1.5", "0.5,128,2.0"]
-
-
-def load(name: str):
-    if name.startswith("clutter"):
-        return clutter_scene(int(name[len("clutter"):]), seed=0)
-    return scenes.load(name)
 
 
 def parse_setting(text: str) -> tuple[tuple[float, float], float]:
@@ -44,17 +40,17 @@ def parse_setting(text: str) -> tuple[tuple[float, float], float]:
 
 def run(name: str, seed: int, routes: int, setting: str, workers: int) -> dict:
     scale, spread = parse_setting(setting)
-    saved = global_joint.ROUTE_SCALE, global_joint.ROUTE_SPREAD
-    global_joint.ROUTE_SCALE, global_joint.ROUTE_SPREAD = scale, spread
-    try:
-        scene = load(name)
-        hp = global_joint.HolonomicProgram(scene, robot_system(scene))
-        ks = [k for k in range(1, global_joint.ROUTE_EVERY * routes)
-              if k % global_joint.ROUTE_EVERY][:routes]
-        guesses = [hp.start_guess(k, seed) for k in ks]
-    finally:
-        global_joint.ROUTE_SCALE, global_joint.ROUTE_SPREAD = saved
-    # The guesses hold the routes; the workers solve them with the module's own settings.
+    scene = load(name)
+    hp = global_joint.HolonomicProgram(scene, robot_system(scene))
+    ks = [k for k in range(1, global_joint.ROUTE_EVERY * routes)
+          if k % global_joint.ROUTE_EVERY][:routes]
+    # Start k's route as ``start_guess`` draws it (``default_rng((seed, k, 1))``), with this
+    # setting's weights, handed to it as start k's line.
+    lines = [None] * (max(ks) + 1)
+    for k in ks:
+        lines[k] = global_joint.random_route(scene, np.random.default_rng((seed, k, 1)),
+                                             scale=scale, spread=spread)
+    guesses = [hp.start_guess(k, seed, lines) for k in ks]
     t = time.perf_counter()
     results = global_joint.solve_starts(hp, guesses, [f"k{k}" for k in ks], workers)
     clear = sorted((h.sum_d, h.label) for h in results if h.feasible)

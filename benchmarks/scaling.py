@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from bench_scenes import load
+
 #: The L-shaped robot scenes of the paper (the last one on bounding discs).
 LSHAPE = ["ias_lshape_short", "ias_lshape_heavy", "ias_lshape_short:discs"]
 
@@ -34,23 +36,12 @@ def _rss_mib() -> float:
     return float("nan")
 
 
-def _load(name: str):
-    from mdmp_drake import scenes
-    from mdmp_drake.discs import scene_with_disc_covers
-    from mdmp_drake.generate import clutter_scene
-
-    if name.startswith("clutter"):
-        return clutter_scene(int(name[len("clutter"):]), seed=0)
-    base, _, variant = name.partition(":")
-    scene = scenes.load(base)
-    return scene_with_disc_covers(scene) if variant == "discs" else scene
-
 
 def run_one(name: str, seed: int) -> dict:
     """Solve one scene in this process; the row of the table as a dict."""
     from mdmp_drake import solve
 
-    scene = _load(name)
+    scene = load(name)
     base = _rss_mib()
     t0, c0 = time.perf_counter(), time.process_time()
     r = solve(scene, seed=seed)

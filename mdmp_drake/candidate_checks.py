@@ -40,6 +40,7 @@ from mdmp_drake.plane_distances import (
     rotations,
 )
 from mdmp_drake.scene import Disc, Shape
+from mdmp_drake.world import convex_vertices
 
 #: Piece kinds: a disc, a convex polygon, a segment grown by a radius (a capsule).
 DISC, POLYGON, SEGMENT = "disc", "polygon", "segment"
@@ -113,15 +114,10 @@ def drake_piece(shape, X_WG, hull: np.ndarray | None = None) -> Piece:
         a, b = shape.width() / 2, shape.depth() / 2
         local = np.array([[-a, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0]])
     elif isinstance(shape, Convex):
-        local = hull if hull is not None else _hull_vertices(shape)
+        local = hull if hull is not None else convex_vertices(shape)
     else:
         raise TypeError(f"no planar section for a {type(shape).__name__}")
     return _polygon((local @ R.T + p)[:, :2])
-
-
-def _hull_vertices(shape) -> np.ndarray:
-    hull = shape.GetConvexHull()
-    return np.array([hull.vertex(k) for k in range(hull.num_vertices())])
 
 
 class PlanarRows:

@@ -67,7 +67,7 @@ from mdmp_drake.geometry import (
     geometry_extent,
     segment_distances,
 )
-from mdmp_drake.guide import _dijkstra, guide_for
+from mdmp_drake.guide import guide_for
 from mdmp_drake.joint_starts import (
     ROUTES,
     Seed,
@@ -529,26 +529,24 @@ class HolonomicProgram:
         return self.join(P, D)
 
 
-def random_route(scene: Scene, rng: np.random.Generator) -> np.ndarray | None:
+def random_route(scene: Scene, rng: np.random.Generator, *,
+                 scale: tuple[float, float] | None = None, spread: float | None = None
+                 ) -> np.ndarray | None:
     """A start-to-goal polyline (M x 2) of the guide's grid search with the movable obstacles'
-    cells dearer by random weights (see ``ROUTE_SCALE``); None when the guide has no route."""
+    cells dearer by random weights (see ``ROUTE_SCALE``; ``scale`` and ``spread`` default to
+    ``ROUTE_SCALE`` and ``ROUTE_SPREAD``); None when the guide has no route."""
     guide = guide_for(scene)
-    if not guide.reachable(scene.start) or guide.index(scene.start) == guide.index(guide.goal):
-        return None
-    nx, ny = guide.blocked.shape
-    gx, gy = np.meshgrid(guide.origin[0] + guide.cell * np.arange(nx),
-                         guide.origin[1] + guide.cell * np.arange(ny), indexing="ij")
-    xy = np.column_stack([gx.ravel(), gy.ravel()])
-    scale = rng.uniform(*ROUTE_SCALE)
+    xy = guide.cell_centres()
+    s = rng.uniform(*(ROUTE_SCALE if scale is None else scale))
+    spread = ROUTE_SPREAD if spread is None else spread
     weight = np.ones(len(xy))
     for ob in scene.movable():
         reach = guide.radius + geometry_extent(ob.geometry)
         depth = np.clip(reach - np.linalg.norm(xy - np.asarray(ob.pose[:2], float), axis=1),
                         0.0, None)
-        weight += scale * rng.lognormal(0.0, ROUTE_SPREAD) * depth
-    field = _dijkstra(guide.blocked, weight.reshape(nx, ny), guide.index(guide.goal),
-                      guide.cell)
-    return np.asarray(guide._polyline(scene.start, field).coords, float)
+        weight += s * rng.lognormal(0.0, spread) * depth
+    line = guide.route_on(scene.start, weight.reshape(guide.blocked.shape))
+    return None if line is None else np.asarray(line.coords, float)
 
 
 @dc.dataclass

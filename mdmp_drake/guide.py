@@ -218,8 +218,8 @@ class Guide:
         found = self._routes.get(key)
         if found is not None and (len(found[0]) >= k or found[1]):
             return found[0][:k]
-        if not self.reachable(start) or self.index(start) == self.index(self.goal):
-            return []  # no route, or none with a gap to choose
+        if not self._has_route(start):
+            return []
         lines: list[shapely.LineString] = []
         width = ROUTE_WIDTH * max(self.radius, self.cell)
         # Every route leaves the start and reaches the goal: no penalty there, or the next
@@ -245,6 +245,27 @@ class Guide:
         self._routes[key] = (lines, exhausted and len(lines) < k)
         return lines[:k]
 
+    def route_on(self, start, weight: np.ndarray) -> shapely.LineString | None:
+        """The route from ``start`` to the goal down the cost-to-go of this grid with the cell
+        costs ``weight`` (the shape of ``blocked``) instead of the guide's own; None when
+        ``_has_route`` says there is none."""
+        if not self._has_route(start):
+            return None
+        return self._polyline(start, _dijkstra(self.blocked, weight, self.index(self.goal),
+                                               self.cell))
+
+    def _has_route(self, start) -> bool:
+        """Whether the goal is reachable from ``start`` and in another cell (else there is no
+        route, or none with a gap to choose)."""
+        return self.reachable(start) and self.index(start) != self.index(self.goal)
+
+    def cell_centres(self) -> np.ndarray:
+        """The centres (n x 2) of the grid's cells, in the order of ``blocked.ravel()``."""
+        nx, ny = self.blocked.shape
+        gx, gy = np.meshgrid(self.origin[0] + self.cell * np.arange(nx),
+                             self.origin[1] + self.cell * np.arange(ny), indexing="ij")
+        return np.column_stack([gx.ravel(), gy.ravel()])
+
     def _separated(self, a: shapely.LineString, b: shapely.LineString) -> bool:
         """Whether an obstacle lies between two routes (in a region they enclose together):
         they take different gaps. A movable obstacle counts when a point of it lies there,
@@ -257,11 +278,9 @@ class Guide:
         return any(faces.contains(p) for p in self.movable_points)
 
     def _points(self) -> np.ndarray:
-        nx, ny = self.blocked.shape
-        gx, gy = np.meshgrid(self.origin[0] + self.cell * np.arange(nx),
-                             self.origin[1] + self.cell * np.arange(ny), indexing="ij")
+        xy = self.cell_centres()
         with np.errstate(invalid="ignore"):  # see build
-            return shapely.points(gx.ravel(), gy.ravel())
+            return shapely.points(xy[:, 0], xy[:, 1])
 
     def _polyline(self, start, field: np.ndarray) -> shapely.LineString:
         """The route down ``field`` from start's cell, from start to the goal exactly."""

@@ -197,18 +197,18 @@ class _Reach:
 class _Window:
     """What the joint program's window needs (``mdmp_drake.joint_window``): a plant of the
     robot and the active set (the free obstacles on their joints), the seed and its
-    displacements, the robot's extent and the program's largest clearance."""
+    displacements, the robot's extent and the seed's knots (``joint_window.seed_knots``,
+    queried once)."""
 
     world: World
     X0: np.ndarray
     seed_d: dict[int, np.ndarray]
     extent: float
-    clearance: float
+    knots: jw.SeedKnots
 
     def grown(self, also: set[int] = frozenset()) -> set[int]:
         """The seed's window with the steps ``also``."""
-        return jw.seed_window(self.world, self.X0, self.seed_d, self.extent, self.clearance,
-                              also)
+        return self.knots.window(also)
 
     def needed(self, d: dict[int, np.ndarray], steps: set[int]) -> set[int]:
         """The steps outside ``steps`` that the free obstacles at ``d`` come too close to."""
@@ -282,11 +282,11 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         return JointResult(False, f"joint solve raised: {e}", X0, U0, seed, "error",
                            0.0), jp.reach
     status = solution_status(res)
+    window = _window_steps(jp)
     jp.reach.wanted = jw.held_runs(
         {j for j, b in jp.pins if np.max(np.abs(res.GetDualSolution(b))) > PIN_DUAL},
-        set(_window_steps(jp)), len(U0))
+        set(window), len(U0))
     Us = np.array(U0, float)
-    window = _window_steps(jp)
     Us[window] = res.GetSolution(jp.U[window])
     if not np.all(np.isfinite(Us)):
         return JointResult(False, "joint solve returned non-finite values", X0, U0, seed,
@@ -388,7 +388,9 @@ def seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
     sub = _welded_scene(scene, set(seed_d))
     world = _ProximityWorld(sub, robot_copies=1, obstacle_pairs=False,
                             robot_fixed_pairs=True, obstacles=reach.members)
-    window = _Window(world, X0, seed_d, jw.robot_extent(scene), clearance)
+    extent = jw.robot_extent(scene)
+    window = _Window(world, X0, seed_d, extent,
+                     jw.seed_knots(world, X0, seed_d, extent, clearance))
     reach.steps = window.grown()
     return reach, window
 

@@ -43,7 +43,6 @@ from mdmp_drake.active import near_path
 from mdmp_drake.geometry import displacement_cost, displacement_size
 from mdmp_drake.guide import guide_for
 from mdmp_drake.joint import joint_polish
-from mdmp_drake.polish_program import magnitude
 from mdmp_drake.refinement import RefinementProgram, polish
 from mdmp_drake.result import PolishRecord
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
@@ -74,8 +73,6 @@ NEWTON_ITERATIONS = 4
 #: (``follow``), and how far (m) its rollout may stray from the path.
 FOLLOW_FRACTION = 0.95
 FOLLOW_TOL = 1e-6
-#: Displacements below this (m or rad) in a polish's output are taken as none.
-ZERO = 1e-9
 #: Largest value of ``refinement.joint_starts`` (its range in ``scene.FIELD_RANGES``).
 MAX_STARTS = FIELD_RANGES[Refinement]["joint_starts"][1]
 
@@ -312,9 +309,7 @@ def _on_path(scene: Scene, label: str, X, U, displacements, check: Check
     out = [("the plan", _outcome(scene, label, X, U, displacements, check))]
     pr = polish(RefinementProgram(scene, X), displacements)
     if pr.success:
-        out.append(("the polish", _outcome(scene, label, X, U,
-                                           {n: d for n, d in pr.displacements.items()
-                                            if magnitude(d) > ZERO}, check)))
+        out.append(("the polish", _outcome(scene, label, X, U, pr.nonzero(), check)))
     return out
 
 

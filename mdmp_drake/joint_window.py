@@ -31,6 +31,8 @@ again with them in the window (as for its plants), so that a kept result never r
 step no constraint saw.
 """
 
+import dataclasses as dc
+
 import numpy as np
 
 from mdmp_drake.polish_program import OBSTACLE_MARGIN, POLISH_SLACK
@@ -56,21 +58,23 @@ def step_motion(X: np.ndarray, extent: float) -> np.ndarray:
 
 
 def knot_distances(world: World, X: np.ndarray, d: dict[int, np.ndarray], cap: float,
-                   only: set[int] | None = None) -> np.ndarray:
+                   only: set[int]) -> tuple[np.ndarray, np.ndarray]:
     """Per knot of X, the smallest distance from the robot of ``world`` (one copy) to the
-    geometry it sees, with the obstacles at displacements ``d`` (by index); only obstacles in
-    ``only`` when given. Distances are capped at ``cap`` (nothing closer)."""
+    obstacles in ``only`` and to all the geometry it sees, with the obstacles at displacements
+    ``d`` (by index), from one query per knot. Distances are capped at ``cap`` (nothing
+    closer)."""
     world.reset_displacements()
     world.set_displacements({i: v for i, v in d.items() if i in world.obstacle_indices})
-    out = np.full(len(X), float(cap))
+    to_only, to_any = np.full(len(X), float(cap)), np.full(len(X), float(cap))
     for k, pose in enumerate(np.asarray(X, float)):
         world.set_robot_pose(pose)
         for a, b, dist in world.pair_distances(cap):
-            if a.kind != ROBOT or (only is not None and (b.kind != OBSTACLE or
-                                                         b.index not in only)):
+            if a.kind != ROBOT:
                 continue
-            out[k] = min(out[k], dist)
-    return out
+            to_any[k] = min(to_any[k], dist)
+            if b.kind == OBSTACLE and b.index in only:
+                to_only[k] = min(to_only[k], dist)
+    return to_only, to_any
 
 
 def near_steps(free_dist: np.ndarray, motion: np.ndarray, reach: float) -> set[int]:
@@ -140,23 +144,37 @@ def steps_needed(world: World, X0: np.ndarray, d: dict[int, np.ndarray], window:
     if not outside:
         return set()
     cap = float(motion.max()) / 2 + OBSTACLE_MARGIN + POLISH_SLACK + 1e-3
-    dist = knot_distances(world, X0, d, cap, only=free)
+    dist, _ = knot_distances(world, X0, d, cap, free)
     need = np.minimum(dist[:-1], dist[1:]) < motion / 2 + OBSTACLE_MARGIN + POLISH_SLACK
     return {k for k in outside if need[k]}
 
 
-def seed_window(world: World, X0: np.ndarray, seed_d: dict[int, np.ndarray], extent: float,
-                clearance: float, also: set[int] = frozenset()) -> set[int]:
-    """The window of the seed (path X0, displacements ``seed_d`` by index; ``clearance`` the
-    program's largest), with the steps ``also`` (see the module docstring)."""
+@dc.dataclass(frozen=True)
+class SeedKnots:
+    """What the seed's window is made of (``seed_knots``): per step the motion m_k, per knot
+    the distances to the free obstacles and to everything, and the clearance a pinned knot
+    needs."""
+
+    motion: np.ndarray
+    free_dist: np.ndarray
+    any_dist: np.ndarray
+    clear: float
+
+    def window(self, also: set[int] = frozenset()) -> set[int]:
+        """The window of the seed, with the steps ``also`` (see the module docstring)."""
+        near = near_steps(self.free_dist, self.motion, WINDOW_REACH) | set(also)
+        return grow_window(near, len(self.motion), self.any_dist, self.clear)
+
+
+def seed_knots(world: World, X0: np.ndarray, seed_d: dict[int, np.ndarray], extent: float,
+               clearance: float) -> SeedKnots:
+    """The seed's (path X0, displacements ``seed_d`` by index; ``clearance`` the program's
+    largest) ``SeedKnots``, from one distance query per knot."""
     motion = step_motion(X0, extent)
     clear = clearance + WINDOW_CLEAR
     cap = max(float(motion.max()) / 2 + OBSTACLE_MARGIN + WINDOW_REACH, clear) + 1e-3
-    free = set(seed_d)
-    free_dist = knot_distances(world, X0, seed_d, cap, only=free)
-    any_dist = knot_distances(world, X0, seed_d, cap)
-    near = near_steps(free_dist, motion, WINDOW_REACH) | set(also)
-    return grow_window(near, len(motion), any_dist, clear)
+    free_dist, any_dist = knot_distances(world, X0, seed_d, cap, set(seed_d))
+    return SeedKnots(motion, free_dist, any_dist, clear)
 
 
 def robot_extent(scene) -> float:

@@ -26,7 +26,7 @@ from mdmp_drake.geometry import displacement_parts, rotation_2d, shape_vertices
 from mdmp_drake.plane_gradients import Pieces, signed_distances
 from mdmp_drake.polish_program import autodiff_eval
 from mdmp_drake.scene import Disc, Scene, Shape
-from mdmp_drake.world import FIXED, GHOST, OBSTACLE, WALL, World
+from mdmp_drake.world import FIXED, GHOST, OBSTACLE, WALL, World, convex_vertices
 
 #: Core = (vertices (n, 2), radius): see ``mdmp_drake.plane_gradients``.
 Core = tuple[np.ndarray, float]
@@ -54,10 +54,7 @@ def drake_core(shape, X_WG, hull: np.ndarray | None = None) -> Core:
         local = np.array([[-a, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0]])
         return (local @ R.T + p)[:, :2], 0.0
     if isinstance(shape, Convex):
-        if hull is None:
-            mesh = shape.GetConvexHull()
-            hull = np.array([mesh.vertex(k) for k in range(mesh.num_vertices())])
-        local = hull
+        local = convex_vertices(shape) if hull is None else hull
         ring = shapely.MultiPoint((local @ R.T + p)[:, :2]).convex_hull
         ring = shapely.geometry.polygon.orient(ring, 1.0)
         return np.asarray(ring.exterior.coords)[:-1], 0.0

@@ -54,8 +54,6 @@ from mdmp_drake.world import displaced_pose
 #: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
 #: verified without them.
 SNAP_TOL = 1e-3
-#: Displacements below this (m or rad) in a polish's output are taken as none.
-ZERO_TOL = 1e-9
 
 
 def package_version() -> str:
@@ -365,8 +363,7 @@ def _polish_fixed_path(run: _Run, program: RefinementProgram, current: Plan, inc
     if not pr.success:
         run.messages.append(f"{label}: {pr.message}")
         return current, record, elapsed
-    candidate = dc.replace(current, displacements={
-        n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+    candidate = dc.replace(current, displacements=pr.nonzero())
     return (_adopt(run, record, current, candidate, incumbent, label=label, refused=refused),
             record, elapsed)
 
@@ -436,8 +433,7 @@ def joint_again(run: _Run, current: Plan) -> Plan:
     pr = polish(RefinementProgram(scene, candidate.trajectory), candidate.displacements)
     result.timings.polish_s += time.perf_counter() - t
     if pr.success:
-        candidate = dc.replace(candidate, displacements={
-            n: d for n, d in pr.displacements.items() if magnitude(d) > ZERO_TOL})
+        candidate = dc.replace(candidate, displacements=pr.nonzero())
     kept, total, why = _better(run, candidate, incumbent)
     if not kept:
         run.messages.append(f"second joint polish not kept ({why})")

@@ -65,7 +65,7 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.scene import Scene
-from mdmp_drake.world import GHOST, OBSTACLE, World, geometry_extent
+from mdmp_drake.world import GHOST, OBSTACLE, World, convex_vertices, geometry_extent
 
 #: Pairs closer than this (m) at the polish's starting point get a distance constraint.
 POLISH_PAIR_DISTANCE = 0.3
@@ -84,6 +84,9 @@ SAMPLING_RESERVE = 0.75
 #: Displacements by obstacle name: (dx, dy) in meters for translation, (dtheta,) in radians for
 #: rotation, (dx, dy, dtheta) for planar.
 Displacements = dict[str, np.ndarray]
+#: Displacements below this (m or rad) in a polish's output are taken as none
+#: (``PolishResult.nonzero``).
+POLISH_ZERO = 1e-9
 
 
 @dc.dataclass
@@ -120,6 +123,11 @@ class PolishResult:
     displacements: Displacements
     solver_status: str
     wall_s: float
+
+    def nonzero(self) -> Displacements:
+        """The displacements above ``POLISH_ZERO`` (the smooth |d| leaves values near zero on
+        obstacles that need none)."""
+        return {n: d for n, d in self.displacements.items() if magnitude(d) > POLISH_ZERO}
 
 
 class RefinementProgram:
@@ -396,9 +404,7 @@ def _shape_radius(shape, hull: np.ndarray | None = None) -> float:
     if isinstance(shape, DrakeBox):
         return math.hypot(shape.width(), shape.depth()) / 2 + 1e-9
     if isinstance(shape, Convex):
-        if hull is None:
-            mesh = shape.GetConvexHull()
-            hull = [mesh.vertex(k) for k in range(mesh.num_vertices())]
+        hull = convex_vertices(shape) if hull is None else hull
         return float(max((math.hypot(*v[:2]) for v in hull), default=0.0))
     return math.inf
 

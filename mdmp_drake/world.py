@@ -145,6 +145,14 @@ def point_set_diameter(points: np.ndarray) -> float:
     return math.sqrt(float((dx * dx + dy * dy).max()))
 
 
+def convex_vertices(shape) -> np.ndarray:
+    """The vertices (n x 3, in the shape's frame) of a Drake ``Convex`` shape's hull, in
+    SceneGraph's order (one call per vertex: ``World.hull_vertices`` reads each once per
+    world)."""
+    hull = shape.GetConvexHull()
+    return np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+
+
 def drake_shape(shape: Shape, *, label: str, height: float | None = None):
     """The Drake proximity shape of a scene shape (a prism symmetric about z = 0)."""
     if isinstance(shape, Disc):
@@ -447,8 +455,7 @@ class World:
         ask for it)."""
         found = self._hulls.get(gid)
         if found is None:
-            hull = self.query_object.inspector().GetShape(gid).GetConvexHull()
-            found = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+            found = convex_vertices(self.query_object.inspector().GetShape(gid))
             self._hulls[gid] = found
         return found
 
@@ -813,6 +820,7 @@ __all__ = [
     "SweptPiece",
     "World",
     "check_scene_geometry",
+    "convex_vertices",
     "displaced_pose",
     "drake_shape",
     "geometry_extent",

@@ -40,7 +40,7 @@ MAJOR_ITERATIONS = 70
 LINEAR = ("LinearEqualityConstraint", "BoundingBoxConstraint", "LinearConstraint")
 
 
-def _seed(scene, seed: int):
+def joint_input(scene, seed: int):
     """The joint polish's input: the plan and the displacement polish's result (by index)."""
     p = plan(scene)
     r = scene.refinement
@@ -53,6 +53,24 @@ def _seed(scene, seed: int):
          if np.linalg.norm(v) > 1e-9}
     X0 = np.asarray(p.trajectory, float)
     return X0, np.asarray(p.controls, float).reshape(len(X0) - 1, -1), d
+
+
+def clearances(scene, X0: np.ndarray):
+    """The robot system, the robot clearance's margin and, for a robot that is not one centred
+    disc, its per-step clearances along the seed path ``X0`` (as ``joint_polish`` takes them)."""
+    system = robot_system(scene)
+    margin = sample_margin(scene, system)
+    steps = _step_clearance(scene, system, X0)
+    if steps is not None:
+        margin = float(steps.clearance.max())
+    return system, margin, steps
+
+
+def first_program(scene, system, X0, U0, d, margin: float, steps, *, full: bool = False):
+    """The program ``joint_polish`` solves first from this seed: its window (``full``: the
+    whole path instead), its per-step clearances for a robot that is not one centred disc."""
+    reach = None if full else seed_reach(scene, X0, d, margin)[0]
+    return build_program(scene, system, X0, U0, d, margin, reach, steps)[0]
 
 
 def _kinds(prog) -> dict[str, list]:
@@ -95,17 +113,12 @@ def _geometries(jp) -> dict[str, int]:
 
 def measure(scene, seed: int, repeat: int, eval_reps: int, full: bool = False) -> dict:
     """The profile of one scene's joint solve (see the module docstring)."""
-    system = robot_system(scene)
-    X0, U0, d = _seed(scene, seed)
-    margin = sample_margin(scene, system)
-    steps = _step_clearance(scene, system, X0)
-    if steps is not None:
-        margin = float(steps.clearance.max())
+    X0, U0, d = joint_input(scene, seed)
+    system, margin, steps = clearances(scene, X0)
     build_s, solve_s = [], []
 
     def program():
-        reach = None if full else seed_reach(scene, X0, d, margin)[0]
-        return build_program(scene, system, X0, U0, d, margin, reach, steps)[0]
+        return first_program(scene, system, X0, U0, d, margin, steps, full=full)
 
     for _ in range(repeat):
         t = time.process_time()

@@ -1,5 +1,5 @@
 """Joint polish solvers: the joint program solved by SNOPT as the joint polish runs it, by SNOPT
-with a full-memory quasi-Newton Hessian, and by IPOPT.
+with a full-memory quasi-Newton Hessian, by IPOPT and by NLopt's SLSQP.
 
 Per scene: the planning phase, Sample-Displacement and the displacement polish run once (seed 0,
 not timed, as in ``benchmarks/joint_eval.py``); from that seed the program ``joint_polish``
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from joint_eval import clearances, first_program, joint_input
-from pydrake.solvers import IpoptSolver, SolverOptions
+from pydrake.solvers import IpoptSolver, NloptSolver, SolverOptions
 
 from mdmp_drake import joint
 from mdmp_drake.geometry import displacement_cost
@@ -37,6 +37,8 @@ MAJOR_ITERATIONS = 70
 IPOPT_ITERATIONS = 200
 IPOPT_MU_INIT = 1e-2
 IPOPT_TOL = 1e-6
+#: NLopt's SLSQP: evaluations at most.
+NLOPT_EVALUATIONS = 200
 
 
 def _snopt_full(majors: int):
@@ -47,6 +49,13 @@ def _snopt_full(majors: int):
         opts.SetOption(solver.id(), "Hessian full memory", 1)
         return solver.Solve(prog, prog.initial_guess(), opts)
     return solve
+
+
+def _nlopt_slsqp(prog):
+    solver, opts = NloptSolver(), SolverOptions()
+    opts.SetOption(solver.id(), NloptSolver.AlgorithmName(), "LD_SLSQP")
+    opts.SetOption(solver.id(), NloptSolver.MaxEvalName(), NLOPT_EVALUATIONS)
+    return solver.Solve(prog, prog.initial_guess(), opts)
 
 
 def _ipopt(prog):
@@ -66,6 +75,7 @@ SOLVERS = {
                    f"full-memory Hessian, {MAJOR_ITERATIONS} majors"),
     "snopt-full-150": (_snopt_full(150), "full-memory Hessian, 150 majors"),
     "ipopt": (_ipopt, f"limited-memory, {IPOPT_ITERATIONS} iterations"),
+    "nlopt-slsqp": (_nlopt_slsqp, f"NLopt's SLSQP (dense BFGS), {NLOPT_EVALUATIONS} evaluations"),
 }
 
 

@@ -30,7 +30,7 @@ from pydrake.geometry import Role
 
 from mdmp_drake import scenes
 from mdmp_drake.generate import clutter_scene
-from mdmp_drake.joint import _solve, _step_clearance, build_program, sample_margin, seed_reach
+from mdmp_drake.joint import _solve, build_program, robot_clearance, seed_reach
 from mdmp_drake.planning import plan, robot_system
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import write_atomic
@@ -53,17 +53,6 @@ def joint_input(scene, seed: int):
          if np.linalg.norm(v) > 1e-9}
     X0 = np.asarray(p.trajectory, float)
     return X0, np.asarray(p.controls, float).reshape(len(X0) - 1, -1), d
-
-
-def clearances(scene, X0: np.ndarray):
-    """The robot system, the robot clearance's margin and, for a robot that is not one centred
-    disc, its per-step clearances along the seed path ``X0`` (as ``joint_polish`` takes them)."""
-    system = robot_system(scene)
-    margin = sample_margin(scene, system)
-    steps = _step_clearance(scene, system, X0)
-    if steps is not None:
-        margin = float(steps.clearance.max())
-    return system, margin, steps
 
 
 def first_program(scene, system, X0, U0, d, margin: float, steps, *, full: bool = False):
@@ -114,7 +103,8 @@ def _geometries(jp) -> dict[str, int]:
 def measure(scene, seed: int, repeat: int, eval_reps: int, full: bool = False) -> dict:
     """The profile of one scene's joint solve (see the module docstring)."""
     X0, U0, d = joint_input(scene, seed)
-    system, margin, steps = clearances(scene, X0)
+    system = robot_system(scene)
+    margin, steps = robot_clearance(scene, system, X0)
     build_s, solve_s = [], []
 
     def program():

@@ -22,12 +22,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from joint_eval import clearances, first_program, joint_input
+from joint_eval import first_program, joint_input
 from pydrake.solvers import IpoptSolver, NloptSolver, SolverOptions
 
 from mdmp_drake import joint
 from mdmp_drake.geometry import displacement_cost
 from mdmp_drake.joint import _solve
+from mdmp_drake.planning import robot_system
 from mdmp_drake.polish_program import snopt
 from mdmp_drake.result import write_atomic
 
@@ -101,7 +102,8 @@ def _status(res) -> str:
 def measure(scene, seed: int, names: list[str]) -> dict:
     """One scene's joint program solved by each solver of ``names``."""
     X0, U0, d = joint_input(scene, seed)
-    system, margin, steps = clearances(scene, X0)
+    system = robot_system(scene)
+    margin, steps = joint.robot_clearance(scene, system, X0)
     jp = first_program(scene, system, X0, U0, d, margin, steps)
     prog = jp.prog
 

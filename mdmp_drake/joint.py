@@ -230,10 +230,7 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     if len(U0) == 0 or not free:
         return JointResult(False, "nothing to optimise", X0, U0, dict(displacements), "none",
                            time.perf_counter() - t0)
-    margin = sample_margin(scene, system)
-    steps = _step_clearance(scene, system, X0)
-    if steps is not None:
-        margin = float(steps.clearance.max())
+    margin, steps = robot_clearance(scene, system, X0)
     seed_d = {i: start_d[i] for i in free}
     seed_sum = _weighted_sum(scene, seed_d)
     reach, window = seed_reach(scene, X0, seed_d, margin)
@@ -328,6 +325,15 @@ def build_program(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     else:
         _add_stepwise_clearance(jp, steps, X0, U0, seed_d)
     return jp, _add_obstacle_pairs(jp, seed_d)
+
+
+def robot_clearance(scene: Scene, system, X0: np.ndarray) -> tuple[float, "_StepClearance | None"]:
+    """The joint program's robot clearance along the seed path ``X0``: the margin at every
+    sample (``sample_margin``) and None for a robot that is one centred disc; else the largest
+    per-step clearance and the per-step clearances (``_step_clearance``)."""
+    steps = _step_clearance(scene, system, X0)
+    return (sample_margin(scene, system) if steps is None else float(steps.clearance.max()),
+            steps)
 
 
 def sample_margin(scene: Scene, system) -> float:

@@ -344,7 +344,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "replaced as one set")
     s.add_argument("--seed", type=_ranged_int(*SEED_RANGE, "--seed"), default=None,
                    help="refinement sampling seed")
-    s.add_argument("--solver", choices=("snopt", "ipopt", "rti"), default=None)
+    s.add_argument("--solver", choices=("snopt", "ipopt", "rti"), default=None,
+                   help="planning-phase solver: snopt or ipopt (nonlinear programs), rti "
+                        "(real-time-iteration Gauss-Newton QPs); default the scene's "
+                        "planner.solver")
     s.add_argument("--starts", type=_ranged_int(*STARTS_RANGE, "--starts"), default=None,
                    metavar="K", help="solve once per guide route, up to K routes, in worker "
                                      "processes; keep the best verified (default: the scene's "
@@ -374,14 +377,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="print nothing on success")
     s.set_defaults(func=cmd_solve)
     v = sub.add_parser("verify", help="verify a saved result against its scene")
-    v.add_argument("scene")
-    v.add_argument("result")
+    v.add_argument("scene", help="the scene file or bundled scene name the result was solved "
+                                 "for")
+    v.add_argument("result", help="a result.json written by mdmp solve")
     v.set_defaults(func=cmd_verify)
     w = sub.add_parser("show", help="serve the live meshcat view of a saved result")
-    w.add_argument("result")
+    w.add_argument("result", help="a result.json written by mdmp solve")
     w.add_argument("--scene", default=None, help="scene file or name (default: from the result)")
-    w.add_argument("--host", default="localhost")
-    w.add_argument("--port", type=_ranged_int(*PORT_RANGE, "--port", also=(0,)), default=None)
+    w.add_argument("--host", default="localhost",
+                   help="interface meshcat binds to (default: localhost; * for all)")
+    w.add_argument("--port", type=_ranged_int(*PORT_RANGE, "--port", also=(0,)), default=None,
+                   help="meshcat's port, 1024 to 65535, or 0 for any free one (default: "
+                        "the first free port from 7000)")
     w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
     w.set_defaults(func=cmd_show)
     from mdmp_drake import sweep_cli  # sweep, tune, import

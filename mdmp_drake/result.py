@@ -5,7 +5,6 @@ import enum
 import json
 import math
 import os
-import stat
 import tempfile
 import types
 import typing
@@ -342,31 +341,19 @@ DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "planar": (0, 3), "
 
 def read_json(path: str | Path, *, max_bytes: int) -> Any:
     """Parse a JSON file, refusing what is not a regular file (a FIFO, /dev/zero), larger than
-    ``max_bytes``, or nested deeper than MAX_JSON_DEPTH."""
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a FIFO must not block
-    with os.fdopen(fd, "rb") as f:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise ValueError("not a regular file")
-        raw = f.read(max_bytes + 1)
-    if len(raw) > max_bytes:
-        raise ValueError(f"larger than {max_bytes} bytes")
+    ``max_bytes``, or nested deeper than MAX_JSON_DEPTH (``mdmp_drake.reading``)."""
+    from mdmp_drake import reading
+
     try:
-        data = json.loads(raw.decode("utf-8"))
-    except RecursionError:
-        raise ValueError(f"JSON nested more than {MAX_JSON_DEPTH} deep") from None
-    _check_depth(data)
-    return data
+        return reading.read_json(path, max_bytes=max_bytes, max_depth=MAX_JSON_DEPTH)
+    except reading.ReadError as e:
+        raise ValueError(e.reason) from None
 
 
 def _check_depth(data: Any) -> None:
-    stack = [(data, 1)]
-    while stack:
-        value, depth = stack.pop()
-        if isinstance(value, dict | list):
-            if depth > MAX_JSON_DEPTH:
-                raise ValueError(f"JSON nested more than {MAX_JSON_DEPTH} deep")
-            items = value.values() if isinstance(value, dict) else value
-            stack.extend((v, depth + 1) for v in items)
+    from mdmp_drake.reading import check_json_depth
+
+    check_json_depth(data, max_depth=MAX_JSON_DEPTH)
 
 
 def _check_obstacle_records(obstacles: list[ObstacleResult]) -> None:

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from mdmp_drake import reading
 from mdmp_drake.systems import DEFAULT_LIMITS, MODEL_INPUTS, MODEL_NAMES
 
 #: Robot dynamics models known to the planner, and their input counts (``mdmp_drake.systems``).
@@ -38,7 +39,7 @@ REFINEMENT_OBJECTIVES = ("displacement", "moved")
 #: Largest scene file accepted, in bytes (a scene of 10,000 obstacles is about 1.5 MB).
 MAX_SCENE_BYTES = 8_000_000
 #: Largest number of YAML nodes accepted (guards against alias bombs).
-MAX_YAML_NODES = 500_000
+MAX_YAML_NODES = reading.MAX_YAML_NODES
 
 
 class SceneError(ValueError):
@@ -340,78 +341,32 @@ _SafeLoader.add_implicit_resolver(
                   |[-+]?\.(?:inf|Inf|INF)
                   |\.(?:nan|NaN|NAN))$""", re.X),
     list("-+0123456789."))
-#: Deepest nesting of YAML collections accepted (a scene needs 7: obstacles, an obstacle, its
-#: geometry, a shape, its vertices, a vertex).
-MAX_YAML_DEPTH = 32
-
-
-def _yaml_error(e: yaml.YAMLError, source: str) -> SceneError:
-    mark = getattr(e, "problem_mark", None)
-    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-    problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-    return SceneError(f"not valid YAML{where}: {problem}", source=source)
-
-
-def _check_depth(text: str, source: str) -> None:
-    """Refuse collections nested deeper than MAX_YAML_DEPTH before composing (the composer
-    recurses per level; the event parser does not)."""
-    depth = 0
-    for event in yaml.parse(text, Loader=_SafeLoader):
-        if isinstance(event, yaml.CollectionStartEvent):
-            depth += 1
-            if depth > MAX_YAML_DEPTH:
-                line = event.start_mark.line + 1
-                raise SceneError(f"collections nested more than {MAX_YAML_DEPTH} deep "
-                                 f"(line {line})", source=source)
-        elif isinstance(event, yaml.CollectionEndEvent):
-            depth -= 1
-
-
-def _walk_nodes(root: yaml.Node, source: str) -> None:
-    """Count nodes with aliases expanded (alias bombs), bound their depth, and refuse duplicate
-    mapping keys, naming the field."""
-    count = 0
-    stack: list[tuple[yaml.Node, str, int]] = [(root, "", 0)]
-    while stack:
-        node, path, depth = stack.pop()
-        count += 1
-        if count > MAX_YAML_NODES:
-            raise SceneError(f"more than {MAX_YAML_NODES} YAML nodes once aliases are expanded",
-                             source=source)
-        if depth > MAX_YAML_DEPTH:
-            raise SceneError(f"nested more than {MAX_YAML_DEPTH} deep once aliases are expanded",
-                             source=source, field=path or None)
-        if isinstance(node, yaml.MappingNode):
-            seen: set[str] = set()
-            for key, value in node.value:
-                name = key.value if isinstance(key, yaml.ScalarNode) else "?"
-                sub = f"{path}.{name}" if path else str(name)
-                if isinstance(key, yaml.ScalarNode):
-                    if name in seen:
-                        raise SceneError(f"duplicate key {name!r} (line {key.start_mark.line + 1})",
-                                         source=source, field=sub)
-                    seen.add(name)
-                stack.append((key, sub, depth + 1))
-                stack.append((value, sub, depth + 1))
-        elif isinstance(node, yaml.SequenceNode):
-            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node.value))
+#: Deepest nesting of YAML collections accepted (the guard of ``mdmp_drake.reading``, which every
+#: reader of the package shares).
+MAX_YAML_DEPTH = reading.MAX_YAML_DEPTH
 
 
 def _read_raw(text: str, source: str) -> object:
     try:
-        _check_depth(text, source)
-        node = yaml.compose(text, Loader=_SafeLoader)
-    except yaml.YAMLError as e:
-        raise _yaml_error(e, source) from None
-    if node is None:
-        raise SceneError("the file is empty", source=source)
-    _walk_nodes(node, source)
-    try:
-        return _SafeLoader(text).get_single_data()
-    except yaml.YAMLError as e:
-        raise _yaml_error(e, source) from None
-    except RecursionError:
-        raise SceneError("nested too deeply", source=source) from None
+        return reading.load_yaml(text, source=source, loader=_SafeLoader,
+                                 max_nodes=MAX_YAML_NODES, max_depth=MAX_YAML_DEPTH)
+    except reading.ReadError as e:
+        raise SceneError(e.reason + _bare_tag_hint(text, e.reason), source=source,
+                         field=e.field) from None
+
+
+#: A shape tag written without its "!" inside a line ("- Box {size: [0.3, 0.2]}").
+_BARE_TAG_IN_LINE = re.compile(r"(?:^|[\s\[,:-])(Disc|Box|Polygon)\s*\{")
+
+
+def _bare_tag_hint(text: str, reason: str) -> str:
+    """A hint for a YAML syntax error whose line holds a shape tag without its "!"."""
+    line = re.match(r"not valid YAML \(line (\d+),", reason)
+    lines = text.splitlines()
+    if not line or not 0 < int(line.group(1)) <= len(lines):
+        return ""
+    found = _BARE_TAG_IN_LINE.search(lines[int(line.group(1)) - 1])
+    return f" (a shape tag starts with '!': write !{found.group(1)} {{...}})" if found else ""
 
 
 def _type_name(tp: object) -> str:
@@ -426,6 +381,63 @@ def _yaml11_hint(value: object) -> str:
     return ""
 
 
+#: The key that only one shape has, by shape: what a missing or wrong tag is guessed from.
+_SHAPE_KEYS = {"radius": Disc, "size": Box, "vertices": Polygon}
+#: An untagged mapping key that is a shape tag written without its "!" ("Disc {radius").
+_BARE_TAG = re.compile(r"^\s*(\w+)\s*(?:\{|$)")
+
+
+def _flow(value: object) -> str:
+    """A value in YAML flow style, as a scene file writes it."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    return str(value)
+
+
+def _tag_example(cls: type, value: object = None) -> str:
+    """``!Box {size: [0.6, 0.4]}``: the tagged form of ``value`` (a mapping), or an example."""
+    if isinstance(value, dict) and value:
+        return f"!{cls.__name__} {_flow(value)}"
+    body = {Disc: "radius: 0.2", Box: "size: [0.6, 0.4]",
+            Polygon: "vertices: [[0, 0], [0.4, 0], [0.2, 0.3]]"}[cls]
+    return f"!{cls.__name__} {{{body}}}"
+
+
+def _check_shape_keys(value: dict, cls: type | None, options: list, path: str,
+                      source: str) -> None:
+    """Name the missing or wrong shape tag of a shape mapping before its keys are checked one
+    by one (``cls``: its tag's class; None when untagged, and so read as a Disc): a shape tag
+    written without its "!" (``- Disc {radius: 0.25}`` is the mapping
+    ``{"Disc {radius": "0.25}"}``), or the keys of another shape (size: a Box, vertices: a
+    Polygon)."""
+    for key, sub in value.items():
+        bare = _BARE_TAG.match(key) if cls is None and isinstance(key, str) else None
+        if bare and _TAGS.get(bare.group(1)) in options:
+            tag = _TAGS[bare.group(1)]
+            written = f"{key.strip()}: {_flow(sub)}"
+            fix = ("!" + written if "{" in key else
+                   _tag_example(tag, sub if isinstance(sub, dict) else None))
+            raise SceneError(f"the shape {written!r} lacks the '!' of its tag: write {fix}",
+                             source=source, field=path)
+    read_as = cls or options[0]
+    known = {f.name for f in dc.fields(read_as)}
+    unknown = [k for k in value if k not in known]
+    guessed = [_SHAPE_KEYS[k] for k in unknown if k in _SHAPE_KEYS]
+    if not guessed:
+        return
+    want = guessed[0]
+    if cls is None:
+        raise SceneError(f"a shape without a tag is read as a {read_as.__name__}, and "
+                         f"{unknown[0]!r} is a key of a {want.__name__}: write "
+                         f"{_tag_example(want, value)}", source=source, field=path)
+    raise SceneError(f"unknown key {unknown[0]!r} for !{cls.__name__} (allowed: "
+                     f"{', '.join(sorted(known))}); a {want.__name__} is written "
+                     f"{_tag_example(want, value)}", source=source,
+                     field=f"{path}.{unknown[0]}")
+
+
 def _check_union(value: object, args: tuple, path: str, source: str) -> None:
     """An optional field, or a shape: a tagged mapping (an untagged one is a Disc)."""
     options = [a for a in args if a is not type(None)]
@@ -438,10 +450,13 @@ def _check_union(value: object, args: tuple, path: str, source: str) -> None:
                 names = ", ".join("!" + a.__name__ for a in options)
                 raise SceneError(f"unknown shape tag !{value.tag} (expected one of {names})",
                                  source=source, field=path)
+            if isinstance(value.value, dict):
+                _check_shape_keys(value.value, cls, options, path, source)
             _check_raw(value.value, cls, path, source)
             return
         if isinstance(value, dict):
             # As in yaml_load_typed, an untagged mapping is the first option (a Disc).
+            _check_shape_keys(value, None, options, path, source)
             _check_raw(value, options[0], path, source)
             return
         raise SceneError("expected a tagged shape such as !Disc {radius: 0.2}",
@@ -779,28 +794,12 @@ def parse_scene_string(text: str, *, source: str = "<string>") -> Scene:
 
 
 def read_scene_text(path: str | Path) -> str:
-    """The text of a scene file: a regular UTF-8 file of at most MAX_SCENE_BYTES."""
-    path = Path(path)
-    source = str(path)
+    """The text of a scene file: a regular UTF-8 file of at most MAX_SCENE_BYTES (a symlink's
+    target checked; a FIFO, device or folder refused; ``mdmp_drake.reading``)."""
     try:
-        size = path.stat().st_size
-    except OSError as e:
-        raise SceneError(f"cannot read: {e.strerror}", source=source) from None
-    if not path.is_file():
-        raise SceneError("not a file", source=source)
-    if size > MAX_SCENE_BYTES:
-        raise SceneError(f"larger than {MAX_SCENE_BYTES} bytes", source=source)
-    try:
-        with path.open("rb") as f:
-            data = f.read(MAX_SCENE_BYTES + 1)
-    except OSError as e:
-        raise SceneError(f"cannot read: {e.strerror}", source=source) from None
-    if len(data) > MAX_SCENE_BYTES:
-        raise SceneError(f"larger than {MAX_SCENE_BYTES} bytes", source=source)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise SceneError("not a UTF-8 text file", source=source) from None
+        return reading.read_text(path, max_bytes=MAX_SCENE_BYTES)
+    except reading.ReadError as e:
+        raise SceneError(e.reason, source=str(path)) from None
 
 
 def parse_scene(path: str | Path) -> Scene:

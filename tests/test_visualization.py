@@ -134,7 +134,8 @@ def test_plot_plan_png(scene, tmp_path):
     title = fig.axes[0].get_title()
     assert title.startswith("tiny — Σy = 0.150, Σd = 0.320, moved = 1")
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert {"fixed", "original pose", "displaced pose", "path", "start", "goal"} <= set(labels)
+    assert {"fixed", "original pose", "displaced pose (|d| ≥ 0.001)", "path", "start",
+            "goal"} <= set(labels)
 
 
 @pytest.mark.parametrize("workspace", [[-0.4, 0.4, -2.5, 2.5], [-1.5, 1.5, -1.5, 1.5],
@@ -145,10 +146,10 @@ def test_plot_plan_legend_fits_any_aspect(scene, workspace, tmp_path):
                                    goal=[0.0, workspace[3] - 0.2, 0.0])
     fig = plot_plan(reshaped, make_result())
     read_png(fig, tmp_path / "plan.png", int(fig.dpi))  # draws with the final layout
-    (legend,) = fig.legends
+    legend = fig.legends[0]  # below the axes (the crate is named on the plan: no key beside)
     labels = [t.get_text() for t in legend.get_texts()]
-    assert labels == ["fixed", "original pose", "displaced pose", "path", "robot", "start",
-                      "goal"]
+    assert labels == ["fixed", "original pose", "displaced pose (|d| ≥ 0.001)", "move", "path",
+                      "robot", "start", "goal"]
     canvas = fig.bbox
     for text in legend.get_texts():
         box = text.get_window_extent()

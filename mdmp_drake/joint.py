@@ -50,6 +50,7 @@ from mdmp_drake.polish_program import (
     snopt,
     solution_status,
 )
+from mdmp_drake.program_check import NO_TERMS, ProgramTerms, add_to_program
 from mdmp_drake.scene import Scene
 from mdmp_drake.swept_clearance import (
     add_step_bounds,
@@ -63,6 +64,7 @@ from mdmp_drake.transcription import (
     add_dynamics,
     add_interpolated_pose,
     sample_gap,
+    state_size,
     step_reach,
     step_turn,
 )
@@ -149,7 +151,8 @@ class _JointProgram:
     """The joint program's variables and its two plants (robot clearance, obstacle pairs)."""
 
     prog: MathematicalProgram
-    #: (T + 1) x 3 states: variables at the window's knots, None elsewhere.
+    #: (T + 1) x n_x states (the robot's pose first): variables at the window's knots, None
+    #: elsewhere.
     X: np.ndarray
     #: T x n_u controls: variables at the window's steps, None elsewhere.
     U: np.ndarray
@@ -216,10 +219,11 @@ class _Window:
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
-                 displacements: dict[str, np.ndarray], *, major_iterations: int = 70
-                 ) -> JointResult:
+                 displacements: dict[str, np.ndarray], *, major_iterations: int = 70,
+                 terms: ProgramTerms = NO_TERMS) -> JointResult:
     """Optimise the path and the displacements together (see the module docstring);
-    ``displacements`` by obstacle name."""
+    ``displacements`` by obstacle name; ``terms``: the constraints and costs a user added to
+    the receding-horizon program, held on the whole path (``mdmp_drake.program_check``)."""
     t0 = time.perf_counter()
     X0 = np.asarray(trajectory, float)
     n_u = system.num_inputs()
@@ -236,7 +240,7 @@ def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
     reach, window = seed_reach(scene, X0, seed_d, margin)
     for _ in range(2):  # once more on grown sets if the result reached beyond the first
         r, reach = _solve_on(scene, system, X0, U0, seed_d, margin, major_iterations, reach,
-                             steps)
+                             steps, terms)
         if not r.success:
             break
         if _weighted_sum(scene, {index[n]: d for n, d in r.displacements.items()}) >= seed_sum:
@@ -264,14 +268,14 @@ def _weighted_sum(scene: Scene, d: dict[int, np.ndarray]) -> float:
 
 def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
               seed_d: dict[int, np.ndarray], margin: float, major_iterations: int,
-              reach: "_Reach | None", steps: "_StepClearance | None" = None
-              ) -> tuple[JointResult, "_Reach"]:
+              reach: "_Reach | None", steps: "_StepClearance | None" = None,
+              terms: ProgramTerms = NO_TERMS) -> tuple[JointResult, "_Reach"]:
     """The joint program on ``reach`` (default: ``_seed_reach``), solved; the result (its
     trajectory the rollout of the optimised controls) and the reach used. ``steps``: the
     per-step clearances of a robot that is not one centred disc (else ``margin`` at every
-    sample)."""
+    sample); ``terms``: the user's additions to the receding-horizon program."""
     free = sorted(seed_d)
-    jp, count = build_program(scene, system, X0, U0, seed_d, margin, reach, steps)
+    jp, count = build_program(scene, system, X0, U0, seed_d, margin, reach, steps, terms)
     seed = {scene.obstacles[i].name: d for i, d in seed_d.items()}
     try:
         res = _solve(jp.prog, major_iterations)
@@ -306,18 +310,22 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
 
 def build_program(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
                   seed_d: dict[int, np.ndarray], margin: float,
-                  reach: "_Reach | None" = None, steps: "_StepClearance | None" = None
-                  ) -> tuple[_JointProgram, int]:
+                  reach: "_Reach | None" = None, steps: "_StepClearance | None" = None,
+                  terms: ProgramTerms = NO_TERMS) -> tuple[_JointProgram, int]:
     """The joint program on ``reach`` (default: ``_seed_reach``, over the whole path) with its
     initial guess (the seed: path X0, controls U0, displacements ``seed_d`` by obstacle index),
     and its number of obstacle pairs. ``steps``: the per-step clearances of a robot that is not
-    one centred disc (else ``margin`` at every sample). ``_solve`` solves it;
-    ``benchmarks/joint_eval.py`` profiles it."""
+    one centred disc (else ``margin`` at every sample); ``terms``: the constraints and costs a
+    user added to the receding-horizon program, on the window's variables
+    (``program_check.add_to_program``). ``_solve`` solves it; ``benchmarks/joint_eval.py``
+    profiles it."""
     free = sorted(seed_d)
     if reach is None:
         reach = _seed_reach(scene, X0, seed_d, margin)
-    jp = _new_program(scene, len(U0[0]), len(U0), free, reach)
+    jp = _new_program(scene, state_size(system), len(U0[0]), len(U0), free, reach)
     _add_path(jp, scene, system, X0)
+    if terms:
+        add_to_program(jp.prog, terms, jp.X, jp.U, X0, U0, _held_knots(jp))
     for i in free:
         add_displacement_cost(jp.prog, scene, scene.obstacles[i], jp.D[i])
     if steps is None:
@@ -429,12 +437,12 @@ class _ProximityWorld(World):
         super()._register(*args, **kwargs)
 
 
-def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
+def _new_program(scene: Scene, n_x: int, n_u: int, T: int, free: list[int], reach: _Reach
                  ) -> _JointProgram:
-    """Variables over T steps, and the plants of ``reach``: the obstacle-pair plant over its
-    members, one robot-clearance plant per group of steps over what that group reaches.
-    Obstacles that stay put are welded: the constraints' gradients then cover only the path
-    and the free obstacles (of that plant)."""
+    """Variables over T steps (n_x states, n_u inputs), and the plants of ``reach``: the
+    obstacle-pair plant over its members, one robot-clearance plant per group of steps over
+    what that group reaches. Obstacles that stay put are welded: the constraints' gradients
+    then cover only the path and the free obstacles (of that plant)."""
     sub = _welded_scene(scene, set(free))
     window = set(range(T)) if reach.steps is None else reach.steps
     used = {k // GROUP_STEPS for k in window}
@@ -443,10 +451,10 @@ def _new_program(scene: Scene, n_u: int, T: int, free: list[int], reach: _Reach
     obstacle_world = _ProximityWorld(sub, robot_copies=0, obstacle_pairs=True,
                                      obstacles=reach.members)
     prog = MathematicalProgram()
-    X = np.full((T + 1, 3), None, dtype=object)
+    X = np.full((T + 1, n_x), None, dtype=object)
     U = np.full((T, n_u), None, dtype=object)
     for a, b in jw.runs(window):
-        X[a:b + 1] = prog.NewContinuousVariables(b + 1 - a, 3, "x")
+        X[a:b + 1] = prog.NewContinuousVariables(b + 1 - a, n_x, "x")
         U[a:b] = prog.NewContinuousVariables(b - a, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
@@ -473,6 +481,13 @@ def _window_steps(jp: _JointProgram) -> list[int]:
     return [k for k in range(len(jp.U)) if jp.U[k, 0] is not None]
 
 
+def _held_knots(jp: _JointProgram) -> set[int]:
+    """The knots that are variables held fixed (``_add_path``): the first of each run of the
+    window (the start, or held at the seed), and the last unless it is the goal's."""
+    runs = jw.runs(set(_window_steps(jp)))
+    return {a for a, _ in runs} | {b for _, b in runs if b < len(jp.U)}
+
+
 def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
     """Per run of the window: its first knot x_0 = x^0 (the start) or held at the seed, its
     last within the goal tolerance (x_T) or held at the seed, the dynamics; u in U and the
@@ -486,7 +501,7 @@ def _add_path(jp: _JointProgram, scene: Scene, system, X0: np.ndarray) -> None:
         if a > 0:
             jp.pins.append((a, pin))
         if b == T:
-            prog.AddBoundingBoxConstraint(*_goal_box(scene, X0), X[T])
+            prog.AddBoundingBoxConstraint(*_goal_box(scene, X0), X[T, :3])
         else:
             jp.pins.append((b, prog.AddBoundingBoxConstraint(X0[b], X0[b], X[b])))
         add_dynamics(prog, system, X[a:b + 1], U[a:b])
@@ -542,7 +557,7 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
     """The robot clear of everything at SAMPLES_PER_STEP poses per step (each knot and the
     poses between knots), on the plant of the step's group, and the initial guess (the
     seed)."""
-    prog, X = jp.prog, jp.X
+    prog, X = jp.prog, jp.X[:, :3]  # the robot's pose
     _seed_guess(jp, X0, U0, seed_d)
     window = set(_window_steps(jp))
     constraints = {}
@@ -601,7 +616,7 @@ def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.nda
                             U0: np.ndarray, seed_d: dict[int, np.ndarray]) -> None:
     """As ``_add_robot_clearance``, with ``steps.samples`` samples per step, each step's own
     clearance and its trust region (``swept_clearance.add_step_bounds``)."""
-    prog, X = jp.prog, jp.X
+    prog, X = jp.prog, jp.X[:, :3]  # the robot's pose
     _seed_guess(jp, X0, U0, seed_d)
     window = set(_window_steps(jp))
     for a, b in jw.runs(window):

@@ -43,6 +43,8 @@ from mdmp_drake.active import near_path
 from mdmp_drake.geometry import displacement_cost, displacement_size
 from mdmp_drake.guide import guide_for
 from mdmp_drake.joint import joint_polish
+from mdmp_drake.program_check import NO_TERMS, ProgramTerms
+from mdmp_drake.program_check import check as check_terms
 from mdmp_drake.refinement import RefinementProgram, polish
 from mdmp_drake.result import PolishRecord
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
@@ -266,32 +268,43 @@ def seeds(scene: Scene, system, trajectory: np.ndarray, count: int, seed: int) -
     return out
 
 
-def _outcome(scene: Scene, label: str, X, U, displacements, check: Check) -> Outcome:
+def _outcome(scene: Scene, label: str, X, U, displacements, check: Check,
+             terms: ProgramTerms = NO_TERMS) -> Outcome:
+    """A plan judged by ``check`` and, when a user added constraints to the program, by
+    those (``mdmp_drake.program_check``)."""
     d = {n: np.asarray(v, float) for n, v in displacements.items()}
     by_name = {o.name: o for o in scene.obstacles}
     total = float(sum(displacement_cost(by_name[n], v) for n, v in d.items()))
     moved = sum(1 for n, v in d.items() if displacement_size(by_name[n], v) > 0)
-    return Outcome(label, bool(check(np.asarray(X, float), d)), total, moved,
-                   np.asarray(X, float), np.asarray(U, float), d)
+    verified = bool(check(np.asarray(X, float), d))
+    message = ""
+    if verified and terms and not (kept := check_terms(terms, X, U)).ok:
+        verified, message = False, kept.message
+    return Outcome(label, verified, total, moved, np.asarray(X, float), np.asarray(U, float),
+                   d, message)
 
 
-def run_seed(scene: Scene, system, s: Seed, check: Check) -> Outcome:
+def run_seed(scene: Scene, system, s: Seed, check: Check, terms: ProgramTerms = NO_TERMS
+             ) -> Outcome:
     """The joint polish from a seed, then the displacement polish on its path; for a seed
     with a ``plan``, that plan and the displacement polish on the seed's own path too (which
     still give a plan where the joint polish fails); the verified one with the lowest sum d
-    (else the joint polish's, unverified)."""
+    (else the joint polish's, unverified). ``terms``: the user's additions to the
+    receding-horizon program, kept by the joint polish and checked on every plan."""
     t = time.perf_counter()
     found = []
     if s.plan is not None:
-        found += [dc.replace(o, message=f"{how} of the seed's path")
+        found += [dc.replace(o, message=f"{how} of the seed's path" + (
+            f" ({o.message})" if o.message else ""))
                   for how, o in _on_path(scene, s.label, s.trajectory, s.controls, s.plan,
-                                         check)]
+                                         check, terms)]
     jr = joint_polish(scene, system, s.trajectory, s.controls, s.displacements,
-                      major_iterations=MAJOR_ITERATIONS)
+                      major_iterations=MAJOR_ITERATIONS, terms=terms)
     if jr.success:
-        found += [dc.replace(o, message=f"{how} after the joint polish {jr.solver_status}")
+        found += [dc.replace(o, message=f"{how} after the joint polish {jr.solver_status}" + (
+            f" ({o.message})" if o.message else ""))
                   for how, o in _on_path(scene, s.label, jr.trajectory, jr.controls,
-                                         jr.displacements, check)]
+                                         jr.displacements, check, terms)]
     if not found:
         return Outcome(s.label, False, math.inf, 0, s.trajectory, s.controls, {},
                        f"joint polish: {jr.message}", time.perf_counter() - t)
@@ -302,14 +315,14 @@ def run_seed(scene: Scene, system, s: Seed, check: Check) -> Outcome:
     return best
 
 
-def _on_path(scene: Scene, label: str, X, U, displacements, check: Check
-             ) -> list[tuple[str, Outcome]]:
+def _on_path(scene: Scene, label: str, X, U, displacements, check: Check,
+             terms: ProgramTerms = NO_TERMS) -> list[tuple[str, Outcome]]:
     """The plan (path X, displacements) and the displacement polish on its path from those
-    displacements, each judged by ``check``."""
-    out = [("the plan", _outcome(scene, label, X, U, displacements, check))]
+    displacements, each judged by ``check`` (and ``terms``, ``_outcome``)."""
+    out = [("the plan", _outcome(scene, label, X, U, displacements, check, terms))]
     pr = polish(RefinementProgram(scene, X), displacements)
     if pr.success:
-        out.append(("the polish", _outcome(scene, label, X, U, pr.nonzero(), check)))
+        out.append(("the polish", _outcome(scene, label, X, U, pr.nonzero(), check, terms)))
     return out
 
 
@@ -331,13 +344,16 @@ class JointStarts:
 
 def joint_starts(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
                  displacements: dict[str, np.ndarray], n: int, *, seed: int, check: Check,
-                 objective: str = "displacement", extra: Sequence[Seed] = ()) -> JointStarts:
+                 objective: str = "displacement", extra: Sequence[Seed] = (),
+                 terms: ProgramTerms = NO_TERMS) -> JointStarts:
     """``n`` starts of the joint polish, start 1 the plan given (see the module docstring),
     then the ``extra`` seeds (``mdmp_drake.global_joint``); the best verified outcome by
-    ``objective`` is kept when it beats that plan."""
+    ``objective`` is kept when it beats that plan. ``terms``: the constraints and costs a
+    user added to the receding-horizon program, kept by every start's joint polish; a plan
+    that breaks one is not verified."""
     incumbent = _outcome(scene, "the plan", trajectory, controls, displacements,
                          lambda X, d: True)
-    outcomes = [run_seed(scene, system, s, check)
+    outcomes = [run_seed(scene, system, s, check, terms)
                 for s in [*seeds(scene, system, trajectory, n - 1, seed), *extra]]
     verified = [o for o in outcomes if o.verified]
     best = min(verified, key=lambda o: rank(objective, o), default=None)

@@ -15,15 +15,27 @@ from mdmp_drake.world import centred_disc_radius
 
 
 def add_dynamics(prog: MathematicalProgram, system, X: np.ndarray, U: np.ndarray) -> list:
-    """One 3-row constraint x_{k+1} - f(x_k, u_k) = 0 per step; returns the bindings."""
+    """One n_x-row constraint x_{k+1} - f(x_k, u_k) = 0 per step (n_x, n_u: the system's
+    state and input sizes, the columns of X and U); returns the bindings."""
     xs, us, f = discrete_step_expressions(system)
-    n_u = U.shape[1]
+    n_x, n_u = len(xs), len(us)
+    if X.shape[1] != n_x or U.shape[1] != n_u:
+        raise ValueError(f"{type(system).__name__} has {n_x} states and {n_u} inputs; the "
+                         f"transcription has {X.shape[1]} and {U.shape[1]}")
     out = []
     for k in range(len(U)):
-        sub = {xs[i]: X[k, i] for i in range(3)} | {us[j]: U[k, j] for j in range(n_u)}
-        formulas = np.array([X[k + 1, i] - f[i].Substitute(sub) == 0 for i in range(3)])
+        sub = {xs[i]: X[k, i] for i in range(n_x)} | {us[j]: U[k, j] for j in range(n_u)}
+        formulas = np.array([X[k + 1, i] - f[i].Substitute(sub) == 0 for i in range(n_x)])
         out.append(prog.AddConstraint(formulas))
     return out
+
+
+def state_size(system) -> int:
+    """The robot system's number of states (its pose (x, y, theta) first)."""
+    context = system.CreateDefaultContext()
+    if system.is_discrete():
+        return context.get_discrete_state_vector().size()
+    return context.num_continuous_states()
 
 
 def add_interpolated_pose(prog: MathematicalProgram, P, Xa, Xb, a: float):

@@ -10,6 +10,7 @@ the previous solve's outputs it did not write, so the folder always holds one so
 
 import argparse
 import contextlib
+import math
 import os
 import shutil
 import signal
@@ -17,6 +18,7 @@ import socket
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 
 EXIT_FEASIBLE = 0
@@ -26,18 +28,91 @@ EXIT_INTERRUPTED = 130
 
 
 def _load_scene(spec: str):
+    """The scene of a file or a bundled name; its warnings (``SceneWarning``) are printed as
+    one line each on stderr."""
     from mdmp_drake import scenes
     from mdmp_drake.loader import load_scene
+    from mdmp_drake.scene_warnings import SceneWarning
 
-    if spec in scenes.names("namosim"):  # converted namosim maps, "namosim/NAME"
-        return scenes.load(spec)
-    path = Path(spec)
-    if path.suffix in (".yaml", ".yml") or path.exists() or "/" in spec:
-        return load_scene(path)
-    return scenes.load(spec)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SceneWarning)
+        if spec in scenes.names("namosim"):  # converted namosim maps, "namosim/NAME"
+            scene = scenes.load(spec)
+        elif (path := Path(spec)).suffix in (".yaml", ".yml") or path.exists() or "/" in spec:
+            scene = load_scene(path)
+        else:
+            scene = scenes.load(spec)
+    for w in caught:
+        if issubclass(w.category, SceneWarning):
+            print(f"mdmp: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return scene
 
 
-def _summary(result, out_dir: Path | None, written=(), removed=()) -> str:
+def _is_bundled(name: str) -> bool:
+    """Whether ``name`` names a bundled scene (``mdmp_drake.scenes``)."""
+    from mdmp_drake import scenes
+
+    return name in scenes.names() or any(name in scenes.names(f) for f in scenes.NAMESPACES)
+
+
+#: What |d_i| is for each mode, as the summary states it (``mdmp_drake.geometry``).
+SIZE_BY_MODE = {
+    "translate": "|shift| m",
+    "rotate": "|turn| rad, counted as m (1 m per rad)",
+    "planar": "|shift| + rho_i |turn| m (rho_i m per rad)",
+}
+
+
+def _obstacle_rows(scene, result) -> list[str]:
+    """The moved obstacles' table (index, name, mode, shift in m, turn in rad, cost c_i |d_i|)
+    and how sum d adds them up, for the modes among them."""
+    from mdmp_drake.geometry import displacement_parts, rotation_length
+
+    by_name = {o.name: (i, o) for i, o in enumerate(scene.obstacles)}
+    moved = [o for o in result.obstacles if o.d > 0 and o.name in by_name]
+    if not moved:
+        return []
+    rows = [("obstacle", "mode", "shift (m)", "turn (rad)", "c_i", "cost c_i |d_i|")]
+    for o in moved:
+        i, ob = by_name[o.name]
+        shift, turn = displacement_parts(o.mode, o.displacement)
+        mode = o.mode if o.mode != "planar" else f"planar (rho_i {rotation_length(ob):.3g} m)"
+        rows.append((f"[{i}] {o.name}", mode,
+                     f"{math.hypot(*shift):.4f}" if shift else "-",
+                     f"{abs(turn[0]):.4f}" if turn else "-", f"{ob.weight:g}",
+                     f"{ob.weight * o.d:.4f}"))
+    widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
+    lines = ["  " + "  ".join(c.ljust(w) if j < 2 else c.rjust(w)
+                              for j, (c, w) in enumerate(zip(r, widths, strict=True)))
+             for r in rows]
+    modes = [m for m in SIZE_BY_MODE if any(o.mode == m for o in moved)]
+    lines.append(f"  sum d = sum of c_i |d_i| = {result.sum_d:.4f}, |d_i| = "
+                 + "; ".join(f"{SIZE_BY_MODE[m]} ({m})" for m in modes))
+    return lines
+
+
+def _start_rows(result) -> list[tuple[str, str]]:
+    """One row per start of a multi-start solve (``Result.starts``) and where its time went."""
+    from mdmp_drake.wording import counted
+
+    if not result.starts:
+        return []
+    rows = [(f"route {r.route}" + (" (kept)" if r.kept else ""),
+             f"{r.status}, sum d {r.sum_d:.4f}, {r.moved} moved, {r.wall_s:.2f} s")
+            for r in result.starts]
+    solving = math.fsum(r.wall_s for r in result.starts)
+    rows.append(("starts' time", f"{counted(len(result.starts), 'route')} solved in "
+                 f"{solving:.2f} s together, {result.timings.total_s:.2f} s of wall clock "
+                 f"(the phase times above are the kept route's)"))
+    return rows
+
+
+def _summary(result, out_dir: Path | None, written=(), removed=(), scene=None,
+             outputs_s: float | None = None) -> str:
+    """The summary a solve prints: the result's figures, times and message, and the table of
+    the moved obstacles (with ``scene``)."""
     t = result.timings
     rows = [
         ("status", result.status),
@@ -52,8 +127,11 @@ def _summary(result, out_dir: Path | None, written=(), removed=()) -> str:
         ("time planning / refine / polish / joint / verify",
          f"{t.planning_s:.2f} / {t.refinement_s:.2f} / {t.polish_s:.2f} / {t.joint_s:.2f} / "
          f"{t.verify_s:.2f} s"),
+        *_start_rows(result),
         ("total", f"{t.total_s:.2f} s"),
     ]
+    if outputs_s is not None:
+        rows.append(("writing outputs", f"{outputs_s:.2f} s"))
     if out_dir is not None:
         rows.append(("output", f"{out_dir}: {', '.join(written)}"))
         if removed:
@@ -61,6 +139,8 @@ def _summary(result, out_dir: Path | None, written=(), removed=()) -> str:
     width = max(len(k) for k, _ in rows)
     lines = [f"{k:<{width}}  {v}" for k, v in rows]
     lines.append(f"{'message':<{width}}  {result.message}")
+    if scene is not None and (table := _obstacle_rows(scene, result)):
+        lines += ["moved obstacles:", *table]
     return "\n".join(lines)
 
 
@@ -171,12 +251,14 @@ class SolveInterrupts:
 
 
 def _progress(scene, quiet: bool):
-    if not sys.stderr.isatty() or quiet:
-        return None, None
-    from tqdm import tqdm
+    """The solve's status line (``mdmp_drake.progress.SolveProgress``), drawn on stderr when it
+    is a terminal, and the function that erases it (None when nothing is drawn)."""
+    from mdmp_drake.progress import REFRESH_S, SolveProgress, TerminalLine
 
-    bar = tqdm(total=scene.planner.max_steps, desc="planning", unit="step", leave=False)
-    return bar, (lambda k, x: bar.update(1))
+    if quiet or not sys.stderr.isatty():
+        return SolveProgress.for_scene(scene), None
+    line = TerminalLine(sys.stderr, lambda: shutil.get_terminal_size((100, 20)).columns)
+    return SolveProgress.for_scene(scene, write=line, refresh_s=REFRESH_S), line.clear
 
 
 def _write_outputs(args, scene, result, staging: Path) -> None:
@@ -204,24 +286,34 @@ def cmd_solve(args) -> int:
         except (SceneError, BadInput) as e:
             return _bad_input(str(e))
         from mdmp_drake.pipeline import solve
+        from mdmp_drake.progress import RepeatedLogs
 
-        bar, progress = _progress(scene, args.quiet)
+        progress, erase = _progress(scene, args.quiet)
+        starts = scene.planner.starts if args.starts is None else args.starts
         try:
-            result = solve(scene, seed=args.seed, solver=args.solver,
-                           polish_result=False if args.no_polish else None,
-                           joint=False if args.no_joint else None, progress=progress,
-                           objective=args.objective, starts=args.starts,
-                           joint_starts=args.joint_starts,
-                           global_starts=args.global_starts)
+            with RepeatedLogs() as logs:
+                if starts > 1:  # the starts report no steps: their phase is the whole solve
+                    progress.phase(f"{starts} starts")
+                result = solve(scene, seed=args.seed, solver=args.solver,
+                               polish_result=False if args.no_polish else None,
+                               joint=False if args.no_joint else None, progress=progress,
+                               objective=args.objective, starts=args.starts,
+                               joint_starts=args.joint_starts,
+                               global_starts=args.global_starts)
+            progress.phase("writing outputs")
             _write_outputs(args, scene, result, staging)
             with interrupts.committing():
                 written, removed = commit_outputs(staging, out)
         finally:
-            if bar is not None:
-                bar.close()
+            progress.close()
+            if erase is not None:
+                erase()
             shutil.rmtree(staging, ignore_errors=True)
+    for line in logs.lines():
+        print(f"mdmp: {line}", file=sys.stderr)
     if not args.quiet:
-        print(_summary(result, out, written, removed))
+        print(_summary(result, out, written, removed, scene=scene,
+                       outputs_s=dict(progress.phases()).get("writing outputs")))
     return EXIT_FEASIBLE if result.feasible else EXIT_NOT_FEASIBLE
 
 
@@ -266,8 +358,10 @@ def cmd_verify(args) -> int:
         print(f"feasible: {check.checks} poses checked, minimum clearance "
               f"{check.min_clearance:.4g} m")
         return EXIT_FEASIBLE
-    print(f"not feasible: {len(check.violations)} violation(s)")
-    print(format_violations(check))
+    # One verdict: format_violations' first line ("infeasible: N violations (...)") is said as
+    # this command's "not feasible", the numbered violations follow.
+    first, *listed = format_violations(check).splitlines()
+    print("\n".join([f"not feasible: {first.partition(': ')[2]}", *listed]))
     return EXIT_NOT_FEASIBLE
 
 
@@ -280,6 +374,9 @@ def cmd_show(args) -> int:
         result = _load_result(args.result)
         name, _ = _result_scene(result)
         spec = args.scene or (name if isinstance(name, str) else "")
+        if not args.scene and not _is_bundled(spec):
+            raise BadInput(f"{args.result}: the result's scene {spec!r} is not a bundled "
+                           f"scene: pass its file with --scene FILE")
         scene = _load_scene(spec)
         _check_same_scene(result, scene, args.result, spec)
     except (SceneError, BadInput) as e:

@@ -49,6 +49,7 @@ from mdmp_drake.scene import Scene
 from mdmp_drake.starts import multi_start
 from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
+from mdmp_drake.wording import counted
 from mdmp_drake.world import displaced_pose
 
 #: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
@@ -88,6 +89,11 @@ class _Run:
     global_starts: int = 0
     #: the steps where the joint polish's result reaches its trust region's bound.
     joint_bound: tuple[int, ...] = ()
+    #: whether the displacement polishes run (``polish_result``): off, no polish runs on the
+    #: joint polish's path either.
+    polish: bool = True
+    #: called with each phase's name as it begins (the ``phase`` method of ``progress``).
+    phase: Callable[[str], None] = dc.field(default=lambda name: None)
 
     def verify(self, trajectory, displacements):
         if self.verifier is None:
@@ -118,9 +124,14 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         scene: a validated scene.
         seed: refinement sampling seed (default: the scene's refinement.seed).
         solver: "snopt", "ipopt" or "rti" for the planning phase (default: the scene's).
-        polish_result: run the optimisation polish (default: the scene's refinement.polish).
+        polish_result: run the displacement polishes, on the planned path and on the joint
+            polish's path (default: the scene's refinement.polish); off, the joint polishes
+            still run (``joint``).
         planning_options: solver settings of the planning phase.
-        progress: called after every planning step with (k, x_k).
+        progress: called after every planning step with (k, x_k); when it has a ``phase``
+            method, that is called with each phase's name as the phase begins ("planning",
+            "refinement", "polish", "joint polish", "polish on the joint path", "joint
+            starts", "verify"; ``mdmp_drake.progress.SolveProgress``).
         joint: run the joint polish of path and displacements (default: the scene's
             refinement.joint); kept only when the verifier passes and sum d drops.
         program: a prebuilt (possibly customised) receding-horizon program, for example with
@@ -151,15 +162,18 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     options = dc.replace(planning_options or PlanningOptions(),
                          **({"solver": solver} if solver else {}))
     run = _new_run(scene, seed, options, objective, joint_starts, global_starts)
+    run.polish = _flag(polish_result, scene.refinement.polish)
+    run.phase = getattr(progress, "phase", None) or run.phase
     if stuck := pinned.pinned_obstacles(scene):
         return _pinned(run, scene, stuck, t0)
+    run.phase("planning")
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
     if not p.reached_goal:
         return _planning_failed(run, p, t0)
-    current, sampled, refined = _refine_and_polish(run, p, seed,
-                                                   _flag(polish_result, scene.refinement.polish))
+    current, sampled, refined = _refine_and_polish(run, p, seed, run.polish)
     if refined and current.displacements and _flag(joint, scene.refinement.joint):
+        run.phase("joint polish")
         current = more_joint_starts(run, on_joint_path(run, polish_jointly(run, current)))
     if refined:
         current = snap(run, current)
@@ -231,9 +245,12 @@ def _refine_and_polish(run: _Run, p: PlanningResult, seed: int, polish_on: bool
     its cap, the polishes from the sampling's last state and the other starts may still clear
     the plan (``rescue``). Returns the plan, the sampling's displacements and whether the
     refinement (or its rescue) left no collision."""
+    run.phase("refinement")
     refinement, sampled = refine(run, p, seed)
     current = Plan(p.trajectory, p.controls, sampled)
     refined = run.result.refinement.success
+    if polish_on and sampled:
+        run.phase("polish")
     if polish_on and sampled and not refined:
         current, refined = rescue(run, refinement, p, current, seed)
     elif polish_on and sampled and refined:
@@ -302,6 +319,7 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
     n, g = run.joint_starts, run.global_starts
     if n <= 1 and g == 0:
         return current
+    run.phase("joint starts")
     t = time.perf_counter()
     system = robot_system(run.scene)
     extra = global_joint.global_seeds(run.scene, system, current.trajectory, g,
@@ -403,9 +421,11 @@ def on_joint_path(run: _Run, current: Plan) -> Plan:
     joint = run.result.refinement.joint
     if not (joint and joint.kept):
         return current
+    if run.polish:
+        run.phase("polish on the joint path")
     if run.objective == "moved":
-        return fewest_on_path(run, current)
-    return joint_again(run, polish_on_path(run, current))
+        return fewest_on_path(run, current) if run.polish else current
+    return joint_again(run, polish_on_path(run, current) if run.polish else current)
 
 
 def joint_again(run: _Run, current: Plan) -> Plan:
@@ -429,17 +449,18 @@ def joint_again(run: _Run, current: Plan) -> Plan:
         return current
     incumbent = weighted_sum(scene, current.displacements)
     candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
-    t = time.perf_counter()
-    pr = polish(RefinementProgram(scene, candidate.trajectory), candidate.displacements)
-    result.timings.polish_s += time.perf_counter() - t
-    if pr.success:
-        candidate = dc.replace(candidate, displacements=pr.nonzero())
+    if run.polish:
+        t = time.perf_counter()
+        pr = polish(RefinementProgram(scene, candidate.trajectory), candidate.displacements)
+        result.timings.polish_s += time.perf_counter() - t
+        if pr.success:
+            candidate = dc.replace(candidate, displacements=pr.nonzero())
     kept, total, why = _better(run, candidate, incumbent)
     if not kept:
         run.messages.append(f"second joint polish not kept ({why})")
         return current
-    run.messages.append(f"second joint polish and the polish on its path: sum d "
-                        f"{incumbent:.4f} -> {total:.4f}")
+    run.messages.append(f"second joint polish{' and the polish on its path' * run.polish}: "
+                        f"sum d {incumbent:.4f} -> {total:.4f}")
     return candidate
 
 
@@ -496,7 +517,7 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     candidate = Plan(jr.trajectory, jr.controls, jr.displacements)
     kept = _adopt(run, record, current, candidate, result.sum_d_polish, label="joint polish",
                   refused="joint polish not kept")
-    if (run.objective == "displacement" and not record.kept
+    if (run.polish and run.objective == "displacement" and not record.kept
             and record.sum_d < result.sum_d_polish):
         # Rejected by the verifier although lower (its samples per step miss a corner, or it
         # stopped a little infeasible): the polish on its path, whose clearances hold on the
@@ -519,7 +540,8 @@ def snap(run: _Run, current: Plan) -> Plan:
     run.result.timings.verify_s += time.perf_counter() - t5
     if not ok:
         return current
-    run.messages.append(f"{len(tiny)} displacement(s) under {SNAP_TOL * 1e3:g} mm dropped")
+    run.messages.append(f"{counted(len(tiny), 'displacement')} under {SNAP_TOL * 1e3:g} mm "
+                        "dropped")
     return snapped
 
 
@@ -601,10 +623,11 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
     result.moved = sum(1 for o in result.obstacles if o.d > 0)
     result.feasible = False
     if verify_now:
+        run.phase("verify")
         check = record_verdict(result, run.verify)
         if not check.feasible:
             what = "refinement failed" if not refined else "the verifier rejected the plan"
-            result.message = (f"{what}: {len(check.violations)} violation(s); "
+            result.message = (f"{what}: {counted(len(check.violations), 'violation')}; "
                               + result.message)
     result.timings.total_s = time.perf_counter() - t0
     return result

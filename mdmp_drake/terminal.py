@@ -18,6 +18,7 @@ import numpy as np
 
 from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.systems import step
+from mdmp_drake.wording import counted
 
 #: Size of the probing control (input units): small so that a nonlinear model stays in its
 #: linear range, large enough that the heading change is well above rounding.
@@ -162,6 +163,7 @@ def _turn_steps(system, x: np.ndarray, target: float, ti: TurnInput, max_steps: 
     left = target - x[2]
     if abs(left) > HEADING_TOL:
         return Turn(states, controls, False, f"the final turn in place needs more than the "
-                    f"{max_steps} step(s) left under planner.max_steps ({left:+.3f} rad left)")
+                    f"{counted(max_steps, 'step')} left under planner.max_steps "
+                    f"({left:+.3f} rad left)")
     return Turn(states, controls, True, f"final turn in place of {target - start:+.3f} rad "
-                f"in {len(states)} step(s)")
+                f"in {counted(len(states), 'step')}")

@@ -1,0 +1,34 @@
+# field: obstacles[0].geometry[0].size
+# defect: a box's keys under the !Disc tag
+name: base
+robot:
+  model: dct
+  geometry:
+    - !Disc {radius: 0.2}
+  limits: {lower: [-0.1, -0.05, -0.3], upper: [0.1, 0.05, 0.3]}
+  time_step: 0.1
+start: [-1.5, 0.0, 0.0]
+goal: [1.5, 0.0, 0.0]
+workspace: [-2.0, 2.0, -1.0, 1.0]
+obstacles:
+  - name: crate
+    mode: translate
+    pose: [0.0, 0.5, 0.0]
+    geometry:
+      - !Disc {size: [0.6, 0.4]}
+    weight: 1.0
+  - name: table
+    mode: rotate
+    pose: [0.0, -0.5, 0.3]
+    geometry:
+      - !Box {size: [0.6, 0.3], offset: [0.05, 0.0, 0.1]}
+  - name: wedge
+    mode: translate
+    pose: [0.8, 0.0, 0.0]
+    geometry:
+      - !Polygon {vertices: [[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]}
+  - name: pillar
+    mode: fixed
+    pose: [-0.8, -0.6, 0.0]
+    geometry:
+      - !Box {size: [0.2, 0.2]}

@@ -24,18 +24,26 @@ import io
 import itertools
 import json
 import math
+import socket
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
-import yaml
-
-from mdmp_drake.result import write_atomic
-from mdmp_drake.scene import SceneError
-from mdmp_drake.sweep_task import ERROR, base_row, field_type
+from mdmp_drake import reading
+from mdmp_drake.result import FEASIBLE, STATUSES, write_atomic
+from mdmp_drake.scene import (
+    FIELD_RANGES,
+    MAX_SCENE_BYTES,
+    Refinement,
+    SceneError,
+    _SafeLoader,
+    parse_scene_string,
+)
+from mdmp_drake.sweep_task import ERROR, base_row, field_type, json_form, overridden_text
 
 #: Default per-task wall-clock limit, in seconds.
 DEFAULT_TIME_S = 600.0
@@ -44,6 +52,22 @@ DEFAULT_TIME_S = 600.0
 DEFAULT_MEMORY_MB = 8192.0
 #: How long to try to reach an existing scheduler, in seconds.
 SCHEDULER_TIMEOUT_S = 20
+#: How long the scheduler's address is probed (a plain TCP connect) before Dask's own wait, in
+#: seconds: an address where nothing listens fails at once with the reason.
+PROBE_TIMEOUT_S = 3.0
+#: Largest grid file read, in bytes (a grid names scenes and values, not geometry).
+MAX_GRID_BYTES = 1_000_000
+#: Most YAML nodes of a grid file once aliases are expanded.
+MAX_GRID_NODES = 100_000
+#: Most tasks a grid may expand to (scenes x settings x seeds), checked before it is expanded.
+MAX_TASKS = 100_000
+#: Settings (grid combinations x cases) up to which every combination is checked on every
+#: scene before the sweep runs (beyond it, each value and each case alone).
+COMBINATION_CHECKS = 64
+#: Largest task record read back on resume, in bytes (a row is about 1 KB).
+MAX_RECORD_BYTES = 1_000_000
+#: Deepest nesting of a task record (a row of scalars: 1; kept low, the record is ours).
+MAX_RECORD_DEPTH = 8
 #: How often a running task's memory is checked, in seconds.
 POLL_S = 0.1
 #: File names inside a sweep folder.
@@ -101,18 +125,50 @@ class Task:
 
 
 def scene_text(spec: str, *, base: Path | None = None) -> tuple[str, str]:
-    """(label, YAML text) of a bundled scene name or a scene file (relative to ``base``)."""
+    """(label, YAML text) of a bundled scene name or a scene file (relative to ``base``), read
+    through ``mdmp_drake.reading`` (a regular file of at most MAX_SCENE_BYTES).
+
+    Raises:
+        SceneError: no such bundled scene, or the file cannot be read.
+    """
     from mdmp_drake import scenes
 
     path = Path(spec)
     if path.suffix not in (".yaml", ".yml"):
-        return spec, scenes.path(spec).read_text(encoding="utf-8")
-    if base is not None and not path.is_absolute():
-        path = base / path
+        path, label = scenes.path(spec), spec
+    else:
+        if base is not None and not path.is_absolute():
+            path = base / path
+        label = path.stem
     try:
-        return path.stem, path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneError(f"cannot read scene: {e}", source=str(path)) from None
+        return label, reading.read_text(path, max_bytes=MAX_SCENE_BYTES)
+    except reading.ReadError as e:
+        raise SceneError(e.reason, source=str(path)) from None
+
+
+def _check_seeds(seeds: object, source: str) -> list[int]:
+    lo, hi = FIELD_RANGES[Refinement]["seed"]
+    if not isinstance(seeds, list) or not seeds or not all(
+            isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise SweepError(f"{source}: seeds: expected a non-empty list of integers")
+    for i, seed in enumerate(seeds):
+        if not lo <= seed <= hi:
+            raise SweepError(f"{source}: seeds[{i}]: a seed is in [{lo}, {hi}], got {seed}")
+    return seeds
+
+
+def _check_limits(limits: object, source: str) -> Limits:
+    if not isinstance(limits, dict):
+        raise SweepError(f"{source}: limits: expected a mapping with keys time_s, memory_mb")
+    try:
+        out = Limits(**limits)
+    except TypeError:
+        raise SweepError(f"{source}: limits: allowed keys are time_s, memory_mb") from None
+    for key in ("time_s", "memory_mb"):
+        v = getattr(out, key)
+        if not reading.finite_number(v) or not v > 0:
+            raise SweepError(f"{source}: limits.{key}: expected a finite number > 0, got {v!r}")
+    return out
 
 
 def _check_grid(raw: object, source: str) -> dict[str, Any]:
@@ -120,37 +176,52 @@ def _check_grid(raw: object, source: str) -> dict[str, Any]:
         raise SweepError(f"{source}: a grid file is a mapping with keys {sorted(_GRID_KEYS)}")
     unknown = set(raw) - _GRID_KEYS
     if unknown:
-        raise SweepError(f"{source}: unknown keys {sorted(unknown)} (allowed: "
+        raise SweepError(f"{source}: unknown keys {sorted(map(str, unknown))} (allowed: "
                          f"{', '.join(sorted(_GRID_KEYS))})")
     scenes = raw.get("scenes")
     if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
         raise SweepError(f"{source}: scenes: expected a non-empty list of scene names or files")
     grid = raw.get("grid") or {}
-    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+    if not isinstance(grid, dict) or not all(
+            isinstance(k, str) and isinstance(v, list) and v for k, v in grid.items()):
         raise SweepError(f"{source}: grid: expected a mapping of field -> non-empty list")
     cases = raw.get("cases") or []
-    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
+    if not isinstance(cases, list) or not all(
+            isinstance(c, dict) and all(isinstance(k, str) for k in c) for c in cases):
         raise SweepError(f"{source}: cases: expected a list of mappings field -> value")
-    seeds = raw.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds or not all(
-            isinstance(s, int) and not isinstance(s, bool) for s in seeds):
-        raise SweepError(f"{source}: seeds: expected a non-empty list of integers")
+    seeds = _check_seeds(raw.get("seeds", [0]), source)
+    # The task count, before anything is expanded.
+    count = len(scenes) * math.prod(len(v) for v in grid.values()) * max(1, len(cases)) * len(
+        seeds)
+    if count > MAX_TASKS:
+        raise SweepError(f"{source}: the grid expands to {count:.3g} tasks, more than "
+                         f"{MAX_TASKS} (scenes x values of each grid field x cases x seeds)")
     for path in [*grid, *(k for c in cases for k in c)]:
         try:
             field_type(str(path))
         except SceneError as e:
             raise SweepError(f"{source}: {e}") from None
-    limits = raw.get("limits") or {}
-    try:
-        limits = Limits(**limits)
-    except TypeError:
-        raise SweepError(f"{source}: limits: allowed keys are time_s, memory_mb") from None
-    for key in ("time_s", "memory_mb"):
-        v = getattr(limits, key)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-            raise SweepError(f"{source}: limits.{key}: expected a number > 0, got {v!r}")
-    return {"scenes": scenes, "grid": grid, "cases": cases or [{}], "seeds": seeds,
-            "limits": limits}
+    return {"scenes": scenes, "grid": json_form(grid), "cases": json_form(cases) or [{}],
+            "seeds": seeds, "limits": _check_limits(raw.get("limits") or {}, source)}
+
+
+def _check_values(spec: dict[str, Any], label: str, text: str, source: str) -> None:
+    """Each grid value and each case applied alone to the scene must give a valid scene (the
+    loader's checks without the world's: types, ranges, list lengths, shapes), so that a bad
+    value is a bad grid file, not a failed task."""
+    checks = [(f"grid.{key}[{j}]", {key: v}) for key, values in spec["grid"].items()
+              for j, v in enumerate(values)]
+    checks += [(f"cases[{j}]", case) for j, case in enumerate(spec["cases"]) if case]
+    combos = settings(spec["grid"], spec["cases"]) if math.prod(
+        len(v) for v in spec["grid"].values()) * len(spec["cases"]) <= COMBINATION_CHECKS else []
+    checks += [(f"setting {json.dumps(c, default=str)}", c) for c in combos if len(c) > 1]
+    for where, overrides in checks:
+        try:
+            parse_scene_string(overridden_text(text, overrides, source=label),
+                               source=label)
+        except SceneError as e:
+            raise SweepError(f"{source}: {where}: on scene {label}: {e.field or ''}"
+                             f"{': ' if e.field else ''}{e.reason}") from None
 
 
 def settings(grid: dict[str, list], cases: list[dict]) -> list[dict[str, Any]]:
@@ -164,27 +235,36 @@ def settings(grid: dict[str, list], cases: list[dict]) -> list[dict[str, Any]]:
 def load_grid(path: str | Path) -> list[Task]:
     """The tasks of a grid file (scenes x settings x seeds).
 
+    The file is read through ``mdmp_drake.reading`` (a regular file of at most MAX_GRID_BYTES,
+    YAML nesting and alias caps), its task count checked against MAX_TASKS before it is
+    expanded, each scene read and validated, and each value checked on each scene.
+
     Raises:
-        SweepError: the file is not a valid grid, or a scene cannot be read; the message names
-            the file and key.
+        SweepError: the file is not a valid grid, or a scene or value is not valid; the message
+            names the file and key.
     """
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"{path}: cannot read: {e}") from None
-    except yaml.YAMLError as e:
-        raise SweepError(f"{path}: not valid YAML: {str(e).splitlines()[0]}") from None
+        text = reading.read_text(path, max_bytes=MAX_GRID_BYTES)
+        raw = reading.load_yaml(text, source=str(path), loader=_SafeLoader,
+                                max_nodes=MAX_GRID_NODES)
+    except reading.ReadError as e:
+        raise SweepError(str(e)) from None
     spec = _check_grid(raw, str(path))
-    tasks = []
-    for name in spec["scenes"]:
+    texts = []
+    for i, name in enumerate(spec["scenes"]):
         try:
-            label, text = scene_text(name, base=path.parent)
+            label, scene = scene_text(name, base=path.parent)
+            parse_scene_string(scene, source=label)
         except SceneError as e:
-            raise SweepError(f"{path}: scenes: {e}") from None
+            raise SweepError(f"{path}: scenes[{i}]: {e}") from None
+        _check_values(spec, label, scene, str(path))
+        texts.append((label, scene))
+    tasks = []
+    for label, scene in texts:
         for overrides in settings(spec["grid"], spec["cases"]):
             for seed in spec["seeds"]:
-                tasks.append(Task(label, text, overrides, seed, spec["limits"]))
+                tasks.append(Task(label, scene, overrides, seed, spec["limits"]))
     return tasks
 
 
@@ -260,12 +340,39 @@ def run_limited(payload: dict[str, Any], limits: Limits) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------
 
 
+def probe_scheduler(address: str, *, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """Connect to a ``tcp://host:port`` scheduler address once, so that an address where
+    nothing listens fails at once with the reason (other protocols are left to Dask).
+
+    Raises:
+        SweepError: the address is malformed, or nothing answers there.
+    """
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme != "tcp":
+        return
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as e:
+        raise SweepError(f"--scheduler {address}: {e}") from None
+    if not host or port is None:
+        raise SweepError(f"--scheduler {address}: expected tcp://host:port")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as e:
+        why = e.strerror or type(e).__name__
+        raise SweepError(f"--scheduler {address}: cannot connect to {host}:{port} ({why})"
+                         ) from None
+
+
 def open_client(scheduler: str | None = None, *, workers: int = 2):
-    """A Dask client: of the cluster at ``scheduler`` (``tcp://host:8786``), or of a new
-    LocalCluster of ``workers`` single-threaded worker processes bound to localhost."""
+    """A Dask client: of the cluster at ``scheduler`` (``tcp://host:8786``, probed first with
+    ``probe_scheduler``), or of a new LocalCluster of ``workers`` single-threaded worker
+    processes bound to localhost."""
     from distributed import Client, LocalCluster
 
     if scheduler:
+        probe_scheduler(scheduler)
         return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
@@ -281,19 +388,86 @@ def close_client(client) -> None:
         cluster.close()
 
 
-def finished_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
-    """Rows of the tasks already finished in ``out_dir``, by task id."""
-    rows = {}
-    for path in sorted((out_dir / TASKS_DIR).glob("*.json")):
+#: Keys of a task record and the kinds of their values (a record lacking one, or with another
+#: kind, is damaged).
+_RECORD_KINDS: dict[str, tuple[type, ...]] = {
+    "task_id": (str,), "scene": (str,), "seed": (int,), "status": (str,), "feasible": (bool,),
+    "sum_y": (int, float), "sum_d": (int, float), "moved": (int,), "touched": (int,),
+    "message": (str,), "error": (str,), "digest": (str,)}
+
+
+def record_digest(row: dict[str, Any]) -> str:
+    """SHA-256 of a row's canonical JSON, the ``digest`` key left out. The row holds its task's
+    id (itself a digest of the scene text, the overrides and the seed), so the digest covers
+    the task's inputs and its result."""
+    body = {k: v for k, v in row.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=True, default=str)
+                          .encode()).hexdigest()
+
+
+def check_record(data: Any, task_id: str) -> str | None:
+    """Why a task record read back is not to be trusted, or None when it is: its shape, its
+    digest, its task's id, and a result that could have come from a solve (a feasible status
+    with a finite sum d >= 0, an error with its message)."""
+    if not isinstance(data, dict):
+        return f"not a JSON object ({type(data).__name__})"
+    for key, kinds in _RECORD_KINDS.items():
+        if key not in data:
+            return f"no {key!r}"
+        value = data[key]
+        if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
+            kind = " or ".join(k.__name__ for k in kinds)
+            return f"{key}: expected {kind}, got {value!r:.40}"
+    if data["digest"] != record_digest(data):
+        return "its digest does not match its contents (damaged or edited)"
+    if data["task_id"] != task_id:
+        return f"it records task {data['task_id']!r:.40}, not {task_id!r}"
+    status = data["status"]
+    if status not in (*STATUSES, ERROR):
+        return f"status {status!r:.40} is none of {', '.join((*STATUSES, ERROR))}"
+    if (status == FEASIBLE) != data["feasible"]:
+        return f"status {status!r} with feasible {data['feasible']}"
+    if status == FEASIBLE and not (math.isfinite(data["sum_d"]) and data["sum_d"] >= 0):
+        return f"a feasible plan with sum d {data['sum_d']!r}"
+    if status == ERROR and not data["error"]:
+        return "an error without its message"
+    return None
+
+
+def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """The trusted records of the tasks already finished in ``out_dir``, by task id, and one
+    note per record not trusted (its task runs again).
+
+    Raises:
+        SweepError: ``out_dir/tasks`` exists and is not a folder.
+    """
+    folder = Path(out_dir) / TASKS_DIR
+    if folder.exists() and not folder.is_dir():
+        raise SweepError(f"{folder}: exists and is not a folder (the sweep records its tasks "
+                         "there)")
+    rows, notes = {}, []
+    for path in sorted(folder.glob("*.json")) if folder.is_dir() else []:
         try:
-            row = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            continue  # a damaged record: the task runs again
-        rows[row.get("task_id", path.stem)] = row
-    return rows
+            data = reading.read_json(path, max_bytes=MAX_RECORD_BYTES,
+                                     max_depth=MAX_RECORD_DEPTH)
+            why = check_record(data, path.stem)
+        except reading.ReadError as e:
+            why = e.reason
+        if why is None:
+            rows[path.stem] = {k: v for k, v in data.items() if k != "digest"}
+        else:
+            notes.append(f"{path}: task record not trusted ({why}); the task runs again")
+    return rows, notes
+
+
+def finished_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """Rows of the tasks already finished in ``out_dir``, by task id (trusted records only)."""
+    return read_records(out_dir)[0]
 
 
 def _record(out_dir: Path, row: dict[str, Any]) -> None:
+    row = {**row, "digest": ""}
+    row["digest"] = record_digest(row)
     write_atomic(out_dir / TASKS_DIR / f"{row['task_id']}.json",
                  json.dumps(row, allow_nan=True, default=str) + "\n")
 
@@ -301,12 +475,18 @@ def _record(out_dir: Path, row: dict[str, Any]) -> None:
 def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
               retry_errors: bool = False,
               progress: Callable[[int, int], None] | None = None,
+              note: Callable[[str], None] | None = None,
               ) -> tuple[list[dict[str, Any]], int]:
     """Run the tasks not yet finished in ``out_dir`` on the Dask ``client``.
 
     Each finished task is recorded at once (``out_dir/tasks/<id>.json``); a task that raises or
     hits a limit is recorded with its error. Tasks recorded by an earlier run are skipped (with
-    ``retry_errors`` those that ended in an error run again).
+    ``retry_errors`` those that ended in an error run again); a record that is damaged or does
+    not check out (``check_record``) is not trusted: its task runs again, and ``note`` is
+    called with one line saying so.
+
+    Raises:
+        SweepError: ``out_dir/tasks`` exists and is not a folder (checked before any task runs).
 
     Returns:
         (the rows of all the tasks, in task order; the number of tasks skipped).
@@ -315,7 +495,10 @@ def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
 
     out_dir = Path(out_dir)
     tasks = list(tasks)
-    done = finished_rows(out_dir)
+    done, notes = read_records(out_dir)
+    for line in notes:
+        if note is not None:
+            note(line)
     if retry_errors:
         done = {k: r for k, r in done.items() if r.get("status") != ERROR}
     todo = {t.id: t for t in tasks if t.id not in done}

@@ -19,6 +19,10 @@ def _bad_input(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
+def _note(line: str) -> None:
+    print(f"mdmp: note: {line}", file=sys.stderr)
+
+
 def _out_dir(spec: str) -> Path | None:
     """The output folder, or None when the path exists and is not a folder."""
     out = Path(spec)
@@ -73,11 +77,12 @@ def cmd_sweep(args) -> int:
 
     try:
         tasks = sweep.load_grid(args.grid)
+        sweep.read_records(Path(args.out))  # a tasks "folder" that is a file: before any solve
     except sweep.SweepError as e:
         return _bad_input(str(e))
     out, outcome, failed = _on_cluster(args, len(tasks), "sweep", lambda client, update: (
         sweep.run_sweep(tasks, Path(args.out), client=client, progress=update,
-                        retry_errors=args.retry_errors)))
+                        retry_errors=args.retry_errors, note=_note)))
     if failed is not None:
         return failed
     rows, skipped = outcome
@@ -94,16 +99,17 @@ def cmd_sweep(args) -> int:
 
 def cmd_tune(args) -> int:
     from mdmp_drake import sweep, tune
-    from mdmp_drake.scene import SceneError
     from mdmp_drake.visualization.figures import save_figure
     from mdmp_drake.visualization.sweep_figures import plot_trials
 
-    if args.trials < 1:
-        return _bad_input(f"--trials must be >= 1, got {args.trials}")
+    problem = tune.check_arguments(trials=args.trials, seed=args.seed,
+                                   time_limit=args.time_limit)
+    if problem:
+        return _bad_input(problem)
     try:
         label, text = sweep.scene_text(args.scene)
         study = tune.TuneSetup.from_text(label, text, seed=args.seed, time_s=args.time_limit)
-    except SceneError as e:
+    except ValueError as e:  # SceneError included
         return _bad_input(str(e))
     out, outcome, failed = _on_cluster(args, args.trials, "tune", lambda client, update: (
         tune.tune(study, trials=args.trials, client=client, progress=update)))

@@ -17,8 +17,10 @@ import traceback
 import typing
 from typing import Any
 
+import yaml
+
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.scene import Scene, SceneError
+from mdmp_drake.scene import _TAGS, Scene, SceneError, _read_raw, _Tagged, parse_scene_string
 
 #: Status of a task that did not produce a Result (it raised, or hit a limit).
 ERROR = "error"
@@ -46,8 +48,73 @@ def field_type(path: str) -> object:
     return tp
 
 
-def apply_overrides(scene: Scene, overrides: dict[str, Any], *, source: str) -> Scene:
+def json_form(value: Any) -> Any:
+    """A value read from YAML as plain JSON data: a tagged shape ``!Disc {radius: 0.2}`` is the
+    one-key object ``{"Disc": {"radius": 0.2}}`` (the scene schema's form)."""
+    if isinstance(value, _Tagged):
+        return {value.tag: json_form(value.value)}
+    if isinstance(value, dict):
+        return {k: json_form(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_form(v) for v in value]
+    return value
+
+
+def _yaml_form(value: Any) -> Any:
+    """The inverse of ``json_form``: one-key objects named by a shape tag are tagged again."""
+    if isinstance(value, dict):
+        if len(value) == 1 and next(iter(value)) in _TAGS:
+            (tag, body), = value.items()
+            return _Tagged(tag, _yaml_form(body))
+        return {k: _yaml_form(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_yaml_form(v) for v in value]
+    return value
+
+
+class _Dumper(yaml.SafeDumper):
+    """Writes tagged shapes back with their tags."""
+
+
+_Dumper.add_representer(_Tagged, lambda d, t: (
+    d.represent_mapping(f"!{t.tag}", t.value) if isinstance(t.value, dict)
+    else d.represent_scalar(f"!{t.tag}", str(t.value))))
+
+
+def overridden_text(text: str, overrides: dict[str, Any], *, source: str) -> str:
+    """A scene's YAML text with each dotted field of ``overrides`` set (values in YAML or JSON
+    form); the result is checked by the scene loader, which names any bad field.
+
+    Raises:
+        SceneError: a path names no field, or passes through a value that is not a mapping.
+    """
+    raw = _read_raw(text, source)
+    for path, value in overrides.items():
+        field_type(path)
+        *parents, last = path.split(".")
+        obj = raw
+        for i, part in enumerate(parents):
+            child = obj.get(part)
+            if child is None:
+                child = obj[part] = {}
+            if not isinstance(child, dict):
+                raise SceneError(f"{'.'.join(parents[:i + 1])} is not a mapping in the scene",
+                                 source=source, field=path)
+            obj = child
+        obj[last] = _yaml_form(value)
+    return yaml.dump(raw, Dumper=_Dumper, sort_keys=False, allow_unicode=True)
+
+
+def apply_overrides(scene: Scene, overrides: dict[str, Any], *, source: str,
+                    check_geometry: bool = True) -> Scene:
     """A copy of ``scene`` with each dotted field of ``overrides`` set, validated as a whole.
+
+    Args:
+        scene: the scene.
+        overrides: {dotted path: value}; a shape is a tagged YAML value or its JSON form
+            ``{"Box": {"size": [0.4, 0.2]}}``.
+        source: the scene's name for errors.
+        check_geometry: run the loader's geometric checks too (start and goal clear).
 
     Raises:
         SceneError: a path names no field, or the changed scene is not valid (the message names
@@ -55,22 +122,11 @@ def apply_overrides(scene: Scene, overrides: dict[str, Any], *, source: str) -> 
     """
     if not overrides:
         return scene
-    changed = dc.replace(scene)
-    for path, value in overrides.items():
-        field_type(path)
-        *parents, last = path.split(".")
-        obj = changed
-        for part in parents:
-            child = dc.replace(getattr(obj, part))
-            setattr(obj, part, child)
-            obj = child
-        setattr(obj, last, value)
-    try:
-        text = changed.to_yaml()
-    except Exception as e:  # a value of the wrong type for the field
-        raise SceneError(f"overrides {overrides} do not fit the scene: {e}", source=source
-                         ) from None
-    return load_scene_string(text, source=f"{source} with {overrides}")
+    text = overridden_text(scene.to_yaml(), overrides, source=source)
+    where = f"{source} with {json.dumps(json_form(overrides), default=str)}"
+    if not check_geometry:
+        return parse_scene_string(text, source=where)
+    return load_scene_string(text, source=where)
 
 
 def versions() -> dict[str, str]:

@@ -7,7 +7,10 @@ solve of the scene with those weights, the same task a sweep runs (``mdmp_drake.
 process, its time and memory limits). The objective is the verified sum d; a trial that is not
 feasible (the verifier says no, the planner fails, or the time limit is hit: time enters as a
 constraint) scores ``PENALTY``. Trial 0 is always the scene's own weights, so the best trial is
-never worse than them.
+never worse than them; and the study recommends other weights only when they beat the scene's
+own by ``KEEP_MARGIN`` (relative), so that a gain of round-off size does not replace weights
+tuned by hand. Each factor's range is clipped so that every proposed weight stays inside the
+range the scene loader accepts (``scene.FIELD_RANGES``).
 """
 
 import dataclasses as dc
@@ -21,16 +24,35 @@ import yaml
 
 from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import FEASIBLE, write_atomic
-from mdmp_drake.scene import Weights
+from mdmp_drake.scene import FIELD_RANGES, Refinement, Weights
 from mdmp_drake.sweep import Limits, Task, run_limited
 
 #: Each weight ranges over its scene value times [1 / FACTOR_RANGE, FACTOR_RANGE].
 FACTOR_RANGE = 10.0
 #: The weights tuned, as Weights fields (each a scalar or a diagonal scaled by one factor).
 TUNED = ("M_u", "M_x", "M_i", "M_g")
+#: A trial's weights are recommended over the scene's own only when its verified sum d is below
+#: (1 - KEEP_MARGIN) times theirs: a 1 % gain at least, so that a trial that wins by round-off
+#: (1e-10 m has been seen) does not replace hand-tuned weights by ones up to 10 times larger.
+KEEP_MARGIN = 0.01
+#: Most trials of one study.
+MAX_TRIALS = 10_000
 #: Objective of an infeasible trial: above any verified sum d of the bundled scenes (< 10, in m
 #: or rad) by two orders of magnitude, so TPE ranks every feasible trial above it.
 PENALTY = 1000.0
+
+
+def check_arguments(*, trials: object, seed: object, time_limit: object) -> str | None:
+    """Why the study's arguments cannot run (one line naming the argument), or None."""
+    lo, hi = FIELD_RANGES[Refinement]["seed"]
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
+        return f"--trials must be an integer in [1, {MAX_TRIALS}], got {trials!r}"
+    if isinstance(seed, bool) or not isinstance(seed, int) or not lo <= seed <= hi:
+        return f"--seed must be an integer in [{lo}, {hi}], got {seed!r}"
+    if (isinstance(time_limit, bool) or not isinstance(time_limit, int | float)
+            or not math.isfinite(time_limit) or not time_limit > 0):
+        return f"--time-limit must be a finite number of seconds > 0, got {time_limit!r}"
+    return None
 
 
 @dc.dataclass
@@ -51,18 +73,46 @@ class TuneSetup:
     @classmethod
     def from_text(cls, label: str, text: str, *, seed: int = 0, time_s: float = 300.0
                   ) -> "TuneSetup":
-        """Validate the scene text (SceneError names the field) and take its weights."""
+        """Validate the scene text (SceneError names the field) and take its weights.
+
+        Raises:
+            SceneError: the scene is not valid.
+            ValueError: the seed or the time limit is out of range (``check_arguments``).
+        """
+        problem = check_arguments(trials=1, seed=seed, time_limit=time_s)
+        if problem:
+            raise ValueError(problem)
         scene = load_scene_string(text, source=label)
         return cls(label, text, scene.weights, seed, Limits(time_s=time_s))
 
+    def factor_range(self, key: str) -> tuple[float, float]:
+        """The factors of weight ``key``: [1 / FACTOR_RANGE, FACTOR_RANGE], clipped so that
+        every entry times the factor stays inside the loader's range of the field."""
+        lo, hi = FIELD_RANGES[Weights][key]
+        base = getattr(self.weights, key)
+        values = [abs(float(v)) for v in (base if isinstance(base, list) else [base])]
+        f_lo, f_hi = 1.0 / FACTOR_RANGE, FACTOR_RANGE
+        if max(values, default=0.0) > 0:
+            f_hi = min(f_hi, hi / max(values))
+        positive = [v for v in values if v > 0]
+        if positive and lo > 0:
+            f_lo = max(f_lo, lo / min(positive))
+        return f_lo, max(f_lo, f_hi)
+
     def weights_for(self, factors: dict[str, float]) -> dict[str, Any]:
-        """The weights overrides ({"weights.M_i": ...}) for one factor per tuned weight."""
+        """The weights overrides ({"weights.M_i": ...}) for one factor per tuned weight, each
+        weight kept inside the loader's range of its field (against round-off at the ends)."""
         out = {}
         for key in TUNED:
+            lo, hi = FIELD_RANGES[Weights][key]
             base = getattr(self.weights, key)
             f = factors[key]
-            out[f"weights.{key}"] = ([float(v) * f for v in base] if isinstance(base, list)
-                                     else float(base) * f)
+
+            def scaled(v: float, f: float = f, lo: float = lo, hi: float = hi) -> float:
+                return min(hi, max(lo, float(v) * f))
+
+            out[f"weights.{key}"] = ([scaled(v) for v in base] if isinstance(base, list)
+                                     else scaled(base))
         return out
 
 
@@ -84,9 +134,18 @@ class TuneOutcome:
         return self.trials[0]["objective"]
 
     @property
-    def best(self) -> dict[str, Any]:
+    def lowest(self) -> dict[str, Any]:
         """The trial of lowest objective (the earliest among equals)."""
         return min(self.trials, key=lambda t: (t["objective"], t["trial"]))
+
+    @property
+    def best(self) -> dict[str, Any]:
+        """The recommended trial: the lowest when it beats the scene's own weights (trial 0) by
+        KEEP_MARGIN, relative, else trial 0."""
+        lowest, own = self.lowest, self.trials[0]
+        if lowest["objective"] < own["objective"] * (1.0 - KEEP_MARGIN):
+            return lowest
+        return own
 
     @property
     def best_feasible(self) -> bool:
@@ -102,9 +161,12 @@ def objective(row: dict[str, Any]) -> float:
     return PENALTY
 
 
-def _suggest(trial) -> dict[str, float]:
-    return {key: trial.suggest_float(key, 1.0 / FACTOR_RANGE, FACTOR_RANGE, log=True)
-            for key in TUNED}
+def _suggest(trial, setup: TuneSetup) -> dict[str, float]:
+    out = {}
+    for key in TUNED:
+        lo, hi = setup.factor_range(key)
+        out[key] = trial.suggest_float(key, lo, hi, log=True) if hi > lo else lo
+    return out
 
 
 def _trial_row(setup: TuneSetup, number: int, factors: dict[str, float], row: dict) -> dict:
@@ -140,7 +202,7 @@ def tune(setup: TuneSetup, *, trials: int, client,
 
     def launch() -> None:
         trial = study.ask()
-        factors = _suggest(trial)
+        factors = _suggest(trial, setup)
         task = Task(setup.scene, setup.scene_text, setup.weights_for(factors), setup.seed,
                     setup.limits)
         future = client.submit(run_limited, task.payload(), task.limits, pure=False)
@@ -202,11 +264,15 @@ def summary(outcome: TuneOutcome, out_dir: Path | None = None) -> str:
     lines = [f"{len(outcome.trials)} trials ({n_ok} feasible); scene's own weights: sum d "
              f"{outcome.default_value:.4f}; best: sum d {best['objective']:.4f} "
              f"(trial {best['trial']})"]
+    lowest = outcome.lowest
+    if lowest is not best:
+        lines.append(f"trial {lowest['trial']} reached sum d {lowest['objective']:.6g}, less "
+                     f"than {KEEP_MARGIN:.0%} below the scene's own: its weights are kept")
     if out_dir is not None:
         lines.append(f"weights: {out_dir / 'best_weights.yaml'}; trials: "
                      f"{out_dir / 'trials.csv'}, {out_dir / 'trials.png'}")
     return "\n".join(lines)
 
 
-__all__ = ["PENALTY", "TuneOutcome", "TuneSetup", "best_weights", "objective", "tune",
-           "weights_snippet", "write_outputs"]
+__all__ = ["KEEP_MARGIN", "PENALTY", "TuneOutcome", "TuneSetup", "best_weights",
+           "check_arguments", "objective", "tune", "weights_snippet", "write_outputs"]

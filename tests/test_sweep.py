@@ -7,6 +7,8 @@ study use the library with one shared cluster.
 
 import dataclasses as dc
 import json
+import os
+import time
 
 import numpy as np
 import pandas as pd
@@ -18,7 +20,7 @@ from mdmp_drake import cli, scenes, tune
 from mdmp_drake.loader import load_scene_string
 from mdmp_drake.pipeline import solve
 from mdmp_drake.scene import SceneError, Weights
-from mdmp_drake.sweep_task import apply_overrides
+from mdmp_drake.sweep_task import apply_overrides, base_row
 
 #: 2 scenes x 2 values of M_i x 2 seeds = 8 tasks of about a second each.
 GRID = """
@@ -81,18 +83,20 @@ def test_sweep_cli_table_plot_and_resume(tmp_path, capsys):
 
 
 def test_failed_task_is_recorded(tmp_path, client):
+    # A robot disc of 0.7 m is a valid value, but one_obstacle's 1.2 m wide workspace cannot
+    # hold it at the start: a check of the Drake world, made by the task, not the grid check.
     tasks = mut.load_grid(write_grid(tmp_path, """
 scenes: [one_obstacle]
-grid: {weights.M_i: [100.0, -1.0]}
+grid: {robot.geometry: [[!Disc {radius: 0.2}], [{Disc: {radius: 0.7}}]]}
 cases: [{refinement.joint: false}]
 """))
     rows, skipped = mut.run_sweep(tasks, tmp_path / "out", client=client)
     assert skipped == 0
-    by_mi = {r["param.weights.M_i"]: r for r in rows}
-    assert by_mi[100.0]["status"] == "feasible"
-    bad = by_mi[-1.0]
+    by_r = {json.loads(r["param.robot.geometry"])[0]["Disc"]["radius"]: r for r in rows}
+    assert by_r[0.2]["status"] == "feasible"
+    bad = by_r[0.7]
     assert bad["status"] == mut.ERROR and not bad["feasible"]
-    assert "SceneError" in bad["error"] and "weights.M_i" in bad["error"]
+    assert "SceneError" in bad["error"] and "start" in bad["error"]
     # The error is on record: a re-run skips it unless asked to retry.
     _, skipped = mut.run_sweep(tasks, tmp_path / "out", client=client)
     assert skipped == 2
@@ -122,6 +126,21 @@ def test_task_limits(limits, why):
     ("scenes: []\n", "scenes: expected"),
     ("scenes: [one_obstacle]\nlimits: {time_s: 0}\n", "limits.time_s"),
     ("[1, 2", "not valid YAML"),
+    # Values and seeds are checked on every scene before anything runs (exit 2, not 1).
+    ("scenes: [one_obstacle]\ngrid: {weights.M_i: [100.0, -1.0]}\n",
+     "grid.weights.M_i[1]: on scene one_obstacle: weights.M_i: must be in"),
+    ("scenes: [one_obstacle]\ngrid: {weights.M_i: [crate]}\n", "expected a number"),
+    ("scenes: [one_obstacle]\ngrid: {planner.horizon: [21.0]}\n", "expected an integer"),
+    ("scenes: [one_obstacle]\ngrid: {robot.geometry: [[{Disc: {radius: 0.0}}]]}\n",
+     "robot.geometry[0].radius: must be in"),
+    ("scenes: [one_obstacle]\ngrid: {robot.geometry: [[{Box: {size: [1.0]}}]]}\n",
+     "robot.geometry[0].size: expected 2 entries"),
+    ("scenes: [one_obstacle]\ncases: [{weights.M_u: [1.0]}]\n", "cases[0]"),
+    ("scenes: [one_obstacle]\nseeds: [-1]\n", "seeds[0]: a seed is in [0, 4294967295]"),
+    ("scenes: [one_obstacle]\nlimits: {time_s: .inf}\n", "limits.time_s"),
+    ("scenes: [one_obstacle]\nlimits: [1]\n", "limits: expected a mapping"),
+    ("scenes: [one_obstacle]\ngrid: {weights.M_i: [1.0, 2.0]}\ngrid: {}\n",
+     "duplicate key 'grid'"),
 ])
 def test_bad_grid(tmp_path, text, message, capsys):
     path = write_grid(tmp_path, text)
@@ -196,14 +215,165 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys, monkeypatch):
     assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot start or reach the Dask cluster" in err[0]
+    assert "cannot connect to 127.0.0.1:9" in err[0]
     assert not out.exists()
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["tune", "one_obstacle", "--trials", "0"], "--trials must be >= 1"),
+    (["tune", "one_obstacle", "--trials", "0"], "--trials must be an integer in [1, "),
     (["tune", "no_such_scene"], "no bundled scene 'no_such_scene'"),
+    (["tune", "one_obstacle", "--seed", "-1"], "--seed must be an integer in [0, 4294967295]"),
+    (["tune", "one_obstacle", "--time-limit", "-1"], "--time-limit must be a finite number"),
+    (["tune", "one_obstacle", "--time-limit", "nan"], "--time-limit must be a finite number"),
+    (["tune", "one_obstacle", "--time-limit", "inf"], "--time-limit must be a finite number"),
 ])
 def test_tune_bad_input(tmp_path, capsys, argv, message):
     assert cli.main([*argv, "--out", str(tmp_path / "t")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+# ------------------------------------------------------------------------------------------------
+# Guarded reading of grids and task records
+# ------------------------------------------------------------------------------------------------
+
+#: A guard answers at once: a FIFO, /dev/zero or an alias bomb fails well inside this (seconds)
+#: where the unguarded reader hung or ran out of memory (a bound on a hang, not a speed test).
+HANG_S = 20.0
+#: 2 scenes x 6 fields of 20 values x 2 seeds: 2.56e8 tasks in a few hundred bytes.
+HUGE_GRID = "scenes: [one_obstacle, doorway]\nseeds: [0, 1]\ngrid:\n" + "".join(
+    f"  {k}: [{', '.join(str(float(v + 1)) for v in range(20))}]\n"
+    for k in ("weights.M_i", "refinement.delta", "planner.goal_tolerance",
+              "weights.huber_delta", "robot.time_step", "refinement.samples"))
+#: Nine levels of ten aliases: 10**9 values once expanded.
+ALIAS_GRID = "scenes: [one_obstacle]\nx0: &a0 [" + ", ".join(["1.0"] * 10) + "]\n" + "".join(
+    f"x{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 9))
+
+
+@pytest.mark.parametrize("what", ["fifo_grid", "dev_zero_grid", "fifo_scene", "nested",
+                                  "aliases", "huge_product"])
+def test_grid_guards(tmp_path, capsys, what):
+    path = tmp_path / "grid.yaml"
+    if what == "fifo_grid":
+        os.mkfifo(path)
+    elif what == "dev_zero_grid":
+        path.symlink_to("/dev/zero")
+    elif what == "fifo_scene":
+        os.mkfifo(tmp_path / "pipe.yaml")
+        path.write_text("scenes: [pipe.yaml]\n")
+    else:
+        path.write_text({"nested": "scenes: [one_obstacle]\ngrid: " + "[" * 5000 + "]" * 5000,
+                         "aliases": ALIAS_GRID, "huge_product": HUGE_GRID}[what])
+    expected = {"fifo_grid": "a FIFO", "dev_zero_grid": "a character device",
+                "fifo_scene": "a FIFO", "nested": "nested more than",
+                "aliases": "YAML nodes once aliases are expanded",
+                "huge_product": f"expands to 2.56e+08 tasks, more than {mut.MAX_TASKS}"}[what]
+    t0 = time.monotonic()
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert time.monotonic() - t0 < HANG_S
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+
+
+def _row(task_id: str, **changes) -> dict:
+    row = base_row({"id": task_id, "scene": "one_obstacle", "seed": 0, "overrides": {}})
+    row.update(status="feasible", feasible=True, sum_y=0.1, sum_d=0.102, moved=1, touched=1)
+    row.update(changes)
+    return row
+
+
+def test_records_round_trip_and_refuse_damage(tmp_path):
+    out = tmp_path / "out"
+    mut._record(out, _row("a" * 16))
+    rows, notes = mut.read_records(out)
+    assert list(rows) == ["a" * 16] and notes == []
+    assert rows["a" * 16]["sum_d"] == 0.102
+    folder = out / mut.TASKS_DIR
+    # Forged: sum d -5 with the digest recomputed, then a plain edit that keeps the old digest.
+    mut._record(out, _row("b" * 16, sum_d=-5.0))
+    good = json.loads((folder / ("a" * 16 + ".json")).read_text())
+    edited = {**good, "sum_d": 0.001}
+    (folder / ("c" * 16 + ".json")).write_text(json.dumps({**edited, "task_id": "c" * 16}))
+    (folder / ("d" * 16 + ".json")).write_text("[]")
+    no_status = {k: v for k, v in good.items() if k != "status"}
+    (folder / ("e" * 16 + ".json")).write_text(json.dumps(no_status))
+    list_status = {**good, "status": ["feasible"]}
+    (folder / ("f" * 16 + ".json")).write_text(json.dumps(list_status))
+    (folder / ("0" * 16 + ".json")).symlink_to("/dev/zero")
+    (folder / ("1" * 16 + ".json")).write_text(json.dumps(good)[:40])  # truncated
+    (folder / ("2" * 16 + ".json")).write_text(json.dumps(good))  # another task's record
+    rows, notes = mut.read_records(out)
+    assert list(rows) == ["a" * 16]
+    assert len(notes) == 8 and all("the task runs again" in n for n in notes)
+    joined = "\n".join(notes)
+    for why in ("a feasible plan with sum d -5.0", "digest does not match", "not a JSON object",
+                "no 'status'", "status: expected str", "a character device", "not valid JSON",
+                "it records task 'aaaa"):
+        assert why in joined, why
+
+
+def test_tasks_folder_that_is_a_file(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / mut.TASKS_DIR).write_text("not a folder")
+    grid = write_grid(tmp_path, "scenes: [one_obstacle]\n")
+    assert cli.main(["sweep", str(grid), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exists and is not a folder" in err[0]
+
+
+def test_damaged_record_runs_again(tmp_path, capsys):
+    grid = write_grid(tmp_path, "scenes: [one_obstacle]\ncases: [{refinement.joint: false}]\n")
+    out = tmp_path / "sweep"
+    assert cli.main(["sweep", str(grid), "--out", str(out), "--workers", "1"]) == 0
+    (record,) = (out / mut.TASKS_DIR).glob("*.json")
+    honest = json.loads(record.read_text())
+    record.write_text(json.dumps({**honest, "sum_d": -5.0}))
+    capsys.readouterr()
+    assert cli.main(["sweep", str(grid), "--out", str(out), "--workers", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "1 tasks (0 already finished" in captured.out
+    assert "task record not trusted" in captured.err
+    assert json.loads(record.read_text())["sum_d"] == honest["sum_d"]
+
+
+# ------------------------------------------------------------------------------------------------
+# Tuning: proposals inside the loader's ranges, the scene's weights kept within the margin
+# ------------------------------------------------------------------------------------------------
+
+
+def test_tune_factors_stay_in_the_loader_ranges():
+    from mdmp_drake.scene import MAX_WEIGHT
+
+    label, text = mut.scene_text("one_obstacle")
+    setup = tune.TuneSetup.from_text(label, text)
+    setup.weights = dc.replace(setup.weights, M_i=5e8, M_g=[1e8, 1e8, 1.0])
+    assert setup.factor_range("M_i") == (1 / tune.FACTOR_RANGE, 2.0)
+    assert setup.factor_range("M_g") == (1 / tune.FACTOR_RANGE, tune.FACTOR_RANGE)
+    assert setup.factor_range("M_u") == (1 / tune.FACTOR_RANGE, tune.FACTOR_RANGE)
+    top = setup.weights_for({k: setup.factor_range(k)[1] for k in tune.TUNED})
+    assert top["weights.M_i"] <= MAX_WEIGHT and max(top["weights.M_g"]) <= MAX_WEIGHT
+    # The loader accepts every weight at the ends of the ranges.
+    apply_overrides(scenes.load("one_obstacle"), top, source=label)
+    with pytest.raises(ValueError, match="--seed"):
+        tune.TuneSetup.from_text(label, text, seed=-1)
+
+
+def _outcome(objectives: list[float]) -> tune.TuneOutcome:
+    label, text = mut.scene_text("one_obstacle")
+    setup = tune.TuneSetup.from_text(label, text)
+    trials = [{"trial": i, "objective": v, "feasible": v < tune.PENALTY,
+               **{f"weights.{k}": getattr(setup.weights, k) for k in tune.TUNED}}
+              for i, v in enumerate(objectives)]
+    return tune.TuneOutcome(setup, trials)
+
+
+def test_tune_keeps_the_scene_weights_within_the_margin():
+    own = 0.5
+    noise = _outcome([own, own - 1.2e-10, own * 1.1])
+    assert noise.lowest["trial"] == 1 and noise.best["trial"] == 0
+    assert "its weights are kept" in tune.summary(noise)
+    real = _outcome([own, own * (1 - 2 * tune.KEEP_MARGIN)])
+    assert real.best["trial"] == 1
+    rescued = _outcome([tune.PENALTY, 3.0])
+    assert rescued.best["trial"] == 1

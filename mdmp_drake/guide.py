@@ -39,17 +39,20 @@ import shapely.ops
 
 from mdmp_drake.discs import shape_polygon
 from mdmp_drake.geometry import rotation_2d
+from mdmp_drake.scale import robot_scale, scaled
 from mdmp_drake.scene import Disc, Obstacle, Scene, Shape
 
 #: Extra cost per meter of route inside a movable obstacle (inflated by the robot), relative to
 #: one per meter of free space.
 MOVABLE_COST = 2.0
-#: Grid cell size as a fraction of the robot's blocking radius, and its bounds (m).
+#: Grid cell size as a fraction of the robot's blocking radius, and its bounds (m; for a robot
+#: of a smaller scale than ``mdmp_drake.scale.REFERENCE_SCALE``, smaller in proportion).
 CELL_FRACTION = 0.5
 CELL_MIN, CELL_MAX = 0.05, 0.25
 #: Clearance (m) beyond the blocking radius that a straight segment keeps from fixed geometry to
 #: count as in sight: the planner keeps a margin from walls, so a carrot that the segment reaches
-#: only by grazing a corner would pull the robot into that corner.
+#: only by grazing a corner would pull the robot into that corner. Scaled with the robot, as
+#: CELL_MIN.
 SIGHT_MARGIN = 0.1
 #: Most grid cells along the workspace's longer side (caps the search on large maps).
 MAX_CELLS_PER_SIDE = 400
@@ -126,12 +129,15 @@ class Guide:
     _routes: dict = dc.field(default_factory=dict, repr=False)
     #: the ``geodesic`` field once searched (a scene without fixed geometry never needs it).
     _geodesic: np.ndarray | None = dc.field(default=None, repr=False)
+    #: SIGHT_MARGIN at the robot's scale (m).
+    sight_margin: float = SIGHT_MARGIN
 
     @classmethod
     def build(cls, scene: Scene) -> "Guide":
         r = blocking_radius(scene.robot.geometry)
+        scale = robot_scale(scene)
         xmin, xmax, ymin, ymax = scene.workspace
-        cell = min(max(CELL_FRACTION * r, CELL_MIN), CELL_MAX,
+        cell = min(max(CELL_FRACTION * r, scaled(CELL_MIN, scale)), scaled(CELL_MAX, scale),
                    max(xmax - xmin, ymax - ymin) / 8)
         cell = max(cell, max(xmax - xmin, ymax - ymin) / MAX_CELLS_PER_SIDE)
         nx, ny = (max(1, math.ceil((xmax - xmin) / cell)), max(1, math.ceil((ymax - ymin) / cell)))
@@ -154,7 +160,8 @@ class Guide:
         if movable:
             weight += MOVABLE_COST * _within(pts, movable, r).reshape(nx, ny)
         guide = cls(origin, cell, blocked, np.empty(0), fixed, r,
-                    tuple(scene.workspace), np.asarray(scene.goal[:2], float), weight)
+                    tuple(scene.workspace), np.asarray(scene.goal[:2], float), weight,
+                    sight_margin=scaled(SIGHT_MARGIN, scale))
         goal = guide.index(guide.goal)
         guide.movable_points = [g.point_on_surface() for g in movable]
         guide.goal_in_movable = any(shapely.Point(guide.goal).distance(g) < r for g in movable)
@@ -203,7 +210,7 @@ class Guide:
         if self.fixed.is_empty:
             return True
         seg = shapely.LineString([np.asarray(a[:2], float), np.asarray(b[:2], float)])
-        return shapely.distance(seg, self.fixed) >= self.radius + SIGHT_MARGIN
+        return shapely.distance(seg, self.fixed) >= self.radius + self.sight_margin
 
     def route(self, x, length: float) -> list[np.ndarray]:
         """Cell centres from x's cell down the cost-to-go field, about ``length`` m of route."""
@@ -293,14 +300,21 @@ class Guide:
 
     def target(self, x, lookahead: float) -> np.ndarray:
         """Where the goal pull aims from x: the goal when in sight, else the farthest point of
-        the next ``lookahead`` m of route in sight (the route's first cell when none is)."""
+        the next ``lookahead`` m of route in sight (the route's first cell when none is). The
+        route's last cell, when it is the goal's, stands for the goal itself: its centre may be
+        up to half a diagonal from the goal, more than the goal tolerance, and a robot pulled
+        there would stop short of the goal."""
         if self.in_sight(x, self.goal) or not self.reachable(x):
             return self.goal.copy()
         pts = self.route(x, lookahead)
         for p in reversed(pts[1:]):
             if self.in_sight(x, p):
-                return p
-        return pts[min(1, len(pts) - 1)]
+                return self._goal_for_its_cell(p)
+        return self._goal_for_its_cell(pts[min(1, len(pts) - 1)])
+
+    def _goal_for_its_cell(self, p: np.ndarray) -> np.ndarray:
+        """The goal when p is the centre of the goal's cell, else p."""
+        return self.goal.copy() if self.index(p) == self.index(self.goal) else p
 
 
 @dc.dataclass

@@ -45,6 +45,7 @@ from mdmp_drake.result import (
     SolverRecord,
 )
 from mdmp_drake.rounds import closed_loop
+from mdmp_drake.scale import robot_scale, scaled
 from mdmp_drake.scene import Scene
 from mdmp_drake.starts import multi_start
 from mdmp_drake.verdict import record_verdict
@@ -53,8 +54,14 @@ from mdmp_drake.wording import counted
 from mdmp_drake.world import displaced_pose
 
 #: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
-#: verified without them.
+#: verified without them; for a robot smaller than ``mdmp_drake.scale.REFERENCE_SCALE``, smaller
+#: in proportion (``snap_tolerance``).
 SNAP_TOL = 1e-3
+
+
+def snap_tolerance(scene: Scene) -> float:
+    """SNAP_TOL at the scene's robot scale (``mdmp_drake.scale.scaled``)."""
+    return scaled(SNAP_TOL, robot_scale(scene))
 
 
 def package_version() -> str:
@@ -530,7 +537,8 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
 def snap(run: _Run, current: Plan) -> Plan:
     """The polishes' smooth |d| leaves sub-millimetre displacements on obstacles that need
     none: drop them when the verifier agrees."""
-    tiny = [n for n, d in current.displacements.items() if 0 < magnitude(d) < SNAP_TOL]
+    tol = snap_tolerance(run.scene)
+    tiny = [n for n, d in current.displacements.items() if 0 < magnitude(d) < tol]
     if not tiny:
         return current
     snapped = dc.replace(current, displacements={n: d for n, d in current.displacements.items()
@@ -540,7 +548,7 @@ def snap(run: _Run, current: Plan) -> Plan:
     run.result.timings.verify_s += time.perf_counter() - t5
     if not ok:
         return current
-    run.messages.append(f"{counted(len(tiny), 'displacement')} under {SNAP_TOL * 1e3:g} mm "
+    run.messages.append(f"{counted(len(tiny), 'displacement')} under {tol * 1e3:g} mm "
                         "dropped")
     return snapped
 
@@ -561,10 +569,11 @@ def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incu
 
 
 def _moved(scene: Scene, plan: Plan) -> int:
-    """Obstacles moved by at least SNAP_TOL (smaller ones the snap drops)."""
+    """Obstacles moved by at least the snap tolerance (smaller ones the snap drops)."""
     by_name = {o.name: o for o in scene.obstacles}
+    tol = snap_tolerance(scene)
     return sum(1 for n, d in plan.displacements.items()
-               if displacement_size(by_name[n], d) >= SNAP_TOL)
+               if displacement_size(by_name[n], d) >= tol)
 
 
 def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:

@@ -58,6 +58,7 @@ from mdmp_drake.overlap import OverlapPenalty, local_overlap_worlds, overlap_wor
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
 from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
+from mdmp_drake.scale import robot_scale, scaled
 from mdmp_drake.scene import Scene
 from mdmp_drake.systems import RobotParams, make_robot, step
 from mdmp_drake.terminal import Turn, final_turn, heading_fixed, turn_steps
@@ -69,9 +70,10 @@ from mdmp_drake.transcription import (
 )
 from mdmp_drake.world import World, centred_disc_radius, geometry_extent
 
-#: Clearance the planner keeps from fixed geometry and the walls, in meters. The verifier accepts
-#: touching; this margin absorbs the solver's constraint tolerance and the deviation of the
-#: straight path between two knots from the knots themselves.
+#: Clearance the planner keeps from fixed geometry and the walls, in meters, for a robot of at
+#: least ``mdmp_drake.scale.REFERENCE_SCALE`` (smaller ones keep it in proportion: ``scaled``).
+#: The verifier accepts touching; this margin absorbs the solver's constraint tolerance and the
+#: deviation of the straight path between two knots from the knots themselves.
 FIXED_MARGIN = 2e-3
 #: SNOPT infos accepted as a usable step: 1 optimal; 31/32 iteration limits (the real-time-
 #: iteration early stop: the plan keeps improving over the following steps); 3 (requested
@@ -80,9 +82,10 @@ SNOPT_ACCEPT = {1, 3, 31, 32, 41}
 SNOPT_NEEDS_FEASIBLE = {3, 41}
 #: Ipopt::SolverReturn values accepted as a usable step (see ``usable``).
 IPOPT_ACCEPT = {0, 1, 4}
-#: Lateral bend of the cold-start guess, in meters (see ``cold_guess``).
+#: Lateral bend of the cold-start guess, in meters (see ``cold_guess``; scaled with the robot).
 SYMMETRY_BREAK = 1e-3
-#: Largest dynamics / bound residual of an accepted step.
+#: Largest dynamics / bound residual (m, rad) of an accepted step, for a robot of at least
+#: ``mdmp_drake.scale.REFERENCE_SCALE`` (a smaller one's is smaller in proportion).
 FEASIBILITY_TOL = 1e-5
 
 
@@ -101,7 +104,9 @@ class PlanningOptions:
             with the warm start is a real-time-iteration scheme: the plan is refined over steps.
         optimality_tolerance: SNOPT major optimality tolerance (IPOPT: tol).
         stall_window: steps over which progress towards the goal is measured.
-        stall_progress: least progress (m) over the window before the overlap weights are halved.
+        stall_progress: least progress (m) over the window before the overlap weights are halved,
+            for a robot of at least ``mdmp_drake.scale.REFERENCE_SCALE``; a smaller robot's is
+            smaller in proportion (``mdmp_drake.scale.scaled``).
         min_overlap_scale: below this overlap-weight scale the penalty is dropped altogether.
         max_failed_steps: consecutive failed solves before giving up.
         rti: settings of the rti solver.
@@ -166,20 +171,27 @@ def robot_system(scene: Scene):
 #: Cap (m) on the clearance kept from fixed geometry by a robot that is not a centred disc; the
 #: exact bound there (half the largest motion of a robot point between samples) would close
 #: doorways. Between the samples such a robot may graze a wall by up to this much, which the
-#: verifier then reports.
+#: verifier then reports. Scaled with the robot, as FIXED_MARGIN.
 NON_DISC_GAP_CAP = 5e-3
+#: Least distance (m) at which the fixed-geometry constraint starts to act (its influence
+#: distance; a quarter of the robot's extent when that is more). Scaled with the robot.
+FIXED_INFLUENCE = 0.3
 
 
-def fixed_clearance(scene: Scene, reach: float) -> float:
+def fixed_clearance(scene: Scene, reach: float, scale: float | None = None) -> float:
     """Clearance from fixed geometry at the planner's samples (knots and step midpoints, c =
     reach / 2 apart): for a robot that is one centred disc of radius r, the sagitta of that
     chord (``mdmp_drake.geometry.sagitta``), or c / 2 when the chord is longer than the
     diameter (c / 2 >= r: the samples' discs do not overlap); otherwise the gap is capped at
-    NON_DISC_GAP_CAP."""
+    NON_DISC_GAP_CAP. Both on top of FIXED_MARGIN, the absolute lengths scaled with the
+    robot's ``scale`` (m; None: ``robot_scale(scene)``)."""
+    scale = robot_scale(scene, step=reach) if scale is None else scale
+    margin = scaled(FIXED_MARGIN, scale)
     r = centred_disc_radius(scene.robot.geometry)
     if r is not None and reach / 4 >= r:
-        return FIXED_MARGIN + reach / 4
-    return FIXED_MARGIN + sample_gap(scene.robot.geometry, reach / 2, other=NON_DISC_GAP_CAP)
+        return margin + reach / 4
+    return margin + sample_gap(scene.robot.geometry, reach / 2,
+                               other=scaled(NON_DISC_GAP_CAP, scale))
 
 
 def _fixed_obstacles(scene: Scene) -> list:
@@ -228,6 +240,10 @@ class RecedingHorizonProgram:
         self.scene = scene
         self.options = options or PlanningOptions()
         self.system = system if system is not None else robot_system(scene)
+        #: the robot's scale (m) and the clearance (m) kept from fixed geometry at that scale.
+        self.scale = robot_scale(scene, step=self._reach())
+        self.margin = scaled(FIXED_MARGIN, self.scale)
+        self.feasibility_tol = scaled(FEASIBILITY_TOL, self.scale)
         self.L = L = scene.planner.horizon
         self.n_u = n_u = self.system.num_inputs()
         self.prog = prog = MathematicalProgram()
@@ -261,7 +277,7 @@ class RecedingHorizonProgram:
         """Bounds on the robot origin; exact for a centred disc robot, and a necessary condition
         otherwise (the fixed-geometry constraint does the rest)."""
         xmin, xmax, ymin, ymax = self.scene.workspace
-        shrink = disc_radius + FIXED_MARGIN if disc_radius is not None else 0.0
+        shrink = disc_radius + self.margin if disc_radius is not None else 0.0
         lo_x = np.array([xmin + shrink, ymin + shrink, -np.inf])
         hi_x = np.array([xmax - shrink, ymax - shrink, np.inf])
         if np.all(lo_x[:2] < hi_x[:2]):
@@ -331,8 +347,9 @@ class RecedingHorizonProgram:
         fixed_scene = dc.replace(scene, obstacles=_fixed_obstacles(scene))
         self.fixed_world = World(fixed_scene, robot_copies=1, obstacle_pairs=False,
                                  illustrate=False)
-        self.fixed_influence = influence = max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
-        self.fixed_margin = fixed_clearance(scene, self._reach())
+        self.fixed_influence = influence = max(scaled(FIXED_INFLUENCE, self.scale),
+                                               0.25 * geometry_extent(scene.robot.geometry))
+        self.fixed_margin = fixed_clearance(scene, self._reach(), self.scale)
         c = MinimumDistanceLowerBoundConstraint(
             self.fixed_world.plant, self.fixed_margin, self.fixed_world.plant_context,
             None, influence)
@@ -355,14 +372,14 @@ class RecedingHorizonProgram:
         if name == "snopt":
             sid = self._snopt.id()
             opts.SetOption(sid, "Major optimality tolerance", o.optimality_tolerance)
-            opts.SetOption(sid, "Major feasibility tolerance", FEASIBILITY_TOL * 0.1)
+            opts.SetOption(sid, "Major feasibility tolerance", self.feasibility_tol * 0.1)
             opts.SetOption(sid, "Major iterations limit",
                            int(o.major_iterations * (5 if cold else 1)))
             opts.SetOption(sid, "Verify level", -1)  # the gradients are tested, not re-checked
         else:
             sid = self._ipopt.id()
             opts.SetOption(sid, "tol", float(o.optimality_tolerance))
-            opts.SetOption(sid, "constr_viol_tol", float(FEASIBILITY_TOL * 0.1))
+            opts.SetOption(sid, "constr_viol_tol", float(self.feasibility_tol * 0.1))
             opts.SetOption(sid, "max_iter", int(o.major_iterations * (3 if cold else 2)))
             opts.SetOption(sid, "print_level", 0)
             opts.SetOption(sid, "hessian_approximation", "limited-memory")
@@ -443,7 +460,8 @@ class RecedingHorizonProgram:
             # the straight line is a saddle of the overlap penalty (no lateral gradient), and
             # the solver would drive through its centre.
             left = np.array([-d[1], d[0]]) / dist
-            X[:, :2] += SYMMETRY_BREAK * np.sin(np.pi * np.arange(L + 1) / L)[:, None] * left
+            bend = scaled(SYMMETRY_BREAK, self.scale)
+            X[:, :2] += bend * np.sin(np.pi * np.arange(L + 1) / L)[:, None] * left
         return self.guess(X, np.zeros((L, self.n_u)))
 
     def stay_guess(self, x: np.ndarray) -> np.ndarray:
@@ -493,7 +511,7 @@ class RecedingHorizonProgram:
         if ok and not result.is_success():
             # An early stop (iteration limit) still gives a usable first control: the executed
             # step comes from the system itself, and ``admissible`` guards fixed geometry.
-            feasible = self.prog.CheckSatisfied(self.dynamics, sol, FEASIBILITY_TOL)
+            feasible = self.prog.CheckSatisfied(self.dynamics, sol, self.feasibility_tol)
             if not feasible:
                 status += " (constraints not yet satisfied)"
                 if solver == "snopt" and info in SNOPT_NEEDS_FEASIBLE:
@@ -735,15 +753,19 @@ def _check_stall(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOpti
     if len(loop.traj) <= w or not all(r.overlap_scale == scale for r in loop.records[-w:]):
         return False
     before, now = loop.guide.distance(loop.traj[-1 - w], loop.x)
-    if before - now >= options.stall_progress * w / options.stall_window:
+    if before - now >= scaled(options.stall_progress, rhp.scale) * w / options.stall_window:
         return False
-    if now <= rhp.scene.planner.goal_tolerance:
+    tol = rhp.scene.planner.goal_tolerance
+    # The guide's distance is a route length on its grid where the goal is out of its sight:
+    # at the goal's position means the straight distance too.
+    straight = math.hypot(*(loop.x[:2] - rhp.goal[:2]))
+    if now <= tol and straight <= tol:
         return _turn_at_goal(rhp, loop, scale)
     if rhp.overlap is None or scale == 0.0:
         loop.status = "stalled"
         loop.message = (f"no progress towards the goal for {w} steps at "
-                        f"{np.round(loop.x, 3).tolist()}, {now:.3f} m from the goal, with no "
-                        f"overlap penalty left; {_route_note(loop)}")
+                        f"{np.round(loop.x, 3).tolist()}, {max(now, straight):.3f} m from the "
+                        f"goal, with no overlap penalty left; {_route_note(loop)}")
         return True
     half = scale / (STALL_RECHECK if recheck else 2.0)
     rhp.overlap.scale = half if half >= options.min_overlap_scale else 0.0
@@ -806,16 +828,18 @@ def _heading_reachable(rhp: RecedingHorizonProgram, loop: _Loop) -> bool:
     return False
 
 
-#: Largest motion (m) of a robot point between two fixed-geometry checks of a final turn.
+#: Largest motion (m) of a robot point between two fixed-geometry checks of a final turn (scaled
+#: with the robot, as FIXED_MARGIN: ``RecedingHorizonProgram.margin``).
 TURN_CHECK_SPACING = FIXED_MARGIN
 
 
 def _turn_clear(rhp: RecedingHorizonProgram, x: np.ndarray) -> bool:
-    """Whether the robot at x keeps FIXED_MARGIN from fixed geometry and the walls."""
+    """Whether the robot at x keeps the program's margin (FIXED_MARGIN at its scale) from
+    fixed geometry and the walls."""
     if rhp.fixed_constraint is None:
         return True  # a centred disc: the workspace bounds are exact and turning moves nothing
     rhp.fixed_world.set_robot_pose(x)
-    return all(c.distance >= FIXED_MARGIN for c in rhp.fixed_world.robot_contacts(FIXED_MARGIN))
+    return all(c.distance >= rhp.margin for c in rhp.fixed_world.robot_contacts(rhp.margin))
 
 
 def _turn_on_arrival(rhp: RecedingHorizonProgram, loop: _Loop, options: PlanningOptions,
@@ -853,7 +877,8 @@ def _final_turn(rhp: RecedingHorizonProgram, x: np.ndarray, steps_done: int
     extent = max(geometry_extent(scene.robot.geometry), 1e-6)
     turn = final_turn(rhp.system, x, float(rhp.goal[2]),
                       max_steps=scene.planner.max_steps - steps_done,
-                      spacing=TURN_CHECK_SPACING / extent, clear=lambda q: _turn_clear(rhp, q))
+                      spacing=scaled(TURN_CHECK_SPACING, rhp.scale) / extent,
+                      clear=lambda q: _turn_clear(rhp, q))
     return turn, (time.perf_counter() - t0) * 1e3 / max(1, len(turn.states))
 
 
@@ -869,9 +894,16 @@ def _record_turn(rhp: RecedingHorizonProgram, loop: _Loop, turn: Turn, wall_ms: 
     loop.x = loop.traj[-1]
     loop.status = "reached" if turn.ok and goal_reached(scene, loop.x) else "stalled"
     dist = math.hypot(*(loop.x[:2] - rhp.goal[:2]))
-    loop.message = (turn.message if loop.status == "reached" else
-                    f"at the goal's position ({dist:.3f} m away) with the heading "
-                    f"{abs(wrap_angle(loop.x[2] - rhp.goal[2])):.4f} rad off: {turn.message}")
+    tol = scene.planner.goal_tolerance
+    if loop.status == "reached":
+        loop.message = turn.message
+    elif dist > tol:  # the heading may be right: the position is what failed
+        loop.message = (f"stopped {dist:.3f} m from the goal's position, outside "
+                        f"planner.goal_tolerance={tol:g}, after {turn.message}")
+    else:
+        loop.message = (f"at the goal's position ({dist:.3f} m away) with the heading "
+                        f"{abs(wrap_angle(loop.x[2] - rhp.goal[2])):.4f} rad off: "
+                        f"{turn.message}")
 
 
 def _turn_at_goal(rhp: RecedingHorizonProgram, loop: _Loop, scale: float) -> bool:

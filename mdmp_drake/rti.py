@@ -46,18 +46,17 @@ from pydrake.solvers import (
 from pydrake.symbolic import Jacobian
 
 from mdmp_drake.overlap import RobotPairs, pose_gradient
+from mdmp_drake.scale import REFERENCE_SCALE, scaled
 from mdmp_drake.systems import discrete_step_expressions
-from mdmp_drake.world import FIXED, WALL, World, geometry_extent
+from mdmp_drake.world import FIXED, WALL, World
 
 #: Weight of the constraint violation (m) in the merit function, per unit of the step cost.
 VIOLATION_WEIGHT = 1e3
 #: Relative merit increase still counted as no change (round-off of the cost sums).
 MERIT_RTOL = 1e-9
-#: A QP step this small (in every control) is a converged step, not a non-improving one.
+#: A QP step this small (in every control) is a converged step, not a non-improving one; for a
+#: robot smaller than ``mdmp_drake.scale.REFERENCE_SCALE``, smaller in proportion.
 CONVERGED_STEP = 1e-7
-#: Violation (m) of a linearised constraint that the QP's solution may leave (DAQP's primal
-#: tolerance is 1e-6).
-QP_FEASIBILITY_TOL = 1e-5
 QP_SOLVERS = ("daqp", "osqp", "clarabel")
 #: Largest difference (m, rad) between a rollout and the previous one shifted that still counts
 #: as the same knots (the system's step and its compiled form round differently).
@@ -436,6 +435,7 @@ class RtiSolver:
         self._trust = self.options.trust_fraction * np.tile(
             np.where(np.isfinite(span), span, 1.0), L)
         self._goal_weights(rhp.scene.weights)
+        self.converged_step = scaled(CONVERGED_STEP, getattr(rhp, "scale", REFERENCE_SCALE))
         self.fixed = None
         if rhp.fixed_constraint is not None:
             scene = rhp.scene
@@ -445,7 +445,7 @@ class RtiSolver:
             self.fixed = RobotPairs(fixed_scene, world, (FIXED, WALL))
             self.margin = rhp.fixed_margin
             # Pairs farther than this cannot come within the margin in one iteration.
-            self.influence = self.margin + max(0.3, 0.25 * geometry_extent(scene.robot.geometry))
+            self.influence = self.margin + rhp.fixed_influence
         self._base = getattr(rhp, "base_bindings", None) or binding_counts(prog)
         self._counts: dict | None = None
         self.linear: _LinearParts | None = None
@@ -684,7 +684,7 @@ class RtiSolver:
             d, why = self._solve_qp(H, g, lo, hi, R, rlo, rhi)
             if d is None:
                 return None, why
-            if np.max(np.abs(d), initial=0.0) < CONVERGED_STEP:
+            if np.max(np.abs(d), initial=0.0) < self.converged_step:
                 return p, ""
             trial = np.clip(p.U.reshape(-1) + d, self.linear.u_lower, self.linear.u_upper)
             q = self._point(x0, trial.reshape(self.L, self.n_u))

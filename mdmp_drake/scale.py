@@ -51,9 +51,15 @@ def robot_step(scene: Scene) -> float:
     return planar if system.is_discrete() else planar * scene.robot.time_step
 
 
-def robot_scale(scene: Scene) -> float:
-    """The robot's scale (m): the larger of its extent and its longest step."""
-    return max(robot_extent(scene), robot_step(scene))
+def robot_scale(scene: Scene, *, step: float | None = None) -> float:
+    """The robot's scale (m): the larger of its extent and its longest step.
+
+    Args:
+        scene: a validated scene.
+        step: the robot's longest step (m) when its system is not the scene's model (a user's
+            LeafSystem); None computes it from the scene (``robot_step``).
+    """
+    return max(robot_extent(scene), robot_step(scene) if step is None else float(step))
 
 
 def scale_factor(scale: float) -> float:

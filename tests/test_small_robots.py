@@ -1,12 +1,17 @@
 """Small robots and small maps plan as large ones do: the planner's tolerances follow the
 robot's scale (``mdmp_drake.scale``), and equal their absolute values on every bundled scene."""
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
 import mdmp_drake.scale as mut
-from mdmp_drake import scenes
-from mdmp_drake.generate import clutter_scene
+from mdmp_drake import guide, pipeline, planning, polish_program, scenes, solve, verify
+from mdmp_drake.generate import clutter_scene, scaled_scene
+from mdmp_drake.loader import load_scene
 from mdmp_drake.planning import robot_system
+from mdmp_drake.terminal import Turn
 from mdmp_drake.transcription import step_reach
 
 #: The bundled scenes whose results must stay bit-identical, and the benchmark clutter.
@@ -39,3 +44,123 @@ def test_scale_factor_shrinks_in_proportion_below_the_reference():
     assert mut.scale_factor(10.0) == 1.0
     assert mut.scale_factor(float("nan")) == 1.0
     assert mut.scale_factor(0.0) == 1.0
+
+
+# ------------------------------------------------------------------------------------------------
+# The tolerances in use equal the absolute constants on the bundled scenes
+# ------------------------------------------------------------------------------------------------
+
+
+def _old_cell(scene) -> float:
+    """The guide's cell size as main computed it, with absolute bounds."""
+    r = guide.blocking_radius(scene.robot.geometry)
+    xmin, xmax, ymin, ymax = scene.workspace
+    side = max(xmax - xmin, ymax - ymin)
+    cell = min(max(guide.CELL_FRACTION * r, guide.CELL_MIN), guide.CELL_MAX, side / 8)
+    return max(cell, side / guide.MAX_CELLS_PER_SIDE)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_guides_and_snap_keep_their_absolute_values(name):
+    scene = _load(name)
+    field = guide.Guide.build(scene)
+    assert field.sight_margin == guide.SIGHT_MARGIN
+    assert field.cell == _old_cell(scene)
+    assert pipeline.snap_tolerance(scene) == pipeline.SNAP_TOL
+
+
+def test_planner_tolerances_on_a_bundled_scene_and_at_a_hundredth_of_its_size():
+    scene = scenes.load("one_obstacle")
+    rhp = planning.RecedingHorizonProgram(scene)
+    assert rhp.margin == planning.FIXED_MARGIN
+    assert rhp.feasibility_tol == planning.FEASIBILITY_TOL
+    small = planning.RecedingHorizonProgram(scaled_scene(scene, 0.01))
+    factor = mut.scale_factor(mut.robot_scale(scaled_scene(scene, 0.01)))
+    assert factor == pytest.approx(0.02, rel=1e-12)  # scale 2 mm (the robot's radius)
+    assert small.margin == pytest.approx(planning.FIXED_MARGIN * factor, rel=1e-12)
+    assert small.feasibility_tol == pytest.approx(planning.FEASIBILITY_TOL * factor, rel=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------
+# Scaled scenes
+# ------------------------------------------------------------------------------------------------
+
+
+def test_scaled_scene_scales_every_length_and_keeps_the_angles():
+    scene = scenes.load("one_obstacle")
+    small = scaled_scene(scene, 0.1)
+    assert small.robot.geometry[0].radius == pytest.approx(0.1 * scene.robot.geometry[0].radius)
+    np.testing.assert_allclose(small.workspace, 0.1 * np.asarray(scene.workspace), rtol=1e-15)
+    np.testing.assert_allclose(small.goal, np.asarray(scene.goal) * [0.1, 0.1, 1], rtol=1e-15)
+    hi = scene.control_limits()[1]
+    np.testing.assert_allclose(small.control_limits()[1], hi * [0.1, 0.1, 1], rtol=1e-15)
+    assert small.planner.goal_tolerance == pytest.approx(0.1 * scene.planner.goal_tolerance)
+    assert small.weights.M_g[2] == pytest.approx(0.01 * scene.weights.M_g[2])
+    back = scaled_scene(small, 10.0)
+    np.testing.assert_allclose(back.obstacles[0].pose, scene.obstacles[0].pose, rtol=1e-14)
+    with pytest.raises(ValueError, match="positive finite"):
+        scaled_scene(scene, 0.0)
+
+
+#: Relative difference allowed between the sum d of a scaled scene (divided by the factor) and
+#: the original's: the planning phase's early-stopped SNOPT steps are not invariant to the scale
+#: of the heading terms (their weights scale by s^2 while the heading does not), and the executed
+#: paths differ by a few percent (one_obstacle: y 0.1020 at scale 1, 0.1040 at 0.1 and 0.01).
+SUM_D_RTOL = 0.05
+#: Absolute lengths (m) of the displacement polish that do not follow the robot's scale (its
+#: clearance margin and the smoothing of |d|, ``mdmp_drake.polish_program``): at scale s each
+#: can add up to its value / s to the unscaled sum d of every moved obstacle.
+POLISH_LENGTHS = polish_program.OBSTACLE_MARGIN + polish_program.POLISH_EPS
+
+
+@pytest.mark.parametrize("factor", [0.1, 0.01])
+def test_scaled_one_obstacle_solves_as_the_original(factor):
+    scene = scenes.load("one_obstacle")
+    original = solve(scene, seed=0)
+    small = scaled_scene(scene, factor)
+    result = solve(small, seed=0)
+    assert result.status == original.status == "feasible"
+    assert result.moved == original.moved
+    assert verify(small, result.trajectory, result.displacements()).feasible
+    allowed = SUM_D_RTOL * original.sum_d + POLISH_LENGTHS / factor * original.moved
+    assert abs(result.sum_d / factor - original.sum_d) <= allowed, (result.sum_d, factor)
+
+
+# ------------------------------------------------------------------------------------------------
+# namosim's minimal_nav_only: a 7 cm robot, no movable obstacle
+# ------------------------------------------------------------------------------------------------
+
+MINIMAL_NAV_ONLY = Path(__file__).parent / "data" / "scenes" / "namosim_minimal_nav_only.yaml"
+
+
+def test_guide_aims_at_the_goal_not_at_its_cells_centre():
+    scene = load_scene(MINIMAL_NAV_ONLY)
+    field = guide.Guide.build(scene)
+    goal = np.asarray(scene.goal[:2])
+    assert not field.in_sight(goal + np.array([0.0, 0.03]), goal)  # a wall within the sight margin
+    near = goal + np.array([0.0, 0.025])  # where main's planner stopped, at the goal cell's centre
+    np.testing.assert_array_equal(field.target(near, 0.5), goal)
+
+
+def test_minimal_nav_only_solves():
+    scene = load_scene(MINIMAL_NAV_ONLY)
+    result = solve(scene, seed=0)
+    assert result.status == "feasible", result.message
+    end = np.asarray(result.trajectory[-1])
+    assert np.hypot(*(end[:2] - np.asarray(scene.goal[:2]))) <= scene.planner.goal_tolerance
+    assert verify(scene, result.trajectory, result.displacements()).feasible
+
+
+def test_a_turn_that_ends_off_the_goals_position_says_so():
+    scene = load_scene(MINIMAL_NAV_ONLY)
+    rhp = planning.RecedingHorizonProgram(scene)
+    goal = np.asarray(scene.goal, float)
+    x = goal + np.array([0.0, 0.025, 0.022])
+    loop = planning._Loop(x=x, guess=rhp.stay_guess(x), traj=[x.copy()])
+    done = x.copy()
+    done[2] = goal[2]
+    turn = Turn([done], [np.zeros(3)], True, "final turn in place of -0.022 rad in 1 step(s)")
+    planning._record_turn(rhp, loop, turn, 0.0, 1.0)
+    assert loop.status == "stalled"
+    assert "0.025 m from the goal's position, outside planner.goal_tolerance" in loop.message
+    assert "at the goal's position" not in loop.message

@@ -6,11 +6,13 @@ step (``mdmp_drake.systems.discrete_step_expressions``), interpolated poses betw
 largest step length, and the clearance that covers the straight path between samples.
 """
 
+import itertools
+
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.geometry import sagitta
-from mdmp_drake.systems import discrete_step_expressions
+from mdmp_drake.systems import discrete_step_expressions, step
 from mdmp_drake.world import centred_disc_radius
 
 
@@ -51,19 +53,59 @@ def control_bound(system) -> np.ndarray:
     return np.where(np.isfinite(bound), bound, 1.0)
 
 
+#: A step probed at the control box's corners that exceeds the input-bound formula of
+#: ``step_reach`` / ``step_turn`` by more than this (relative) replaces it: that formula reads
+#: the first two inputs as the planar velocity and the third as the turn rate, which a user's
+#: system need not (a unicycle's (v, omega) turns by omega h with two inputs). The bundled
+#: models' corners give the formula to the last bits, so theirs stays.
+PROBE_RTOL = 1e-9
+#: Inputs up to which the control box's corners (2^n of them) are probed.
+PROBE_INPUTS = 6
+#: Probed steps by system (``_probe``): the system is held so that its id stays its own.
+_PROBED: dict[tuple[int, float], tuple[object, float, float]] = {}
+
+
 def step_reach(system, time_step: float) -> float:
-    """Largest planar distance (m) the robot covers in one step (the first two inputs are the
-    planar velocity, or displacement for a discrete system)."""
+    """Largest planar distance (m) the robot covers in one step: from the first two inputs
+    read as the planar velocity (or displacement for a discrete system), or the system's own
+    step at the control box's corners where that is farther (``PROBE_RTOL``)."""
     planar = float(np.linalg.norm(control_bound(system)[:2]))
-    return planar if system.is_discrete() else planar * time_step
+    formula = planar if system.is_discrete() else planar * time_step
+    probed = _probe(system, time_step)[0]
+    return probed if probed > formula * (1 + PROBE_RTOL) else formula
 
 
 def step_turn(system, time_step: float) -> float:
-    """Largest rotation (rad) in one step (0 for a robot with fewer than three inputs)."""
+    """Largest rotation (rad) in one step: from the third input read as the turn rate (0 for
+    a robot with fewer than three inputs), or the system's own step at the control box's
+    corners where that turns more (``PROBE_RTOL``)."""
     if system.num_inputs() <= 2:
-        return 0.0
-    h = 1.0 if system.is_discrete() else time_step
-    return float(control_bound(system)[2]) * h
+        formula = 0.0
+    else:
+        h = 1.0 if system.is_discrete() else time_step
+        formula = float(control_bound(system)[2]) * h
+    probed = _probe(system, time_step)[1]
+    return probed if probed > formula * (1 + PROBE_RTOL) else formula
+
+
+def _probe(system, time_step: float) -> tuple[float, float]:
+    """The largest planar distance and turn of the system's own step from the pose (0, 0, 0)
+    (zero for further states) over the corners of its control box (``control_bound`` per
+    input); (0, 0) for a system of more than PROBE_INPUTS inputs."""
+    key = (id(system), float(time_step))
+    if key not in _PROBED:
+        n_u = system.num_inputs()
+        reach = turn = 0.0
+        if n_u <= PROBE_INPUTS:
+            x0 = np.zeros(state_size(system))
+            h = None if system.is_discrete() else time_step
+            bound = control_bound(system)
+            for signs in itertools.product((-1.0, 1.0), repeat=n_u):
+                x1 = step(system, x0, bound * np.array(signs), time_step=h)
+                reach = max(reach, float(np.hypot(x1[0], x1[1])))
+                turn = max(turn, abs(float(x1[2])))
+        _PROBED[key] = (system, reach, turn)
+    return _PROBED[key][1:]
 
 
 def sample_gap(geometry, spacing: float, *, other: float) -> float:

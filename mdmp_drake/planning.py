@@ -56,6 +56,7 @@ from mdmp_drake.geometry import wrap_angle
 from mdmp_drake.guide import Guide, RouteFollower, guide_for
 from mdmp_drake.overlap import OverlapPenalty, local_overlap_worlds, overlap_world
 from mdmp_drake.path import ObstacleOverlap, path_overlaps
+from mdmp_drake.program_check import ProgramTerms, added_terms, own_bindings
 from mdmp_drake.result import StepRecord
 from mdmp_drake.rti import RtiOptions, RtiSolver, binding_counts
 from mdmp_drake.scale import robot_scale, scaled
@@ -270,6 +271,8 @@ class RecedingHorizonProgram:
         self._ipopt = IpoptSolver()
         # Bindings added after these are the user's (the rti solver takes the linear ones).
         self.base_bindings = binding_counts(prog)
+        # The program's own bindings: the others are the user's (``added_terms``).
+        self._own = own_bindings(prog)
         self._rti: RtiSolver | None = None
         self._guess_index: list | None = None
 
@@ -323,6 +326,13 @@ class RecedingHorizonProgram:
         for binding in self._pull:
             self.prog.RemoveCost(binding)
         self._add_pull(np.asarray(target[:2], float))
+        self._own.update(self._pull)
+
+    def added_terms(self) -> ProgramTerms:
+        """The constraints and costs added to ``prog`` after it was built, as terms over the
+        knots X and U; ``solve`` keeps them through every phase and checks them on the final
+        plan (``mdmp_drake.program_check``)."""
+        return added_terms(self.prog, self.X, self.U, self._own)
 
     def _add_overlap_penalty(self) -> None:
         """sum_i M_i md_i^2 over all knots, one cost on a plant with a robot copy per knot."""

@@ -22,7 +22,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from mdmp_drake import global_joint, multistart, pinned
+from mdmp_drake import global_joint, multistart, pinned, program_check
 from mdmp_drake import joint_starts as jstarts
 from mdmp_drake.geometry import displacement_cost, displacement_size, zero_displacement
 from mdmp_drake.joint import joint_polish
@@ -34,6 +34,7 @@ from mdmp_drake.planning import (
     robot_system,
 )
 from mdmp_drake.polish_program import magnitude
+from mdmp_drake.program_check import NO_TERMS, ProgramTerms
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import (
     FAILED,
@@ -48,6 +49,7 @@ from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scale import robot_scale, scaled
 from mdmp_drake.scene import Scene
 from mdmp_drake.starts import multi_start
+from mdmp_drake.systems import MODEL_INPUTS
 from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
 from mdmp_drake.wording import counted
@@ -96,6 +98,16 @@ class _Run:
     global_starts: int = 0
     #: the steps where the joint polish's result reaches its trust region's bound.
     joint_bound: tuple[int, ...] = ()
+    #: the robot system of the solve's program (None: the scene's, ``robot``).
+    system: object = None
+    #: what the user added to that program (``mdmp_drake.program_check``).
+    terms: ProgramTerms = NO_TERMS
+
+    def robot(self):
+        """The robot system every phase uses: the program's, or the scene's robot."""
+        if self.system is None:
+            self.system = robot_system(self.scene)
+        return self.system
     #: whether the displacement polishes run (``polish_result``): off, no polish runs on the
     #: joint polish's path either.
     polish: bool = True
@@ -173,6 +185,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     run.phase = getattr(progress, "phase", None) or run.phase
     if stuck := pinned.pinned_obstacles(scene):
         return _pinned(run, scene, stuck, t0)
+    if program is not None:  # its robot and additions hold through every phase
+        run.system, run.terms = program.system, program.added_terms()
     run.phase("planning")
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)
@@ -186,6 +200,18 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         current = snap(run, current)
     run.result.message = "; ".join(run.messages)
     return _finish(run, current, sampled, t0, verify_now=True, refined=refined)
+
+
+def _as_model_inputs(scene: Scene) -> Scene:
+    """``scene`` as ``validate_scene`` reads it when a prebuilt program brings its own robot
+    system: weights.M_u has one entry per input of that system (``RecedingHorizonProgram``
+    checked it), here fitted to the scene's model (its own entries kept where they fit, so
+    their ranges are still checked)."""
+    n = MODEL_INPUTS.get(scene.robot.model)
+    M_u = list(scene.weights.M_u)
+    if n is None or len(M_u) == n:
+        return scene
+    return dc.replace(scene, weights=dc.replace(scene.weights, M_u=(M_u + [1.0] * n)[:n]))
 
 
 def _planning_failed(run: _Run, p: PlanningResult, t0: float) -> Result:
@@ -328,7 +354,7 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
         return current
     run.phase("joint starts")
     t = time.perf_counter()
-    system = robot_system(run.scene)
+    system = run.robot()
     extra = global_joint.global_seeds(run.scene, system, current.trajectory, g,
                                       seed=run.result.seed,
                                       displacements=current.displacements) if g else None
@@ -336,7 +362,7 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
         run.scene, system, current.trajectory, current.controls,
         current.displacements, max(n, 1), seed=run.result.seed, objective=run.objective,
         check=lambda X, d: run.verify(X, _as_lists(d)).feasible,
-        extra=extra.seeds if extra else ())
+        extra=extra.seeds if extra else (), terms=run.terms)
     run.result.timings.joint_s += time.perf_counter() - t
     run.result.refinement.joint_starts = found.records
     if extra is not None:
@@ -448,8 +474,8 @@ def joint_again(run: _Run, current: Plan) -> Plan:
         return current
     scene, result = run.scene, run.result
     t = time.perf_counter()
-    jr = joint_polish(scene, robot_system(scene), current.trajectory, current.controls,
-                      current.displacements)
+    jr = joint_polish(scene, run.robot(), current.trajectory, current.controls,
+                      current.displacements, terms=run.terms)
     result.timings.joint_s += time.perf_counter() - t
     if not jr.success:
         run.messages.append(f"second joint polish: {jr.message}")
@@ -512,8 +538,8 @@ def polish_jointly(run: _Run, current: Plan) -> Plan:
     """The joint polish of path and displacements; kept when verified and better."""
     scene, result = run.scene, run.result
     t4 = time.perf_counter()
-    jr = joint_polish(scene, robot_system(scene), current.trajectory, current.controls,
-                      current.displacements)
+    jr = joint_polish(scene, run.robot(), current.trajectory, current.controls,
+                      current.displacements, terms=run.terms)
     result.timings.joint_s = time.perf_counter() - t4
     record = PolishRecord(jr.success, jr.message, jr.solver_status)
     result.refinement.joint = record
@@ -585,9 +611,26 @@ def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, 
     run.result.timings.verify_s += time.perf_counter() - t
     if not check.feasible:
         return False, total, "verifier rejected it"
+    if run.terms and not (kept := program_check.check(run.terms, candidate.trajectory,
+                                                      candidate.controls)).ok:
+        return False, total, kept.message
     if not total < incumbent:
         return False, total, "no decrease"
     return True, total, ""
+
+
+def _check_program(run: _Run, final: Plan) -> None:
+    """The constraints the user added to the program, on the final plan's states and controls
+    (``mdmp_drake.program_check``): one that does not hold makes the result infeasible, its
+    message naming it. Nothing to do (and no time spent) when nothing was added."""
+    if not run.terms:
+        return
+    t = time.perf_counter()
+    kept = program_check.check(run.terms, final.trajectory, final.controls)
+    run.result.timings.verify_s += time.perf_counter() - t
+    if not kept.ok:
+        run.result.feasible, run.result.status = False, INFEASIBLE
+        run.result.message = f"{kept.message}; {run.result.message}"
 
 
 def _fill_planning(result: Result, scene: Scene, p: PlanningResult) -> None:
@@ -638,5 +681,6 @@ def _finish(run: _Run, final: Plan, sampled: dict[str, np.ndarray], t0: float, *
             what = "refinement failed" if not refined else "the verifier rejected the plan"
             result.message = (f"{what}: {counted(len(check.violations), 'violation')}; "
                               + result.message)
+        _check_program(run, final)
     result.timings.total_s = time.perf_counter() - t0
     return result

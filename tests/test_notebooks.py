@@ -32,8 +32,9 @@ KERNEL_NAME = "mdmp-notebook-test"
 EXPECTED = {
     "quickstart": [r"^status: feasible$", r"^verifier: feasible "],
     "paper_examples": [r"^solved [1-9]\d* example\(s\)$"],
-    "custom_robot": [r"^planning with the unicycle: reached "],
-    "mathematical_program": [r"^sum_y: default program \d+\.\d+, customised \d+\.\d+$"],
+    "custom_robot": [r"^planning with the unicycle: reached ", r"^verifier: feasible$"],
+    "mathematical_program": [r"^sum_y: default program \d+\.\d+, customised \d+\.\d+$",
+                             r"^customised  feasible .*verifier: feasible$"],
 }
 
 

@@ -1,0 +1,194 @@
+"""The program contract: what a user adds to the receding-horizon program (constraints, costs,
+bounds) holds through every phase of ``solve``, and the final plan is checked against it
+(``mdmp_drake.program_check``); a user's robot LeafSystem goes through every phase."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from mdmp_drake.systems import RobotParams
+from pydrake.math import cos, sin
+from pydrake.solvers import BoundingBoxConstraint, MathematicalProgram, QuadraticCost
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from mdmp_drake import pipeline, program_check, scenes, solve
+from mdmp_drake.planning import RecedingHorizonProgram
+from mdmp_drake.program_check import CONSTRAINT_TOL, CONTROL, STATE
+from mdmp_drake.result import FEASIBLE, INFEASIBLE
+
+#: The lateral bound of the doorway tests (m): the default doorway plan reaches |y| = 0.21 (its
+#: joint polish bends the path through the door), the planning phase alone stays within 0.1.
+Y_BOUND = 0.1
+
+
+def _bounded(scene, bound: float = Y_BOUND, **kwargs) -> RecedingHorizonProgram:
+    """The scene's program with |y| <= bound at every planned knot."""
+    rhp = RecedingHorizonProgram(scene, **kwargs)
+    wall = rhp.prog.AddBoundingBoxConstraint(-bound, bound, rhp.X[1:, 1])
+    wall.evaluator().set_description("lateral bound")
+    return rhp
+
+
+def test_nothing_added_records_nothing():
+    scene = scenes.load("one_obstacle")
+    rhp = RecedingHorizonProgram(scene)
+    assert not rhp.added_terms()
+    rhp.set_target(np.array([0.5, 0.3]))  # the goal pull's costs are replaced: still its own
+    assert not rhp.added_terms()
+    assert program_check.check(rhp.added_terms(), np.zeros((3, 3)), np.zeros((2, 3))).ok
+
+
+def test_a_bound_on_every_knot_maps_to_every_planned_state():
+    scene = scenes.load("one_obstacle")
+    rhp = _bounded(scene)
+    terms = rhp.added_terms()
+    assert len(terms.constraints) == rhp.L and not terms.costs and not terms.unmapped
+    # On a path of 5 steps each knot's part reaches every state it can become: states 1..5.
+    copies = program_check.path_copies(terms.constraints, 5)
+    assert sorted(refs for _, _, refs, _ in copies) == [((STATE, k, 1),) for k in range(1, 6)]
+    X = np.zeros((6, 3))
+    X[3, 1] = Y_BOUND + 0.05
+    found = program_check.check(terms, X, np.zeros((5, 3)))
+    assert not found.ok and "'lateral bound'" in found.message and "x[3][1]" in found.message
+    assert found.worst == pytest.approx(0.05)
+    X[3, 1] = Y_BOUND + CONSTRAINT_TOL / 2
+    assert program_check.check(terms, X, np.zeros((5, 3))).ok
+
+
+def test_a_coupled_constraint_maps_to_the_windows_that_hold_it():
+    scene = scenes.load("one_obstacle")
+    rhp = RecedingHorizonProgram(scene)
+    # |u_1[0] - u_0[0]| <= 0.01 through a nonlinear (not split) form: one copy per window.
+    rhp.prog.AddConstraint((rhp.U[1, 0] - rhp.U[0, 0]) ** 2 <= 1e-4)
+    (term,) = rhp.added_terms().constraints
+    assert sorted(term.refs) == [(CONTROL, 0, 0), (CONTROL, 1, 0)]
+    assert [t for t, _ in term.copies(4)] == [0, 1, 2]
+    U = np.zeros((4, 3))
+    U[3, 0] = 0.05
+    found = program_check.check(rhp.added_terms(), np.zeros((5, 3)), U)
+    assert not found.ok and "u[3][0]" in found.message
+
+
+def test_costs_are_added_once_per_window():
+    prog = MathematicalProgram()
+    X = prog.NewContinuousVariables(3, 3, "x")
+    U = prog.NewContinuousVariables(2, 2, "u")
+    own = program_check.own_bindings(prog)
+    prog.AddQuadraticCost(sum((X[k, 1] - 0.3) ** 2 for k in (1, 2)))
+    terms = program_check.added_terms(prog, X, U, own)
+    assert len(terms.costs) == 2  # one per knot of the horizon
+    # On a path of 4 steps: knot 1's part reaches states 1..4, knot 2's states 2..4; equal
+    # copies are merged and scaled by their count.
+    copies = program_check.path_copies(terms.costs, 4)
+    assert sorted((refs[0][1], n) for _, _, refs, n in copies) == [(1, 1), (2, 2), (3, 2),
+                                                                    (4, 2)]
+    joint = MathematicalProgram()
+    JX = np.full((5, 3), None, dtype=object)
+    JX[2:] = joint.NewContinuousVariables(3, 3, "jx")
+    JU = np.full((4, 2), None, dtype=object)
+    JU[2:] = joint.NewContinuousVariables(2, 2, "ju")
+    X0, U0 = np.zeros((5, 3)), np.zeros((4, 2))
+    # States 0 and 1 are held at the seed and state 2 is a fixed knot: only 3 and 4 can move.
+    assert program_check.add_to_program(joint, terms, JX, JU, X0, U0, fixed={2}) == 2
+    costs = joint.GetAllCosts()
+    assert len(costs) == 2 and all(isinstance(c.evaluator(), QuadraticCost) for c in costs)
+    assert all(c.evaluator().Q()[0, 0] == pytest.approx(4.0) for c in costs)  # 2 x 2 copies
+
+
+def test_a_constraint_over_other_variables_is_not_claimed_feasible():
+    scene = scenes.load("one_obstacle")
+    rhp = RecedingHorizonProgram(scene)
+    slack = rhp.prog.NewContinuousVariables(1, "s")
+    c = rhp.prog.AddConstraint(BoundingBoxConstraint([0.0], [1.0]), slack)
+    c.evaluator().set_description("slack range")
+    r = solve(scene, program=rhp, joint=False)
+    assert r.status == INFEASIBLE and not r.feasible
+    assert "'slack range'" in r.message and "no phase can keep" in r.message
+
+
+def test_a_binding_bound_is_kept_through_every_phase():
+    scene = scenes.load("doorway")
+    rhp = _bounded(scene)
+    r = solve(scene, program=rhp)
+    T = np.asarray(r.trajectory)
+    assert r.status == FEASIBLE and r.feasible, r.message
+    assert np.abs(T[1:, 1]).max() <= Y_BOUND + CONSTRAINT_TOL
+    # The joint polish moved the path and was kept: the bound held in its program.
+    assert r.refinement.joint is not None and r.refinement.joint.kept, r.message
+    # Without the bound that phase takes the path beyond it: that plan is verified, and a
+    # phase that proposed it under the bound would not be kept.
+    free = solve(scene)
+    assert free.feasible and np.abs(np.asarray(free.trajectory)[1:, 1]).max() > Y_BOUND + 0.05
+    run = pipeline._Run(scene, pipeline.Result(), terms=rhp.added_terms())
+    candidate = pipeline.Plan(np.asarray(free.trajectory), np.asarray(free.controls),
+                              free.displacements())
+    kept, _, why = pipeline._better(run, candidate, np.inf)
+    assert not kept and "'lateral bound'" in why
+
+
+@TemplateSystem.define("TestUnicycle_")
+def TestUnicycle_(T):
+    """A user's differential-drive robot: state (x, y, theta), input (v, omega) in (m/s,
+    rad/s); continuous, x' = v cos(theta), y' = v sin(theta), theta' = omega."""
+
+    class Impl(LeafSystem_[T]):
+        STATE_NAMES = ("x", "y", "theta")
+        INPUT_NAMES = ("v", "omega")
+
+        def _construct(self, params=None, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self._params = RobotParams() if params is None else params
+            self.DeclareVectorInputPort("u", 2)
+            self.DeclareStateOutputPort("x", self.DeclareContinuousState(3))
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params(), converter=converter)
+
+        def params(self):
+            return self._params
+
+        def num_inputs(self):
+            return 2
+
+        def num_states(self):
+            return 3
+
+        def is_discrete(self):
+            return False
+
+        def time_step(self):
+            return float(self._params.time_step)
+
+        def control_lower(self):
+            return np.asarray(self._params.lower, float)
+
+        def control_upper(self):
+            return np.asarray(self._params.upper, float)
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            x = context.get_continuous_state_vector().CopyToVector()
+            u = self.get_input_port(0).Eval(context)
+            derivatives.get_mutable_vector().SetFromVector(
+                np.array([u[0] * cos(x[2]), u[0] * sin(x[2]), u[1]]))
+
+    return Impl
+
+
+def _unicycle_scene(name: str):
+    base = scenes.load(name)
+    scene = dc.replace(base, weights=dc.replace(base.weights, M_u=[1.0, 0.1]))
+    robot = TestUnicycle_[None](RobotParams(time_step=scene.robot.time_step,
+                                            lower=(-0.5, -3.0), upper=(1.0, 3.0)))
+    return scene, robot
+
+
+def test_a_user_leafsystem_goes_through_every_phase():
+    scene, robot = _unicycle_scene("one_obstacle")
+    rhp = _bounded(scene, 0.3, system=robot)
+    r = solve(scene, program=rhp, joint=True, joint_starts=2)
+    assert r.status == FEASIBLE, r.message
+    assert np.asarray(r.controls).shape == (len(r.trajectory) - 1, 2)
+    assert r.refinement.joint is not None and r.refinement.joint.success, r.message
+    assert len(r.refinement.joint_starts) == 1  # the joint polish from one more seed ran
+    assert np.abs(np.asarray(r.trajectory)[1:, 1]).max() <= 0.3 + CONSTRAINT_TOL

@@ -91,6 +91,7 @@ from mdmp_drake.polish_program import (
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
 from mdmp_drake.starts import default_workers
 from mdmp_drake.transcription import step_reach
+from mdmp_drake.wording import counted
 from mdmp_drake.world import centred_disc_radius
 
 #: Largest step of the holonomic path, as a fraction of the robot's reach per step.
@@ -561,8 +562,9 @@ class GlobalSeeds:
     def summary(self) -> str:
         ok = [h for h in self.results if h.feasible]
         best = min((h.sum_d for h in ok), default=math.inf)
-        return (f"global starts: {len(ok)} of {len(self.results)} holonomic starts clear, "
-                f"best sum d {best:.4f}, {len(self.seeds)} seeds ({self.wall_s:.1f} s)")
+        return (f"global starts: {len(ok)} of {counted(len(self.results), 'holonomic start')} "
+                f"clear, best sum d {best:.4f}, {counted(len(self.seeds), 'seed')} "
+                f"({self.wall_s:.1f} s)")
 
 
 def best_results(results: list[Holonomic], keep: int = KEEP) -> list[Holonomic]:
@@ -614,7 +616,7 @@ def _solve_start(job: tuple, guess: np.ndarray, label: str) -> Holonomic:
     """One start in a worker process: the NLP of ``job`` (the scene's text, the robot's reach
     per step, the solver, the eps schedule) from ``guess``."""
     text, reach, solver, eps = job
-    scene = load_scene_string(text, source="<global starts scene>")
+    scene = load_scene_string(text, source="<global starts scene>", warn=False)
     return HolonomicProgram(scene, None, solver=solver, eps=eps, reach=reach).solve(guess,
                                                                                    label)
 

@@ -49,6 +49,7 @@ from mdmp_drake.refinement import RefinementProgram, polish
 from mdmp_drake.result import PolishRecord
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Scene
 from mdmp_drake.systems import step
+from mdmp_drake.wording import how_many
 
 #: Routes of the guide tried as seed paths (the first ones; the others are shifted copies).
 ROUTES = 3
@@ -364,9 +365,9 @@ def joint_starts(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
                for o in outcomes]
     if kept is None:
         message = (f"joint starts: none of {len(outcomes)} beat sum d {incumbent.sum_d:.4f} "
-                   f"({len(verified)} verified)")
+                   f"({how_many(len(verified), 'verified')})")
     else:
         message = (f"joint starts: {kept.label} kept, sum d {incumbent.sum_d:.4f} -> "
                    f"{kept.sum_d:.4f}, {incumbent.moved} -> {kept.moved} moved "
-                   f"({len(verified)} of {len(outcomes)} verified)")
+                   f"({how_many(len(verified), 'verified', of=len(outcomes))})")
     return JointStarts(outcomes, records, kept, message)

@@ -211,6 +211,15 @@ class RepeatedLogs(logging.Filter):
             out.append(f"{self.logger.name} {level} ({times}): {' '.join(message.split())}")
         return out
 
+    def emit(self, where: str) -> None:
+        """Log each distinct message held back once, at its level, with its count and
+        ``where`` it came from ("IPOPT terminated ... (12 times, route 2)"); for a worker
+        process, whose log goes to its own stderr."""
+        for (level, message), n in self.counts.items():
+            times = "once" if n == 1 else f"{n} times"
+            self.logger.log(logging.getLevelName(level.upper()),
+                            f"{' '.join(message.split())} ({times}, {where})")
+
 
 def elapsed_total(phases: list[tuple[str, float]]) -> float:
     """Sum of the phases' elapsed seconds."""

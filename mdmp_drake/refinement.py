@@ -65,6 +65,7 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.scene import Scene
+from mdmp_drake.wording import counted
 from mdmp_drake.world import GHOST, OBSTACLE, World, convex_vertices, geometry_extent
 
 #: Pairs closer than this (m) at the polish's starting point get a distance constraint.
@@ -524,7 +525,8 @@ def _sample(program: RefinementProgram, overlaps: dict[str, ObstacleOverlap], *,
                                     st.active, t0)
     moved = [i for i in st.active if magnitude(program.d[i]) > 0]
     return _sampling_result(program, st, True,
-                            f"collision free after {st.total} increments of Delta={delta}",
+                            f"collision free after {counted(st.total, 'increment')} of "
+                            f"Delta={delta}",
                             moved, t0)
 
 

@@ -20,8 +20,10 @@ from collections.abc import Callable
 
 from mdmp_drake.guide import guide_for
 from mdmp_drake.loader import load_scene_string
+from mdmp_drake.progress import RepeatedLogs
 from mdmp_drake.result import FEASIBLE, Result, StartRecord
 from mdmp_drake.scene import Scene
+from mdmp_drake.wording import counted
 
 #: A whole solve of a scene with the goal pull on a route: (scene, route) -> Result. It travels
 #: to the worker processes, so it must pickle (a module-level function or a partial of one).
@@ -59,34 +61,44 @@ def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
     Returns:
         the kept start's Result, with every start in ``Result.starts``.
     """
-    t0 = time.perf_counter()
+    t0, sent = time.perf_counter(), time.time()
     n = route_count(scene, starts)
     routes = list(range(1, n + 1))
     text = scene.to_yaml()
     workers = default_workers(n) if workers is None else max(1, int(workers))
     if workers == 1 or n == 1:
-        done = [_solve_start(solve_route, text, r) for r in routes]
+        ran = [_solve_start(solve_route, text, r) for r in routes]
     else:
         # This process is one of the workers: it solves route 1 while the pool (started
         # first, since starting its processes takes seconds) solves the others.
         context = multiprocessing.get_context("spawn")
         with cf.ProcessPoolExecutor(max_workers=min(workers, n) - 1, mp_context=context) as pool:
             rest = pool.map(_solve_start, [solve_route] * (n - 1), [text] * (n - 1), routes[1:])
-            done = [_solve_start(solve_route, text, 1), *rest]
-    return _keep(done, starts, time.perf_counter() - t0)
+            ran = [_solve_start(solve_route, text, 1), *rest]
+    done = [(r, w) for r, w, _ in ran]
+    return _keep(done, starts, time.perf_counter() - t0,
+                 began=[b - sent for _, _, b in ran], workers=min(workers, n))
 
 
-def _solve_start(solve_route: SolveRoute, text: str, route: int) -> tuple[Result, float]:
-    """One start, from the scene's text (in a worker process, or in this one)."""
-    scene = load_scene_string(text, source="<multi-start scene>")
+def _solve_start(solve_route: SolveRoute, text: str, route: int
+                 ) -> tuple[Result, float, float]:
+    """One start, from the scene's text (in a worker process, or in this one): its Result, its
+    solve time (s) and when it began (``time.time()``, comparable across processes)."""
+    began = time.time()
+    scene = load_scene_string(text, source="<multi-start scene>", warn=False)
     t = time.perf_counter()
-    result = solve_route(scene, route)
-    return result, time.perf_counter() - t
+    with RepeatedLogs() as logs:  # Drake's repeated warnings, once each with their count
+        result = solve_route(scene, route)
+    logs.emit(f"route {route}")
+    return result, time.perf_counter() - t, began
 
 
-def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float) -> Result:
+def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float, *,
+          began: list[float] | None = None, workers: int = 1) -> Result:
     """The verified start with the lowest sum d (ties: fewer moved, then the lower route),
-    else start 1's; the message says which and why."""
+    else start 1's; the message says which and why, and (``began``: seconds from the
+    multi-start's beginning to each start's, in ``workers`` processes) where the wall clock
+    went."""
     results = [r for r, _ in done]
     records = [StartRecord(k + 1, r.sum_y, r.sum_d, r.moved, r.status, w)
                for k, (r, w) in enumerate(done)]
@@ -110,5 +122,26 @@ def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float) -> Resul
     kept.timings.total_s = wall_s
     of = f"{len(records)}" + (f" (of {starts} asked: the guide found no more distinct routes)"
                               if len(records) < starts else "")
-    kept.message = f"starts: route {best + 1} of {of} kept ({why}); {kept.message}"
+    kept.message = (f"starts: route {best + 1} of {of} kept ({why})"
+                    f"{_where_time_went(done, wall_s, began, workers)}; {kept.message}")
     return kept
+
+
+def _where_time_went(done: list[tuple[Result, float]], wall_s: float,
+                     began: list[float] | None, workers: int) -> str:
+    """", 3 routes solved in 32.8 s together in 2 processes, 25.8 s of wall clock: route 1
+    here from 0.3 s, routes 2 and 3 in 1 worker process from 7.7 s and 19.1 s (its start-up,
+    then one after another)", or "" without ``began``."""
+    if began is None or len(done) < 2:
+        return ""
+    solving = sum(w for _, w in done)
+    text = (f", {counted(len(done), 'route')} solved in {solving:.1f} s together in "
+            f"{counted(workers, 'process', 'processes')}, {wall_s:.1f} s of wall clock")
+    if workers < 2:
+        return text + " (one after another)"
+    others = ", ".join(f"{b:.1f} s" for b in began[1:])
+    pool = workers - 1
+    rest = {2: "route 2", 3: "routes 2 and 3"}.get(len(done), f"routes 2 to {len(done)}")
+    return (text + f": route 1 here from {began[0]:.1f} s, {rest} in "
+            f"{counted(pool, 'worker process', 'worker processes')} from {others} (worker "
+            f"start-up, then {'one after another' if pool < len(done) - 1 else 'at once'})")

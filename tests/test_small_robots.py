@@ -12,7 +12,8 @@ from mdmp_drake.generate import clutter_scene, scaled_scene
 from mdmp_drake.loader import load_scene
 from mdmp_drake.planning import robot_system
 from mdmp_drake.terminal import Turn
-from mdmp_drake.transcription import step_reach
+from mdmp_drake.transcription import sample_gap, step_reach
+from mdmp_drake.world import centred_disc_radius, geometry_extent
 
 #: The bundled scenes whose results must stay bit-identical, and the benchmark clutter.
 BUNDLED = [*scenes.names(), "clutter35"]
@@ -67,6 +68,23 @@ def test_bundled_guides_and_snap_keep_their_absolute_values(name):
     assert field.sight_margin == guide.SIGHT_MARGIN
     assert field.cell == _old_cell(scene)
     assert pipeline.snap_tolerance(scene) == pipeline.SNAP_TOL
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_planner_programs_keep_their_absolute_values(name):
+    scene = _load(name)
+    rhp = planning.RecedingHorizonProgram(scene)
+    assert mut.scale_factor(rhp.scale) == 1.0  # SYMMETRY_BREAK, stall_progress, turn spacing
+    assert rhp.margin == planning.FIXED_MARGIN
+    assert rhp.feasibility_tol == planning.FEASIBILITY_TOL
+    if rhp.fixed_constraint is None:
+        return
+    extent = geometry_extent(scene.robot.geometry)
+    assert rhp.fixed_influence == max(0.3, 0.25 * extent)
+    reach, r = rhp._reach(), centred_disc_radius(scene.robot.geometry)
+    gap = (reach / 4 if r is not None and reach / 4 >= r else
+           sample_gap(scene.robot.geometry, reach / 2, other=planning.NON_DISC_GAP_CAP))
+    assert rhp.fixed_margin == planning.FIXED_MARGIN + gap
 
 
 def test_planner_tolerances_on_a_bundled_scene_and_at_a_hundredth_of_its_size():

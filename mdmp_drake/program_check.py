@@ -27,8 +27,9 @@ the refinement's modules.
 """
 
 import dataclasses as dc
+import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.solvers import (
@@ -201,16 +202,18 @@ def _signature(e) -> tuple:
     return ("object", id(e))
 
 
-def path_copies(terms: Sequence[Term], steps: int) -> list[tuple[Term, int, tuple, int]]:
+@functools.lru_cache(maxsize=8)
+def path_copies(terms: tuple[Term, ...], steps: int) -> tuple[tuple[Term, int, tuple, int], ...]:
     """Every copy of ``terms`` on a path of ``steps`` steps, equal copies (the same data on
-    the same path entries) merged: (term, first shift, path refs, how many merged)."""
+    the same path entries) merged: (term, first shift, path refs, how many merged). Kept for
+    the last few (terms, steps): the checks of one solve's candidates ask again."""
     merged: dict[tuple, list] = {}
     for term in terms:
         sig = _signature(term.evaluator)
         for t, refs in term.copies(steps):
             entry = merged.setdefault((sig, refs), [term, t, refs, 0])
             entry[3] += 1
-    return [tuple(v) for v in merged.values()]
+    return tuple(tuple(v) for v in merged.values())
 
 
 def _values(refs: tuple, X: np.ndarray, U: np.ndarray) -> np.ndarray:

@@ -334,3 +334,40 @@ def test_no_polish_runs_no_polish():
     assert result.refinement.joint is not None
     assert "polish on the joint path" not in result.message
     assert math.isfinite(result.sum_d)
+
+
+def test_starts_say_where_the_wall_clock_went():
+    """Three routes in two processes: route 1 here, routes 2 and 3 in one worker after its
+    start-up, one after another; the message says so with the times."""
+    from mdmp_drake import starts
+    from mdmp_drake.result import FEASIBLE
+
+    done = [(Result(status=FEASIBLE, feasible=True, sum_d=d, message="m"), w)
+            for d, w in [(1.0, 11.0), (1.5, 20.0), (2.0, 19.5)]]
+    kept = starts._keep(done, 3, 45.0, began=[0.2, 5.1, 25.1], workers=2)
+    assert kept.message == (
+        "starts: route 1 of 3 kept (the lowest verified sum d, 1.0000), 3 routes solved in "
+        "50.5 s together in 2 processes, 45.0 s of wall clock: route 1 here from 0.2 s, routes 2 "
+        "and 3 in 1 worker process from 5.1 s, 25.1 s (worker start-up, then one after "
+        "another); m")
+    rows = dict(cli._start_rows(kept))
+    assert rows["route 1 (kept)"] == "feasible, sum d 1.0000, 0 moved, 11.00 s"
+    assert rows["starts' time"].startswith("3 routes solved in 50.50 s together, 45.00 s of wall")
+
+
+def test_a_worker_says_its_repeated_warnings_once():
+    logger = logging.getLogger("drake")
+    seen = []
+    handler = logging.Handler()
+    handler.emit = seen.append
+    logger.addHandler(handler)
+    try:
+        with RepeatedLogs() as logs:
+            for _ in range(12):
+                logger.warning("IPOPT terminated after exceeding the maximum iteration limit.")
+        logs.emit("route 2")
+    finally:
+        logger.removeHandler(handler)
+    assert [(r.levelno, r.getMessage()) for r in seen] == [
+        (logging.WARNING, "IPOPT terminated after exceeding the maximum iteration limit. "
+                          "(12 times, route 2)")]

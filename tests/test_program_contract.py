@@ -16,6 +16,8 @@ from mdmp_drake import pipeline, program_check, scenes, solve
 from mdmp_drake.planning import RecedingHorizonProgram
 from mdmp_drake.program_check import CONSTRAINT_TOL, CONTROL, STATE
 from mdmp_drake.result import FEASIBLE, INFEASIBLE
+from mdmp_drake.scene import Box
+from mdmp_drake.transcription import step_reach, step_turn
 
 #: The lateral bound of the doorway tests (m): the default doorway plan reaches |y| = 0.21 (its
 #: joint polish bends the path through the door), the planning phase alone stays within 0.1.
@@ -191,4 +193,21 @@ def test_a_user_leafsystem_goes_through_every_phase():
     assert np.asarray(r.controls).shape == (len(r.trajectory) - 1, 2)
     assert r.refinement.joint is not None and r.refinement.joint.success, r.message
     assert len(r.refinement.joint_starts) == 1  # the joint polish from one more seed ran
+    assert np.abs(np.asarray(r.trajectory)[1:, 1]).max() <= 0.3 + CONSTRAINT_TOL
+
+
+def test_a_user_systems_step_bounds_come_from_its_own_step():
+    # The unicycle's inputs are (v, omega): two inputs, yet it turns omega h a step.
+    _, robot = _unicycle_scene("one_obstacle")
+    assert step_turn(robot, 0.1) == pytest.approx(3.0 * 0.1)
+    assert step_reach(robot, 0.1) >= 1.0 * 0.1  # its largest forward step, or more
+
+
+def test_a_user_leafsystem_with_a_box_robot_goes_through_the_joint_polish():
+    scene, robot = _unicycle_scene("one_obstacle")
+    scene = dc.replace(scene, robot=dc.replace(scene.robot, geometry=[Box(size=[0.36, 0.24])]))
+    r = solve(scene, program=_bounded(scene, 0.3, system=robot))
+    assert r.status == FEASIBLE, r.message
+    assert r.refinement.joint is not None and r.refinement.joint.success, r.message
+    assert "margins" in r.refinement.joint.message  # the per-step clearances of a box robot
     assert np.abs(np.asarray(r.trajectory)[1:, 1]).max() <= 0.3 + CONSTRAINT_TOL

@@ -196,24 +196,22 @@ def load_yaml(text: str, *, source: str, loader: type = yaml.SafeLoader,
     Raises:
         ReadError: not one valid YAML document, or past a cap; the message names line or field.
     """
+    reader = loader(text)
     try:
         check_yaml_depth(text, source=source, loader=loader, max_depth=max_depth)
-        node = yaml.compose(text, Loader=loader)
+        node = reader.get_single_node()
+        if node is None:
+            if empty_ok:
+                return None
+            raise ReadError("the file is empty", source=source)
+        walk_yaml_nodes(node, source=source, max_nodes=max_nodes, max_depth=max_depth)
+        return reader.construct_document(node)  # the composed nodes: no second parse
     except yaml.YAMLError as e:
         raise yaml_error(e, source) from None
     except RecursionError:
         raise ReadError("nested too deeply", source=source) from None
-    if node is None:
-        if empty_ok:
-            return None
-        raise ReadError("the file is empty", source=source)
-    walk_yaml_nodes(node, source=source, max_nodes=max_nodes, max_depth=max_depth)
-    try:
-        return loader(text).get_single_data()
-    except yaml.YAMLError as e:
-        raise yaml_error(e, source) from None
-    except RecursionError:
-        raise ReadError("nested too deeply", source=source) from None
+    finally:
+        reader.dispose()
 
 
 # ------------------------------------------------------------------------------------------------

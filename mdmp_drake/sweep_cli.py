@@ -6,6 +6,7 @@ loads), 1 the run finished but some tasks failed (or no trial was feasible), 2 b
 """
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -126,19 +127,27 @@ def cmd_tune(args) -> int:
 def cmd_import_namosim(args) -> int:
     from mdmp_drake.importers import namosim
 
+    out = Path(args.out)
+    if out.is_dir():
+        return _bad_input(f"--out {out}: is a folder; give the scene file to write")
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        return _bad_input(f"--out {out}: cannot write into {folder} (not a writable folder)")
     try:
         conversion = namosim.convert_file(args.map, name=args.name)
     except namosim.NamosimError as e:
         return _bad_input(str(e))
-    out = Path(args.out)
-    if out.is_dir():
-        return _bad_input(f"--out {out}: is a folder; give the scene file to write")
-    namosim.write_scene(conversion, out, source=Path(args.map).name)
+    try:
+        namosim.write_scene(conversion, out, source=Path(args.map).name)
+    except OSError as e:
+        return _bad_input(f"--out {out}: cannot write: {e.strerror or e}")
     scene = conversion.scene
     if not args.quiet:
         print(f"{out}: {len(scene.obstacles)} obstacles "
               f"({sum(o.mode == 'fixed' for o in scene.obstacles)} fixed), workspace "
               f"{scene.workspace[1]:.2f} x {scene.workspace[3]:.2f} m")
+        for line in conversion.notes:
+            print(f"note: {line}")
     return EXIT_OK
 
 

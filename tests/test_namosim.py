@@ -197,3 +197,160 @@ def test_unknown_namosim_name(name):
     assert "namosim/minimal_stilman_2005" in str(info.value)
     with pytest.raises(SceneError, match="no bundled scene folder"):
         scenes.names("..")
+
+
+# ------------------------------------------------------------------------------------------------
+# Guarded reading, bounded work, transforms, coordinates, the nudge
+# ------------------------------------------------------------------------------------------------
+
+#: A comb of this many teeth: the triangle merge it replaces grew with the cube of the teeth
+#: (a 36 KB comb took over 120 s); the merge by diagonals keeps one piece per tooth and one
+#: per gap of the spine.
+TEETH = 300
+
+
+def comb(teeth: int) -> str:
+    """A wall of ``teeth`` teeth 2 cm wide, 2 cm apart, on a spine, as one path (cm)."""
+    d = ["M 10,150 H " + str(10 + 4 * teeth) + " V 130"]
+    for k in reversed(range(teeth)):
+        x = 10 + 4 * k
+        d.append(f"H {x + 2} V 100 H {x} V 130")
+    return " ".join(d) + " Z"
+
+
+def _write(tmp_path, svg: str | bytes, name: str = "map.svg"):
+    path = tmp_path / name
+    if isinstance(svg, bytes):
+        path.write_bytes(svg)
+    else:
+        path.write_text(svg)
+    return path
+
+
+def test_comb_wall_is_bounded_work(tmp_path):
+    svg = SVG.replace('viewBox="0 0 300 200"', f'viewBox="0 0 {20 + 4 * TEETH} 200"').replace(
+        '<path id="wall_l" type="wall" d="M 20,140 H 120 V 190 H 20 V 140 M 70,140 V 140"/>',
+        f'<path id="wall_l" type="wall" d="{comb(TEETH)}"/>').replace(
+        '<path id="wall_ell" type="wall" d="M 160,190 H 280 V 140 H 260 V 170 H 160 Z"/>', "")
+    path = _write(tmp_path, svg)
+    scene = mut.convert_file(path).scene
+    (wall,) = [o for o in scene.obstacles if o.name == "wall_l"]
+    # Every tooth is a piece of its own; the spine splits at most once per tooth.
+    assert TEETH < len(wall.geometry) <= 4 * TEETH
+    area = 4 * TEETH / 100 * 0.2 + TEETH * 0.02 * 0.3
+    assert world_polygon(wall).area == pytest.approx(area, rel=1e-9)
+
+
+def test_convex_pieces_pass_the_loader_and_cover_the_outline():
+    from mdmp_drake.scene import polygon_defect
+
+    # A star with 40 points and a square hole: reflex vertices everywhere.
+    angles = np.linspace(0, 2 * math.pi, 80, endpoint=False)
+    radii = np.where(np.arange(80) % 2 == 0, 1.0, 0.45)
+    star = ShapelyPolygon(np.column_stack([radii * np.cos(angles), radii * np.sin(angles)]),
+                          holes=[[(-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1)]])
+    pieces = mut.convex_pieces(star)
+    assert all(polygon_defect(list(p.exterior.coords)[:-1]) is None for p in pieces)
+    assert shapely.union_all(pieces).symmetric_difference(star).area < AREA_ATOL
+    assert sum(p.area for p in pieces) == pytest.approx(star.area, abs=AREA_ATOL)
+
+
+def test_many_subpaths(tmp_path):
+    squares = " ".join(f"M {x},{y} h 1 v 1 h -1 z" for x in range(0, 200, 4)
+                       for y in range(100, 180, 4))
+    ok = _write(tmp_path, SVG.replace('d="m 140,50 h 20 v 20 h -20 z"', f'd="{squares}"'))
+    crate = next(o for o in mut.convert_file(ok).scene.obstacles if o.name == "crate")
+    assert len(crate.geometry) == 50 * 20
+    too_many = " ".join(f"M {x % 300},{100 + x // 300} h 0.5 v 0.5 h -0.5 z"
+                        for x in range(mut.MAX_SUBPATHS + 1))
+    bad = _write(tmp_path, SVG.replace('d="m 140,50 h 20 v 20 h -20 z"', f'd="{too_many}"'),
+                 "bad.svg")
+    with pytest.raises(mut.NamosimError, match=f"more than {mut.MAX_SUBPATHS}"):
+        mut.convert_file(bad)
+
+
+def test_transform_is_applied(tmp_path):
+    moved = SVG.replace('<path id="crate" type="movable" d="m 140,50 h 20 v 20 h -20 z"/>',
+                        '<g transform="translate(10 0)"><path id="crate" type="movable" '
+                        'transform="translate(0 20)" d="m 140,50 h 20 v 20 h -20 z"/></g>')
+    scene = mut.convert_file(_write(tmp_path, moved)).scene
+    crate = next(o for o in scene.obstacles if o.name == "crate")
+    assert crate.pose == pytest.approx([1.6, H - 0.8, 0.0])
+    turned = SVG.replace('d="m 140,50 h 20 v 20 h -20 z"',
+                         'transform="rotate(30 150 60)" d="m 140,50 h 20 v 20 h -20 z"')
+    crate = next(o for o in mut.convert_file(_write(tmp_path, turned, "t.svg")).scene.obstacles
+                 if o.name == "crate")
+    assert crate.pose == pytest.approx([1.5, H - 0.6, 0.0])
+    assert crate.geometry[0].offset[2] == pytest.approx(-math.radians(30.0))
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda s: s.replace('d="m 140,50 h 20 v 20 h -20 z"', 'd="m 140,50 h 1e308 v 20 h -20 z"'),
+     "crate'"),
+    (lambda s: s.replace('d="m 140,50 h 20 v 20 h -20 z"', 'd="m 140,50 h nan v 20 h -20 z"'),
+     "crate'"),
+    (lambda s: s.replace('viewBox="0 0 300 200"', 'viewBox="0 0 inf inf"'), "must be finite"),
+    (lambda s: s.replace('viewBox="0 0 300 200"', 'viewBox="0 0 1e300 200"'), "must be finite"),
+    (lambda s: s.replace('d="m 140,50 h 20 v 20 h -20 z"',
+                         'transform="scale(" d="m 140,50 h 20 v 20 h -20 z"'), "transform"),
+])
+def test_bad_coordinates_name_the_element(tmp_path, capsys, edit, message):
+    path = _write(tmp_path, edit(SVG))
+    assert cli.main(["import", "namosim", str(path), "--out", str(tmp_path / "s.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(path) in err[0], err
+    reason = err[0].rsplit(":", 1)[-1].strip()
+    assert reason  # never an empty reason
+
+
+@pytest.mark.parametrize("what", ["fifo", "dev_zero", "empty", "utf16", "proc_out"])
+def test_import_guards(tmp_path, capsys, what):
+    import os
+
+    path = tmp_path / "map.svg"
+    out = tmp_path / "s.yaml"
+    if what == "fifo":
+        os.mkfifo(path)
+    elif what == "dev_zero":
+        path.symlink_to("/dev/zero")
+    elif what == "empty":
+        path.write_text("")
+    elif what == "utf16":
+        path.write_bytes(SVG.replace("UTF-8", "UTF-16").encode("utf-16"))
+    else:
+        path.write_text(SVG)
+        out = "/proc/no_such_folder/s.yaml"
+    expected = {"fifo": "a FIFO", "dev_zero": "a character device", "empty": "not valid XML",
+                "utf16": "UTF-16", "proc_out": "--out"}[what]
+    assert cli.main(["import", "namosim", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+
+
+def test_start_just_inside_a_wall_is_nudged(tmp_path, capsys):
+    # The robot (radius 10 cm) 4 mm into the top wall (10 cm thick): moved out by 4.1 mm (its
+    # outline of Bezier arcs is 0.03 mm short of the radius; 0.1 mm of clearance).
+    inside = SVG.replace(circle(*ROBOT_CM), circle(40.0, 19.6, 10.0))
+    path = _write(tmp_path, inside)
+    out = tmp_path / "s.yaml"
+    assert cli.main(["import", "namosim", str(path), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "note: the start overlapped a wall" in printed and "moved 4.1 mm" in printed
+    scene = load_scene(out)
+    assert "# the start overlapped a wall" in out.read_text()
+    assert scene.start[1] == pytest.approx(H - 0.1 - scene.robot.geometry[0].radius
+                                           - mut.NUDGE_CLEARANCE_M, abs=2e-4)
+    # Deeper than NUDGE_RATIO of the radius: refused as before.
+    deep = _write(tmp_path, SVG.replace(circle(*ROBOT_CM), circle(40.0, 14.0, 10.0)), "d.svg")
+    with pytest.raises(mut.NamosimError, match="start"):
+        mut.convert_file(deep)
+
+
+def test_rectangular_robot_keeps_its_shape(tmp_path):
+    rect = SVG.replace(f'd="{circle(*ROBOT_CM)}"', 'd="M 20,55 H 60 V 65 H 20 Z"')
+    scene = mut.convert_file(_write(tmp_path, rect)).scene
+    (box,) = scene.robot.geometry
+    # The robot frame turns with the start heading (90 degrees): the 40 cm side along the
+    # world's x lies along the robot's y.
+    assert isinstance(box, Box) and box.size == pytest.approx([0.1, 0.4])
+    assert box.offset == pytest.approx([0.0, 0.0, 0.0])

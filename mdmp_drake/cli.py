@@ -459,7 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solve a holonomic NLP over the path and the displacements from N "
                         "random starts, polish its best results for the robot and keep the "
                         "best verified (default: the scene's refinement.global_starts)")
-    s.add_argument("--no-polish", action="store_true", help="skip the optimisation polish")
+    s.add_argument("--no-polish", action="store_true",
+                   help="skip the displacement polishes, on the planned path and on the joint "
+                        "polish's path (the joint polish still runs: --no-joint)")
     s.add_argument("--no-joint", action="store_true",
                    help="skip the joint polish of path and displacements")
     s.add_argument("--objective", choices=("displacement", "moved"), default=None,

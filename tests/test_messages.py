@@ -165,6 +165,12 @@ def test_no_warning_on_bundled_scenes(name):
         scenes.load(name)
 
 
+def test_no_warning_on_clutter35():
+    from mdmp_drake.generate import clutter_scene
+
+    assert scene_warnings(clutter_scene(35)) == []
+
+
 def test_cli_prints_a_warning_as_one_line(tmp_path, capsys):
     path = tmp_path / "room.yaml"
     path.write_text(BASE.format(**{**CLEAN, "start_theta": "90"}))

@@ -61,8 +61,10 @@ def control_bound(system) -> np.ndarray:
 PROBE_RTOL = 1e-9
 #: Inputs up to which the control box's corners (2^n of them) are probed.
 PROBE_INPUTS = 6
-#: Probed steps by system (``_probe``): the system is held so that its id stays its own.
+#: Probed steps by system (``_probe``), the last PROBED_KEPT of them: each system is held so
+#: that its id stays its own while it is there.
 _PROBED: dict[tuple[int, float], tuple[object, float, float]] = {}
+PROBED_KEPT = 32
 
 
 def step_reach(system, time_step: float) -> float:
@@ -104,6 +106,8 @@ def _probe(system, time_step: float) -> tuple[float, float]:
                 x1 = step(system, x0, bound * np.array(signs), time_step=h)
                 reach = max(reach, float(np.hypot(x1[0], x1[1])))
                 turn = max(turn, abs(float(x1[2])))
+        if len(_PROBED) >= PROBED_KEPT:
+            del _PROBED[next(iter(_PROBED))]
         _PROBED[key] = (system, reach, turn)
     return _PROBED[key][1:]
 

@@ -216,6 +216,8 @@ class SolveInterrupts:
 
     def __init__(self) -> None:
         self.staging: Path | None = None
+        #: erases the status line before the interrupt is reported (None: nothing drawn).
+        self.erase = None
         self._committing = False
         self._pending = False
         self._old = None
@@ -231,6 +233,8 @@ class SolveInterrupts:
             return
         if self.staging is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
+        if self.erase is not None:
+            self.erase()
         print("mdmp: interrupted", file=sys.stderr, flush=True)
         os._exit(EXIT_INTERRUPTED)
 
@@ -289,6 +293,7 @@ def cmd_solve(args) -> int:
         from mdmp_drake.progress import RepeatedLogs
 
         progress, erase = _progress(scene, args.quiet)
+        interrupts.erase = erase
         starts = scene.planner.starts if args.starts is None else args.starts
         try:
             with RepeatedLogs() as logs:

@@ -196,8 +196,9 @@ def load_yaml(text: str, *, source: str, loader: type = yaml.SafeLoader,
     Raises:
         ReadError: not one valid YAML document, or past a cap; the message names line or field.
     """
-    reader = loader(text)
+    reader = None
     try:
+        reader = loader(text)  # the reader refuses control characters at once
         check_yaml_depth(text, source=source, loader=loader, max_depth=max_depth)
         node = reader.get_single_node()
         if node is None:
@@ -211,7 +212,8 @@ def load_yaml(text: str, *, source: str, loader: type = yaml.SafeLoader,
     except RecursionError:
         raise ReadError("nested too deeply", source=source) from None
     finally:
-        reader.dispose()
+        if reader is not None:
+            reader.dispose()
 
 
 # ------------------------------------------------------------------------------------------------

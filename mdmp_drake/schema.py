@@ -25,15 +25,26 @@ from typing import Any, Literal, Union
 from mdmp_drake import schemas
 from mdmp_drake.result import Result
 from mdmp_drake.scene import (
+    FIELD_RANGES,
+    MAX_COORD,
+    MAX_VERTICES,
     OBSTACLE_MODES,
     PLANNER_SOLVERS,
     REFINEMENT_OBJECTIVES,
     ROBOT_MODELS,
     SHAPE_TYPES,
+    Box,
+    Disc,
+    Limits,
+    Obstacle,
+    Polygon,
+    Robot,
     Scene,
+    Weights,
     _read_raw,
     _Tagged,
 )
+from mdmp_drake.systems import MODEL_INPUTS
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
 #: String fields with a closed set of values, (class name, field) -> the values.
@@ -44,6 +55,29 @@ ENUMS = {
     ("Refinement", "objective"): REFINEMENT_OBJECTIVES,
     ("ObstacleResult", "mode"): OBSTACLE_MODES,
 }
+
+#: List fields of a fixed length, or a (shortest, longest) range, as the loader checks them
+#: (``scene.validate_scene``): poses and offsets x, y, theta; a workspace's four bounds; a
+#: box's two sides; a polygon's vertices; the weights and limits of each input of the model.
+_INPUTS = (min(MODEL_INPUTS.values()), max(MODEL_INPUTS.values()))
+LIST_LENGTHS: dict[type, dict[str, int | tuple[int, int]]] = {
+    Disc: {"offset": 3},
+    Box: {"size": 2, "offset": 3},
+    Polygon: {"vertices": (3, MAX_VERTICES), "offset": 3},
+    Limits: {"lower": _INPUTS, "upper": _INPUTS},
+    Robot: {"geometry": (1, None)},
+    Scene: {"start": 3, "goal": 3, "workspace": 4},
+    Obstacle: {"pose": 3, "geometry": (1, None)},
+    Weights: {"M_u": _INPUTS, "M_x": 3, "M_g": 3},
+}
+#: Fields a scene must give: those whose default the loader refuses (a radius of 0, an empty
+#: geometry or name).
+REQUIRED: dict[type, tuple[str, ...]] = {
+    Disc: ("radius",), Box: ("size",), Polygon: ("vertices",), Scene: ("robot",),
+    Robot: ("geometry",), Obstacle: ("name", "geometry"),
+}
+#: String fields that must not be empty.
+NONEMPTY = {(Scene, "name"), (Obstacle, "name")}
 
 _FIELD_LINE = re.compile(r"^\s+(\w+)\s*:")
 _ATTR_LINE = re.compile(r"^ {4}(\w+): (.*)$")
@@ -140,21 +174,75 @@ class _Builder:
         hints = typing.get_type_hints(cls)
         notes = field_comments(cls)
         props = {}
+        must = REQUIRED.get(cls, ())
         for f in dc.fields(cls):
-            prop = self.type_schema(hints[f.name])
+            prop = _constrained(cls, f.name, self.type_schema(hints[f.name]))
             if (cls.__name__, f.name) in ENUMS:
                 prop = {**prop, "enum": list(ENUMS[cls.__name__, f.name])}
             if f.name in notes:
                 prop = {"description": notes[f.name], **prop}
             default = _json_default(f)
-            if default is not dc.MISSING:
+            if default is not dc.MISSING and f.name not in must:
                 prop["default"] = default
             props[f.name] = prop
         doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
         required = [f.name for f in dc.fields(cls)
-                    if f.default is dc.MISSING and f.default_factory is dc.MISSING]
+                    if (f.default is dc.MISSING and f.default_factory is dc.MISSING)
+                    or f.name in must]
         return {"type": "object", "description": doc, "properties": props,
                 **({"required": required} if required else {}), "additionalProperties": False}
+
+
+def _bounded(schema: dict[str, Any], bounds: tuple) -> dict[str, Any]:
+    """A number schema with the range ``bounds`` (low, high; an infinite high is no bound)."""
+    lo, hi = bounds
+    out = {**schema, "minimum": lo}
+    if hi != float("inf"):
+        out["maximum"] = hi
+    return out
+
+
+def _numbers(schema: dict[str, Any], bounds: tuple) -> dict[str, Any]:
+    """``schema`` (a number, or an optional number) with the range ``bounds``."""
+    if "anyOf" in schema:
+        return {"anyOf": [_numbers(s, bounds) if s.get("type") == "number" else s
+                          for s in schema["anyOf"]]}
+    return _bounded(schema, bounds)
+
+
+def _length(schema: dict[str, Any], length: int | tuple) -> dict[str, Any]:
+    lo, hi = (length, length) if isinstance(length, int) else length
+    out = {**schema, "minItems": lo}
+    if hi is not None:
+        out["maxItems"] = hi
+    return out
+
+
+def _constrained(cls: type, name: str, schema: dict[str, Any]) -> dict[str, Any]:
+    """A field's schema with the loader's range (FIELD_RANGES), list length (LIST_LENGTHS) and
+    non-empty strings added."""
+    bounds = FIELD_RANGES.get(cls, {}).get(name)
+    length = LIST_LENGTHS.get(cls, {}).get(name)
+    if bounds is not None and schema.get("type") == "array":
+        if isinstance(bounds, list):  # one range per entry: x, y, theta
+            schema = {**schema, "prefixItems": [_bounded(schema["items"], b) for b in bounds],
+                      "items": False}
+        else:
+            schema = {**schema, "items": _bounded(schema["items"], bounds)}
+    elif bounds is not None:
+        schema = _numbers(schema, bounds)
+    if cls is Polygon and name == "vertices":
+        vertex = _length(_bounded_items(schema["items"], (-MAX_COORD, MAX_COORD)), 2)
+        schema = {**schema, "items": vertex}
+    if length is not None:
+        schema = _length(schema, length)
+    if (cls, name) in NONEMPTY:
+        schema = {**schema, "minLength": 1}
+    return schema
+
+
+def _bounded_items(schema: dict[str, Any], bounds: tuple) -> dict[str, Any]:
+    return {**schema, "items": _bounded(schema["items"], bounds)}
 
 
 def _document(cls: type, kind: str, *, nullable_numbers: bool, title: str) -> dict[str, Any]:
@@ -165,9 +253,46 @@ def _document(cls: type, kind: str, *, nullable_numbers: bool, title: str) -> di
             **top, "$defs": dict(sorted(b.defs.items()))}
 
 
+def _model_is(model: str) -> dict[str, Any]:
+    """The condition "the robot model is ``model``" on a Robot (an absent model is the
+    default)."""
+    cond: dict[str, Any] = {"properties": {"model": {"const": model}}}
+    if model != Robot.model:
+        cond["required"] = ["model"]
+    return cond
+
+
+def _inputs(n: int) -> dict[str, Any]:
+    return {"minItems": n, "maxItems": n}
+
+
+def _cross_field(defs: dict[str, Any], top: dict[str, Any]) -> None:
+    """The loader's checks that tie one field to another and a schema can state: the lengths
+    of control limits and M_u follow the robot model's inputs (``systems.MODEL_INPUTS``), and
+    rho is given for planar obstacles only."""
+    defs["Robot"]["allOf"] = [
+        {"if": _model_is(m), "then": {"properties": {"limits": {"anyOf": [
+            {"type": "null"},
+            {"properties": {"lower": _inputs(n), "upper": _inputs(n)}}]}}}}
+        for m, n in MODEL_INPUTS.items()]
+    top["allOf"] = [
+        {"if": {"properties": {"robot": _model_is(m)}},
+         "then": {"properties": {"weights": {"properties": {"M_u": _inputs(n)}}}}}
+        for m, n in MODEL_INPUTS.items()]
+    defs["Obstacle"]["allOf"] = [
+        {"if": {"not": {"properties": {"mode": {"const": "planar"}}, "required": ["mode"]}},
+         "then": {"properties": {"rho": {"type": "null"}}}}]
+
+
 def scene_schema() -> dict[str, Any]:
-    """JSON Schema of a scene file (in its JSON form), generated from ``scene.Scene``."""
-    return _document(Scene, "scene", nullable_numbers=False, title="mdmp_drake scene")
+    """JSON Schema of a scene file (in its JSON form), generated from ``scene.Scene``: types,
+    defaults, allowed values, the loader's ranges (``scene.FIELD_RANGES``), list lengths
+    (``LIST_LENGTHS``), required fields (``REQUIRED``) and the cross-field checks a schema can
+    state (``_cross_field``)."""
+    doc = _document(Scene, "scene", nullable_numbers=False, title="mdmp_drake scene")
+    top = {k: v for k, v in doc.items() if k != "$defs"}
+    _cross_field(doc["$defs"], top)
+    return {**top, "$defs": doc["$defs"]}
 
 
 def result_schema() -> dict[str, Any]:

@@ -45,7 +45,11 @@ def _validator(kind: str):
 
     schema = load(kind)
     cls = jsonschema.validators.validator_for(schema)
-    return cls(schema)
+    # JSON Schema counts 21.0 as an integer; the loaders do not (an integer field given 21.0
+    # is refused, as YAML and Python tell the two apart): only ints are integers here.
+    checker = cls.TYPE_CHECKER.redefine(
+        "integer", lambda _, value: isinstance(value, int) and not isinstance(value, bool))
+    return jsonschema.validators.extend(cls, type_checker=checker)(schema)
 
 
 def errors(kind: str, data: Any) -> list[str]:

@@ -62,6 +62,7 @@ class SolveProgress:
         self._write = write
         self._clock = clock
         self._done: list[tuple[str, float]] = []
+        self._round_from = 0  # the first of _done in the current round
         self._phase: str | None = None
         self._began = clock()
         self._planning_began = self._began
@@ -111,8 +112,10 @@ class SolveProgress:
         if self._phase is not None:
             self._done.append((self._phase, now - self._began))
         if name == "planning":
-            # Another planning phase: the next round of the closed loop (mdmp_drake.rounds).
+            # Another planning phase: the next round of the closed loop (mdmp_drake.rounds);
+            # the line sums up the rounds before it.
             self.rounds += 1
+            self._round_from = len(self._done)
             self.covered_m, self.step = 0.0, 0
             self._planning_began = now
         self._phase, self._began = name, now
@@ -137,7 +140,10 @@ class SolveProgress:
         """The status line now."""
         with self._lock:
             now = self._clock()
-            parts = [f"{name} {_seconds(s)}" for name, s in self._done]
+            before = math.fsum(s for _, s in self._done[:self._round_from])
+            parts = [f"rounds 1 to {self.rounds - 1} {_seconds(before)}" if self.rounds > 2
+                     else f"round 1 {_seconds(before)}"] if self._round_from else []
+            parts += [f"{name} {_seconds(s)}" for name, s in self._done[self._round_from:]]
             if self._phase == "planning":
                 parts.append(self.planning_text(now))
             elif self._phase is not None:

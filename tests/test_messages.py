@@ -235,8 +235,11 @@ def test_rounds_restart_the_planning_part():
     p = SolveProgress([0, 0, 0], [1, 0, 0], clock=clock)
     p(0, [0.5, 0, 0])
     p.phase("verify")
+    clock.t = 1.5
     p(0, [0.25, 0, 0])  # the closed loop's next round plans again
-    assert p.text().endswith("planning (round 2): 1 step, 0.25 of 1.00 m to the goal covered")
+    assert p.text() == ("round 1 1.50 s · planning (round 2): 1 step, 0.25 of 1.00 m to the "
+                        "goal covered")
+    assert [name for name, _ in p.phases()] == ["planning", "verify"]
 
 
 def test_repeated_drake_warnings_are_one_line():
@@ -298,7 +301,7 @@ def one_obstacle():
 
 
 def test_solve_reports_each_phase(one_obstacle):
-    scene, result, rec = one_obstacle
+    _, result, rec = one_obstacle
     assert result.sum_d == ONE_OBSTACLE_SUM_D
     assert rec.steps >= result.timings.steps > 0
     assert rec.seen[0] == "planning"
@@ -317,7 +320,7 @@ def test_summary_tables_the_moved_obstacles(one_obstacle):
 
 
 def test_verify_says_its_verdict_once(one_obstacle, tmp_path, capsys):
-    scene, result, _ = one_obstacle
+    _, result, _ = one_obstacle
     path = tmp_path / "result.json"
     result.save(path)
     data = json.loads(path.read_text())

@@ -355,8 +355,10 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
     run.phase("joint starts")
     t = time.perf_counter()
     system = run.robot()
-    extra = global_joint.global_seeds(run.scene, system, current.trajectory, g,
-                                      seed=run.result.seed,
+    # The holonomic NLP's worker processes read the scene's text as a scene file: its M_u
+    # fitted to the scene's model (the NLP has no control cost) for a program's own robot.
+    extra = global_joint.global_seeds(_as_model_inputs(run.scene), system, current.trajectory,
+                                      g, seed=run.result.seed,
                                       displacements=current.displacements) if g else None
     found = jstarts.joint_starts(
         run.scene, system, current.trajectory, current.controls,

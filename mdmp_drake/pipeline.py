@@ -47,7 +47,7 @@ from mdmp_drake.result import (
 )
 from mdmp_drake.rounds import closed_loop
 from mdmp_drake.scale import robot_scale, scaled
-from mdmp_drake.scene import Scene
+from mdmp_drake.scene import Scene, validate_scene
 from mdmp_drake.starts import multi_start
 from mdmp_drake.systems import MODEL_INPUTS
 from mdmp_drake.verdict import record_verdict
@@ -170,7 +170,12 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         a Result; ``status`` is "feasible" only when the independent verifier accepts the path
         and displacements, "infeasible" when the planner finished but no verified plan came out,
         "failed" when the planning phase did not reach the goal.
+
+    Raises:
+        SceneError: the scene fails the checks a scene file passes (``validate_scene``; a
+            scene built in Python with a NaN size, say), naming the field.
     """
+    validate_scene(scene if program is None else _as_model_inputs(scene), source="scene")
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
                 planning_options=planning_options, objective=objective, joint_starts=joint_starts,
                 global_starts=global_starts)

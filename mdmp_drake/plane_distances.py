@@ -11,6 +11,7 @@ The formulas are those of the verifier's one-pair distances, evaluated elementwi
 
 - disc (c, r) and polygon: s = max_i (n_i . c - o_i); when s <= 0 the centre is inside and the
   distance is s - r (the nearest edge line), else the distance from c to the boundary minus r;
+  a NaN anywhere (a normal of a degenerate edge) gives NaN, never a distance that looks clear;
 - two polygons: separating axes, gap = max over both polygons' edge normals of the smallest
   projection of the other polygon's vertices minus the edge's offset; for convex polygons a gap
   <= 0 is minus the penetration depth, and a positive gap is replaced by the exact distance, the
@@ -91,7 +92,7 @@ def disc_polygon(centres: np.ndarray, radii: np.ndarray, poly: Polygons) -> np.n
     """(K,) signed distance of disc k (centres (K, 2), radii (K,)) to polygon k."""
     s = ((poly.normals * centres[:, None, :]).sum(-1) - poly.offsets).max(axis=1)
     boundary = points_to_boundary(centres[:, None, :], poly)
-    return np.where(s <= 0.0, s, boundary) - radii
+    return np.where(s > 0.0, boundary, s) - radii  # a NaN s stays NaN (never "outside")
 
 
 def _axis_gap(a: Polygons, b: Polygons) -> np.ndarray:

@@ -23,7 +23,7 @@ from collections.abc import Callable
 from mdmp_drake.geometry import zero_displacement
 from mdmp_drake.guide import obstacle_geometry, robot_footprint
 from mdmp_drake.result import FAILED, FEASIBLE, INFEASIBLE, Result, RoundRecord
-from mdmp_drake.scene import Obstacle, Scene
+from mdmp_drake.scene import MAX_WEIGHT, Obstacle, Scene
 from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
 
@@ -64,10 +64,10 @@ class Escalation:
     def apply(self, scene: Scene) -> Scene:
         """The scene with the escalations applied (for planning only)."""
         def change(o: Obstacle) -> Obstacle:
-            if o.name in self.fixed:
-                return dc.replace(o, mode="fixed")
+            if o.name in self.fixed:  # a valid scene: rho belongs to planar obstacles only
+                return dc.replace(o, mode="fixed", rho=None)
             if o.name in self.raised:
-                return dc.replace(o, M=self.raised[o.name])
+                return dc.replace(o, M=min(self.raised[o.name], MAX_WEIGHT))
             return o
         return dc.replace(scene, obstacles=[change(o) for o in scene.obstacles])
 

@@ -613,14 +613,22 @@ CONVEXITY_RTOL = 1e-9
 #: Tolerance (rad) on a convex polygon's total turning, which is exactly 2 pi (one turn); a
 #: polygon winding twice (a pentagram) turns 4 pi.
 TURNING_TOL = 1e-6
+#: Shortest polygon edge, relative to the polygon's size (the larger side of its bounding box):
+#: an edge's outward normal is computed from the difference of its two vertices, so a shorter
+#: edge has a normal from the last digits of its coordinates, and one 1e-170 m long squares to
+#: 0 (a NaN normal, a shape the distances cannot see). Every bundled polygon's shortest edge is
+#: above 0.1 of its size.
+MIN_EDGE_RTOL = 1e-6
 
 
 def polygon_defect(vertices) -> str | None:
     """Why ``vertices`` are not a simple convex counter-clockwise polygon, or None when they are.
 
-    Accepted: at least 3 distinct finite vertices, every turn a left turn or straight (collinear
-    vertices on an edge), no edge doubling back, a total turning of exactly one turn (so the
-    boundary does not wind round twice and cross itself), and a positive area.
+    Accepted: at least 3 distinct finite vertices, no edge shorter than MIN_EDGE_RTOL of the
+    polygon's size, every turn a left turn or straight (collinear vertices on an edge), no edge
+    doubling back, a total turning of exactly one turn (so the boundary does not wind round
+    twice and cross itself), a positive area, and a least width (over its edges' normals) of
+    at least the smallest shape dimension, LENGTH_RANGE[0].
     """
     v = np.asarray(vertices, float)
     n = len(v)
@@ -638,6 +646,13 @@ def polygon_defect(vertices) -> str | None:
         return f"vertex {i} repeats an earlier vertex"
     e1 = v - np.roll(v, 1, axis=0)  # edge into vertex i
     e2 = np.roll(v, -1, axis=0) - v  # edge out of vertex i
+    lengths = np.hypot(e2[:, 0], e2[:, 1])  # hypot: no underflow where a square would
+    short = np.flatnonzero(~(lengths >= MIN_EDGE_RTOL * scale))
+    if len(short):
+        i = int(short[0])
+        return (f"the edge from vertex {i} to vertex {(i + 1) % n} is {lengths[i]:.3g} m long, "
+                f"shorter than {MIN_EDGE_RTOL:g} of the polygon's size ({scale:.3g} m); "
+                "merge the two vertices")
     cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     dot = (e1 * e2).sum(axis=1)
     scale2 = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
@@ -650,7 +665,23 @@ def polygon_defect(vertices) -> str | None:
     if abs(turning - 2 * math.pi) > TURNING_TOL:
         return (f"the boundary winds {turning / (2 * math.pi):.3g} times round; a convex polygon "
                 "turns exactly once (it must not cross itself)")
+    width = polygon_width(v)
+    if not width >= LENGTH_RANGE[0]:
+        return (f"polygon is {width:.3g} m wide at its narrowest, below the smallest shape "
+                f"dimension {LENGTH_RANGE[0]:g} m")
     return None
+
+
+def polygon_width(vertices) -> float:
+    """Least width (m) of a convex counter-clockwise polygon: over its edges, the largest
+    distance of a vertex from the edge's line (for a convex polygon the least width is attained
+    across one of its edges)."""
+    v = np.asarray(vertices, float)
+    e = np.roll(v, -1, axis=0) - v
+    lengths = np.hypot(e[:, 0], e[:, 1])
+    normals = np.stack([e[:, 1], -e[:, 0]], axis=1) / lengths[:, None]
+    depth = (normals * v).sum(axis=1)[None, :] - v @ normals.T  # vertex j behind edge i's line
+    return float(depth.max(axis=0).min())
 
 
 def _check_shape(shape: Shape, path: str, source: str) -> None:
@@ -755,6 +786,40 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
     return scene
 
 
+def validate_geometry(scene: Scene, *, source: str = "<scene>") -> Scene:
+    """The part of ``validate_scene`` that Definition 1 reads: the robot's shapes, the start,
+    the goal, the workspace, the goal tolerances, and every obstacle's name, mode, pose and
+    shapes; raise SceneError naming the first bad field. The verifier checks a scene this way
+    (the closed loop's planning scenes differ from a valid scene only in what it does not
+    read: overlap weights, and modes turned fixed)."""
+    for shapes, path in [(scene.robot.geometry, "robot.geometry")] + [
+            (ob.geometry, f"obstacles[{i}].geometry") for i, ob in enumerate(scene.obstacles)]:
+        check_ranges(shapes, path, source=source)
+        _check_geometry(shapes, path, source)
+    for key in ("start", "goal", "workspace"):
+        values = getattr(scene, key)
+        bounds = FIELD_RANGES[Scene][key]
+        for i, v in enumerate(values):
+            _check_number(v, bounds[min(i, 2)] if isinstance(bounds, list) else bounds,
+                          f"{key}[{i}]", source)
+    for key in ("goal_tolerance", "goal_angle_tolerance"):
+        _check_number(getattr(scene.planner, key), FIELD_RANGES[Planner][key],
+                      f"planner.{key}", source)
+    _check_states(scene, source)
+    names: set[str] = set()
+    for i, ob in enumerate(scene.obstacles):
+        path = f"obstacles[{i}]"
+        if not ob.name or ob.name in names:
+            raise SceneError("must be a unique name, not empty", source=source,
+                             field=f"{path}.name")
+        names.add(ob.name)
+        _check_choice(ob.mode, OBSTACLE_MODES, "mode", f"{path}.mode", source)
+        _length(ob.pose, 3, f"{path}.pose", source)
+        for k, v in enumerate(ob.pose):
+            _check_number(v, _POSE[k], f"{path}.pose[{k}]", source)
+    return scene
+
+
 # ------------------------------------------------------------------------------------------------
 # Loading
 # ------------------------------------------------------------------------------------------------
@@ -767,6 +832,45 @@ def _model_defaults(scene: Scene, raw: dict) -> None:
     n_u = MODEL_INPUTS.get(scene.robot.model)
     if "M_u" not in weights and n_u is not None:
         scene.weights.M_u = [1.0] * n_u
+    if "goal_tolerance" not in (raw.get("planner") or {}):
+        scene.planner.goal_tolerance = default_goal_tolerance(scene.robot.geometry)
+
+
+#: Default goal tolerance (m) of a robot at least GOAL_TOLERANCE_SIZE in size.
+GOAL_TOLERANCE = 0.05
+#: Robot size (m) below which the default goal tolerance shrinks in proportion: the smallest
+#: bundled robot (the 2 cm disc of ``rotation_discs``), so every bundled scene keeps 0.05 m.
+GOAL_TOLERANCE_SIZE = 0.02
+
+
+def default_goal_tolerance(shapes: list[Shape]) -> float:
+    """The goal tolerance (m) of a scene file that gives none: GOAL_TOLERANCE times
+    min(1, size / GOAL_TOLERANCE_SIZE), size the radius of the smallest disc about the robot
+    origin that holds its shapes; GOAL_TOLERANCE for shapes that are not valid numbers (the
+    validation names them)."""
+    try:
+        size = max(_shape_extent(s) for s in shapes)
+    except (TypeError, ValueError, IndexError):
+        return GOAL_TOLERANCE
+    if not (math.isfinite(size) and size > 0.0) or size >= GOAL_TOLERANCE_SIZE:
+        return GOAL_TOLERANCE
+    return GOAL_TOLERANCE * size / GOAL_TOLERANCE_SIZE
+
+
+def _shape_extent(shape: Shape) -> float:
+    """Farthest point (m) of a shape from its body origin (``geometry.shape_extent``'s value,
+    here without the Drake rotation, which this module does not import)."""
+    x, y, th = (float(c) for c in shape.offset)
+    if isinstance(shape, Disc):
+        return math.hypot(x, y) + float(shape.radius)
+    if isinstance(shape, Box):
+        a, b = float(shape.size[0]) / 2, float(shape.size[1]) / 2
+        v = np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
+    else:
+        v = np.asarray(shape.vertices, float)
+    c, s = math.cos(th), math.sin(th)
+    placed = v @ np.array([[c, s], [-s, c]]) + [x, y]
+    return float(np.hypot(placed[:, 0], placed[:, 1]).max())
 
 
 def parse_scene_string(text: str, *, source: str = "<string>") -> Scene:

@@ -28,11 +28,27 @@ motion apart. Between two neighbouring checks a and b with motion bound g, the s
 the robot to any one obstacle is 1-Lipschitz in that motion, so if its clearances phi_a, phi_b at
 the two ends satisfy phi_a + phi_b >= g, the robot stays clear of that obstacle over the whole gap
 (clearances are taken per obstacle, which certifies more gaps than the overall minimum would).
-Gaps that fail this are bisected down to a motion of ``min(resolution, DEFAULT_RESOLUTION) /
-MIN_GAP_DIVISOR``; a gap still not certified there, with both ends clear within PENETRATION_TOL,
-counts as touching and is accepted: an overlap hidden inside it is at most DEFAULT_RESOLUTION /
-(2 MIN_GAP_DIVISOR) + PENETRATION_TOL deep (39 um) whatever the resolution.
-``Verification.touching_gaps`` counts them.
+Gaps that fail this are bisected down to a motion of ``min(resolution, DEFAULT_RESOLUTION,
+FEATURE_GAP f) / MIN_GAP_DIVISOR``; a gap still not certified there, with both ends clear within
+the touching tolerance ``min(PENETRATION_TOL, FEATURE_TOUCH f)``, counts as touching and is
+accepted: an overlap hidden inside it is at most half its motion plus that tolerance deep, at
+most f / 256 + f / 1000 (and 39 um) whatever the resolution. Here f is the scene's smallest
+feature (``smallest_feature``: the least half-width of any shape of the robot or an obstacle),
+so no shape can pass through another inside a touching gap at any scale: a robot 10 um across
+meets a 20 um wall at 15 um of depth, and every touching gap of that scene hides less than
+0.05 um. On scenes whose smallest feature is 1 cm or more (every bundled scene) both lengths are
+the absolute ones, 78 um and 1 um. ``Verification.touching_gaps`` counts them.
+
+The work is bounded: the walk checks at most ``max_poses`` poses (MAX_POSES by default,
+bisection included). A walk that reaches the limit stops, and the gaps it left open are one
+violation (kind ``uncertified``, naming the limit): an uncertified gap is never feasible.
+
+Numbers that are not numbers
+----------------------------
+Scenes reach the verifier through ``mdmp_drake.scene.validate_geometry`` (a scene built in
+Python included); one that fails it is a ``bad_input`` violation naming the field. Beyond that,
+any distance, normal or bound that still comes out NaN counts as a collision (or as the piece
+being within reach), never as "out of reach".
 
 Which distances come from where
 -------------------------------
@@ -74,7 +90,15 @@ from mdmp_drake.geometry import (
     zero_displacement,
 )
 from mdmp_drake.plane_distances import Polygons, disc_polygon, polygon_polygon, rotations
-from mdmp_drake.scene import Box, Disc, Polygon, Scene, Shape, polygon_defect
+from mdmp_drake.scene import (
+    Box,
+    Disc,
+    Scene,
+    SceneError,
+    Shape,
+    polygon_width,
+    validate_geometry,
+)
 from mdmp_drake.world import (
     FIXED,
     OBSTACLE,
@@ -100,6 +124,16 @@ PENETRATION_TOL = 1e-6
 #: Gaps are bisected down to a motion of resolution / MIN_GAP_DIVISOR before they count as
 #: touching.
 MIN_GAP_DIVISOR = 64
+#: The touching tolerance is at most this fraction of the scene's smallest feature f (the least
+#: half-width of any shape), so that it stays far below every shape's size at any scale; at
+#: f >= 1 mm it is PENETRATION_TOL itself.
+FEATURE_TOUCH = 1e-3
+#: The bisection's smallest gap is at most this fraction of f over MIN_GAP_DIVISOR; at f >= 1 cm
+#: (every bundled scene's smallest feature is 2 cm or more) it is DEFAULT_RESOLUTION's.
+FEATURE_GAP = 0.5
+#: Most poses one path check evaluates, bisection included (about 8 s of checks on a 2-core
+#: machine); a walk that reaches it reports the gaps it left open as ``uncertified``.
+MAX_POSES = 2_000_000
 #: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
 #: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.
 PRUNE_MARGIN = 1e-3
@@ -127,6 +161,7 @@ WORKSPACE = "workspace"
 ROBOT_COLLISION = "robot_collision"
 FIXED_MOVED = "fixed_moved"
 BAD_INPUT = "bad_input"
+UNCERTIFIED = "uncertified"
 
 # Key of the workspace boundary among the robot's clearances.
 _WORKSPACE_KEY = (WALL, -1)
@@ -139,7 +174,7 @@ class Violation:
     Attributes:
         condition: 1, 2 or 3 of Definition 1 (bad displacements count as 2, a bad trajectory as 3).
         kind: start, goal, obstacle_overlap, fixed_overlap, workspace, robot_collision,
-            fixed_moved or bad_input.
+            fixed_moved, bad_input or uncertified (the path check's limit reached).
         message: what is wrong, naming the obstacles and where.
         obstacles: names of the obstacles involved (empty for start, goal and the walls).
         segment: index k of the path segment [x_k, x_{k+1}] (condition 3), else None.
@@ -271,14 +306,15 @@ def _signed_distance(a: _Piece, b: _Piece) -> float:
     if a.disc or b.disc:
         disc, poly = (a, b) if a.disc else (b, a)
         s = float((poly.normals @ disc.centre - poly.offsets).max())
-        if s <= 0.0:  # centre inside: distance to the nearest edge line
+        if not s > 0.0:  # centre inside: distance to the nearest edge line (NaN stays NaN)
             return s - disc.radius
         return _points_to_boundary(disc.centre[None, :], poly) - disc.radius
     # Separating axes: for convex polygons the largest gap along an edge normal is minus the
     # penetration depth when it is <= 0.
-    gap = max(float(((b.vertices @ a.normals.T).min(axis=0) - a.offsets).max()),
-              float(((a.vertices @ b.normals.T).min(axis=0) - b.offsets).max()))
-    if gap <= 0.0:
+    gaps = (float(((b.vertices @ a.normals.T).min(axis=0) - a.offsets).max()),
+            float(((a.vertices @ b.normals.T).min(axis=0) - b.offsets).max()))
+    gap = math.nan if math.isnan(gaps[0] + gaps[1]) else max(gaps)
+    if not gap > 0.0:  # NaN stays NaN
         return gap
     return min(_points_to_boundary(a.vertices, b), _points_to_boundary(b.vertices, a))
 
@@ -396,18 +432,65 @@ def _parse_displacements(scene: Scene, displacements
     return out, problems
 
 
-def _check_polygons(scene: Scene) -> list[Violation]:
-    """Every polygon of the scene simple, convex and counter-clockwise, whoever built the scene
-    (the separating-axis distances assume it: a self-crossing "convex" polygon hides overlaps)."""
-    owners = [(3, "robot", scene.robot.geometry)] + [
-        (2, f"obstacle {ob.name!r}", ob.geometry) for ob in scene.obstacles]
+def _scene_problems(scene: Scene) -> list[Violation]:
+    """The scene checked as a scene file is (``validate_geometry``), whoever built it: a
+    ``bad_input`` violation naming the field, or none. The distances below hold only for valid
+    shapes (finite sizes, simple convex polygons with edges a normal can be computed from)."""
+    try:
+        validate_geometry(scene, source="scene")
+    except SceneError as e:
+        field = e.field or ""
+        condition = (3 if field.startswith("robot") else 1
+                     if field.startswith(("start", "goal", "planner")) else 2)
+        return [Violation(condition, BAD_INPUT, str(e))]
+    except (TypeError, ValueError, AttributeError, IndexError) as e:
+        return [Violation(2, BAD_INPUT, f"scene: not a valid scene ({type(e).__name__}: {e})")]
+    return []
+
+
+def _nonfinite_pieces(scene: Scene, robot: list[_Piece], local: list[list[_Piece]]
+                      ) -> list[Violation]:
+    """A ``bad_input`` violation for each shape whose plane form (vertices, edge normals,
+    offsets, bounding circle) is not finite: a NaN normal makes a shape invisible to the
+    distances, so it is never checked at all."""
     out = []
-    for condition, what, shapes in owners:
-        for j, shape in enumerate(shapes):
-            defect = polygon_defect(shape.vertices) if isinstance(shape, Polygon) else None
-            if defect is not None:
-                out.append(Violation(condition, BAD_INPUT, f"{what}, shape {j}: {defect}"))
+    owners = [(3, "robot", robot)] + [(2, f"obstacle {ob.name!r}", ps)
+                                      for ob, ps in zip(scene.obstacles, local, strict=True)]
+    for condition, what, pieces in owners:
+        for j, p in enumerate(pieces):
+            parts = [p.centre, np.array([p.radius])] + ([] if p.disc else [
+                p.vertices, p.normals, p.offsets])
+            if not all(np.isfinite(a).all() for a in parts):
+                out.append(Violation(condition, BAD_INPUT, f"{what}, shape {j}: its vertices, "
+                                     "edge normals or bounding circle are not finite"))
     return out
+
+
+def shape_feature(shape: Shape) -> float:
+    """Least half-width (m) of a shape: a disc's radius, half a box's shorter side, half a
+    polygon's least width."""
+    if isinstance(shape, Disc):
+        return float(shape.radius)
+    if isinstance(shape, Box):
+        return 0.5 * float(min(shape.size))
+    return 0.5 * polygon_width(shape.vertices)
+
+
+def smallest_feature(scene: Scene) -> float:
+    """The scene's smallest feature f (m): the least half-width of any shape of the robot or of
+    an obstacle (inf for a scene with no shapes)."""
+    shapes = list(scene.robot.geometry) + [s for ob in scene.obstacles for s in ob.geometry]
+    return min((shape_feature(s) for s in shapes), default=math.inf)
+
+
+def scene_tolerances(scene: Scene, resolution: float) -> tuple[float, float]:
+    """(touching tolerance, smallest bisected gap) in meters for a scene checked at
+    ``resolution``: min(PENETRATION_TOL, FEATURE_TOUCH f) and min(resolution,
+    DEFAULT_RESOLUTION, FEATURE_GAP f) / MIN_GAP_DIVISOR, f = ``smallest_feature`` (see the
+    module docstring)."""
+    f = smallest_feature(scene)
+    return (min(PENETRATION_TOL, FEATURE_TOUCH * f),
+            min(resolution, DEFAULT_RESOLUTION, FEATURE_GAP * f) / MIN_GAP_DIVISOR)
 
 
 def _check_tolerance(value, default: float, what: str) -> float:
@@ -450,11 +533,13 @@ def _check_endpoints(scene: Scene, traj: np.ndarray, tol: float, angle_tol: floa
     return out
 
 
-def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray) -> dict:
+def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, touch: float
+                   ) -> dict:
     """Overlapping pairs of the pieces ``rows`` (movable shapes) with any other piece, by exact
     in-plane distances on the candidates whose bounding circles meet: (OBSTACLE, i, j) with
-    i < j or (FIXED, movable i, fixed j) -> signed distance, for distances below
-    -PENETRATION_TOL. A pair of two pieces marked ``once`` is taken in one order only.
+    i < j or (FIXED, movable i, fixed j) -> signed distance, for distances below -``touch``
+    (a NaN distance counts as -inf). A pair of two pieces marked ``once`` is taken in one order
+    only.
 
     The rows are taken 64 at a time in order of x, each batch against the pieces whose centres
     lie within the batch's bounding box grown by its largest radius plus the largest radius
@@ -473,27 +558,32 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray) -> 
         gap = (np.hypot(*(centres[chunk, None, :] - centres[None, cols, :]).transpose(2, 0, 1))
                - radii[chunk, None] - radii[None, cols])
         later = owner[None, cols] > owner[chunk, None]
-        mask = ((gap <= 0.0) & (owner[None, cols] != owner[chunk, None])
+        mask = (~(gap > 0.0) & (owner[None, cols] != owner[chunk, None])
                 & (~once[None, cols] | ~once[chunk, None] | later))
         for r, jj in zip(*np.nonzero(mask), strict=True):
             a, j = int(chunk[r]), int(cols[jj])
             distance = _signed_distance(pieces[a], pieces[j])
-            if distance >= -PENETRATION_TOL:
+            if distance >= -touch:
                 continue
+            if math.isnan(distance):
+                distance = -math.inf
             i, k = int(owner[a]), int(owner[j])
             key = (FIXED, i, k) if fixed[j] else (OBSTACLE, min(i, k), max(i, k))
             worst[key] = min(worst.get(key, math.inf), distance)
     return worst
 
 
-def _outside_workspace(scene: Scene, i: int, pieces: list[_Piece], d) -> tuple[float, tuple]:
-    """(signed clearance of obstacle i's placed pieces to the workspace boundary, and its
-    displaced origin when that lies outside, else ())."""
+def _outside_workspace(scene: Scene, i: int, pieces: list[_Piece], d, touch: float
+                       ) -> tuple[float, tuple]:
+    """(signed clearance of obstacle i's placed pieces to the workspace boundary, -inf when it
+    is NaN, and its displaced origin when that lies more than ``touch`` outside, else ())."""
     ws = scene.workspace
     clearance = _workspace_clearance(pieces, ws)
+    if math.isnan(clearance):
+        clearance = -math.inf
     x, y, _ = displaced_pose(scene.obstacles[i], d)
     outside = _point_outside(x, y, ws)
-    if outside > PENETRATION_TOL:
+    if outside > touch:
         return min(clearance, -outside), (x, y)
     return clearance, ()
 
@@ -503,6 +593,15 @@ def _obstacle_violations(scene: Scene, worst: dict, origins: dict) -> list[Viola
     out = []
     for key, distance in sorted(worst.items(), key=lambda kv: kv[0][1:]):
         depth = -distance
+        if not math.isfinite(depth):
+            names = [obstacles[k].name for k in key[1:]]
+            what = "its distance to the workspace boundary" if key[0] == WORKSPACE else \
+                "the distance between them"
+            out.append(Violation(2, {WORKSPACE: WORKSPACE, FIXED: FIXED_OVERLAP}.get(
+                key[0], OBSTACLE_OVERLAP), f"obstacle{'s' if len(names) > 1 else ''} "
+                f"{' and '.join(repr(n) for n in names)}: {what} is not a number; counted as "
+                "an overlap", names, depth=math.inf))
+            continue
         if key[0] == WORKSPACE:
             ob = obstacles[key[1]]
             msg = (f"displaced obstacle {ob.name!r} lies up to {depth:.4g} m outside the "
@@ -543,14 +642,18 @@ class _PathChecker:
     """Robot clearances along the path, gap certification and the merging of violations."""
 
     def __init__(self, scene: Scene, world: World, pieces: list[_Piece], resolution: float,
-                 max_violations: int):
+                 max_violations: int, tolerances: tuple[float, float], max_poses: int):
         self.scene = scene
         self.resolution = resolution
         # Query distance: every gap's motion bound is <= resolution (a hair above for rounding).
         self.reach = resolution * (1.0 + 1e-9)
-        # Absolute, whatever the resolution: a coarse resolution must not widen the gaps that
-        # count as touching (a 2 cm pin fits in one at resolution 5 m).
-        self.min_gap = min(resolution, DEFAULT_RESOLUTION) / MIN_GAP_DIVISOR
+        # Whatever the resolution (a coarse resolution must not widen the gaps that count as
+        # touching: a 2 cm pin fits in one at resolution 5 m), and relative to the scene's
+        # smallest feature (``scene_tolerances``).
+        self.touch, self.min_gap = tolerances
+        self.max_poses = max_poses
+        self.open_gaps = 0  # gaps left uncertified when the limit stopped the walk
+        self.stopped_at: tuple[int, float] | None = None
         self.max_violations = max_violations
         self.world = world
         self.robot_pieces = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
@@ -580,21 +683,23 @@ class _PathChecker:
             if c.a.kind != ROBOT:
                 continue
             key = _WORKSPACE_KEY if c.b.kind == WALL else (c.b.kind, c.b.index)
-            out[key] = min(out.get(key, math.inf), c.distance)
+            d = -math.inf if math.isnan(c.distance) else c.distance
+            out[key] = min(out.get(key, math.inf), d)
         for rp, pieces, centres, radii in self.candidates:
             placed = rp.placed(pose)
             gap = np.hypot(*(centres - placed.centre).T) - radii - placed.radius
-            for k in np.flatnonzero(gap <= reach):
+            for k in np.flatnonzero(~(gap > reach)):
                 d = _signed_distance(placed, pieces[k])
                 key = pieces[k].key
-                out[key] = min(out.get(key, math.inf), d)
+                out[key] = -math.inf if math.isnan(d) else min(out.get(key, math.inf), d)
         ws = self.scene.workspace
         wall = _workspace_clearance([p.placed(pose) for p in self.robot_pieces], ws)
         outside = _point_outside(pose[0], pose[1], ws)
-        if outside > PENETRATION_TOL:
+        if outside > self.touch:
             wall = min(wall, -outside)
         out[_WORKSPACE_KEY] = min(out.get(_WORKSPACE_KEY, math.inf), wall)
-        out = {k: v for k, v in out.items() if v <= reach}
+        out = {k: -math.inf if math.isnan(v) else v for k, v in out.items()
+               if not v > reach}  # NaN: a collision, never beyond reach
         if out:
             self.min_clearance = min(self.min_clearance, min(out.values()))
         return out
@@ -617,7 +722,7 @@ class _PathChecker:
     def certify(self, traj, k: int, a: _Sample, b: _Sample, fa: float, fb: float, g: float
                 ) -> None:
         """Certify the gap between samples a and b (fractions fa, fb of segment k, motion g)."""
-        tol = PENETRATION_TOL
+        tol = self.touch
         reach = self.reach
         for key in a.clear.keys() | b.clear.keys():
             ca, cb = a.clear.get(key, reach), b.clear.get(key, reach)
@@ -630,6 +735,11 @@ class _PathChecker:
         if g <= self.min_gap:
             self.touching += 1
             return
+        if self.checks >= self.max_poses:
+            self.open_gaps += 1
+            if self.stopped_at is None:
+                self.stopped_at = (k, fa)
+            raise _StopWalk
         fm = 0.5 * (fa + fb)
         m = self.sample(traj, k, fm)
         self.certify(traj, k, a, m, fa, fm, 0.5 * g)
@@ -639,7 +749,7 @@ class _PathChecker:
     def emit(self, s: _Sample) -> None:
         """Take the next sample in path order; merge runs of violations per owner."""
         self.emitted += 1
-        bad = {k: -v for k, v in s.clear.items() if v < -PENETRATION_TOL}
+        bad = {k: -v for k, v in s.clear.items() if v < -self.touch}
         for key in [k for k in self.open if k not in bad]:
             self.runs.append(self.open.pop(key))
         for key, depth in bad.items():
@@ -690,7 +800,19 @@ class _PathChecker:
         return cur
 
     def violations(self) -> list[Violation]:
-        return _run_violations(self.scene, self.runs)
+        return _run_violations(self.scene, self.runs) + _limit_violation(self)
+
+
+def _limit_violation(walk) -> list[Violation]:
+    """The gaps a walk left open when it reached its limit of poses, as one violation."""
+    if walk.stopped_at is None:
+        return []
+    k, f = walk.stopped_at
+    return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {walk.max_poses} "
+                      f"poses (bisection included) with {walk.open_gaps} gap(s) not certified, "
+                      f"the first on segment {k} at fraction {f:.4g}; an uncertified gap is not "
+                      "feasible (a path that grazes many obstacles at touching distance costs "
+                      "the most poses)", segment=k, fraction=float(f))]
 
 
 def _run_violations(scene: Scene, runs: list[dict]) -> list[Violation]:
@@ -706,14 +828,16 @@ def _run_violations(scene: Scene, runs: list[dict]) -> list[Violation]:
         if first is not last:
             where += (f" (overlapping from segment {first.segment} at {first.fraction:.4g} "
                       f"to segment {last.segment} at {last.fraction:.4g})")
+        by = f"by {depth:.4g} m" if math.isfinite(depth) else \
+            "(its distance is not a number; counted as a collision)"
         if key == _WORKSPACE_KEY:
             kind, names = WORKSPACE, []
-            msg = f"the robot leaves the workspace by {depth:.4g} m {where}"
+            msg = f"the robot leaves the workspace {by} {where}"
         else:
             kind, name = ROBOT_COLLISION, obstacles[key[1]].name
             names = [name]
             what = "fixed obstacle" if key[0] == FIXED else "obstacle"
-            msg = f"the robot overlaps {what} {name!r} by {depth:.4g} m {where}"
+            msg = f"the robot overlaps {what} {name!r} {by} {where}"
         out.append(Violation(3, kind, msg, names, s.segment, float(s.fraction),
                              [float(v) for v in s.pose], float(depth)))
     return out
@@ -733,12 +857,15 @@ class _Clearances:
     set shrinks.
 
     Calling it with poses (P x 3) gives a (P x K) matrix over ``keys`` (the owners of the pieces
-    in index order, then the workspace), inf where the owner is beyond the query distance.
+    in index order, then the workspace), inf where the owner is beyond the query distance and
+    -inf where a distance is NaN (a collision, never "beyond reach").
     """
 
-    def __init__(self, scene: Scene, robot: list[_Piece], pieces: list[_Piece], reach: float):
+    def __init__(self, scene: Scene, robot: list[_Piece], pieces: list[_Piece], reach: float,
+                 touch: float):
         self.workspace = scene.workspace
         self.reach = reach
+        self.touch = touch
         self.robot = robot
         self.robot_tables = [None if rp.disc else Polygons.stack([_edges(rp)]) for rp in robot]
         self.keys = [*sorted({p.key for p in pieces}, key=lambda k: k[1]), _WORKSPACE_KEY]
@@ -762,7 +889,7 @@ class _Clearances:
             for oc, radii, cols, polys in self.groups:
                 gap = (np.hypot(*(centres[:, None, :] - oc[None, :, :]).transpose(2, 0, 1))
                        - radii[None, :] - rp.radius)
-                at, of = np.nonzero(gap <= self.reach)
+                at, of = np.nonzero(~(gap > self.reach))
                 if not len(at):
                     continue
                 if polys is None and table is None:
@@ -774,8 +901,9 @@ class _Clearances:
                     d = disc_polygon(centres[at], np.full(len(at), rp.radius), polys.take(of))
                 else:
                     d = polygon_polygon(table.moved(rot[at], shift[at]), polys.take(of))
-                np.minimum.at(out, (at, cols[of]), d)
+                np.minimum.at(out, (at, cols[of]), np.where(np.isnan(d), -math.inf, d))
         out[:, -1] = self._workspace(poses, rot, shift)
+        out[np.isnan(out)] = -math.inf
         out[out > self.reach] = math.inf
         return out
 
@@ -792,7 +920,7 @@ class _Clearances:
             best = np.minimum(best, inside.min(axis=1) - (rp.radius if rp.disc else 0.0))
         x, y = poses[:, 0], poses[:, 1]
         outside = np.maximum(np.maximum(xmin - x, x - xmax), np.maximum(ymin - y, y - ymax))
-        return np.where(outside > PENETRATION_TOL, np.minimum(best, -outside), best)
+        return np.where(outside > self.touch, np.minimum(best, -outside), best)
 
 
 def _edges(p: _Piece) -> tuple:
@@ -820,11 +948,16 @@ class _BatchWalk:
     checks its end pose once, where ``_PathChecker`` checks it twice).
     """
 
-    def __init__(self, scene: Scene, clear: _Clearances, resolution: float, max_violations: int):
+    def __init__(self, scene: Scene, clear: _Clearances, max_violations: int, min_gap: float,
+                 max_poses: int):
         self.clear = clear
         self.scene = scene
         self.reach = clear.reach
-        self.min_gap = min(resolution, DEFAULT_RESOLUTION) / MIN_GAP_DIVISOR
+        self.touch = clear.touch
+        self.min_gap = min_gap
+        self.max_poses = max_poses
+        self.open_gaps = 0  # gaps left uncertified when the limit stopped the walk
+        self.stopped_at: tuple[int, float] | None = None
         self.max_violations = max_violations
         self.checks = 0
         self.touching = 0
@@ -882,12 +1015,12 @@ class _BatchWalk:
             order = np.lexsort((label_frac, label_seg))
             self._emit(label_seg[order], label_frac[order],
                        np.concatenate([clear, mclear])[order], traj)
-            if self._enough():
+            if self._enough() or self.stopped_at is not None:
                 return
 
     def _certified(self, left: np.ndarray, right: np.ndarray, g: np.ndarray) -> np.ndarray:
         """Which gaps (clearances at their ends, motion bounds g) the certificate closes."""
-        tol = PENETRATION_TOL
+        tol = self.touch
         ca, cb = np.minimum(left, self.reach), np.minimum(right, self.reach)
         return ((ca < -tol) | (cb < -tol) | (ca + cb + 2.0 * tol >= g[:, None])).all(axis=1)
 
@@ -903,6 +1036,9 @@ class _BatchWalk:
             left, right, seg, fa, fb, g = (a[split] for a in (left, right, seg, fa, fb, g))
             if not len(g):
                 break
+            if self.checks + len(g) > self.max_poses:
+                self._stop(seg, fa)
+                break
             fm = 0.5 * (fa + fb)
             mid = self._eval(_poses(traj, seg, fm))
             found.append((seg, fm, mid))
@@ -911,10 +1047,17 @@ class _BatchWalk:
             g = 0.5 * np.r_[g, g]
         return tuple(np.concatenate(parts) for parts in zip(*found, strict=True))
 
+    def _stop(self, seg: np.ndarray, fa: np.ndarray) -> None:
+        """The limit of poses is reached with the gaps (segments, left fractions) open."""
+        self.open_gaps += len(seg)
+        first = int(np.lexsort((fa, seg))[0])
+        if self.stopped_at is None:
+            self.stopped_at = (int(seg[first]), float(fa[first]))
+
     def _emit(self, segment: np.ndarray, fraction: np.ndarray, clear: np.ndarray,
               traj: np.ndarray) -> None:
         """Take the next poses in path order; merge runs of violations per owner."""
-        bad = clear < -PENETRATION_TOL
+        bad = clear < -self.touch
         n = len(bad)
 
         def sample(i: int) -> _Sample:
@@ -957,7 +1100,7 @@ class _BatchWalk:
         return not any(id(r) in still for r in runs[:self.max_violations])
 
     def violations(self) -> list[Violation]:
-        return _run_violations(self.scene, self.runs)
+        return _run_violations(self.scene, self.runs) + _limit_violation(self)
 
 
 def _flat_points(motions: np.ndarray, counts: np.ndarray, dense: np.ndarray) -> dict:
@@ -1015,30 +1158,48 @@ class Verifier:
     ``within_reach``): the verdict, the violations and ``min_clearance`` are those of the full
     scene; ``checks`` counts only the poses actually checked.
 
+    A scene that fails ``mdmp_drake.scene.validate_geometry`` (however it was built) is checked
+    no further: every verdict is infeasible with one ``bad_input`` violation naming the field.
+
     Args:
         scene: the problem (not changed while this verifier is in use).
         resolution: largest motion (m) of any point of the robot between two path checks.
         queries: how the path check computes clearances, one of ``PATH_QUERIES``.
+        max_poses: most poses one path check evaluates, bisection included; a walk that
+            reaches it reports an ``uncertified`` violation (see the module docstring).
 
     Raises:
-        ValueError: ``resolution`` is not a finite number > 0, or ``queries`` is unknown.
+        ValueError: ``resolution`` is not a finite number > 0, ``queries`` is unknown, or
+            ``max_poses`` is not a positive integer.
     """
 
     def __init__(self, scene: Scene, *, resolution: float = DEFAULT_RESOLUTION,
-                 queries: str = "plane"):
+                 queries: str = "plane", max_poses: int = MAX_POSES):
         if queries not in PATH_QUERIES:
             raise ValueError(f"queries must be one of {list(PATH_QUERIES)}, got {queries!r}")
+        if isinstance(max_poses, bool) or not isinstance(max_poses, int) or max_poses < 1:
+            raise ValueError(f"max_poses must be an integer >= 1, got {max_poses!r}")
         self.scene = scene
         self.queries = queries
         self.resolution = _check_resolution(resolution)
         self.reach = self.resolution * (1.0 + 1e-9)
-        self.extent = geometry_extent(scene.robot.geometry) if scene.robot.geometry else 0.0
-        obs = scene.obstacles
+        self.max_poses = max_poses
+        #: Why the scene itself is not valid (empty when it is).
+        self.scene_problems = _scene_problems(scene)
+        valid = not self.scene_problems
+        #: (touching tolerance, smallest bisected gap), m: ``scene_tolerances``.
+        self.tolerances = (scene_tolerances(scene, self.resolution) if valid
+                           else (PENETRATION_TOL, 0.0))
+        self.extent = geometry_extent(scene.robot.geometry) if valid else 0.0
+        obs = scene.obstacles if valid else []
         self._local = [[_local_piece(sh, (FIXED if ob.mode == "fixed" else OBSTACLE, i))
                         for sh in ob.geometry] for i, ob in enumerate(obs)]
         self._home = [[p.placed(ob.pose) for p in ps]
                       for ob, ps in zip(obs, self._local, strict=True)]
-        self._robot = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
+        self._robot = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry] if valid \
+            else []
+        if valid:
+            self.scene_problems = _nonfinite_pieces(scene, self._robot, self._local)
         self._static: tuple[dict, dict] | None = None
         self._world: World | None = None
         self._held: set[int] = set()
@@ -1069,6 +1230,9 @@ class Verifier:
         if isinstance(max_violations, bool) or not isinstance(max_violations, int) or \
                 max_violations < 1:
             raise ValueError(f"max_violations must be an integer >= 1, got {max_violations!r}")
+        if self.scene_problems:
+            return Verification(False, copy.deepcopy(self.scene_problems[:max_violations]), 0,
+                                math.inf, 0)
         tol = _check_tolerance(goal_tolerance, scene.planner.goal_tolerance, "goal_tolerance")
         angle_tol = _check_tolerance(goal_angle_tolerance, scene.planner.goal_angle_tolerance,
                                      "goal_angle_tolerance")
@@ -1093,9 +1257,6 @@ class Verifier:
                 angle_tol: float, max_violations: int) -> Verification:
         scene = self.scene
         violations += problems
-        bad_shapes = _check_polygons(scene)
-        if bad_shapes:  # the exact distances below hold for simple convex polygons only
-            return Verification(False, (violations + bad_shapes)[:max_violations], 0, math.inf, 0)
         if traj is not None:
             violations += _check_endpoints(scene, traj, tol, angle_tol)
         if len(violations) < max_violations:
@@ -1118,7 +1279,7 @@ class Verifier:
         if self._static is None:
             home = [p for ps in self._home for p in ps]
             movable = np.array([p.key[0] != FIXED for p in home], bool)
-            worst = _pair_overlaps(home, np.flatnonzero(movable), movable)
+            worst = _pair_overlaps(home, np.flatnonzero(movable), movable, self.tolerances[0])
             origins = {}
             for i, ps in enumerate(self._home):
                 if scene.obstacles[i].mode != "fixed" and not self._well_inside(i, ps):
@@ -1132,7 +1293,8 @@ class Verifier:
         if moved:
             pieces = self.placed(disp)
             mine = np.array([p.key[1] in moved for p in pieces], bool)
-            for key, distance in _pair_overlaps(pieces, np.flatnonzero(mine), mine).items():
+            for key, distance in _pair_overlaps(pieces, np.flatnonzero(mine), mine,
+                                                self.tolerances[0]).items():
                 worst[key] = min(worst.get(key, math.inf), distance)
             for i in moved:
                 own = [p for p, m in zip(pieces, mine, strict=True) if m and p.key[1] == i]
@@ -1152,8 +1314,8 @@ class Verifier:
                         ) -> tuple[dict, dict]:
         if d is None:
             d = np.asarray(zero_displacement(self.scene.obstacles[i].mode))
-        clearance, origin = _outside_workspace(self.scene, i, pieces, d)
-        if clearance < -PENETRATION_TOL:
+        clearance, origin = _outside_workspace(self.scene, i, pieces, d, self.tolerances[0])
+        if clearance < -self.tolerances[0]:
             worst[(WORKSPACE, i)] = clearance
             origins[i] = origin
         return worst, origins
@@ -1184,9 +1346,10 @@ class Verifier:
         for s in range(0, len(a), 64):
             # Only centres within thr of the segments' bounding box can be within thr of one.
             ends = np.concatenate([a[s:s + 64], b[s:s + 64]])
-            box = np.flatnonzero(((centres >= ends.min(axis=0) - thr[:, None]) &
-                                  (centres <= ends.max(axis=0) + thr[:, None])).all(axis=1))
-            hit = segment_distances(centres[box], a[s:s + 64], b[s:s + 64]) <= thr[None, box]
+            # A bound that is not a number proves nothing: such a piece counts as near.
+            box = np.flatnonzero(~((centres < ends.min(axis=0) - thr[:, None]) |
+                                   (centres > ends.max(axis=0) + thr[:, None])).any(axis=1))
+            hit = ~(segment_distances(centres[box], a[s:s + 64], b[s:s + 64]) > thr[None, box])
             near_piece[box] |= hit.any(axis=0)
             near_seg[s:s + 64] = hit.any(axis=1)
         xmin, xmax, ymin, ymax = self.scene.workspace
@@ -1216,21 +1379,23 @@ class Verifier:
             motions = np.hypot(steps[:, 0], steps[:, 1]) + self.extent * np.abs(steps[:, 2])
             counts = np.maximum(1.0, np.ceil(motions / self.resolution))
             total = float(counts.sum()) + 1.0
-        if not (math.isfinite(total) and total <= MAX_CHECKS):
+        most = min(MAX_CHECKS, self.max_poses)
+        if not (math.isfinite(total) and total <= most):
             return [Violation(
                 3, BAD_INPUT, f"trajectory: the path needs {total:.3g} checks at resolution "
-                f"{self.resolution:g} m (at most {MAX_CHECKS}); a state is far outside the "
+                f"{self.resolution:g} m (at most {most}); a state is far outside the "
                 "workspace or turns through an absurd angle")], None
         pieces = self.placed(disp)
         near_piece, near_seg = self.within_reach(traj, pieces)
         near = [p for p, m in zip(pieces, near_piece, strict=True) if m]
         if self.queries == "plane":
             checker = _BatchWalk(self.scene, _Clearances(self.scene, self._robot, near,
-                                                         self.reach),
-                                 self.resolution, max_violations)
+                                                         self.reach, self.tolerances[0]),
+                                 max_violations, self.tolerances[1], self.max_poses)
         else:
             world = self._path_world({p.key[1] for p in near}, disp)
-            checker = _PathChecker(self.scene, world, near, self.resolution, max_violations)
+            checker = _PathChecker(self.scene, world, near, self.resolution, max_violations,
+                                   self.tolerances, self.max_poses)
         checker.walk(traj, motions, counts.astype(int), ~near_seg)
         return checker.violations(), checker
 

@@ -1,0 +1,285 @@
+"""The verifier's numerics and scale: degenerate polygons, tiny scenes, scenes built in Python,
+and bounded work on grazing paths.
+
+Each class is tested at its root: a polygon edge too short for a normal is refused at load (and
+by the verifier for a scene built in Python), a NaN distance is a collision, the touching
+tolerances follow the scene's smallest feature, every scene is validated before ``verify`` and
+``solve`` use it, and the path check stops at a stated limit of poses with a violation.
+"""
+
+import dataclasses as dc
+import importlib
+import math
+
+import numpy as np
+import pytest
+
+from mdmp_drake import cli, scenes
+from mdmp_drake.loader import load_scene_string
+from mdmp_drake.pipeline import solve
+from mdmp_drake.result import Result
+from mdmp_drake.scene import (
+    GOAL_TOLERANCE,
+    MIN_EDGE_RTOL,
+    Box,
+    Disc,
+    Obstacle,
+    Planner,
+    Polygon,
+    Robot,
+    Scene,
+    SceneError,
+    polygon_defect,
+)
+
+mut = importlib.import_module("mdmp_drake.verify")  # the package's ``verify`` is the function
+
+#: The offset (m) of the extra vertex beside a corner: its edge squares to 0 in doubles.
+TINY = 1e-170
+#: A 0.2 m square with one extra vertex TINY from its corner at the shape frame's origin (a
+#: corner at 0, so that the vertex stays distinct), and the offset that centres it.
+DEGENERATE_SQUARE = [[0.0, 0.0], [TINY, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]]
+CENTRED = [-0.1, -0.1, 0.0]
+#: The same square without it, centred.
+SQUARE = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
+
+
+def _scene(obstacles, robot_shapes=None, *, start=(-1.0, 0.0, 0.0), goal=(1.0, 0.0, 0.0),
+           workspace=(-1.5, 1.5, -0.5, 0.5), planner=None) -> Scene:
+    return Scene(name="numerics",
+                 robot=Robot(model="point", geometry=robot_shapes or [Disc(radius=0.05)]),
+                 start=list(start), goal=list(goal), workspace=list(workspace),
+                 obstacles=obstacles, weights=dc.replace(Scene().weights, M_u=[1.0, 1.0]),
+                 planner=planner or Planner())
+
+
+def _straight(a, b, n=50) -> np.ndarray:
+    return np.linspace(a, b, n)
+
+
+def _through_the_middle(scene: Scene) -> np.ndarray:
+    return _straight(scene.start, scene.goal)
+
+
+# ------------------------------------------------------------------------------------------------
+# 1. The invisible polygon
+# ------------------------------------------------------------------------------------------------
+
+DEGENERATE_CASES = {
+    "fixed_wall": lambda: _scene([Obstacle(name="wall", mode="fixed", geometry=[
+        Polygon(vertices=DEGENERATE_SQUARE, offset=CENTRED)])]),
+    "robot": lambda: _scene([Obstacle(name="wall", mode="fixed",
+                                      geometry=[Polygon(vertices=SQUARE)])],
+                            [Polygon(vertices=[[x / 2, y / 2] for x, y in DEGENERATE_SQUARE],
+                                     offset=[-0.05, -0.05, 0.0])]),
+    "unmoved_crate": lambda: _scene([Obstacle(name="crate", mode="translate", geometry=[
+        Polygon(vertices=DEGENERATE_SQUARE, offset=CENTRED)])]),
+}
+#: The field each case names.
+DEGENERATE_FIELDS = {"fixed_wall": "obstacles[0].geometry[0].vertices",
+                     "robot": "robot.geometry[0].vertices",
+                     "unmoved_crate": "obstacles[0].geometry[0].vertices"}
+
+
+def test_an_edge_shorter_than_a_normal_allows_is_refused():
+    assert "edge from vertex 0 to vertex 1" in polygon_defect(DEGENERATE_SQUARE)
+    # An edge just above the relative limit is a valid (nearly straight) polygon.
+    ok = [[0.0, 0.0], [0.2 * MIN_EDGE_RTOL * 2, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]]
+    assert polygon_defect(ok) is None
+    assert polygon_defect(SQUARE) is None
+
+
+def test_a_polygon_thinner_than_the_smallest_shape_is_refused():
+    sliver = [[0.0, 0.0], [1e-7, 0.0], [1e-7, 1e-7], [0.0, 1e-7]]  # 0.1 um square
+    assert "wide at its narrowest" in polygon_defect(sliver)
+
+
+@pytest.mark.parametrize("case", list(DEGENERATE_CASES))
+def test_degenerate_polygon_through_mdmp_verify_is_not_feasible(case, tmp_path, capsys):
+    """The robot drives straight through the shape; ``mdmp verify`` must not exit 0."""
+    scene = DEGENERATE_CASES[case]()
+    scene_path = tmp_path / "scene.yaml"
+    scene_path.write_text(scene.to_yaml())
+    result = Result(trajectory=_through_the_middle(scene).tolist(),
+                    scene={"name": scene.name, "hash": scene.content_hash()})
+    result_path = tmp_path / "result.json"
+    result.save(result_path)
+    rc = cli.main(["verify", str(scene_path), str(result_path)])
+    _, err = capsys.readouterr()
+    assert rc == cli.EXIT_BAD_INPUT
+    assert DEGENERATE_FIELDS[case] in err and "edge from vertex 0" in err
+
+
+@pytest.mark.parametrize("case", list(DEGENERATE_CASES))
+def test_degenerate_polygon_built_in_python_is_refused_by_verify(case):
+    scene = DEGENERATE_CASES[case]()
+    check = mut.verify(scene, _through_the_middle(scene), {})
+    assert not check.feasible
+    assert [v.kind for v in check.violations] == [mut.BAD_INPUT]
+    assert DEGENERATE_FIELDS[case] in check.violations[0].message
+
+
+def test_a_nan_distance_is_a_collision_not_out_of_reach():
+    """Beneath the validation: a polygon whose normals are NaN is within reach and collides."""
+    scene = _scene([Obstacle(name="wall", mode="fixed", geometry=[Polygon(vertices=SQUARE)])])
+    wall = mut._local_piece(Polygon(vertices=SQUARE), (mut.FIXED, 0))
+    wall.normals = np.full_like(wall.normals, np.nan)
+    robot = [mut._local_piece(s, (mut.ROBOT, 0)) for s in scene.robot.geometry]
+    clear = mut._Clearances(scene, robot, [wall], mut.DEFAULT_RESOLUTION,
+                            mut.PENETRATION_TOL)
+    out = clear(np.array([[-0.15, 0.0, 0.0], [0.0, 0.0, 0.0]]))
+    assert np.all(out[:, 0] == -math.inf)
+    problems = mut._nonfinite_pieces(scene, robot, [[wall]])
+    assert [v.kind for v in problems] == [mut.BAD_INPUT]
+
+
+# ------------------------------------------------------------------------------------------------
+# 2. Scale
+# ------------------------------------------------------------------------------------------------
+
+#: A robot 10 um across (radius 5 um) and a fixed wall 20 um thick across its way.
+MICRO_RADIUS = 5e-6
+MICRO_WALL = 2e-5
+#: Where the robot just touches the wall on either side, plus a hair (m).
+MICRO_STANDOFF = MICRO_RADIUS + MICRO_WALL / 2 + 5e-7
+
+
+def _micro_scene(**planner) -> Scene:
+    text = f"""
+name: micro
+robot: {{model: point, geometry: [!Disc {{radius: {MICRO_RADIUS}}}]}}
+start: [{-MICRO_STANDOFF}, 0.0, 0.0]
+goal: [{MICRO_STANDOFF}, 0.0, 0.0]
+workspace: [-1.0e-3, 1.0e-3, -1.0e-3, 1.0e-3]
+obstacles:
+  - {{name: wall, mode: fixed, geometry: [!Box {{size: [{MICRO_WALL}, 1.0e-3]}}]}}
+"""
+    if planner:
+        text += "planner: {" + ", ".join(f"{k}: {v}" for k, v in planner.items()) + "}\n"
+    return load_scene_string(text)
+
+
+def test_a_10_um_robot_does_not_jump_through_a_20_um_wall():
+    """One segment from touching on one side to touching on the other: its motion (31 um)
+    was below the old absolute touching gap (78 um), so the jump counted as touching."""
+    scene = _micro_scene()
+    check = mut.verify(scene, [scene.start, scene.goal], {})
+    assert not check.feasible
+    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
+    assert check.violations[0].depth > MICRO_RADIUS  # the depth at the wall's middle
+    touch, min_gap = mut.Verifier(scene).tolerances
+    assert touch <= mut.FEATURE_TOUCH * MICRO_RADIUS
+    assert min_gap <= mut.FEATURE_GAP * MICRO_RADIUS / mut.MIN_GAP_DIVISOR
+
+
+def test_a_small_robot_has_a_small_default_goal_tolerance():
+    """A scene file that names no goal tolerance gets one in proportion to the robot."""
+    scene = _micro_scene()
+    assert scene.planner.goal_tolerance == pytest.approx(
+        GOAL_TOLERANCE * MICRO_RADIUS / 0.02)
+    # Standing still at the start is not reaching a goal 31 um away.
+    check = mut.verify(scene, [scene.start], {})
+    assert [v.kind for v in check.violations] == [mut.GOAL]
+    # A tolerance the file gives is kept.
+    assert _micro_scene(goal_tolerance=0.05).planner.goal_tolerance == 0.05
+
+
+@pytest.mark.parametrize("name", scenes.names())
+def test_bundled_scenes_keep_the_absolute_tolerances(name):
+    """Every relative length reduces to today's absolute one on the bundled scenes."""
+    scene = scenes.load(name)
+    assert mut.Verifier(scene).tolerances == (mut.PENETRATION_TOL,
+                                              mut.DEFAULT_RESOLUTION / mut.MIN_GAP_DIVISOR)
+    if "goal_tolerance" not in scenes.path(name).read_text():
+        assert scene.planner.goal_tolerance == GOAL_TOLERANCE
+
+
+# ------------------------------------------------------------------------------------------------
+# 3. Scenes built in Python
+# ------------------------------------------------------------------------------------------------
+
+
+def _nan_box_scene() -> Scene:
+    return _scene([Obstacle(name="crate", mode="translate",
+                            geometry=[Box(size=[math.nan, 0.2])])])
+
+
+def test_nan_box_size_built_in_python_is_refused_by_verify():
+    scene = _nan_box_scene()
+    check = mut.verify(scene, _through_the_middle(scene), {})
+    assert not check.feasible
+    assert [v.kind for v in check.violations] == [mut.BAD_INPUT]
+    assert "obstacles[0].geometry[0].size[0]" in check.violations[0].message
+
+
+def test_nan_box_size_built_in_python_is_refused_by_solve():
+    with pytest.raises(SceneError) as e:
+        solve(_nan_box_scene())
+    assert e.value.field == "obstacles[0].geometry[0].size[0]"
+
+
+def test_nan_robot_radius_and_pose_are_refused_by_verify():
+    scene = _scene([Obstacle(name="crate", pose=[0.0, math.nan, 0.0],
+                             geometry=[Disc(radius=0.1)])])
+    check = mut.verify(scene, _through_the_middle(scene), {})
+    assert "obstacles[0].pose[1]" in check.violations[0].message
+    scene = _scene([], [Disc(radius=math.nan)])
+    check = mut.verify(scene, _through_the_middle(scene), {})
+    assert "robot.geometry[0].radius" in check.violations[0].message
+    assert check.violations[0].condition == 3
+
+
+# ------------------------------------------------------------------------------------------------
+# 5c. Bounded work
+# ------------------------------------------------------------------------------------------------
+
+#: Boxes in the rail, their side (m) and the robot's radius (m).
+RAIL_BOXES = 200
+RAIL_SIDE = 0.1
+RAIL_ROBOT = 0.1
+#: A limit of poses low enough for a test to reach it in well under a second.
+SMALL_LIMIT = 20_000
+
+
+def _rail_scene() -> Scene:
+    boxes = [Obstacle(name=f"b{i}", mode="fixed", pose=[RAIL_SIDE * (i + 0.5), 0.0, 0.0],
+                      geometry=[Box(size=[RAIL_SIDE, RAIL_SIDE])]) for i in range(RAIL_BOXES)]
+    length = RAIL_SIDE * RAIL_BOXES
+    y = RAIL_SIDE / 2 + RAIL_ROBOT  # touching the rail's top
+    return _scene(boxes, [Disc(radius=RAIL_ROBOT)], start=(0.0, y, 0.0),
+                  goal=(length, y, 0.0), workspace=(-0.5, length + 0.5, -0.5, 1.0))
+
+
+def _grazing(scene: Scene, passes: int) -> np.ndarray:
+    """Back and forth along the rail at touching distance, knots on the boxes' corners."""
+    a, b = np.array(scene.start), np.array(scene.goal)
+    return np.array([a if k % 2 == 0 else b for k in range(passes + 1)])
+
+
+def test_a_path_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
+    scene = _rail_scene()
+    verifier = mut.Verifier(scene, max_poses=SMALL_LIMIT)
+    check = verifier.verify(_grazing(scene, 4), {}, goal_tolerance=math.inf)
+    assert not check.feasible
+    assert check.checks <= SMALL_LIMIT
+    assert [v.kind for v in check.violations] == [mut.UNCERTIFIED]
+    assert str(SMALL_LIMIT) in check.violations[0].message
+    # A shorter grazing path with room for its bisection is feasible: touching is allowed.
+    path = _straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3)
+    check = mut.Verifier(scene).verify(path, {}, goal_tolerance=math.inf)
+    assert check.feasible and check.touching_gaps > 0
+
+
+def test_the_reference_path_check_stops_at_the_limit_too():
+    scene = _rail_scene()
+    verifier = mut.Verifier(scene, max_poses=2_000, queries="scenegraph")
+    path = _straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3)
+    check = verifier.verify(path, {}, goal_tolerance=math.inf)
+    assert [v.kind for v in check.violations] == [mut.UNCERTIFIED]
+    assert check.checks <= 2_000
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_max_poses_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="max_poses"):
+        mut.Verifier(_rail_scene(), max_poses=bad)

@@ -188,11 +188,12 @@ def _unicycle_scene(name: str):
 def test_a_user_leafsystem_goes_through_every_phase():
     scene, robot = _unicycle_scene("one_obstacle")
     rhp = _bounded(scene, 0.3, system=robot)
-    r = solve(scene, program=rhp, joint=True, joint_starts=2)
+    r = solve(scene, program=rhp, joint=True, joint_starts=2, global_starts=1)
     assert r.status == FEASIBLE, r.message
     assert np.asarray(r.controls).shape == (len(r.trajectory) - 1, 2)
     assert r.refinement.joint is not None and r.refinement.joint.success, r.message
-    assert len(r.refinement.joint_starts) == 1  # the joint polish from one more seed ran
+    # The joint polish from one more seed and from the holonomic NLP's result ran.
+    assert len(r.refinement.joint_starts) == 2 and "global starts: 1 of 1" in r.message
     assert np.abs(np.asarray(r.trajectory)[1:, 1]).max() <= 0.3 + CONSTRAINT_TOL
 
 

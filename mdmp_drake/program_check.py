@@ -16,8 +16,9 @@ Any other binding is kept whole, and maps only to the shifts where all its knots
 path.
 
 Phases that optimise the path add the mapped terms to their own programs (``add_to_program``:
-the joint polish's program, on its variables); the others keep the path as it is. The pipeline
-checks the final plan's states and controls against every mapped constraint (``check``) right
+the joint polishes' programs, on their variables; a cost once per window that holds it); the
+others keep the path as it is. A candidate plan that breaks a mapped constraint is not kept, and
+the pipeline checks the final plan's states and controls against every one (``check``) right
 after the verifier: a violated one makes the result not feasible, with a message naming it.
 A constraint over variables other than the knots (a user's own decision variables) cannot be
 mapped to a path: it is reported and the result is not feasible.
@@ -29,7 +30,6 @@ the refinement's modules.
 import dataclasses as dc
 import functools
 import math
-from collections.abc import Callable
 
 import numpy as np
 from pydrake.solvers import (
@@ -268,11 +268,6 @@ def check(terms: ProgramTerms, trajectory: np.ndarray, controls: np.ndarray, *,
     at = ", ".join(f"{'x' if kind == STATE else 'u'}[{k}][{i}]" for kind, k, i in refs)
     return ProgramCheck(False, f"added constraint {term.label} violated by {worst:.4g} at "
                         f"{at} (the receding-horizon window from step {t})", worst)
-
-
-def holds(terms: ProgramTerms) -> Callable[[np.ndarray, np.ndarray], bool]:
-    """``check`` of ``terms`` as a predicate on (trajectory, controls)."""
-    return lambda trajectory, controls: check(terms, trajectory, controls).ok
 
 
 def add_to_program(prog: MathematicalProgram, terms: ProgramTerms, X: np.ndarray,

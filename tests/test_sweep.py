@@ -377,3 +377,11 @@ def test_tune_keeps_the_scene_weights_within_the_margin():
     assert real.best["trial"] == 1
     rescued = _outcome([tune.PENALTY, 3.0])
     assert rescued.best["trial"] == 1
+
+
+def test_tune_scene_linked_to_dev_zero(tmp_path, capsys):
+    scene = tmp_path / "zero.yaml"
+    scene.symlink_to("/dev/zero")
+    assert cli.main(["tune", str(scene), "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a character device" in err[0] and str(scene) in err[0]

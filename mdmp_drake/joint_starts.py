@@ -285,27 +285,29 @@ def _outcome(scene: Scene, label: str, X, U, displacements, check: Check,
                    d, message)
 
 
-def run_seed(scene: Scene, system, s: Seed, check: Check, terms: ProgramTerms = NO_TERMS
-             ) -> Outcome:
+def run_seed(scene: Scene, system, s: Seed, check: Check, terms: ProgramTerms = NO_TERMS,
+             *, polish_paths: bool = True) -> Outcome:
     """The joint polish from a seed, then the displacement polish on its path; for a seed
     with a ``plan``, that plan and the displacement polish on the seed's own path too (which
     still give a plan where the joint polish fails); the verified one with the lowest sum d
     (else the joint polish's, unverified). ``terms``: the user's additions to the
-    receding-horizon program, kept by the joint polish and checked on every plan."""
+    receding-horizon program, kept by the joint polish and checked on every plan.
+    ``polish_paths`` off (``solve(polish_result=False)``): no displacement polish on a path."""
     t = time.perf_counter()
     found = []
     if s.plan is not None:
         found += [dc.replace(o, message=f"{how} of the seed's path" + (
             f" ({o.message})" if o.message else ""))
                   for how, o in _on_path(scene, s.label, s.trajectory, s.controls, s.plan,
-                                         check, terms)]
+                                         check, terms, polish_paths=polish_paths)]
     jr = joint_polish(scene, system, s.trajectory, s.controls, s.displacements,
                       major_iterations=MAJOR_ITERATIONS, terms=terms)
     if jr.success:
         found += [dc.replace(o, message=f"{how} after the joint polish {jr.solver_status}" + (
             f" ({o.message})" if o.message else ""))
                   for how, o in _on_path(scene, s.label, jr.trajectory, jr.controls,
-                                         jr.displacements, check, terms)]
+                                         jr.displacements, check, terms,
+                                         polish_paths=polish_paths)]
     if not found:
         return Outcome(s.label, False, math.inf, 0, s.trajectory, s.controls, {},
                        f"joint polish: {jr.message}", time.perf_counter() - t)
@@ -317,10 +319,13 @@ def run_seed(scene: Scene, system, s: Seed, check: Check, terms: ProgramTerms = 
 
 
 def _on_path(scene: Scene, label: str, X, U, displacements, check: Check,
-             terms: ProgramTerms = NO_TERMS) -> list[tuple[str, Outcome]]:
-    """The plan (path X, displacements) and the displacement polish on its path from those
-    displacements, each judged by ``check`` (and ``terms``, ``_outcome``)."""
+             terms: ProgramTerms = NO_TERMS, *, polish_paths: bool = True
+             ) -> list[tuple[str, Outcome]]:
+    """The plan (path X, displacements) and (``polish_paths``) the displacement polish on its
+    path from those displacements, each judged by ``check`` (and ``terms``, ``_outcome``)."""
     out = [("the plan", _outcome(scene, label, X, U, displacements, check, terms))]
+    if not polish_paths:
+        return out
     pr = polish(RefinementProgram(scene, X), displacements)
     if pr.success:
         out.append(("the polish", _outcome(scene, label, X, U, pr.nonzero(), check, terms)))
@@ -346,15 +351,16 @@ class JointStarts:
 def joint_starts(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
                  displacements: dict[str, np.ndarray], n: int, *, seed: int, check: Check,
                  objective: str = "displacement", extra: Sequence[Seed] = (),
-                 terms: ProgramTerms = NO_TERMS) -> JointStarts:
+                 terms: ProgramTerms = NO_TERMS, polish_paths: bool = True) -> JointStarts:
     """``n`` starts of the joint polish, start 1 the plan given (see the module docstring),
     then the ``extra`` seeds (``mdmp_drake.global_joint``); the best verified outcome by
     ``objective`` is kept when it beats that plan. ``terms``: the constraints and costs a
     user added to the receding-horizon program, kept by every start's joint polish; a plan
-    that breaks one is not verified."""
+    that breaks one is not verified. ``polish_paths`` off: no start polishes the
+    displacements on its path (``run_seed``)."""
     incumbent = _outcome(scene, "the plan", trajectory, controls, displacements,
                          lambda X, d: True)
-    outcomes = [run_seed(scene, system, s, check, terms)
+    outcomes = [run_seed(scene, system, s, check, terms, polish_paths=polish_paths)
                 for s in [*seeds(scene, system, trajectory, n - 1, seed), *extra]]
     verified = [o for o in outcomes if o.verified]
     best = min(verified, key=lambda o: rank(objective, o), default=None)

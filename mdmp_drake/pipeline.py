@@ -369,7 +369,7 @@ def more_joint_starts(run: _Run, current: Plan) -> Plan:
         run.scene, system, current.trajectory, current.controls,
         current.displacements, max(n, 1), seed=run.result.seed, objective=run.objective,
         check=lambda X, d: run.verify(X, _as_lists(d)).feasible,
-        extra=extra.seeds if extra else (), terms=run.terms)
+        extra=extra.seeds if extra else (), terms=run.terms, polish_paths=run.polish)
     run.result.timings.joint_s += time.perf_counter() - t
     run.result.refinement.joint_starts = found.records
     if extra is not None:

@@ -380,3 +380,21 @@ def test_a_worker_says_its_repeated_warnings_once():
     assert [(r.levelno, r.getMessage()) for r in seen] == [
         (logging.WARNING, "IPOPT terminated after exceeding the maximum iteration limit. "
                           "(12 times, route 2)")]
+
+
+def test_no_polish_reaches_the_joint_starts(monkeypatch):
+    """With more joint starts, --no-polish runs no displacement polish anywhere: not on the
+    planned path, not on the joint polish's path, not on any joint start's path."""
+    from mdmp_drake import joint_starts, pipeline
+
+    calls = []
+
+    def counted_polish(program, displacements, *args, **kwargs):
+        calls.append(len(displacements))
+        raise AssertionError("a displacement polish ran under polish_result=False")
+
+    monkeypatch.setattr(pipeline, "polish", counted_polish)
+    monkeypatch.setattr(joint_starts, "polish", counted_polish)
+    result = solve(scenes.load("doorway"), polish_result=False, joint_starts=2)
+    assert result.refinement.joint_starts, "the joint starts ran"
+    assert calls == []

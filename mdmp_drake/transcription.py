@@ -12,7 +12,13 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.geometry import sagitta
-from mdmp_drake.systems import discrete_step_expressions, step
+from mdmp_drake.systems import (
+    BodyVelocityRobot_,
+    DctRobot_,
+    PointRobot_,
+    discrete_step_expressions,
+    step,
+)
 from mdmp_drake.world import centred_disc_radius
 
 
@@ -57,8 +63,10 @@ def control_bound(system) -> np.ndarray:
 #: ``step_reach`` / ``step_turn`` by more than this (relative) replaces it: that formula reads
 #: the first two inputs as the planar velocity and the third as the turn rate, which a user's
 #: system need not (a unicycle's (v, omega) turns by omega h with two inputs). The bundled
-#: models' corners give the formula to the last bits, so theirs stays.
+#: models (``BUNDLED``) are not probed: the formula is theirs exactly.
 PROBE_RTOL = 1e-9
+#: The robot templates of ``mdmp_drake.systems``, whose inputs the formula reads as they are.
+BUNDLED = (DctRobot_, BodyVelocityRobot_, PointRobot_)
 #: Inputs up to which the control box's corners (2^n of them) are probed.
 PROBE_INPUTS = 6
 #: Probed steps by system (``_probe``), the last PROBED_KEPT of them: each system is held so
@@ -93,7 +101,9 @@ def step_turn(system, time_step: float) -> float:
 def _probe(system, time_step: float) -> tuple[float, float]:
     """The largest planar distance and turn of the system's own step from the pose (0, 0, 0)
     (zero for further states) over the corners of its control box (``control_bound`` per
-    input); (0, 0) for a system of more than PROBE_INPUTS inputs."""
+    input); (0, 0) for a system of more than PROBE_INPUTS inputs or a ``BUNDLED`` one."""
+    if any(t.is_subclass_of_instantiation(type(system)) for t in BUNDLED):
+        return 0.0, 0.0
     key = (id(system), float(time_step))
     if key not in _PROBED:
         n_u = system.num_inputs()

@@ -3,10 +3,11 @@ bounds) holds through every phase of ``solve``, and the final plan is checked ag
 (``mdmp_drake.program_check``); a user's robot LeafSystem goes through every phase."""
 
 import dataclasses as dc
+import itertools
 
 import numpy as np
 import pytest
-from mdmp_drake.systems import RobotParams
+from mdmp_drake.systems import MODEL_NAMES, RobotParams, make_robot, step
 from pydrake.math import cos, sin
 from pydrake.solvers import BoundingBoxConstraint, MathematicalProgram, QuadraticCost
 from pydrake.systems.framework import LeafSystem_
@@ -17,7 +18,7 @@ from mdmp_drake.planning import RecedingHorizonProgram
 from mdmp_drake.program_check import CONSTRAINT_TOL, CONTROL, STATE
 from mdmp_drake.result import FEASIBLE, INFEASIBLE
 from mdmp_drake.scene import Box
-from mdmp_drake.transcription import step_reach, step_turn
+from mdmp_drake.transcription import control_bound, step_reach, step_turn
 
 #: The lateral bound of the doorway tests (m): the default doorway plan reaches |y| = 0.21 (its
 #: joint polish bends the path through the door), the planning phase alone stays within 0.1.
@@ -212,3 +213,22 @@ def test_a_user_leafsystem_with_a_box_robot_goes_through_the_joint_polish():
     assert r.refinement.joint is not None and r.refinement.joint.success, r.message
     assert "margins" in r.refinement.joint.message  # the per-step clearances of a box robot
     assert np.abs(np.asarray(r.trajectory)[1:, 1]).max() <= 0.3 + CONSTRAINT_TOL
+
+
+#: Relative agreement of the input-bound formula with a bundled model's own step: the same
+#: arithmetic up to rounding.
+FORMULA_RTOL = 1e-12
+
+
+@pytest.mark.parametrize("model", MODEL_NAMES)
+def test_the_bundled_models_step_bounds_are_their_own_steps(model):
+    # The bundled models are not probed (transcription.BUNDLED): the formula must be the
+    # largest step of their own dynamics over the control box's corners.
+    robot = make_robot(model, RobotParams(time_step=0.1))
+    h = None if robot.is_discrete() else 0.1
+    ends = [step(robot, np.zeros(3), control_bound(robot) * np.array(signs), time_step=h)
+            for signs in itertools.product((-1.0, 1.0), repeat=robot.num_inputs())]
+    assert step_reach(robot, 0.1) == pytest.approx(max(np.hypot(e[0], e[1]) for e in ends),
+                                                   rel=FORMULA_RTOL)
+    assert step_turn(robot, 0.1) == pytest.approx(max(abs(e[2]) for e in ends),
+                                                  rel=FORMULA_RTOL, abs=0.0)

@@ -154,7 +154,11 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         joint: run the joint polish of path and displacements (default: the scene's
             refinement.joint); kept only when the verifier passes and sum d drops.
         program: a prebuilt (possibly customised) receding-horizon program, for example with
-            your own robot: ``RecedingHorizonProgram(scene, system=...)``; one round only.
+            your own robot: ``RecedingHorizonProgram(scene, system=...)``; one round only. Its
+            robot system runs every phase, and the constraints and costs added to it hold
+            through every phase, each meaning "in every receding-horizon window"; the final
+            plan is checked against those constraints after the verifier, and a plan that
+            breaks one is not feasible (``mdmp_drake.program_check``).
         rounds: rounds of the closed loop (``mdmp_drake.rounds``; default planner.rounds).
         objective: "displacement" (lowest sum d) or "moved" (fewest obstacles moved, ties
             broken by sum d; ``mdmp_drake.multistart``); default the scene's

@@ -35,7 +35,7 @@ README = (ROOT / "README.md").read_text(encoding="utf-8")
 #: Repository folders the README's commands name by relative path.
 LINKED = (".venv", "scripts", "notebooks")
 #: Seconds one README command may take before the test fails (the sweep of 8 tasks is the
-#: longest, about 15 s on a quiet 2-core machine; a loaded one is several times slower).
+#: longest: 52 to 67 s on the 2-core machine with several others' jobs running).
 COMMAND_TIMEOUT_S = 300
 #: Placeholders of the usage lines.
 PLACEHOLDER = re.compile(r"\b(SCENE|DIR|GRID\.yaml|MAP\.svg|SCENE\.yaml)\b|\[")

@@ -257,10 +257,10 @@ def test_convex_pieces_pass_the_loader_and_cover_the_outline():
 
 def test_many_subpaths(tmp_path):
     squares = " ".join(f"M {x},{y} h 1 v 1 h -1 z" for x in range(0, 200, 4)
-                       for y in range(100, 180, 4))
+                       for y in range(100, 116, 4))
     ok = _write(tmp_path, SVG.replace('d="m 140,50 h 20 v 20 h -20 z"', f'd="{squares}"'))
     crate = next(o for o in mut.convert_file(ok).scene.obstacles if o.name == "crate")
-    assert len(crate.geometry) == 50 * 20
+    assert len(crate.geometry) == 50 * 4
     too_many = " ".join(f"M {x % 300},{100 + x // 300} h 0.5 v 0.5 h -0.5 z"
                         for x in range(mut.MAX_SUBPATHS + 1))
     bad = _write(tmp_path, SVG.replace('d="m 140,50 h 20 v 20 h -20 z"', f'd="{too_many}"'),

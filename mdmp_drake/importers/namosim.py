@@ -69,9 +69,11 @@ SIMPLIFY_M = 1e-6
 #: and are dropped (0.1 mm x 0.1 mm: far below any robot's clearance).
 SLIVER_M2 = 1e-8
 #: Most subpaths in one path element, and most outline points in one file (after curves are
-#: sampled): the work of the conversion grows with them, so a file past them is refused naming
-#: the limit (namosim's own maps have at most 12 subpaths in a path and 3,000 points in all).
-MAX_SUBPATHS = 2_000
+#: sampled): the work of the conversion and of loading the scene it makes grows with them (1,000
+#: subpaths of one movable: 0.5 s to convert, 7 s of CPU with the scene's own checks; 2,000:
+#: 25 s), so a file past them is refused naming the limit (namosim's own maps have at most 12
+#: subpaths in a path and 3,000 points in all).
+MAX_SUBPATHS = 1_000
 MAX_POINTS = 200_000
 #: A turn at a vertex counts as straight (convex) when its cross product is within this
 #: fraction of the product of its edge lengths: far inside the loader's own tolerance

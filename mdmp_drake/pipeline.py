@@ -196,6 +196,10 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
         return _pinned(run, scene, stuck, t0)
     if program is not None:  # its robot and additions hold through every phase
         run.system, run.terms = program.system, program.added_terms()
+        if run.terms.unmapped_costs:
+            run.messages.append("added cost(s) " + ", ".join(run.terms.unmapped_costs)
+                                + " over variables other than the program's X and U: left "
+                                "out after the planning phase")
     run.phase("planning")
     p = plan(scene, options=options, progress=progress, program=program)
     _fill_planning(run.result, scene, p)

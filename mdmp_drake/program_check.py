@@ -89,14 +89,17 @@ class ProgramTerms:
         constraints: the added constraints (split where they act per variable or row).
         costs: the added costs (likewise).
         unmapped: labels of added constraints over variables other than the knots.
+        unmapped_costs: labels of added costs over variables other than the knots (the
+            phases after planning leave them out).
     """
 
     constraints: tuple[Term, ...] = ()
     costs: tuple[Term, ...] = ()
     unmapped: tuple[str, ...] = ()
+    unmapped_costs: tuple[str, ...] = ()
 
     def __bool__(self) -> bool:
-        return bool(self.constraints or self.costs or self.unmapped)
+        return bool(self.constraints or self.costs or self.unmapped or self.unmapped_costs)
 
 
 #: Nothing added (the program of a solve without a prebuilt program).
@@ -116,7 +119,7 @@ def added_terms(prog: MathematicalProgram, X: np.ndarray, U: np.ndarray, own: se
     for kind, V in ((STATE, X), (CONTROL, U)):
         for (k, i), v in np.ndenumerate(V):
             where[v.get_id()] = (kind, k, i)
-    constraints, costs, unmapped = [], [], []
+    constraints, costs, unmapped, unmapped_costs = [], [], [], []
     for bindings, into in ((prog.GetAllConstraints(), constraints),
                            (prog.GetAllCosts(), costs)):
         number = 0
@@ -129,12 +132,12 @@ def added_terms(prog: MathematicalProgram, X: np.ndarray, U: np.ndarray, own: se
                      else f"{type(e).__name__} #{number}")
             refs = [where.get(v.get_id()) for v in b.variables()]
             if any(r is None for r in refs):
-                if into is constraints:
-                    unmapped.append(label)
+                (unmapped if into is constraints else unmapped_costs).append(label)
                 continue
             into.extend(Term(part, tuple(refs[j] for j in cols), label)
                         for part, cols in _parts(e))
-    return ProgramTerms(tuple(constraints), tuple(costs), tuple(unmapped))
+    return ProgramTerms(tuple(constraints), tuple(costs), tuple(unmapped),
+                        tuple(unmapped_costs))
 
 
 def _parts(e) -> list[tuple[object, list[int]]]:

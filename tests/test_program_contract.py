@@ -232,3 +232,16 @@ def test_the_bundled_models_step_bounds_are_their_own_steps(model):
                                                    rel=FORMULA_RTOL)
     assert step_turn(robot, 0.1) == pytest.approx(max(abs(e[2]) for e in ends),
                                                   rel=FORMULA_RTOL, abs=0.0)
+
+
+def test_a_cost_over_other_variables_is_named_in_the_message():
+    scene = scenes.load("one_obstacle")
+    rhp = RecedingHorizonProgram(scene)
+    slack = rhp.prog.NewContinuousVariables(1, "s")
+    c = rhp.prog.AddQuadraticCost(slack[0] ** 2 + rhp.X[3, 1] ** 2)
+    c.evaluator().set_description("soft lane")
+    terms = rhp.added_terms()
+    assert terms.unmapped_costs == ("'soft lane'",) and not terms.costs
+    r = solve(scene, program=rhp, joint=False)
+    assert r.feasible, r.message  # a cost does not decide feasibility
+    assert "'soft lane'" in r.message and "left out after the planning phase" in r.message

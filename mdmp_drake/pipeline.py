@@ -52,7 +52,7 @@ from mdmp_drake.starts import multi_start
 from mdmp_drake.systems import MODEL_INPUTS
 from mdmp_drake.verdict import record_verdict
 from mdmp_drake.verify import Verifier
-from mdmp_drake.wording import counted
+from mdmp_drake.wording import counted, plural
 from mdmp_drake.world import displaced_pose
 
 #: Displacements below this (m or rad) left by the polishes are dropped when the plan stays
@@ -197,7 +197,8 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     if program is not None:  # its robot and additions hold through every phase
         run.system, run.terms = program.system, program.added_terms()
         if run.terms.unmapped_costs:
-            run.messages.append("added cost(s) " + ", ".join(run.terms.unmapped_costs)
+            left = run.terms.unmapped_costs
+            run.messages.append(f"added {plural(len(left), 'cost')} " + ", ".join(left)
                                 + " over variables other than the program's X and U: left "
                                 "out after the planning phase")
     run.phase("planning")

@@ -41,6 +41,8 @@ from pydrake.solvers import (
     QuadraticCost,
 )
 
+from mdmp_drake.wording import plural
+
 #: Largest violation of an added constraint (in the constraint's own units) that the final check
 #: accepts. The planner accepts a step whose dynamics residual is up to
 #: ``planning.FEASIBILITY_TOL`` (1e-5), and the executed state is the system's own step of the
@@ -254,9 +256,11 @@ def check(terms: ProgramTerms, trajectory: np.ndarray, controls: np.ndarray, *,
     if not terms.constraints and not terms.unmapped:
         return ProgramCheck(True)
     if terms.unmapped:
-        return ProgramCheck(False, "added constraint(s) " + ", ".join(terms.unmapped)
-                            + " over variables other than the program's X and U: no phase "
-                            "can keep them on the path", math.inf)
+        n = len(terms.unmapped)
+        return ProgramCheck(False, f"added {plural(n, 'constraint')} "
+                            + ", ".join(terms.unmapped) + " over variables other than the "
+                            f"program's X and U: no phase can keep {plural(n, 'it', 'them')} "
+                            "on the path", math.inf)
     X = np.asarray(trajectory, float)
     steps = len(X) - 1
     U = np.asarray(controls, float).reshape(steps, -1) if steps else np.zeros((0, 0))

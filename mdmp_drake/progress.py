@@ -187,6 +187,8 @@ class RepeatedLogs(logging.Filter):
     by message; ``lines`` says each distinct message once, with its count.
 
     Use as a context manager around a solve; records of level below ``level`` pass through.
+    A record logged by ``replay`` (the counts of another process) counts as its ``repeats``
+    records of its ``said`` message.
     """
 
     def __init__(self, logger: str = "drake", level: int = logging.WARNING):
@@ -198,7 +200,8 @@ class RepeatedLogs(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         if record.levelno < self.level:
             return True
-        self.counts[(record.levelname.lower(), record.getMessage())] += 1
+        said = getattr(record, "said", None) or record.getMessage()
+        self.counts[(record.levelname.lower(), said)] += getattr(record, "repeats", 1)
         return False
 
     def __enter__(self) -> "RepeatedLogs":
@@ -217,14 +220,17 @@ class RepeatedLogs(logging.Filter):
             out.append(f"{self.logger.name} {level} ({times}): {' '.join(message.split())}")
         return out
 
-    def emit(self, where: str) -> None:
-        """Log each distinct message held back once, at its level, with its count and
-        ``where`` it came from ("IPOPT terminated ... (12 times, route 2)"); for a worker
-        process, whose log goes to its own stderr."""
-        for (level, message), n in self.counts.items():
+    @staticmethod
+    def replay(counts: dict[tuple[str, str], int], where: str, logger: str = "drake") -> None:
+        """Log each counted message once, at its level, with its count and ``where`` it came
+        from ("IPOPT terminated ... (12 times, route 2)"): the counts of a worker process, in
+        the process that reports them (a ``RepeatedLogs`` there adds them to its own)."""
+        log = logging.getLogger(logger)
+        for (level, message), n in counts.items():
             times = "once" if n == 1 else f"{n} times"
-            self.logger.log(logging.getLevelName(level.upper()),
-                            f"{' '.join(message.split())} ({times}, {where})")
+            log.log(logging.getLevelName(level.upper()),
+                    f"{' '.join(message.split())} ({times}, {where})",
+                    extra={"said": message, "repeats": n})
 
 
 def elapsed_total(phases: list[tuple[str, float]]) -> float:

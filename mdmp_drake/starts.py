@@ -75,22 +75,25 @@ def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
         with cf.ProcessPoolExecutor(max_workers=min(workers, n) - 1, mp_context=context) as pool:
             rest = pool.map(_solve_start, [solve_route] * (n - 1), [text] * (n - 1), routes[1:])
             ran = [_solve_start(solve_route, text, 1), *rest]
-    done = [(r, w) for r, w, _ in ran]
+    for route, (_, _, _, logs) in zip(routes, ran, strict=True):
+        RepeatedLogs.replay(logs, f"route {route}")
+    done = [(r, w) for r, w, _, _ in ran]
     return _keep(done, starts, time.perf_counter() - t0,
-                 began=[b - sent for _, _, b in ran], workers=min(workers, n))
+                 began=[b - sent for _, _, b, _ in ran], workers=min(workers, n))
 
 
 def _solve_start(solve_route: SolveRoute, text: str, route: int
-                 ) -> tuple[Result, float, float]:
+                 ) -> tuple[Result, float, float, dict]:
     """One start, from the scene's text (in a worker process, or in this one): its Result, its
-    solve time (s) and when it began (``time.time()``, comparable across processes)."""
+    solve time (s), when it began (``time.time()``, comparable across processes) and the
+    counts of Drake's log messages it held back (``RepeatedLogs``; none in this process when
+    a RepeatedLogs around the multi-start takes them first)."""
     began = time.time()
     scene = load_scene_string(text, source="<multi-start scene>", warn=False)
     t = time.perf_counter()
     with RepeatedLogs() as logs:  # Drake's repeated warnings, once each with their count
         result = solve_route(scene, route)
-    logs.emit(f"route {route}")
-    return result, time.perf_counter() - t, began
+    return result, time.perf_counter() - t, began, dict(logs.counts)
 
 
 def _keep(done: list[tuple[Result, float]], starts: int, wall_s: float, *,

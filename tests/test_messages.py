@@ -364,22 +364,26 @@ def test_starts_say_where_the_wall_clock_went():
     assert rows["starts' time"].startswith("3 routes solved in 50.50 s together, 45.00 s of wall")
 
 
-def test_a_worker_says_its_repeated_warnings_once():
+def test_a_workers_repeated_warnings_are_counted_where_reported():
+    """A worker's counts, replayed in the reporting process: once per message with its count
+    for a plain handler, and added to the counts of a RepeatedLogs there."""
     logger = logging.getLogger("drake")
     seen = []
     handler = logging.Handler()
     handler.emit = seen.append
     logger.addHandler(handler)
+    message = "IPOPT terminated after exceeding the maximum iteration limit."
+    worker = {("warning", message): 12}
     try:
-        with RepeatedLogs() as logs:
-            for _ in range(12):
-                logger.warning("IPOPT terminated after exceeding the maximum iteration limit.")
-        logs.emit("route 2")
+        RepeatedLogs.replay(worker, "route 2")
+        with RepeatedLogs() as here:
+            logger.warning(message)
+            RepeatedLogs.replay(worker, "route 2")
     finally:
         logger.removeHandler(handler)
     assert [(r.levelno, r.getMessage()) for r in seen] == [
-        (logging.WARNING, "IPOPT terminated after exceeding the maximum iteration limit. "
-                          "(12 times, route 2)")]
+        (logging.WARNING, f"{message} (12 times, route 2)")]
+    assert here.lines() == [f"drake warning (13 times): {message}"]
 
 
 def test_no_polish_reaches_the_joint_starts(monkeypatch):

@@ -319,6 +319,31 @@ def test_summary_tables_the_moved_obstacles(one_obstacle):
             in text)
 
 
+def test_summary_states_each_modes_units():
+    """A shift in m, a turn in rad, a planar turn costed by rho_i: the table and the sum d line
+    say each in its unit (the base scene: crate translate, box planar, chair rotate)."""
+    from mdmp_drake.geometry import displacement_size
+    from mdmp_drake.result import ObstacleResult
+
+    scene = load_scene_string(BASE.format(**CLEAN), warn=False)
+    moves = {"crate": [0.3, 0.4], "box": [0.0, 0.0, 0.1], "chair": [-0.2]}
+    by_name = {o.name: o for o in scene.obstacles}
+    obstacles = [ObstacleResult(n, by_name[n].mode, d=displacement_size(by_name[n], d),
+                                displacement=d) for n, d in moves.items()]
+    result = Result(obstacles=obstacles, sum_d=sum(o.d for o in obstacles))
+    rows = {line.split()[1]: line.split() for line in cli._obstacle_rows(scene, result)
+            if line.startswith("  [")}
+    assert rows["crate"][2:] == ["translate", "0.5000", "-", "1", "0.5000"]
+    assert rows["chair"][2:] == ["rotate", "-", "0.2000", "1", "0.2000"]
+    rho = math.hypot(0.2, 0.2)  # the box's circumradius about its pivot
+    assert rows["box"][2:] == ["planar", "(rho_i", f"{rho:.3g}", "m)", "0.0000", "0.1000", "1",
+                               f"{rho * 0.1:.4f}"]
+    last = cli._obstacle_rows(scene, result)[-1]
+    assert last == (f"  sum d = sum of c_i |d_i| = {result.sum_d:.4f}, |d_i| = |shift| m "
+                    "(translate); |turn| rad, counted as m (1 m per rad) (rotate); |shift| + "
+                    "rho_i |turn| m (rho_i m per rad) (planar)")
+
+
 def test_verify_says_its_verdict_once(one_obstacle, tmp_path, capsys):
     _, result, _ = one_obstacle
     path = tmp_path / "result.json"

@@ -354,3 +354,21 @@ def test_rectangular_robot_keeps_its_shape(tmp_path):
     # world's x lies along the robot's y.
     assert isinstance(box, Box) and box.size == pytest.approx([0.1, 0.4])
     assert box.offset == pytest.approx([0.0, 0.0, 0.0])
+
+
+def test_robot_and_goal_as_groups(tmp_path):
+    """namosim's newer maps draw the robot and the goal as groups: a ``shape`` path and an
+    ``orientation`` line from the centre (here pointing up the page: +90 degrees with y up)."""
+    grouped = SVG.replace(
+        f'<path id="robot_0" type="shape" angle="90" d="{circle(*ROBOT_CM)}"/>',
+        f'<g id="robot_0"><path id="r_shape" type="shape" d="{circle(*ROBOT_CM)}"/>'
+        '<path id="r_dir" type="orientation" d="m 40,60 v -10"/></g>').replace(
+        f'<path id="goal_0" d="{circle(*GOAL_CM, 8.0)}"/>',
+        f'<g id="goal_0"><path id="g_shape" type="shape" d="{circle(*GOAL_CM, 8.0)}"/>'
+        '<path id="g_dir" type="orientation" d="m 260,60 h -8"/></g>')
+    assert 'g id="robot_0"' in grouped and 'g id="goal_0"' in grouped
+    scene = mut.convert_file(_write(tmp_path, grouped)).scene
+    np.testing.assert_allclose(scene.start, [0.4, H - 0.6, math.pi / 2], atol=1e-6)
+    np.testing.assert_allclose(scene.goal[:2], [2.6, H - 0.6], atol=1e-6)
+    assert abs(scene.goal[2]) == pytest.approx(math.pi)  # pointing left: +-pi
+    assert scene.planner.goal_angle_tolerance == pytest.approx(0.2)

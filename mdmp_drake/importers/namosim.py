@@ -435,34 +435,70 @@ def _transform_ok(text: str) -> bool:
     return found
 
 
-def _paths(root: ET.Element, source: str) -> dict[str, tuple[ET.Element, object]]:
-    """Each path element with an id, and its transform: its own ``transform`` after those of
-    its ancestors (an svgelements Matrix), or None when nothing transforms it."""
+def _matrix(e: ET.Element, parents: dict, source: str):
+    """The transform of element ``e``: its own ``transform`` after those of its ancestors (an
+    svgelements Matrix), or None when nothing transforms it."""
     from svgelements import Matrix
 
+    chain, node = [], e
+    while node is not None:
+        if node.get("transform"):
+            chain.append(node.get("transform"))
+        node = parents.get(node)
+    matrix = None
+    for text in chain:  # svgelements composes left to right: the element's own first
+        m = Matrix(text) if _transform_ok(text) else None
+        if m is None or not all(map(math.isfinite, (m.a, m.b, m.c, m.d, m.e, m.f))):
+            raise _fail(source, f"element {e.get('id')!r}: transform {text!r} is not an SVG "
+                                "transform of finite numbers")
+        matrix = m if matrix is None else matrix * m
+    return matrix
+
+
+def _paths(root: ET.Element, source: str) -> dict[str, tuple[ET.Element, object]]:
+    """Each path element with an id, and its transform (``_matrix``). A group with an id whose
+    paths are typed ``shape`` (and ``orientation``), namosim's newer form of a robot or goal, is
+    listed under the group's id as its shape path, the orientation path kept as its third
+    entry."""
     parents = {child: parent for parent in root.iter() for child in parent}
     out = {}
     for e in root.iter():
-        if _local(e.tag) != "path" or not e.get("id"):
+        if _local(e.tag) == "path" and e.get("id"):
+            out[e.get("id")] = (e, _matrix(e, parents, source), None)
+    for g in root.iter():
+        if _local(g.tag) != "g" or not g.get("id") or g.get("id") in out:
             continue
-        chain, node = [], e
-        while node is not None:
-            if node.get("transform"):
-                chain.append(node.get("transform"))
-            node = parents.get(node)
-        matrix = None
-        for text in chain:  # svgelements composes left to right: the element's own first
-            m = Matrix(text) if _transform_ok(text) else None
-            if m is None or not all(map(math.isfinite, (m.a, m.b, m.c, m.d, m.e, m.f))):
-                raise _fail(source, f"path {e.get('id')!r}: transform {text!r} is not an SVG "
-                                    "transform of finite numbers")
-            matrix = m if matrix is None else matrix * m
-        out[e.get("id")] = (e, matrix)
+        typed = {p.get("type"): p for p in g.iter() if _local(p.tag) == "path"}
+        if "shape" in typed:
+            turn = typed.get("orientation")
+            out[g.get("id")] = (typed["shape"], _matrix(typed["shape"], parents, source),
+                                None if turn is None else (turn, _matrix(turn, parents, source)))
     return out
 
 
-def _geometry(entry, height: float, what: str, budget: _Budget):
+def _orientation(entry, what: str) -> float | None:
+    """The heading (rad, y up) of an orientation path: from its first point to its last."""
+    if entry is None:
+        return None
+    from svgelements import Matrix, Path
+
     el, matrix = entry
+    try:
+        path = Path(el.get("d", ""))
+        if matrix is not None:
+            path *= Matrix(matrix)
+            path.reify()
+        first, last = path.first_point, path.current_point
+        dx, dy = float(last.x - first.x), float(last.y - first.y)
+    except Exception:
+        raise NamosimError(f"{what}: its orientation path cannot be read") from None
+    if not (math.isfinite(dx) and math.isfinite(dy)) or dx == dy == 0:
+        raise NamosimError(f"{what}: its orientation path has no direction")
+    return math.atan2(-dy, dx)  # SVG's y axis points down
+
+
+def _geometry(entry, height: float, what: str, budget: _Budget):
+    el, matrix, _ = entry
     return path_geometry(el.get("d", ""), height, what=what, transform=matrix, budget=budget)
 
 
@@ -472,7 +508,9 @@ def _pose(paths, key: str, height: float, source: str, budget: _Budget
     if entry is None:
         raise _fail(source, f"no <path id={key!r}> for the agent or goal named in <namo_config>")
     what = f"{source}: path {key!r}"
-    return _geometry(entry, height, what, budget), _angle(entry[0], what)
+    angle = _angle(entry[0], what)
+    return _geometry(entry, height, what, budget), (
+        _orientation(entry[2], what) if angle is None else angle)
 
 
 def _robot(geom, radius_scale: float, heading: float = 0.0) -> Robot:

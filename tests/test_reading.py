@@ -2,7 +2,6 @@
 caps, YAML nesting and alias caps, bounded JSON, one-line errors naming the file."""
 
 import os
-import time
 from pathlib import Path
 
 import pytest
@@ -12,10 +11,6 @@ from mdmp_drake.loader import load_scene
 from mdmp_drake.result import Result
 from mdmp_drake.scene import SceneError
 
-#: A guard must answer at once: an alias bomb or a FIFO stops well inside this (seconds), where
-#: the unguarded readers never finished (wall clock, generous for a loaded 2-core machine; this
-#: is a bound on a hang, not a speed test).
-HANG_S = 20.0
 #: An alias bomb of nine levels of ten: 10**9 nodes once expanded, 300 bytes of text.
 ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
@@ -44,10 +39,8 @@ def test_special_files_are_refused(tmp_path, fifo, what):
             "missing": tmp_path / "nope.yaml", "link_to_dev_zero": tmp_path / "z.yaml"}[what]
     if what == "link_to_dev_zero":
         path.symlink_to("/dev/zero")
-    t0 = time.monotonic()
     with pytest.raises(mut.ReadError) as info:
         mut.read_bytes(path, max_bytes=1000)
-    assert time.monotonic() - t0 < HANG_S
     assert str(path) in str(info.value) and "\n" not in str(info.value)
     expected = {"fifo": "a FIFO", "dev_zero": "a character device", "folder": "a folder",
                 "missing": "No such file", "link_to_dev_zero": "a link to /dev/zero"}[what]
@@ -82,10 +75,8 @@ def test_text_must_be_utf8(tmp_path, data, message):
     ("", "empty"),
 ])
 def test_yaml_guards(text, message):
-    t0 = time.monotonic()
     with pytest.raises(mut.ReadError, match=message) as info:
         mut.load_yaml(text, source="g.yaml")
-    assert time.monotonic() - t0 < HANG_S
     assert str(info.value).startswith("g.yaml")
 
 

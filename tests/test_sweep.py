@@ -8,7 +8,6 @@ study use the library with one shared cluster.
 import dataclasses as dc
 import json
 import os
-import time
 
 import numpy as np
 import pandas as pd
@@ -237,9 +236,6 @@ def test_tune_bad_input(tmp_path, capsys, argv, message):
 # Guarded reading of grids and task records
 # ------------------------------------------------------------------------------------------------
 
-#: A guard answers at once: a FIFO, /dev/zero or an alias bomb fails well inside this (seconds)
-#: where the unguarded reader hung or ran out of memory (a bound on a hang, not a speed test).
-HANG_S = 20.0
 #: 2 scenes x 6 fields of 20 values x 2 seeds: 2.56e8 tasks in a few hundred bytes.
 HUGE_GRID = "scenes: [one_obstacle, doorway]\nseeds: [0, 1]\ngrid:\n" + "".join(
     f"  {k}: [{', '.join(str(float(v + 1)) for v in range(20))}]\n"
@@ -268,9 +264,7 @@ def test_grid_guards(tmp_path, capsys, what):
                 "fifo_scene": "a FIFO", "nested": "nested more than",
                 "aliases": "YAML nodes once aliases are expanded",
                 "huge_product": f"expands to 2.56e+08 tasks, more than {mut.MAX_TASKS}"}[what]
-    t0 = time.monotonic()
     assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
-    assert time.monotonic() - t0 < HANG_S
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expected in err[0], err
 

@@ -35,6 +35,7 @@ from mdmp_drake.planning import (
 )
 from mdmp_drake.polish_program import magnitude
 from mdmp_drake.program_check import NO_TERMS, ProgramTerms
+from mdmp_drake.progress import logs_said_once
 from mdmp_drake.refinement import RefinementProgram, polish, sample_displacement
 from mdmp_drake.result import (
     FAILED,
@@ -130,6 +131,7 @@ def _as_lists(displacements: dict[str, np.ndarray]) -> dict[str, list[float]]:
     return {n: [float(v) for v in d] for n, d in displacements.items()}
 
 
+@logs_said_once  # Drake's repeated log messages (IPOPT's iteration limit) once, with a count
 def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
           polish_result: bool | None = None, planning_options: PlanningOptions | None = None,
           progress: Callable[[int, np.ndarray], None] | None = None,

@@ -16,6 +16,7 @@ exceeding the maximum iteration limit" comes once per planning step that hits th
 limit, 33 times in a solve of one scene.
 """
 
+import functools
 import logging
 import math
 import threading
@@ -223,14 +224,32 @@ class RepeatedLogs(logging.Filter):
     @staticmethod
     def replay(counts: dict[tuple[str, str], int], where: str, logger: str = "drake") -> None:
         """Log each counted message once, at its level, with its count and ``where`` it came
-        from ("IPOPT terminated ... (12 times, route 2)"): the counts of a worker process, in
+        from ("IPOPT terminated ... (12 times in route 2)"): the counts of a worker process, in
         the process that reports them (a ``RepeatedLogs`` there adds them to its own)."""
         log = logging.getLogger(logger)
         for (level, message), n in counts.items():
             times = "once" if n == 1 else f"{n} times"
             log.log(logging.getLevelName(level.upper()),
-                    f"{' '.join(message.split())} ({times}, {where})",
+                    f"{' '.join(message.split())} ({times} {where})",
                     extra={"said": message, "repeats": n})
+
+
+def logs_said_once(fn):
+    """``fn`` with Drake's log messages held back while it runs and then said once each,
+    with their count (``RepeatedLogs.replay``, "... (33 times during solve())"). A
+    RepeatedLogs installed before (``mdmp``'s, or an outer call's) takes the messages first
+    and says them itself."""
+
+    @functools.wraps(fn)
+    def said_once(*args, **kwargs):
+        logs = RepeatedLogs().__enter__()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            logs.__exit__()
+            RepeatedLogs.replay(logs.counts, f"during {fn.__name__}()")
+
+    return said_once
 
 
 def elapsed_total(phases: list[tuple[str, float]]) -> float:
@@ -238,4 +257,5 @@ def elapsed_total(phases: list[tuple[str, float]]) -> float:
     return math.fsum(s for _, s in phases)
 
 
-__all__ = ["REFRESH_S", "RepeatedLogs", "SolveProgress", "TerminalLine", "elapsed_total"]
+__all__ = ["REFRESH_S", "RepeatedLogs", "SolveProgress", "TerminalLine", "elapsed_total",
+           "logs_said_once"]

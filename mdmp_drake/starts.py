@@ -76,7 +76,7 @@ def multi_start(scene: Scene, solve_route: SolveRoute, starts: int, *,
             rest = pool.map(_solve_start, [solve_route] * (n - 1), [text] * (n - 1), routes[1:])
             ran = [_solve_start(solve_route, text, 1), *rest]
     for route, (_, _, _, logs) in zip(routes, ran, strict=True):
-        RepeatedLogs.replay(logs, f"route {route}")
+        RepeatedLogs.replay(logs, f"in route {route}")
     done = [(r, w) for r, w, _, _ in ran]
     return _keep(done, starts, time.perf_counter() - t0,
                  began=[b - sent for _, _, b, _ in ran], workers=min(workers, n))

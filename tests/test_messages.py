@@ -261,6 +261,38 @@ def test_repeated_drake_warnings_are_one_line():
         "drake warning (once): something else"]
 
 
+def test_a_solve_says_its_repeated_warnings_once():
+    """``solve`` from Python holds Drake's messages back and says each once with its count;
+    under ``mdmp``'s RepeatedLogs (installed first) it leaves them to it."""
+    from mdmp_drake.progress import logs_said_once
+
+    logger = logging.getLogger("drake")
+
+    @logs_said_once
+    def solve_like():
+        for _ in range(3):
+            logger.warning("IPOPT terminated after exceeding the maximum iteration limit.")
+        return 7
+
+    seen = []
+    handler = logging.Handler()
+    handler.emit = seen.append
+    logger.addHandler(handler)
+    try:
+        assert solve_like() == 7
+        said = [r.getMessage() for r in seen]
+        seen.clear()
+        with RepeatedLogs() as outer:
+            solve_like()
+    finally:
+        logger.removeHandler(handler)
+    assert said == ["IPOPT terminated after exceeding the maximum iteration limit. (3 times "
+                    "during solve_like())"]
+    assert seen == []
+    assert outer.lines() == ["drake warning (3 times): IPOPT terminated after exceeding the "
+                             "maximum iteration limit."]
+
+
 def test_counts_in_words():
     assert counted(1, "seed") == "1 seed"
     assert counted(0, "seed") == "0 seeds"
@@ -400,14 +432,14 @@ def test_a_workers_repeated_warnings_are_counted_where_reported():
     message = "IPOPT terminated after exceeding the maximum iteration limit."
     worker = {("warning", message): 12}
     try:
-        RepeatedLogs.replay(worker, "route 2")
+        RepeatedLogs.replay(worker, "in route 2")
         with RepeatedLogs() as here:
             logger.warning(message)
-            RepeatedLogs.replay(worker, "route 2")
+            RepeatedLogs.replay(worker, "in route 2")
     finally:
         logger.removeHandler(handler)
     assert [(r.levelno, r.getMessage()) for r in seen] == [
-        (logging.WARNING, f"{message} (12 times, route 2)")]
+        (logging.WARNING, f"{message} (12 times in route 2)")]
     assert here.lines() == [f"drake warning (13 times): {message}"]
 
 

@@ -14,8 +14,13 @@ the per-task limits::
 
 Each task runs in a fresh Python process on a Dask worker (``python -m mdmp_drake.sweep_task``)
 so that a time or memory limit can stop it and a crash of Drake cannot take the worker down. A
-finished task is written to ``DIR/tasks/<id>.json`` at once, so an interrupted sweep resumes where
-it stopped; the results table is written as Parquet and CSV.
+finished task is written to ``DIR/tasks/<id>.json`` at once, with a digest of its row, so an
+interrupted sweep resumes where it stopped (a record that is damaged or does not check out runs
+again); the results table is written as Parquet and CSV.
+
+A grid is checked whole before anything runs (``load_grid``): read through
+``mdmp_drake.reading``, its task count bounded before it is expanded, its seeds and limits, each
+scene, and each value and case applied to each scene by the scene loader.
 """
 
 import dataclasses as dc

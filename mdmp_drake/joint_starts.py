@@ -370,8 +370,10 @@ def joint_starts(scene: Scene, system, trajectory: np.ndarray, controls: np.ndar
                             kept=o is kept, sum_d=o.sum_d if o.verified else None)
                for o in outcomes]
     if kept is None:
-        message = (f"joint starts: none of {len(outcomes)} beat sum d {incumbent.sum_d:.4f} "
-                   f"({how_many(len(verified), 'verified')})")
+        message = (f"joint starts: the other start did not beat sum d {incumbent.sum_d:.4f} "
+                   f"({'verified' if verified else 'not verified'})" if len(outcomes) == 1 else
+                   f"joint starts: none of the {len(outcomes)} other starts beat sum d "
+                   f"{incumbent.sum_d:.4f} ({how_many(len(verified), 'verified')})")
     else:
         message = (f"joint starts: {kept.label} kept, sum d {incumbent.sum_d:.4f} -> "
                    f"{kept.sum_d:.4f}, {incumbent.moved} -> {kept.moved} moved "

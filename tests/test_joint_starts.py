@@ -93,7 +93,7 @@ def test_only_verified_outcomes_are_kept(scene, single):
             {n: np.asarray(d) for n, d in single.displacements().items() if any(d)}, 2)
     none = mut.joint_starts(*args, seed=0, check=lambda X, d: False)
     assert none.kept is None and not any(r.success or r.kept for r in none.records)
-    assert "none of 1 beat" in none.message
+    assert "the other start did not beat" in none.message and "(not verified)" in none.message
     found = mut.joint_starts(*args, seed=0,
                              check=lambda X, d: verify(scene, X, d).feasible)
     assert found.kept is not None and found.kept.verified

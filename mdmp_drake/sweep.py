@@ -45,6 +45,7 @@ from mdmp_drake.scene import (
     MAX_SCENE_BYTES,
     Refinement,
     SceneError,
+    _read_raw,
     _SafeLoader,
     parse_scene_string,
 )
@@ -67,8 +68,10 @@ MAX_GRID_NODES = 100_000
 #: Most tasks a grid may expand to (scenes x settings x seeds), checked before it is expanded.
 MAX_TASKS = 100_000
 #: Settings (grid combinations x cases) up to which every combination is checked on every
-#: scene before the sweep runs (beyond it, each value and each case alone).
-COMBINATION_CHECKS = 64
+#: scene before the sweep runs (beyond it, each value and each case alone). Each check is one
+#: read of the scene (about 0.08 s of CPU for ias), so a grid of 2 scenes, 12 values and 32
+#: combinations is checked in about 1 s.
+COMBINATION_CHECKS = 16
 #: Largest task record read back on resume, in bytes (a row is about 1 KB).
 MAX_RECORD_BYTES = 1_000_000
 #: Deepest nesting of a task record (a row of scalars: 1; kept low, the record is ours).
@@ -220,9 +223,10 @@ def _check_values(spec: dict[str, Any], label: str, text: str, source: str) -> N
     combos = settings(spec["grid"], spec["cases"]) if math.prod(
         len(v) for v in spec["grid"].values()) * len(spec["cases"]) <= COMBINATION_CHECKS else []
     checks += [(f"setting {json.dumps(c, default=str)}", c) for c in combos if len(c) > 1]
+    raw = _read_raw(text, label)
     for where, overrides in checks:
         try:
-            parse_scene_string(overridden_text(text, overrides, source=label),
+            parse_scene_string(overridden_text(text, overrides, source=label, raw=raw),
                                source=label)
         except SceneError as e:
             raise SweepError(f"{source}: {where}: on scene {label}: {e.field or ''}"

@@ -8,6 +8,7 @@ prints the row as JSON (the form in which ``mdmp_drake.sweep`` runs each task un
 memory limits).
 """
 
+import copy
 import dataclasses as dc
 import json
 import platform
@@ -81,14 +82,22 @@ _Dumper.add_representer(_Tagged, lambda d, t: (
     else d.represent_scalar(f"!{t.tag}", str(t.value))))
 
 
-def overridden_text(text: str, overrides: dict[str, Any], *, source: str) -> str:
+def overridden_text(text: str, overrides: dict[str, Any], *, source: str,
+                    raw: Any = None) -> str:
     """A scene's YAML text with each dotted field of ``overrides`` set (values in YAML or JSON
     form); the result is checked by the scene loader, which names any bad field.
+
+    Args:
+        text: the scene's YAML text.
+        overrides: {dotted path: value}.
+        source: the scene's name for errors.
+        raw: the text already read as raw YAML data (``scene._read_raw``), to save reading it
+            again; it is copied, not changed.
 
     Raises:
         SceneError: a path names no field, or passes through a value that is not a mapping.
     """
-    raw = _read_raw(text, source)
+    raw = _read_raw(text, source) if raw is None else copy.deepcopy(raw)
     for path, value in overrides.items():
         field_type(path)
         *parents, last = path.split(".")

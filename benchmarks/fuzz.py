@@ -21,8 +21,13 @@ obstacle displaced 1 km). Every tampered file goes through ``Result.load`` and, 
 ``verify``: neither may raise anything but the refusal (ValueError), and a certainly-broken plan
 must never verify (counted as "tampered accepted", which must be 0).
 
-Exit code: 0 when there was no exception, no rejected "feasible" and no accepted tamper, 1
-otherwise.
+Then ``--degenerate`` cases of degenerate geometry (``benchmarks/fuzz_geometry.py``: vertices next
+to a corner, extreme scales, grazing contacts), each plan checked independently with shapely; a
+"false feasible" there (the verifier accepting a plan shapely finds overlapping beyond the stated
+bound) must be 0.
+
+Exit code: 0 when there was no exception, no rejected "feasible", no accepted tamper and no false
+feasible, 1 otherwise.
 """
 
 import argparse
@@ -37,6 +42,8 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+
+import fuzz_geometry
 
 from mdmp_drake.fuzz_scenes import random_scenes
 from mdmp_drake.geometry import TRANSLATING, zero_displacement
@@ -288,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tampers", type=int, default=8,
                    help="structural tampers of each scene's result file (default: 8)")
     p.add_argument("--quiet", action="store_true", help="no line per scene")
+    p.add_argument("--degenerate", type=int, default=100,
+                   help="degenerate-geometry cases checked with shapely (default: 100)")
     args = p.parse_args(argv)
     if args.count < 0:
         p.error("--count must be >= 0")
@@ -317,13 +326,19 @@ def main(argv: list[str] | None = None) -> int:
                   f"{fz.obstacles} obstacles{flag}", flush=True)
     shutil.rmtree(folder, ignore_errors=True)
     summary = summarize(rows)
+    degenerate, degenerate_rows = fuzz_geometry.run(args.degenerate, args.seed)
+    summary["degenerate"] = degenerate
     summary["wall_s"] = time.perf_counter() - t0
     summary["seed"] = args.seed
     print(table(summary))
-    write_atomic(args.out, json.dumps({"summary": summary, "scenes": rows}, indent=1) + "\n")
+    print(fuzz_geometry.table(degenerate))
+    write_atomic(args.out, json.dumps({"summary": summary, "scenes": rows,
+                                       "degenerate": degenerate_rows}, indent=1,
+                                      default=float) + "\n")
     print(f"wrote {args.out}")
     clean = (summary["exceptions"] == summary["feasible_but_rejected"] ==
-             summary["tamper_exceptions"] == summary["tampered_accepted"] == 0)
+             summary["tamper_exceptions"] == summary["tampered_accepted"] ==
+             degenerate["false_feasible"] == degenerate["exceptions"] == 0)
     return 0 if clean else 1
 
 

@@ -27,6 +27,8 @@ import dataclasses as dc
 import math
 import random
 
+from mdmp_drake.scene import Disc, Obstacle, Planner, Polygon, Robot, Scene, Weights
+
 #: Caps written into every generated scene.
 MAX_STEPS = 80
 MAX_INCREMENTS = 60
@@ -287,5 +289,108 @@ def random_scenes(count: int, seed: int = 0):
         yield generate(src)
 
 
-__all__ = ["FuzzScene", "HypothesisSource", "RandomSource", "generate", "random_scenes",
-           "scenes"]
+# ------------------------------------------------------------------------------------------------
+# Degenerate geometry: adversarial plans for the verifier
+# ------------------------------------------------------------------------------------------------
+
+#: Kinds of degenerate cases: a wall with a vertex next to a corner (``near_duplicate``), a robot
+#: polygon with one (``robot_near_duplicate``), a scene scaled to an extreme and far from the
+#: origin (``extreme_scale``); each with a plan that jumps over the wall in one segment, drives
+#: through it, or grazes its face at a small signed distance.
+DEGENERATE_KINDS = ("near_duplicate", "robot_near_duplicate", "extreme_scale")
+DEGENERATE_PLANS = ("jump", "through", "graze")
+#: Distances of the extra vertex from its corner, relative to the polygon's size: above and
+#: below the loader's MIN_EDGE_RTOL, down to a length that squares to 0 and a subnormal one.
+NEAR_DUPLICATE_RTOL = (1e-2, 1e-5, 1e-7, 1e-9, 1e-12, 1e-170, 1e-300)
+#: Signed distances of a grazing path from the wall's face, relative to the smallest feature.
+GRAZE_RTOL = (-1e-2, -1e-4, -1e-6, 0.0, 1e-6, 1e-4, 1e-2)
+#: Scales (powers of ten) of an extreme-scale case: shapes from about 1 um to about 100 m.
+SCALE_EXPONENTS = (-5, -4, -3, -2, 0, 2)
+
+
+@dc.dataclass
+class DegenerateCase:
+    """A scene built in Python with a plan for it, and what was drawn.
+
+    Attributes:
+        scene: the scene (not validated: it may be degenerate on purpose).
+        trajectory: (N x 3) robot states.
+        kind: one of DEGENERATE_KINDS.
+        plan: one of DEGENERATE_PLANS.
+        detail: the drawn numbers (scale, relative vertex offset, graze distance).
+    """
+
+    scene: object
+    trajectory: list
+    kind: str
+    plan: str
+    detail: dict
+
+
+def _square(half_w: float, half_h: float, extra: float | None) -> list[list[float]]:
+    """A rectangle of half sizes (half_w, half_h) about the origin, counter-clockwise, with one
+    extra vertex ``extra`` (m) along the bottom edge from the lower-left corner (a corner moved to
+    the frame's origin so that a tiny offset stays a distinct number)."""
+    verts = [[0.0, 0.0], [2 * half_w, 0.0], [2 * half_w, 2 * half_h], [0.0, 2 * half_h]]
+    if extra is not None:
+        verts.insert(1, [extra, 0.0])
+    return verts
+
+
+def degenerate_case(rng: random.Random) -> DegenerateCase:
+    """One degenerate case (see DEGENERATE_KINDS and DEGENERATE_PLANS)."""
+    kind = rng.choice(DEGENERATE_KINDS)
+    plan = rng.choice(DEGENERATE_PLANS)
+    scale = 10.0 ** rng.choice(SCALE_EXPONENTS) if kind == "extreme_scale" else 1.0
+    r = rng.uniform(0.05, 0.3) * scale  # robot half size
+    w = rng.uniform(0.02, 0.4) * scale  # wall thickness
+    h = rng.uniform(4.0, 8.0) * r  # wall half height
+    rel = rng.choice(NEAR_DUPLICATE_RTOL)
+    detail = {"scale": scale, "robot": r, "wall": w}
+    wall_extra = robot_extra = None
+    if kind == "near_duplicate":
+        wall_extra = rel * 2 * h
+        detail["vertex_rtol"] = rel
+    elif kind == "robot_near_duplicate":
+        robot_extra = rel * 2 * r
+        detail["vertex_rtol"] = rel
+    centre = rng.choice([0.0, rng.uniform(-5e3, 5e3)])  # far out: rounding at 1e-12 of it
+    detail["centre"] = centre
+    wall = Polygon(vertices=_square(w / 2, h, wall_extra), offset=[-w / 2, -h, 0.0])
+    if kind == "robot_near_duplicate":
+        robot = Polygon(vertices=_square(r, r, robot_extra), offset=[-r, -r, 0.0])
+    else:
+        robot = Disc(radius=r)
+    mode = rng.choice(["fixed", "translate"])
+    span = 3.0 * (r + w) + 2 * h
+    ws = [centre - span, centre + span, -span, span]
+    touch = r + w / 2  # the robot's centre touching the wall's face
+    feature = min(r, w / 2)
+    if plan == "graze":
+        delta = rng.choice(GRAZE_RTOL) * feature
+        detail["graze"] = delta
+        x = centre - touch - delta
+        traj = [[x, -h - 2 * r, 0.0], [x, 0.0, 0.0], [x, h + 2 * r, 0.0]]
+    else:
+        standoff = touch + rng.choice([0.0, 1e-6, 1e-3]) * feature
+        a, b = [centre - standoff, 0.0, 0.0], [centre + standoff, 0.0, 0.0]
+        steps = 1 if plan == "jump" else rng.randint(2, 40)
+        traj = [[a[0] + (b[0] - a[0]) * k / steps, 0.0, 0.0] for k in range(steps + 1)]
+    scene = Scene(name="degenerate", robot=Robot(model="point", geometry=[robot]),
+                  start=list(traj[0]), goal=list(traj[-1]), workspace=ws,
+                  obstacles=[Obstacle(name="wall", mode=mode, pose=[centre, 0.0, 0.0],
+                                      geometry=[wall])],
+                  weights=Weights(M_u=[1.0, 1.0]), planner=Planner(goal_tolerance=1e-6))
+    return DegenerateCase(scene, traj, kind, plan, detail)
+
+
+def degenerate_cases(count: int, seed: int = 0):
+    """``count`` degenerate cases from one seeded generator."""
+    rng = random.Random(seed)
+    for _ in range(count):
+        yield degenerate_case(rng)
+
+
+__all__ = ["DEGENERATE_KINDS", "DEGENERATE_PLANS", "DegenerateCase", "FuzzScene",
+           "HypothesisSource", "RandomSource", "degenerate_case", "degenerate_cases", "generate",
+           "random_scenes", "scenes"]

@@ -9,7 +9,9 @@ tolerances follow the scene's smallest feature, every scene is validated before 
 
 import dataclasses as dc
 import importlib
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -283,3 +285,23 @@ def test_the_reference_path_check_stops_at_the_limit_too():
 def test_max_poses_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="max_poses"):
         mut.Verifier(_rail_scene(), max_poses=bad)
+
+
+# ------------------------------------------------------------------------------------------------
+# The degenerate-geometry fuzz, checked with shapely
+# ------------------------------------------------------------------------------------------------
+
+#: Cases of the degenerate-geometry generator in this test (the benchmark runs hundreds).
+FUZZ_CASES = 16
+
+
+def test_degenerate_geometry_fuzz_has_no_false_feasible():
+    path = Path(__file__).parents[1] / "benchmarks" / "fuzz_geometry.py"
+    spec = importlib.util.spec_from_file_location("fuzz_geometry", path)
+    fuzz = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fuzz)
+    summary, rows = fuzz.run(FUZZ_CASES, seed=3)
+    assert summary["cases"] == FUZZ_CASES
+    assert summary["certainly_overlapping"] > 0  # the oracle sees the overlaps it should
+    assert summary["false_feasible"] == 0 and summary["exceptions"] == 0, [
+        r for r in rows if r["problem"]]

@@ -438,6 +438,30 @@ GLOBAL_STARTS_RANGE = (0, 256)
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="mdmp", description="Minimum displacement motion planning.")
     sub = p.add_subparsers(dest="command", required=True)
+    _add_solve(sub)
+    v = sub.add_parser("verify", help="verify a saved result against its scene")
+    v.add_argument("scene", help="the scene file or bundled scene name the result was solved "
+                                 "for")
+    v.add_argument("result", help="a result.json written by mdmp solve")
+    v.set_defaults(func=cmd_verify)
+    w = sub.add_parser("show", help="serve the live meshcat view of a saved result")
+    w.add_argument("result", help="a result.json written by mdmp solve")
+    w.add_argument("--scene", default=None, help="scene file or name (default: from the result)")
+    w.add_argument("--host", default="localhost",
+                   help="interface meshcat binds to (default: localhost; * for all)")
+    w.add_argument("--port", type=_ranged_int(*PORT_RANGE, "--port", also=(0,)), default=None,
+                   help="meshcat's port, 1024 to 65535, or 0 for any free one (default: "
+                        "the first free port from 7000)")
+    w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
+    w.set_defaults(func=cmd_show)
+    from mdmp_drake import sweep_cli  # sweep, tune, import
+
+    sweep_cli.add_parsers(sub)
+    return p
+
+
+def _add_solve(sub) -> None:
+    """The ``solve`` command's parser."""
     s = sub.add_parser("solve", help="solve a scene and write its outputs")
     s.add_argument("scene", nargs="?", default="ias",
                    help="a scene file or a bundled scene name (default: ias)")
@@ -480,25 +504,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "localhost)")
     s.add_argument("--quiet", action="store_true", help="print nothing on success")
     s.set_defaults(func=cmd_solve)
-    v = sub.add_parser("verify", help="verify a saved result against its scene")
-    v.add_argument("scene", help="the scene file or bundled scene name the result was solved "
-                                 "for")
-    v.add_argument("result", help="a result.json written by mdmp solve")
-    v.set_defaults(func=cmd_verify)
-    w = sub.add_parser("show", help="serve the live meshcat view of a saved result")
-    w.add_argument("result", help="a result.json written by mdmp solve")
-    w.add_argument("--scene", default=None, help="scene file or name (default: from the result)")
-    w.add_argument("--host", default="localhost",
-                   help="interface meshcat binds to (default: localhost; * for all)")
-    w.add_argument("--port", type=_ranged_int(*PORT_RANGE, "--port", also=(0,)), default=None,
-                   help="meshcat's port, 1024 to 65535, or 0 for any free one (default: "
-                        "the first free port from 7000)")
-    w.add_argument("--once", action="store_true", help="draw, print the URL and exit")
-    w.set_defaults(func=cmd_show)
-    from mdmp_drake import sweep_cli  # sweep, tune, import
-
-    sweep_cli.add_parsers(sub)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:

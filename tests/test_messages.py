@@ -308,6 +308,9 @@ def test_counts_in_words():
 # A solve: its phases, its summary, verify's verdict, --no-polish
 # ------------------------------------------------------------------------------------------------
 
+#: Wall-clock limit (s) of a solve of one_obstacle in a subprocess: about 5 s on a loaded
+#: 2-core machine, Drake's import included.
+SUBPROCESS_TIMEOUT = 120
 #: sum d of one_obstacle on main (BENCHMARKS.md): the default solve must keep it to the bit.
 ONE_OBSTACLE_SUM_D = 0.10221000000000002
 
@@ -459,3 +462,22 @@ def test_no_polish_reaches_the_joint_starts(monkeypatch):
     result = solve(scenes.load("doorway"), polish_result=False, joint_starts=2)
     assert result.refinement.joint_starts, "the joint starts ran"
     assert calls == []
+
+
+def test_mdmp_says_each_drake_message_once(tmp_path):
+    """``mdmp solve --solver ipopt`` in a process of its own (pytest's log capture would hide
+    Drake's handler): IPOPT's iteration-limit message, once per planning step that hits the
+    limit, comes out as one line with its count, never raw."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "mdmp_drake.cli", "solve", "one_obstacle",
+                           "--solver", "ipopt", "--out", str(tmp_path / "o"), "--no-html",
+                           "--no-png", "--quiet"], capture_output=True, text=True,
+                          timeout=SUBPROCESS_TIMEOUT)
+    assert proc.returncode == cli.EXIT_FEASIBLE, proc.stderr
+    assert "WARNING:drake" not in proc.stderr
+    said = [line for line in proc.stderr.splitlines() if line.startswith("mdmp: drake ")]
+    messages = [line.partition("): ")[2] for line in said]
+    assert len(messages) == len(set(messages)), said
+    assert all(" times): " in line or " (once): " in line for line in said)

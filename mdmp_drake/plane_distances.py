@@ -132,4 +132,43 @@ def _exact_apart(a: Polygons, b: Polygons, gap: np.ndarray, apart: np.ndarray) -
     return out
 
 
-__all__ = ["Polygons", "disc_polygon", "points_to_boundary", "polygon_polygon", "rotations"]
+def segment_points(a: np.ndarray, b: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K,) distance from point k to the segment a_k b_k (all (K, 2)); a segment with a_k = b_k
+    is its point."""
+    ab = b - a
+    rel = points - a
+    den = (ab * ab).sum(-1)
+    t = np.clip(np.divide((rel * ab).sum(-1), den, out=np.zeros(len(den)), where=den > 0.0),
+                0.0, 1.0)
+    rest = rel - t[:, None] * ab
+    return np.hypot(rest[:, 0], rest[:, 1])
+
+
+def segment_polygon(a: np.ndarray, b: np.ndarray, poly: Polygons) -> np.ndarray:
+    """(K,) distance (>= 0; 0 where they meet) between the segment a_k b_k ((K, 2) each) and
+    polygon k: separating axes (the polygon's edge normals and the segment's normal) decide
+    whether they meet; apart, the distance is the smaller of the segment's ends' distance to
+    the polygon's boundary and the polygon's vertices' distance to the segment."""
+    ends = np.stack([a, b], axis=1)  # (K, 2, 2)
+    side = (poly.normals[:, None, :, :] * ends[:, :, None, :]).sum(-1) - poly.offsets[:, None, :]
+    apart = side.min(axis=1).max(axis=1) > 0.0  # both ends beyond one edge's line
+    e = b - a
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1)
+    proj = ((poly.starts - a[:, None, :]) * n[:, None, :]).sum(-1)
+    apart |= (proj.min(axis=1) > 0.0) | (proj.max(axis=1) < 0.0)  # beyond the segment's line
+    out = np.zeros(len(a))
+    rows = np.flatnonzero(apart)
+    if len(rows):
+        p = poly.take(rows)
+        verts = p.starts.reshape(-1, 2)
+        m = p.starts.shape[1]
+        to_seg = segment_points(np.repeat(a[rows], m, axis=0), np.repeat(b[rows], m, axis=0),
+                                verts).reshape(len(rows), m).min(axis=1)
+        out[rows] = np.minimum(points_to_boundary(ends[rows], p), to_seg)
+    nan = ~np.isfinite(side).all(axis=(1, 2)) | ~np.isfinite(proj).all(axis=1)
+    out[nan] = np.nan  # never "apart" on numbers that are not numbers
+    return out
+
+
+__all__ = ["Polygons", "disc_polygon", "points_to_boundary", "polygon_polygon", "rotations",
+           "segment_points", "segment_polygon"]

@@ -89,7 +89,14 @@ from mdmp_drake.geometry import (
     segment_distances,
     zero_displacement,
 )
-from mdmp_drake.plane_distances import Polygons, disc_polygon, polygon_polygon, rotations
+from mdmp_drake.plane_distances import (
+    Polygons,
+    disc_polygon,
+    polygon_polygon,
+    rotations,
+    segment_points,
+    segment_polygon,
+)
 from mdmp_drake.scene import (
     Box,
     Disc,
@@ -659,6 +666,7 @@ class _PathChecker:
         self.max_violations = max_violations
         self.world = world
         self.robot_pieces = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
+        self.sweeper = _Clearances(scene, self.robot_pieces, pieces, self.reach, self.touch)
         # For each robot shape: the obstacle shapes Drake leaves to FCL, evaluated in the plane.
         self.candidates = []
         for rp in self.robot_pieces:
@@ -726,13 +734,14 @@ class _PathChecker:
         """Certify the gap between samples a and b (fractions fa, fb of segment k, motion g)."""
         tol = self.touch
         reach = self.reach
+        open_ = []
         for key in a.clear.keys() | b.clear.keys():
             ca, cb = a.clear.get(key, reach), b.clear.get(key, reach)
             if ca < -tol or cb < -tol:
                 continue  # a violation at an end; reported there
             if ca + cb + 2.0 * tol < g:
-                break
-        else:
+                open_.append(key)
+        if not open_ or self._swept(traj, k, a, b, open_):
             return
         if g <= self.min_gap:
             self.touching += 1
@@ -747,6 +756,17 @@ class _PathChecker:
         self.certify(traj, k, a, m, fa, fm, 0.5 * g)
         self.emit(m)
         self.certify(traj, k, m, b, fm, fb, 0.5 * g)
+
+    def _swept(self, traj, k: int, a: _Sample, b: _Sample, keys: list) -> bool:
+        """The batched walk's exact swept certificate (``_Clearances.swept_clear``) for the
+        owners ``keys`` over the gap from a to b on segment k."""
+        sweeper = self.sweeper
+        if not sweeper.straight(traj, np.array([k]))[0]:
+            return False
+        col = {key: j for j, key in enumerate(sweeper.keys)}
+        cols = np.array([col[key] for key in keys], int)
+        return bool(sweeper.swept_clear(a.pose[None, :], b.pose[None, :],
+                                        np.zeros(len(cols), int), cols).all())
 
     def emit(self, s: _Sample) -> None:
         """Take the next sample in path order; merge runs of violations per owner."""
@@ -869,6 +889,8 @@ class _Clearances:
         self.reach = reach
         self.touch = touch
         self.robot = robot
+        self.discs = all(rp.disc for rp in robot)
+        self.centred = self.discs and all(not np.any(rp.centre) for rp in robot)
         self.robot_tables = [None if rp.disc else Polygons.stack([_edges(rp)]) for rp in robot]
         self.keys = [*sorted({p.key for p in pieces}, key=lambda k: k[1]), _WORKSPACE_KEY]
         col = {k: j for j, k in enumerate(self.keys)}
@@ -907,6 +929,41 @@ class _Clearances:
         out[:, -1] = self._workspace(poses, rot, shift)
         out[np.isnan(out)] = -math.inf
         out[out > self.reach] = math.inf
+        return out
+
+    def straight(self, traj: np.ndarray, seg: np.ndarray) -> np.ndarray:
+        """Which segments every robot shape crosses in a straight line: a robot of discs, on a
+        segment that does not turn or with every disc at the robot origin."""
+        if not self.discs:
+            return np.zeros(len(seg), bool)
+        if self.centred:
+            return np.ones(len(seg), bool)
+        last = len(traj) - 1
+        return traj[seg, 2] == traj[np.minimum(seg + 1, last), 2]
+
+    def swept_clear(self, a: np.ndarray, b: np.ndarray, pair: np.ndarray, col: np.ndarray
+                    ) -> np.ndarray:
+        """Whether the robot, moving straight from pose a[pair[i]] to b[pair[i]] (only where
+        ``straight`` holds), stays within the touching tolerance of owner ``keys[col[i]]``
+        all along: the exact distance of each disc's swept capsule (its centre's segment) to
+        each of the owner's pieces, minus the radius, at least -touch (NaN never is). The
+        workspace column passes: a disc's clearance to the boundary is concave along a straight
+        line, so its ends bound it."""
+        out = np.ones(len(pair), bool)
+        rot_a, rot_b = rotations(a[:, 2]), rotations(b[:, 2])
+        for oc, radii, cols, polys in self.groups:
+            at, of = np.nonzero(col[:, None] == cols[None, :])
+            if not len(at):
+                continue
+            g = pair[at]
+            for rp in self.robot:
+                ca = rot_a[g] @ rp.centre + a[g, :2]
+                cb = rot_b[g] @ rp.centre + b[g, :2]
+                if polys is None:
+                    d = segment_points(ca, cb, oc[of]) - radii[of] - rp.radius
+                else:
+                    d = segment_polygon(ca, cb, polys.take(of)) - rp.radius
+                out[at[~(d >= -self.touch)]] = False
         return out
 
     def _workspace(self, poses: np.ndarray, rot: np.ndarray, shift: np.ndarray) -> np.ndarray:
@@ -1020,18 +1077,32 @@ class _BatchWalk:
             if self._enough() or self.stopped_at is not None:
                 return
 
-    def _certified(self, left: np.ndarray, right: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Which gaps (clearances at their ends, motion bounds g) the certificate closes."""
+    def _certified(self, traj, left: np.ndarray, right: np.ndarray, seg, fa, fb,
+                   g: np.ndarray) -> np.ndarray:
+        """Which gaps (clearances at their ends, motion bounds g) the certificate closes: the
+        Lipschitz bound for every owner, or, on a gap the robot's discs cross in straight
+        lines, the exact swept clearance for the owners the bound leaves open
+        (``_Clearances.swept_clear``)."""
         tol = self.touch
         ca, cb = np.minimum(left, self.reach), np.minimum(right, self.reach)
-        return ((ca < -tol) | (cb < -tol) | (ca + cb + 2.0 * tol >= g[:, None])).all(axis=1)
+        open_ = ~((ca < -tol) | (cb < -tol) | (ca + cb + 2.0 * tol >= g[:, None]))
+        ok = ~open_.any(axis=1)
+        rows = np.flatnonzero(~ok & self.clear.straight(traj, seg))
+        if len(rows):
+            pair, col = np.nonzero(open_[rows])
+            clear = self.clear.swept_clear(_poses(traj, seg[rows], fa[rows]),
+                                           _poses(traj, seg[rows], fb[rows]), pair, col)
+            good = np.ones(len(rows), bool)
+            good[pair[~clear]] = False
+            ok[rows[good]] = True
+        return ok
 
     def _bisect(self, traj, left, right, seg, fa, fb, g) -> tuple:
         """Certify the gaps; bisect those left open, level by level, down to ``min_gap`` (the
         rest count as touching). Returns the midpoints' (segments, fractions, clearances)."""
         found = [(np.zeros(0, int), np.zeros(0), np.zeros((0, left.shape[1])))]
         while len(g):
-            ok = self._certified(left, right, g)
+            ok = self._certified(traj, left, right, seg, fa, fb, g)
             stuck = ~ok & (g <= self.min_gap)
             self.touching += int(stuck.sum())
             split = ~(ok | stuck)

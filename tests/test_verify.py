@@ -675,7 +675,9 @@ def test_plane_queries_agree_with_the_scenegraph_reference_near_contact(l_robot)
         assert plane.checks <= ref.checks
         seen["feasible" if ref.feasible else "infeasible"] += 1
         seen["touching"] += ref.touching_gaps
-    assert all(seen.values()), seen
+    # A disc robot's gaps near contact are closed by the exact swept certificate (its capsule),
+    # so only the L-shaped robot's leave gaps to count as touching.
+    assert seen["feasible"] and seen["infeasible"] and (seen["touching"] or not l_robot), seen
 
 
 def test_small_batches_change_nothing(monkeypatch):

@@ -243,13 +243,19 @@ RAIL_ROBOT = 0.1
 SMALL_LIMIT = 20_000
 
 
-def _rail_scene() -> Scene:
+def _rail_scene(robot=None) -> Scene:
+    """The rail, and a robot (a disc by default) of half size RAIL_ROBOT touching its top."""
     boxes = [Obstacle(name=f"b{i}", mode="fixed", pose=[RAIL_SIDE * (i + 0.5), 0.0, 0.0],
                       geometry=[Box(size=[RAIL_SIDE, RAIL_SIDE])]) for i in range(RAIL_BOXES)]
     length = RAIL_SIDE * RAIL_BOXES
     y = RAIL_SIDE / 2 + RAIL_ROBOT  # touching the rail's top
-    return _scene(boxes, [Disc(radius=RAIL_ROBOT)], start=(0.0, y, 0.0),
+    return _scene(boxes, [robot or Disc(radius=RAIL_ROBOT)], start=(0.0, y, 0.0),
                   goal=(length, y, 0.0), workspace=(-0.5, length + 0.5, -0.5, 1.0))
+
+
+def _box_rail_scene() -> Scene:
+    """The rail with a square robot: no swept certificate, so every gap is bisected."""
+    return _rail_scene(Box(size=[2 * RAIL_ROBOT, 2 * RAIL_ROBOT]))
 
 
 def _grazing(scene: Scene, passes: int) -> np.ndarray:
@@ -258,8 +264,32 @@ def _grazing(scene: Scene, passes: int) -> np.ndarray:
     return np.array([a if k % 2 == 0 else b for k in range(passes + 1)])
 
 
-def test_a_path_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
+def test_a_disc_grazing_a_rail_is_certified_without_bisection():
+    """Each gap's exact swept clearance (the disc's capsule against the boxes) is 0: certified
+    at once, where bisection went down to the touching gap on every one (about 64 poses each)."""
     scene = _rail_scene()
+    path = _grazing(scene, 4)
+    base = 4 * round(RAIL_SIDE * RAIL_BOXES / mut.DEFAULT_RESOLUTION) + 1
+    for queries in mut.PATH_QUERIES:
+        check = mut.Verifier(scene, queries=queries, max_poses=SMALL_LIMIT).verify(
+            path, {}, goal_tolerance=math.inf)
+        assert check.feasible and check.touching_gaps == 0
+        assert check.checks <= base + len(path)
+
+
+def test_the_swept_certificate_still_finds_a_dip_into_the_rail():
+    """A knot 1 mm into the rail between two clear ones: the capsule overlaps, so the gap is
+    bisected and the overlap reported."""
+    scene = _rail_scene()
+    x, y = 1.05, scene.start[1]  # over the middle of a box
+    path = [[x - 0.004, y, 0.0], [x, y - 1e-3, 0.0], [x + 0.004, y, 0.0]]
+    check = mut.Verifier(scene).verify(path, {}, goal_tolerance=math.inf)
+    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
+    assert check.violations[0].depth == pytest.approx(1e-3)
+
+
+def test_a_box_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
+    scene = _box_rail_scene()
     verifier = mut.Verifier(scene, max_poses=SMALL_LIMIT)
     check = verifier.verify(_grazing(scene, 4), {}, goal_tolerance=math.inf)
     assert not check.feasible
@@ -273,7 +303,7 @@ def test_a_path_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
 
 
 def test_the_reference_path_check_stops_at_the_limit_too():
-    scene = _rail_scene()
+    scene = _box_rail_scene()
     verifier = mut.Verifier(scene, max_poses=2_000, queries="scenegraph")
     path = _straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3)
     check = verifier.verify(path, {}, goal_tolerance=math.inf)

@@ -5,10 +5,11 @@ distance, so that every gap of the walk is bisected down to the touching gap.
     python benchmarks/verify_grazing.py --verifier-file OLD_VERIFY.py   # another verify.py
 
 The rail is ``--boxes`` fixed squares of side ``--side`` (m) in a row along x; the robot, a disc
-of radius ``--side``, moves along the rail's top at distance 0, ``--passes`` times from one end
-to the other, each pass in ``--states-per-pass`` equal segments (the result file's size grows with
-the states). Prints the size of the result's JSON, the CPU seconds of one ``verify``, the poses
-it checked, its verdict and violation kinds, and writes JSON (default
+of radius ``--side`` (or with ``--robot box`` a square of side twice that, which the exact swept
+certificate for discs does not cover), moves along the rail's top at distance 0, ``--passes``
+times from one end to the other, each pass in ``--states-per-pass`` equal segments (the result
+file's size grows with the states). Prints the size of the result's JSON, the CPU seconds of
+one ``verify``, the poses it checked, its verdict and violation kinds, and writes JSON (default
 benchmarks/out/verify_grazing.json).
 """
 
@@ -29,14 +30,16 @@ from mdmp_drake.scene import Box, Disc, Obstacle, Robot, Scene, Weights
 DEFAULT_OUT = Path(__file__).parent / "out" / "verify_grazing.json"
 
 
-def rail_scene(boxes: int, side: float) -> Scene:
+def rail_scene(boxes: int, side: float, robot: str = "disc") -> Scene:
     """A rail of ``boxes`` fixed squares of side ``side`` along x, and a disc robot of radius
-    ``side`` touching its top at the start (x = 0) and the goal (the far end)."""
+    ``side`` (or a square of side 2 ``side``) touching its top at the start (x = 0) and the
+    goal (the far end)."""
     length = side * boxes
     y = side / 2 + side
     rail = [Obstacle(name=f"b{i}", mode="fixed", pose=[side * (i + 0.5), 0.0, 0.0],
                      geometry=[Box(size=[side, side])]) for i in range(boxes)]
-    return Scene(name="rail", robot=Robot(model="point", geometry=[Disc(radius=side)]),
+    shape = Disc(radius=side) if robot == "disc" else Box(size=[2 * side, 2 * side])
+    return Scene(name="rail", robot=Robot(model="point", geometry=[shape]),
                  start=[0.0, y, 0.0], goal=[length, y, 0.0],
                  workspace=[-1.0, length + 1.0, -1.0, 2.0 * side + 1.0], obstacles=rail,
                  weights=Weights(M_u=[1.0, 1.0]))
@@ -67,18 +70,19 @@ def main(argv=None) -> int:
     ap.add_argument("--side", type=float, default=0.05)
     ap.add_argument("--passes", type=int, default=100)
     ap.add_argument("--states-per-pass", type=int, default=5)
+    ap.add_argument("--robot", choices=("disc", "box"), default="disc")
     ap.add_argument("--verifier-file", default=None, help="a verify.py to load instead")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = ap.parse_args(argv)
     vmod = load_verify(args.verifier_file)
-    scene = rail_scene(args.boxes, args.side)
+    scene = rail_scene(args.boxes, args.side, args.robot)
     traj = grazing_path(scene, args.passes, args.states_per_pass)
     size = len(Result(trajectory=traj.tolist(), scene={"name": scene.name,
                                                         "hash": scene.content_hash()}).to_json())
     t = time.process_time()
     check = vmod.verify(scene, traj, {}, goal_tolerance=float("inf"))
     cpu = time.process_time() - t
-    row = {"boxes": args.boxes, "passes": args.passes, "states": len(traj),
+    row = {"boxes": args.boxes, "robot": args.robot, "passes": args.passes, "states": len(traj),
            "result_bytes": size, "path_m": float(np.abs(np.diff(traj[:, 0])).sum()),
            "cpu_s": cpu, "checks": check.checks, "touching_gaps": check.touching_gaps,
            "feasible": check.feasible,

@@ -22,8 +22,6 @@ import numpy as np
 import shapely
 
 from mdmp_drake.geometry import geometry_extent
-from mdmp_drake.pair_clearance import shape_core
-from mdmp_drake.plane_gradients import Pieces, signed_distances
 from mdmp_drake.scene import Scene
 
 #: Largest |angle| (rad) not warned about: a full turn either way. Angles are radians.
@@ -78,6 +76,11 @@ def overlap_warnings(scene: Scene) -> list[tuple[str, str]]:
     pairs = _candidate_pairs(scene)
     if not pairs:
         return []
+    # Imported here: importing the package (the loader) loads no distance machinery until a
+    # scene has two obstacles whose bounding boxes meet.
+    from mdmp_drake.pair_clearance import shape_core
+    from mdmp_drake.plane_gradients import Pieces, signed_distances
+
     obs = scene.obstacles
     rows_a, rows_b, owners = [], [], []
     for k, (i, j) in enumerate(pairs):

@@ -93,6 +93,17 @@ def _obstacle_rows(scene, result) -> list[str]:
     return lines
 
 
+def _moved_text(result) -> str:
+    """``Result.moved`` and how many of those moved by at least ``pipeline.SNAP_TOL`` (the
+    threshold plan.png counts by): "19 (16 by |d| >= 0.001)"; the bare count when they agree."""
+    from mdmp_drake.pipeline import SNAP_TOL
+
+    visible = sum(o.d >= SNAP_TOL for o in result.obstacles)
+    if visible == result.moved:
+        return str(result.moved)
+    return f"{result.moved} ({visible} by |d| >= {SNAP_TOL:g})"
+
+
 def _start_rows(result) -> list[tuple[str, str]]:
     """One row per start of a multi-start solve (``Result.starts``) and where its time went."""
     from mdmp_drake.wording import counted
@@ -121,7 +132,7 @@ def _summary(result, out_dir: Path | None, written=(), removed=(), scene=None,
         ("sum d (sampling)", f"{result.sum_d_sampling:.4f}"),
         ("sum d (polish)", f"{result.sum_d_polish:.4f}"),
         ("sum d (final)", f"{result.sum_d:.4f}"),
-        ("obstacles touched / moved", f"{result.touched} / {result.moved}"),
+        ("obstacles touched / moved", f"{result.touched} / {_moved_text(result)}"),
         ("planning steps", f"{t.steps} (median {t.step_median_ms:.1f} ms, "
                            f"max {t.step_max_ms:.1f} ms)"),
         ("time planning / refine / polish / joint / verify",

@@ -10,6 +10,8 @@ import os
 import sys
 from pathlib import Path
 
+from mdmp_drake.wording import counted
+
 EXIT_OK = 0
 EXIT_NOT_OK = 1
 EXIT_BAD_INPUT = 2
@@ -92,7 +94,7 @@ def cmd_sweep(args) -> int:
     counts = sweep.summary_counts(rows)
     if not args.quiet:
         tally = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
-        print(f"{len(rows)} tasks ({skipped} already finished, skipped): {tally}")
+        print(f"{counted(len(rows), 'task')} ({skipped} already finished, skipped): {tally}")
         print(f"table: {out / sweep.TABLE_PARQUET}, {out / sweep.TABLE_CSV}; "
               f"plot: {out / 'summary.png'}")
     return EXIT_OK if counts.get(sweep.ERROR, 0) == 0 else EXIT_NOT_OK
@@ -143,7 +145,7 @@ def cmd_import_namosim(args) -> int:
         return _bad_input(f"--out {out}: cannot write: {e.strerror or e}")
     scene = conversion.scene
     if not args.quiet:
-        print(f"{out}: {len(scene.obstacles)} obstacles "
+        print(f"{out}: {counted(len(scene.obstacles), 'obstacle')} "
               f"({sum(o.mode == 'fixed' for o in scene.obstacles)} fixed), workspace "
               f"{scene.workspace[1]:.2f} x {scene.workspace[3]:.2f} m")
         for line in conversion.notes:

@@ -26,6 +26,7 @@ from mdmp_drake.loader import load_scene_string
 from mdmp_drake.result import FEASIBLE, write_atomic
 from mdmp_drake.scene import FIELD_RANGES, Refinement, Weights
 from mdmp_drake.sweep import Limits, Task, run_limited
+from mdmp_drake.wording import counted
 
 #: Each weight ranges over its scene value times [1 / FACTOR_RANGE, FACTOR_RANGE].
 FACTOR_RANGE = 10.0
@@ -237,7 +238,7 @@ def weights_snippet(outcome: TuneOutcome) -> str:
     """The best weights as a ``weights:`` block to paste into the scene file."""
     best = outcome.best
     header = (f"# Planning weights tuned for scene {outcome.setup.scene} over "
-              f"{len(outcome.trials)} trials (Optuna TPE, seed {outcome.setup.seed}):\n"
+              f"{counted(len(outcome.trials), 'trial')} (Optuna TPE, seed {outcome.setup.seed}):\n"
               f"# verified sum d {best['objective']:.4f} (trial {best['trial']}) against "
               f"{outcome.default_value:.4f} with the scene's own weights.\n")
     body = {"weights": dc.asdict(best_weights(outcome))}
@@ -261,8 +262,8 @@ def write_outputs(outcome: TuneOutcome, out_dir: str | Path) -> None:
 def summary(outcome: TuneOutcome, out_dir: Path | None = None) -> str:
     best = outcome.best
     n_ok = sum(t["feasible"] for t in outcome.trials)
-    lines = [f"{len(outcome.trials)} trials ({n_ok} feasible); scene's own weights: sum d "
-             f"{outcome.default_value:.4f}; best: sum d {best['objective']:.4f} "
+    lines = [f"{counted(len(outcome.trials), 'trial')} ({n_ok} feasible); scene's own "
+             f"weights: sum d {outcome.default_value:.4f}; best: sum d {best['objective']:.4f} "
              f"(trial {best['trial']})"]
     lowest = outcome.lowest
     if lowest is not best:

@@ -379,6 +379,24 @@ def test_summary_states_each_modes_units():
                     "rho_i |turn| m (rho_i m per rad) (planar)")
 
 
+def test_summary_counts_sub_snap_moves_apart():
+    """The summary's moved count says how many moved by at least the snap tolerance (the count
+    plan.png shows), and stays the bare ``Result.moved`` when every move reaches it."""
+    from mdmp_drake.pipeline import SNAP_TOL
+    from mdmp_drake.result import ObstacleResult
+
+    sizes = {"crate": 0.5, "box": SNAP_TOL, "chair": SNAP_TOL / 10}  # at and below the cut
+    obstacles = [ObstacleResult(n, "translate", d=d) for n, d in sizes.items()]
+    result = Result(obstacles=obstacles, moved=3, touched=2)
+    line = next(ln for ln in cli._summary(result, None).splitlines()
+                if ln.startswith("obstacles touched / moved"))
+    assert line.split(maxsplit=4)[-1] == f"2 / 3 (2 by |d| >= {SNAP_TOL:g})"
+    result = Result(obstacles=obstacles[:2], moved=2, touched=2)
+    line = next(ln for ln in cli._summary(result, None).splitlines()
+                if ln.startswith("obstacles touched / moved"))
+    assert line.split(maxsplit=4)[-1] == "2 / 2"
+
+
 def test_verify_says_its_verdict_once(one_obstacle, tmp_path, capsys):
     _, result, _ = one_obstacle
     path = tmp_path / "result.json"

@@ -326,7 +326,7 @@ def test_damaged_record_runs_again(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["sweep", str(grid), "--out", str(out), "--workers", "1"]) == 0
     captured = capsys.readouterr()
-    assert "1 tasks (0 already finished" in captured.out
+    assert "1 task (0 already finished" in captured.out
     assert "task record not trusted" in captured.err
     assert json.loads(record.read_text())["sum_d"] == honest["sum_d"]
 
@@ -371,6 +371,13 @@ def test_tune_keeps_the_scene_weights_within_the_margin():
     assert real.best["trial"] == 1
     rescued = _outcome([tune.PENALTY, 3.0])
     assert rescued.best["trial"] == 1
+
+
+def test_tune_counts_in_words():
+    one = _outcome([0.5])
+    assert tune.summary(one).startswith("1 trial (1 feasible); ")
+    assert " over 1 trial (Optuna TPE" in tune.weights_snippet(one)
+    assert tune.summary(_outcome([0.5, 0.6])).startswith("2 trials (2 feasible); ")
 
 
 def test_tune_scene_linked_to_dev_zero(tmp_path, capsys):

@@ -138,11 +138,13 @@ FEATURE_TOUCH = 1e-3
 #: The bisection's smallest gap is at most this fraction of f over MIN_GAP_DIVISOR; at f >= 1 cm
 #: (every bundled scene's smallest feature is 2 cm or more) it is DEFAULT_RESOLUTION's.
 FEATURE_GAP = 0.5
-#: Most poses one path check evaluates, bisection included, as many as MAX_CHECKS; a walk that
-#: reaches it reports the gaps it left open as ``uncertified``. A pose costs more the more
-#: obstacles lie within reach of the path: 1,000,000 poses along a rail of 200 boxes took
-#: about 30 s of CPU on the 2-core machine (``benchmarks/verify_grazing.py``).
-MAX_POSES = 1_000_000
+#: Most poses one path check evaluates, bisection included (a path needing more even steps than
+#: this is bad input, as one needing more than MAX_CHECKS); a walk that reaches it reports the
+#: gaps it left open as ``uncertified``. A plan of the bundled scenes takes a few thousand (ias
+#: 1,178). A pose costs more the more obstacles lie within reach of the path: a square robot
+#: along a rail of 200 boxes, every gap touching, costs about 48 us a pose on the 2-core
+#: machine, so the limit is reached in about 12 s (``benchmarks/verify_grazing.py``).
+MAX_POSES = 250_000
 #: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
 #: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.
 PRUNE_MARGIN = 1e-3

@@ -28,16 +28,22 @@ motion apart. Between two neighbouring checks a and b with motion bound g, the s
 the robot to any one obstacle is 1-Lipschitz in that motion, so if its clearances phi_a, phi_b at
 the two ends satisfy phi_a + phi_b >= g, the robot stays clear of that obstacle over the whole gap
 (clearances are taken per obstacle, which certifies more gaps than the overall minimum would).
-Gaps that fail this are bisected down to a motion of ``min(resolution, DEFAULT_RESOLUTION,
-FEATURE_GAP f) / MIN_GAP_DIVISOR``; a gap still not certified there, with both ends clear within
-the touching tolerance ``min(PENETRATION_TOL, FEATURE_TOUCH f)``, counts as touching and is
-accepted: an overlap hidden inside it is at most half its motion plus that tolerance deep, at
-most f / 256 + f / 1000 (and 39 um) whatever the resolution. Here f is the scene's smallest
-feature (``smallest_feature``: the least half-width of any shape of the robot or an obstacle),
-so no shape can pass through another inside a touching gap at any scale: a robot 10 um across
-meets a 20 um wall at 15 um of depth, and every touching gap of that scene hides less than
-0.05 um. On scenes whose smallest feature is 1 cm or more (every bundled scene) both lengths are
-the absolute ones, 78 um and 1 um. ``Verification.touching_gaps`` counts them.
+Where every robot shape is a disc crossing the gap in a straight line (a segment that does not
+turn, or discs centred on the robot origin), an obstacle the bound leaves open is checked
+exactly instead: the distance from each disc's swept capsule (its centre's segment,
+``plane_distances.segment_polygon``) to the obstacle's pieces, minus the radius, at least minus
+the touching tolerance; a robot grazing a wall along its face certifies this way without
+bisection. Gaps that fail both are bisected down to a motion of ``min(resolution,
+DEFAULT_RESOLUTION, FEATURE_GAP f) / MIN_GAP_DIVISOR``; a gap still not certified there, with
+both ends clear within the touching tolerance ``min(PENETRATION_TOL, FEATURE_TOUCH f)``,
+counts as touching and is accepted: an overlap hidden inside it is at most half its motion
+plus that tolerance deep, at most f / 256 + f / 1000 (and 39 um) whatever the resolution. Here
+f is the scene's smallest feature (``smallest_feature``: the least half-width of any shape of
+the robot or an obstacle), so no shape can pass through another inside a touching gap at any
+scale: a robot 10 um across meets a 20 um wall at 15 um of depth, and every touching gap of
+that scene hides less than 0.05 um. On scenes whose smallest feature is 1 cm or more (every
+bundled scene) both lengths are the absolute ones, 78 um and 1 um.
+``Verification.touching_gaps`` counts the gaps accepted as touching.
 
 The work is bounded: the walk checks at most ``max_poses`` poses (MAX_POSES by default,
 bisection included). A walk that reaches the limit stops, and the gaps it left open are one

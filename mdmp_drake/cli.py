@@ -10,6 +10,7 @@ the previous solve's outputs it did not write, so the folder always holds one so
 
 import argparse
 import contextlib
+import logging
 import math
 import os
 import shutil
@@ -397,7 +398,13 @@ def cmd_show(args) -> int:
         _check_same_scene(result, scene, args.result, spec)
     except (SceneError, BadInput) as e:
         return _bad_input(str(e))
-    meshcat = make_meshcat(host=args.host, port=args.port)
+    drake_log = logging.getLogger("drake")  # its "Meshcat listening" line: the URL below
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        meshcat = make_meshcat(host=args.host, port=args.port)
+    finally:
+        drake_log.setLevel(level)
     view = PlanView(scene, meshcat)
     view.animate(result)
     view.show_samples(result)

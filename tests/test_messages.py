@@ -11,6 +11,7 @@
 import json
 import logging
 import math
+import re
 import warnings
 
 import pytest
@@ -395,6 +396,20 @@ def test_summary_counts_sub_snap_moves_apart():
     line = next(ln for ln in cli._summary(result, None).splitlines()
                 if ln.startswith("obstacles touched / moved"))
     assert line.split(maxsplit=4)[-1] == "2 / 2"
+
+
+def test_show_says_its_url_once(one_obstacle, tmp_path, capsys, caplog):
+    """show prints the meshcat URL once, on stdout; Drake's own "Meshcat listening" log line
+    (its logger ``drake`` at INFO) is kept out."""
+    _, result, _ = one_obstacle
+    path = tmp_path / "result.json"
+    result.save(path)
+    capsys.readouterr()
+    caplog.set_level(logging.INFO, logger="drake")
+    assert cli.main(["show", str(path), "--once", "--port", "0"]) == cli.EXIT_FEASIBLE
+    out, _ = capsys.readouterr()
+    assert len(re.findall(r"http://\S+", out)) == 1 and out.startswith("meshcat: http://")
+    assert not [r for r in caplog.records if "Meshcat listening" in r.getMessage()]
 
 
 def test_verify_says_its_verdict_once(one_obstacle, tmp_path, capsys):

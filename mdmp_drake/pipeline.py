@@ -416,15 +416,17 @@ def polish_displacements(run: _Run, program: RefinementProgram, current: Plan) -
     """The displacement polish on the fixed path; kept when verified and better."""
     plan, record, run.result.timings.polish_s = _polish_fixed_path(
         run, program, current, run.result.sum_d_sampling, label="polish",
-        refused="polish kept the sampling result")
+        refused="polish kept the sampling result", check_terms=False)
     run.result.refinement.polish = record
     return plan
 
 
 def _polish_fixed_path(run: _Run, program: RefinementProgram, current: Plan, incumbent: float,
-                       *, label: str, refused: str) -> tuple[Plan, PolishRecord, float]:
+                       *, label: str, refused: str, check_terms: bool = True
+                       ) -> tuple[Plan, PolishRecord, float]:
     """``polish`` from the current displacements on ``program``'s path, adopted by ``_adopt``
-    against ``incumbent``; the plan, the polish's record and the polish's own time (s)."""
+    against ``incumbent`` (``check_terms``: see ``_better``); the plan, the polish's record and
+    the polish's own time (s)."""
     t = time.perf_counter()
     pr = polish(program, current.displacements)
     elapsed = time.perf_counter() - t
@@ -433,8 +435,8 @@ def _polish_fixed_path(run: _Run, program: RefinementProgram, current: Plan, inc
         run.messages.append(f"{label}: {pr.message}")
         return current, record, elapsed
     candidate = dc.replace(current, displacements=pr.nonzero())
-    return (_adopt(run, record, current, candidate, incumbent, label=label, refused=refused),
-            record, elapsed)
+    return (_adopt(run, record, current, candidate, incumbent, label=label, refused=refused,
+                   check_terms=check_terms), record, elapsed)
 
 
 def polish_more(run: _Run, program: RefinementProgram, p: PlanningResult, current: Plan,
@@ -598,10 +600,10 @@ def snap(run: _Run, current: Plan) -> Plan:
 
 
 def _adopt(run: _Run, record: PolishRecord, current: Plan, candidate: Plan, incumbent: float,
-           *, label: str, refused: str) -> Plan:
+           *, label: str, refused: str, check_terms: bool = True) -> Plan:
     """The candidate when ``_better`` keeps it, else the current plan; notes which in the
     record and the messages."""
-    record.kept, record.sum_d, why = _better(run, candidate, incumbent)
+    record.kept, record.sum_d, why = _better(run, candidate, incumbent, check_terms=check_terms)
     if (record.kept and run.objective == "moved"
             and _moved(run.scene, candidate) > _moved(run.scene, current)):
         record.kept, why = False, "moves more obstacles"
@@ -620,17 +622,20 @@ def _moved(scene: Scene, plan: Plan) -> int:
                if displacement_size(by_name[n], d) >= tol)
 
 
-def _better(run: _Run, candidate: Plan, incumbent: float) -> tuple[bool, float, str]:
-    """Whether a polished candidate replaces the incumbent: the independent verifier accepts it
-    and its sum d is lower. Returns (kept, its sum d, why not)."""
+def _better(run: _Run, candidate: Plan, incumbent: float, *, check_terms: bool = True
+            ) -> tuple[bool, float, str]:
+    """Whether a polished candidate replaces the incumbent: the independent verifier accepts it,
+    it keeps the program's added constraints (unless ``check_terms`` is False: a candidate on
+    the incumbent's own path and controls, whose breaks of them are the incumbent's, left to
+    the final check) and its sum d is lower. Returns (kept, its sum d, why not)."""
     total = weighted_sum(run.scene, candidate.displacements)
     t = time.perf_counter()
     check = run.verify(candidate.trajectory, _as_lists(candidate.displacements))
     run.result.timings.verify_s += time.perf_counter() - t
     if not check.feasible:
         return False, total, "verifier rejected it"
-    if run.terms and not (kept := program_check.check(run.terms, candidate.trajectory,
-                                                      candidate.controls)).ok:
+    if check_terms and run.terms and not (
+            kept := program_check.check(run.terms, candidate.trajectory, candidate.controls)).ok:
         return False, total, kept.message
     if not total < incumbent:
         return False, total, "no decrease"

@@ -245,3 +245,33 @@ def test_a_cost_over_other_variables_is_named_in_the_message():
     r = solve(scene, program=rhp, joint=False)
     assert r.feasible, r.message  # a cost does not decide feasibility
     assert "'soft lane'" in r.message and "left out after the planning phase" in r.message
+
+
+#: The doorway's change of turn rate between consecutive controls (rad/s): the default plan
+#: changes it by up to 0.0196; the planning phase cannot keep this bound between windows (window
+#: t + 1 does not hold u_t), the joint polish can.
+TURN_RATE_STEP = 0.01
+
+
+def test_a_bound_between_windows_is_left_to_the_phases_that_move_the_path():
+    """A constraint coupling consecutive controls, which the planned path breaks where two
+    windows meet: the displacement polish on that path is still kept (the break is the path's,
+    not the polish's), the joint polish makes the path keep it, and without the joint polish
+    the final check says the plan breaks it."""
+    scene = scenes.load("doorway")
+
+    def coupled() -> RecedingHorizonProgram:
+        rhp = RecedingHorizonProgram(scene)
+        for k in range(rhp.U.shape[0] - 1):
+            step = rhp.prog.AddLinearConstraint(rhp.U[k + 1, 2] - rhp.U[k, 2], -TURN_RATE_STEP,
+                                                TURN_RATE_STEP)
+            step.evaluator().set_description("turn rate step")
+        return rhp
+
+    r = solve(scene, program=coupled())
+    assert r.status == FEASIBLE and r.feasible, r.message
+    assert r.refinement.polish.kept, r.message
+    assert np.abs(np.diff(np.asarray(r.controls)[:, 2])).max() <= TURN_RATE_STEP + CONSTRAINT_TOL
+    held = solve(scene, program=coupled(), joint=False)
+    assert held.status == INFEASIBLE and not held.feasible
+    assert held.refinement.polish.kept and "'turn rate step'" in held.message

@@ -112,6 +112,7 @@ from mdmp_drake.scene import (
     polygon_width,
     validate_geometry,
 )
+from mdmp_drake.wording import counted
 from mdmp_drake.world import (
     FIXED,
     OBSTACLE,
@@ -772,6 +773,8 @@ class _PathChecker:
         if not sweeper.straight(traj, np.array([k]))[0]:
             return False
         col = {key: j for j, key in enumerate(sweeper.keys)}
+        if any(key not in col for key in keys):  # an owner it holds no pieces of: bisect
+            return False
         cols = np.array([col[key] for key in keys], int)
         return bool(sweeper.swept_clear(a.pose[None, :], b.pose[None, :],
                                         np.zeros(len(cols), int), cols).all())
@@ -839,7 +842,8 @@ def _limit_violation(walk) -> list[Violation]:
         return []
     k, f = walk.stopped_at
     return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {walk.max_poses} "
-                      f"poses (bisection included) with {walk.open_gaps} gap(s) not certified, "
+                      f"poses (bisection included) with {counted(walk.open_gaps, 'gap')} not "
+                      f"certified, "
                       f"the first on segment {k} at fraction {f:.4g}; an uncertified gap is not "
                       "feasible (a path that grazes many obstacles at touching distance costs "
                       "the most poses)", segment=k, fraction=float(f))]

@@ -335,3 +335,29 @@ def test_degenerate_geometry_fuzz_has_no_false_feasible():
     assert summary["certainly_overlapping"] > 0  # the oracle sees the overlaps it should
     assert summary["false_feasible"] == 0 and summary["exceptions"] == 0, [
         r for r in rows if r["problem"]]
+
+
+#: Agreement (m) of the segment-polygon distance with shapely's on coordinates of order 1: a few
+#: ulps of rounding in either.
+SEGMENT_ATOL = 1e-12
+
+
+def test_segment_polygon_distance_agrees_with_shapely():
+    import shapely
+
+    from mdmp_drake.plane_distances import Polygons, segment_polygon
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        angles = np.sort(rng.uniform(0.0, 2 * np.pi, rng.integers(3, 8)))
+        hull = shapely.MultiPoint(np.c_[np.cos(angles), np.sin(angles)] * rng.uniform(0.1, 1.0)
+                                  + rng.uniform(-1.0, 1.0, 2)).convex_hull
+        v = np.array(shapely.orient_polygons(hull).exterior.coords)[:-1]
+        edges = np.roll(v, -1, axis=0) - v
+        normals = np.c_[edges[:, 1], -edges[:, 0]] / np.hypot(*edges.T)[:, None]
+        poly = Polygons.stack([(v, edges, normals, (normals * v).sum(axis=1))])
+        a = rng.uniform(-2.0, 2.0, (1, 2))
+        b = a + rng.uniform(-1.0, 1.0, (1, 2)) * rng.choice([0.0, 1.0])  # a point, or a segment
+        seg = shapely.LineString([a[0], b[0]]) if np.any(a != b) else shapely.Point(a[0])
+        assert segment_polygon(a, b, poly)[0] == pytest.approx(shapely.distance(seg, hull),
+                                                               abs=SEGMENT_ATOL)

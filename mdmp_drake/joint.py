@@ -68,6 +68,7 @@ from mdmp_drake.transcription import (
     step_reach,
     step_turn,
 )
+from mdmp_drake.wording import counted
 from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
 
 #: Robot poses checked per step of the path.
@@ -302,8 +303,8 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
         Xs, steps.rho, steps.tau, steps.reach, steps.turn))
     what = (f"margin {margin:.2e} m" if steps is None else
             f"margins {steps.clearance.min():.2e}-{margin:.2e} m, trust bound at "
-            f"{len(bound)} steps")
-    return JointResult(True, f"joint polish ({count} obstacle pairs, {what}, window "
+            f"{counted(len(bound), 'step')}")
+    return JointResult(True, f"joint polish ({counted(count, 'obstacle pair')}, {what}, window "
                        f"{len(window)} of {len(Us)} steps)", np.array(Xs), Us, out, status,
                        0.0, bound), jp.reach
 

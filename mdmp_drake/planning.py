@@ -69,6 +69,7 @@ from mdmp_drake.transcription import (
     sample_gap,
     step_reach,
 )
+from mdmp_drake.wording import counted
 from mdmp_drake.world import World, centred_disc_radius, geometry_extent
 
 #: Clearance the planner keeps from fixed geometry and the walls, in meters, for a robot of at
@@ -799,7 +800,7 @@ def _final_message(scene: Scene, loop: _Loop) -> None:
                         f"{np.hypot(*(loop.x[:2] - goal[:2])):.3f} m from the goal")
     elif loop.status == "reached":
         note = f" ({loop.message})" if loop.message else ""
-        loop.message = f"reached the goal in {len(loop.controls)} steps{note}"
+        loop.message = f"reached the goal in {counted(len(loop.controls), 'step')}{note}"
 
 
 def _route_note(loop: _Loop) -> str:

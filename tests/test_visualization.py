@@ -207,8 +207,10 @@ def test_library_imports_no_pyplot_nor_planner():
     assert out[0] == "False"
     # The package imports its verifier and bundled scenes (the public API), the loader (with its
     # guarded file reader and the suspect-scene warnings), and the scene its robot models' names
-    # and limits (systems); none of them is the planner.
+    # and limits (systems), and the counts in words of their messages (wording, no imports);
+    # none of them is the planner.
     allowed = {"mdmp_drake", "mdmp_drake.loader", "mdmp_drake.scene", "mdmp_drake.world",
+               "mdmp_drake.wording",
                "mdmp_drake.reading", "mdmp_drake.scene_warnings",
                "mdmp_drake.geometry", "mdmp_drake.result",
                "mdmp_drake.verify", "mdmp_drake.plane_distances", "mdmp_drake.scenes",

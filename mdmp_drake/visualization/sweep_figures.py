@@ -5,6 +5,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from mdmp_drake.wording import counted
+
 #: Marker of each task status in the sweep summary (the colour is the scene's).
 STATUS_MARKERS = {"feasible": "o", "infeasible": "^", "failed": "s", "error": "X"}
 #: The stage timings of a task row whose sum is the solve time plotted (the process's start-up,
@@ -92,7 +94,7 @@ def plot_sweep(table, swept: list[str]) -> Figure:
                        markersize=7, label=s) for s in sorted(set(statuses))]
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
                frameon=False)
-    fig.suptitle(f"sweep: {len(table)} tasks (colour: scene, marker: status)")
+    fig.suptitle(f"sweep: {counted(len(table), 'task')} (colour: scene, marker: status)")
     return fig
 
 

@@ -33,6 +33,11 @@ MAX_YAML_DEPTH = 32
 MAX_YAML_NODES = 500_000
 #: Deepest nesting of JSON arrays and objects accepted (a result needs 4, a task record 2).
 MAX_JSON_DEPTH = 64
+#: Longest YAML scalar accepted, in characters: 4096 is Linux's PATH_MAX, the longest file name a
+#: grid can name; names and numbers are far shorter. It also keeps every integer under Python's
+#: 4,300-digit conversion limit (a longer one is a ValueError inside the constructor), and a name
+#: of megabytes out of plot titles and tables.
+MAX_SCALAR_CHARS = 4096
 
 
 class ReadError(ValueError):
@@ -150,10 +155,21 @@ def check_yaml_depth(text: str, *, source: str, loader: type = yaml.SafeLoader,
             depth -= 1
 
 
+def _not_unicode(text: str) -> bool:
+    """Whether ``text`` holds a lone surrogate (YAML and JSON escapes such as "\\ud800" give
+    one): such a string cannot be written as UTF-8, printed or drawn."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
 def walk_yaml_nodes(root: yaml.Node, *, source: str, max_nodes: int = MAX_YAML_NODES,
-                    max_depth: int = MAX_YAML_DEPTH) -> None:
-    """Count nodes with aliases expanded (alias bombs), bound their depth, and refuse duplicate
-    mapping keys, naming the field."""
+                    max_depth: int = MAX_YAML_DEPTH,
+                    max_scalar_chars: int = MAX_SCALAR_CHARS) -> None:
+    """Count nodes with aliases expanded (alias bombs), bound their depth and the length of
+    their scalars, refuse lone surrogates and duplicate mapping keys, naming the field."""
     count = 0
     stack: list[tuple[yaml.Node, str, int]] = [(root, "", 0)]
     while stack:
@@ -165,7 +181,16 @@ def walk_yaml_nodes(root: yaml.Node, *, source: str, max_nodes: int = MAX_YAML_N
         if depth > max_depth:
             raise ReadError(f"nested more than {max_depth} deep once aliases are expanded",
                             source=source, field=path or None)
-        if isinstance(node, yaml.MappingNode):
+        if isinstance(node, yaml.ScalarNode):
+            line = node.start_mark.line + 1
+            if len(node.value) > max_scalar_chars:
+                raise ReadError(f"a value of {len(node.value)} characters, more than "
+                                f"{max_scalar_chars} (line {line})", source=source,
+                                field=path or None)
+            if _not_unicode(node.value):
+                raise ReadError(f"a string that is not Unicode text (a lone surrogate escape, "
+                                f"line {line})", source=source, field=path or None)
+        elif isinstance(node, yaml.MappingNode):
             seen: set[str] = set()
             for key, value in node.value:
                 name = key.value if isinstance(key, yaml.ScalarNode) else "?"
@@ -209,6 +234,10 @@ def load_yaml(text: str, *, source: str, loader: type = yaml.SafeLoader,
         return reader.construct_document(node)  # the composed nodes: no second parse
     except yaml.YAMLError as e:
         raise yaml_error(e, source) from None
+    except (ValueError, OverflowError) as e:  # a constructor's own error (ReadError passes)
+        if isinstance(e, ReadError):
+            raise
+        raise ReadError(f"not valid YAML: {str(e).splitlines()[0]}", source=source) from None
     except RecursionError:
         raise ReadError("nested too deeply", source=source) from None
     finally:
@@ -222,10 +251,16 @@ def load_yaml(text: str, *, source: str, loader: type = yaml.SafeLoader,
 
 
 def check_json_depth(data: Any, *, max_depth: int = MAX_JSON_DEPTH) -> None:
-    """Refuse JSON data nested deeper than ``max_depth`` (iteratively: no recursion)."""
+    """Refuse JSON data nested deeper than ``max_depth``, and strings (keys included) that are
+    not Unicode text (a lone surrogate escape), iteratively: no recursion."""
     stack = [(data, 1)]
     while stack:
         value, depth = stack.pop()
+        if isinstance(value, str) and _not_unicode(value):
+            raise ValueError(f"a string that is not Unicode text (a lone surrogate escape): "
+                             f"{value[:40]!r}")
+        if isinstance(value, dict) and any(_not_unicode(k) for k in value):
+            raise ValueError("a key that is not Unicode text (a lone surrogate escape)")
         if isinstance(value, dict | list):
             if depth > max_depth:
                 raise ValueError(f"JSON nested more than {max_depth} deep")
@@ -235,6 +270,17 @@ def check_json_depth(data: Any, *, max_depth: int = MAX_JSON_DEPTH) -> None:
 
 def _no_constant(name: str) -> float:
     raise ValueError(f"{name} is not JSON")
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """An object's members, refusing a key given twice (JSON leaves it open which one counts;
+    Python's reader keeps the last, so an edit could hide behind the value a reader sees)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
 
 
 def load_json(data: bytes | str, *, source: str, max_depth: int = MAX_JSON_DEPTH,
@@ -252,7 +298,8 @@ def load_json(data: bytes | str, *, source: str, max_depth: int = MAX_JSON_DEPTH
     """
     text = decode_text(data, source=source) if isinstance(data, bytes) else data
     try:
-        value = json.loads(text, **({} if allow_nan else {"parse_constant": _no_constant}))
+        value = json.loads(text, object_pairs_hook=_unique_keys,
+                           **({} if allow_nan else {"parse_constant": _no_constant}))
     except RecursionError:
         raise ReadError(f"JSON nested more than {max_depth} deep", source=source) from None
     except ValueError as e:
@@ -280,6 +327,7 @@ def finite_number(value: Any) -> bool:
 
 __all__ = [
     "MAX_JSON_DEPTH",
+    "MAX_SCALAR_CHARS",
     "MAX_YAML_DEPTH",
     "MAX_YAML_NODES",
     "ReadError",

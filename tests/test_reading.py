@@ -80,6 +80,28 @@ def test_yaml_guards(text, message):
     assert str(info.value).startswith("g.yaml")
 
 
+@pytest.mark.parametrize(("text", "field", "message"), [
+    # 5,000 digits: past Python's 4,300-digit limit, a ValueError inside PyYAML's constructor.
+    ("limits:\n  time_s: " + "9" * 5000 + "\n", "limits.time_s", "5000 characters"),
+    ("name: " + "a" * (mut.MAX_SCALAR_CHARS + 1) + "\n", "name", "more than 4096"),
+    ('name: "\\ud800"\n', "name", "not Unicode text"),
+    ('obstacles:\n  - {name: "a\\udfff"}\n', "obstacles[0].name", "not Unicode text"),
+])
+def test_yaml_scalars_are_bounded_text(text, field, message):
+    with pytest.raises(mut.ReadError, match=message) as info:
+        mut.load_yaml(text, source="s.yaml")
+    assert info.value.field == field
+    assert str(info.value).startswith(f"s.yaml: {field}: ")
+    assert "\n" not in str(info.value)
+
+
+def test_scene_with_a_huge_integer_is_refused_by_name(tmp_path):
+    path = tmp_path / "big.yaml"
+    path.write_text("name: x\nrefinement: {seed: " + "9" * 5000 + "}\n")
+    with pytest.raises(SceneError, match=r"refinement\.seed: a value of 5000 characters"):
+        load_scene(path)
+
+
 def test_yaml_duplicate_key_names_the_field():
     with pytest.raises(mut.ReadError) as info:
         mut.load_yaml("grid:\n  x: [1]\n  x: [2]\n", source="g.yaml")
@@ -90,6 +112,10 @@ def test_yaml_duplicate_key_names_the_field():
     ("[" * 100_000 + "]" * 100_000, "nested more than"),
     ("[" * 65 + "]" * 65, "nested more than 64"),
     ('{"a": 1', "not valid JSON"),
+    ('{"status": "failed", "status": "feasible"}', "duplicate key 'status'"),
+    ('{"message": "\\ud800"}', "not Unicode text"),
+    ('{"\\udc00": 1}', "key that is not Unicode text"),
+    ("9" * 5000, "not valid JSON"),
 ])
 def test_json_guards(text, message):
     with pytest.raises(mut.ReadError, match=message):

@@ -944,10 +944,8 @@ class _Clearances:
         return out
 
     def straight(self, traj: np.ndarray, seg: np.ndarray) -> np.ndarray:
-        """Which segments every robot shape crosses in a straight line: a robot of discs, on a
-        segment that does not turn or with every disc at the robot origin."""
-        if not self.discs:
-            return np.zeros(len(seg), bool)
+        """Which segments every robot shape crosses by a translation: a segment that does not
+        turn, or any segment for a robot of discs at the robot origin."""
         if self.centred:
             return np.ones(len(seg), bool)
         last = len(traj) - 1
@@ -957,10 +955,11 @@ class _Clearances:
                     ) -> np.ndarray:
         """Whether the robot, moving straight from pose a[pair[i]] to b[pair[i]] (only where
         ``straight`` holds), stays within the touching tolerance of owner ``keys[col[i]]``
-        all along: the exact distance of each disc's swept capsule (its centre's segment) to
-        each of the owner's pieces, minus the radius, at least -touch (NaN never is). The
-        workspace column passes: a disc's clearance to the boundary is concave along a straight
-        line, so its ends bound it."""
+        all along: for a disc, the exact distance of its swept capsule (its centre's segment)
+        to each of the owner's pieces, minus the radius; for a polygon, the separating-axis
+        gap of its swept hull (``_swept_gap``); at least -touch (NaN never is). The workspace
+        column passes: a shape's clearance to the boundary is concave along a translation, so
+        its ends bound it."""
         out = np.ones(len(pair), bool)
         rot_a, rot_b = rotations(a[:, 2]), rotations(b[:, 2])
         for oc, radii, cols, polys in self.groups:
@@ -969,6 +968,11 @@ class _Clearances:
                 continue
             g = pair[at]
             for rp in self.robot:
+                if not rp.disc:
+                    d = _swept_gap(rp, rot_a[g], a[g, :2], b[g, :2] - a[g, :2], oc[of],
+                                   radii[of], None if polys is None else polys.take(of))
+                    out[at[~(d >= -self.touch)]] = False
+                    continue
                 ca = rot_a[g] @ rp.centre + a[g, :2]
                 cb = rot_b[g] @ rp.centre + b[g, :2]
                 if polys is None:
@@ -992,6 +996,36 @@ class _Clearances:
         x, y = poses[:, 0], poses[:, 1]
         outside = np.maximum(np.maximum(xmin - x, x - xmax), np.maximum(ymin - y, y - ymax))
         return np.where(outside > self.touch, np.minimum(best, -outside), best)
+
+
+def _swept_gap(rp: _Piece, rot: np.ndarray, shift: np.ndarray, move: np.ndarray,
+               centres: np.ndarray, radii: np.ndarray, polys: Polygons | None) -> np.ndarray:
+    """(K,) a lower bound on the signed distance between the robot polygon ``rp`` swept by a
+    translation and obstacle piece k: rp at rotation rot[k] (K, 2, 2) and shift[k], moved by
+    move[k]; the obstacle a disc (centres[k], radii[k]) or polygons[k].
+
+    The swept hull's edge normals are rp's and the motion's normal, so the largest gap between
+    the two projections over those axes and the obstacle polygon's normals is the exact signed
+    distance where they overlap and a positive number where they do not (separating axes);
+    against a disc it is a lower bound (the axis to the nearest vertex is not taken)."""
+    verts = np.einsum("kij,mj->kmi", rot, rp.vertices) + shift[:, None, :]
+    normals = np.einsum("kij,mj->kmi", rot, rp.normals)
+    length = np.hypot(move[:, 0], move[:, 1])
+    side = np.stack([-move[:, 1], move[:, 0]], axis=1) / np.where(length > 0, length, 1.0)[:, None]
+    side = np.where((length > 0)[:, None], side, normals[:, 0, :])  # never a zero axis
+    axes = [normals, side[:, None, :]] + ([] if polys is None else [polys.normals])
+    axes = np.concatenate(axes, axis=1)  # (K, q, 2)
+    proj = np.einsum("kqi,kni->kqn", axes, verts)
+    shift_along = np.einsum("kqi,ki->kq", axes, move)
+    low = np.minimum(proj.min(axis=2), proj.min(axis=2) + shift_along)
+    high = np.maximum(proj.max(axis=2), proj.max(axis=2) + shift_along)
+    if polys is None:
+        at = np.einsum("kqi,ki->kq", axes, centres)
+        other_low, other_high = at - radii[:, None], at + radii[:, None]
+    else:
+        other = np.einsum("kqi,kmi->kqm", axes, polys.starts)
+        other_low, other_high = other.min(axis=2), other.max(axis=2)
+    return np.maximum(other_low - high, low - other_high).max(axis=1)
 
 
 def _edges(p: _Piece) -> tuple:

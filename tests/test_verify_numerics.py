@@ -243,19 +243,33 @@ RAIL_ROBOT = 0.1
 SMALL_LIMIT = 20_000
 
 
-def _rail_scene(robot=None) -> Scene:
+def _rail_scene(*robot) -> Scene:
     """The rail, and a robot (a disc by default) of half size RAIL_ROBOT touching its top."""
     boxes = [Obstacle(name=f"b{i}", mode="fixed", pose=[RAIL_SIDE * (i + 0.5), 0.0, 0.0],
                       geometry=[Box(size=[RAIL_SIDE, RAIL_SIDE])]) for i in range(RAIL_BOXES)]
     length = RAIL_SIDE * RAIL_BOXES
     y = RAIL_SIDE / 2 + RAIL_ROBOT  # touching the rail's top
-    return _scene(boxes, [robot or Disc(radius=RAIL_ROBOT)], start=(0.0, y, 0.0),
+    return _scene(boxes, list(robot) or [Disc(radius=RAIL_ROBOT)], start=(0.0, y, 0.0),
                   goal=(length, y, 0.0), workspace=(-0.5, length + 0.5, -0.5, 1.0))
 
 
 def _box_rail_scene() -> Scene:
-    """The rail with a square robot: no swept certificate, so every gap is bisected."""
+    """The rail with a square robot (its swept hull's separating axes certify its gaps)."""
     return _rail_scene(Box(size=[2 * RAIL_ROBOT, 2 * RAIL_ROBOT]))
+
+
+def _turning_rail_scene() -> Scene:
+    """The rail with a robot of a centred disc and a small one off its centre, which
+    ``_turning`` paths turn: no swept certificate, so every gap touching the rail is bisected
+    down to the touching gap."""
+    return _rail_scene(Disc(radius=RAIL_ROBOT), Disc(radius=0.02, offset=[0.0, 0.05, 0.0]))
+
+
+def _turning(path: np.ndarray) -> np.ndarray:
+    """The path with its heading turned by 1 mrad at every other knot."""
+    out = np.array(path, float)
+    out[1::2, 2] = 1e-3
+    return out
 
 
 def _grazing(scene: Scene, passes: int) -> np.ndarray:
@@ -264,10 +278,12 @@ def _grazing(scene: Scene, passes: int) -> np.ndarray:
     return np.array([a if k % 2 == 0 else b for k in range(passes + 1)])
 
 
-def test_a_disc_grazing_a_rail_is_certified_without_bisection():
-    """Each gap's exact swept clearance (the disc's capsule against the boxes) is 0: certified
-    at once, where bisection went down to the touching gap on every one (about 64 poses each)."""
-    scene = _rail_scene()
+@pytest.mark.parametrize("robot", ["disc", "box"])
+def test_a_robot_grazing_a_rail_is_certified_without_bisection(robot):
+    """Each gap's exact swept clearance (the disc's capsule, the box's swept hull, against the
+    boxes) is 0: certified at once, where bisection went down to the touching gap on every one
+    (about 64 poses each)."""
+    scene = _rail_scene() if robot == "disc" else _box_rail_scene()
     path = _grazing(scene, 4)
     base = 4 * round(RAIL_SIDE * RAIL_BOXES / mut.DEFAULT_RESOLUTION) + 1
     for queries in mut.PATH_QUERIES:
@@ -277,35 +293,36 @@ def test_a_disc_grazing_a_rail_is_certified_without_bisection():
         assert check.checks <= base + len(path)
 
 
-def test_the_swept_certificate_still_finds_a_dip_into_the_rail():
-    """A knot 1 mm into the rail between two clear ones: the capsule overlaps, so the gap is
+@pytest.mark.parametrize("robot", ["disc", "box"])
+def test_the_swept_certificate_still_finds_a_dip_into_the_rail(robot):
+    """A knot 1 mm into the rail between two clear ones: the swept shape overlaps, so the gap is
     bisected and the overlap reported."""
-    scene = _rail_scene()
+    scene = _rail_scene() if robot == "disc" else _box_rail_scene()
     x, y = 1.05, scene.start[1]  # over the middle of a box
     path = [[x - 0.004, y, 0.0], [x, y - 1e-3, 0.0], [x + 0.004, y, 0.0]]
     check = mut.Verifier(scene).verify(path, {}, goal_tolerance=math.inf)
-    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
-    assert check.violations[0].depth == pytest.approx(1e-3)
+    assert check.violations and {v.kind for v in check.violations} == {mut.ROBOT_COLLISION}
+    assert max(v.depth for v in check.violations) == pytest.approx(1e-3)  # the box spans 3
 
 
-def test_a_box_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
-    scene = _box_rail_scene()
+def test_a_turning_robot_grazing_a_rail_stops_at_the_limit_and_is_not_feasible():
+    scene = _turning_rail_scene()
     verifier = mut.Verifier(scene, max_poses=SMALL_LIMIT)
-    check = verifier.verify(_grazing(scene, 4), {}, goal_tolerance=math.inf)
+    check = verifier.verify(_turning(_grazing(scene, 4)), {}, goal_tolerance=math.inf)
     assert not check.feasible
     assert check.checks <= SMALL_LIMIT
     assert [v.kind for v in check.violations] == [mut.UNCERTIFIED]
     assert str(SMALL_LIMIT) in check.violations[0].message
     # A shorter grazing path with room for its bisection is feasible: touching is allowed.
-    path = _straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3)
+    path = _turning(_straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3))
     check = mut.Verifier(scene).verify(path, {}, goal_tolerance=math.inf)
     assert check.feasible and check.touching_gaps > 0
 
 
 def test_the_reference_path_check_stops_at_the_limit_too():
-    scene = _box_rail_scene()
+    scene = _turning_rail_scene()
     verifier = mut.Verifier(scene, max_poses=2_000, queries="scenegraph")
-    path = _straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3)
+    path = _turning(_straight(scene.start, [RAIL_SIDE * 20, scene.start[1], 0.0], 3))
     check = verifier.verify(path, {}, goal_tolerance=math.inf)
     assert [v.kind for v in check.violations] == [mut.UNCERTIFIED]
     assert check.checks <= 2_000
@@ -361,3 +378,15 @@ def test_segment_polygon_distance_agrees_with_shapely():
         seg = shapely.LineString([a[0], b[0]]) if np.any(a != b) else shapely.Point(a[0])
         assert segment_polygon(a, b, poly)[0] == pytest.approx(shapely.distance(seg, hull),
                                                                abs=SEGMENT_ATOL)
+
+
+def test_a_10_um_square_does_not_jump_through_a_20_um_wall():
+    """The jump of the disc test with a square robot: its swept hull crosses the wall, so the
+    gap is bisected and the overlap found."""
+    side = 2 * MICRO_RADIUS
+    scene = _scene([Obstacle(name="wall", mode="fixed", geometry=[Box(size=[MICRO_WALL, 1e-3])])],
+                   [Box(size=[side, side])], start=(-MICRO_STANDOFF, 0.0, 0.0),
+                   goal=(MICRO_STANDOFF, 0.0, 0.0), workspace=(-1e-3, 1e-3, -1e-3, 1e-3))
+    check = mut.verify(scene, [scene.start, scene.goal], {})
+    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
+    assert check.violations[0].depth > MICRO_RADIUS

@@ -5,12 +5,13 @@ distance, so that every gap of the walk is bisected down to the touching gap.
     python benchmarks/verify_grazing.py --verifier-file OLD_VERIFY.py   # another verify.py
 
 The rail is ``--boxes`` fixed squares of side ``--side`` (m) in a row along x; the robot, a disc
-of radius ``--side`` (or with ``--robot box`` a square of side twice that, which the exact swept
-certificate for discs does not cover), moves along the rail's top at distance 0, ``--passes``
-times from one end to the other, each pass in ``--states-per-pass`` equal segments (the result
-file's size grows with the states). Prints the size of the result's JSON, the CPU seconds of
-one ``verify``, the poses it checked, its verdict and violation kinds, and writes JSON (default
-benchmarks/out/verify_grazing.json).
+of radius ``--side`` (``--robot box``: a square of side twice that; ``--robot turning``: the disc
+and a small disc off its centre, the heading turned by 1 mrad at every other state, which the
+exact swept certificate does not cover), moves along the rail's top at distance 0,
+``--passes`` times from one end to the other, each pass in ``--states-per-pass`` equal segments
+(the result file's size grows with the states). Prints the size of the result's JSON, the CPU
+seconds of one ``verify``, the poses it checked, its verdict and violation kinds, and writes
+JSON (default benchmarks/out/verify_grazing.json).
 """
 
 import argparse
@@ -38,8 +39,9 @@ def rail_scene(boxes: int, side: float, robot: str = "disc") -> Scene:
     y = side / 2 + side
     rail = [Obstacle(name=f"b{i}", mode="fixed", pose=[side * (i + 0.5), 0.0, 0.0],
                      geometry=[Box(size=[side, side])]) for i in range(boxes)]
-    shape = Disc(radius=side) if robot == "disc" else Box(size=[2 * side, 2 * side])
-    return Scene(name="rail", robot=Robot(model="point", geometry=[shape]),
+    shapes = {"disc": [Disc(radius=side)], "box": [Box(size=[2 * side, 2 * side])],
+              "turning": [Disc(radius=side), Disc(radius=side / 5, offset=[0.0, side / 2, 0.0])]}
+    return Scene(name="rail", robot=Robot(model="point", geometry=shapes[robot]),
                  start=[0.0, y, 0.0], goal=[length, y, 0.0],
                  workspace=[-1.0, length + 1.0, -1.0, 2.0 * side + 1.0], obstacles=rail,
                  weights=Weights(M_u=[1.0, 1.0]))
@@ -70,13 +72,15 @@ def main(argv=None) -> int:
     ap.add_argument("--side", type=float, default=0.05)
     ap.add_argument("--passes", type=int, default=100)
     ap.add_argument("--states-per-pass", type=int, default=5)
-    ap.add_argument("--robot", choices=("disc", "box"), default="disc")
+    ap.add_argument("--robot", choices=("disc", "box", "turning"), default="disc")
     ap.add_argument("--verifier-file", default=None, help="a verify.py to load instead")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = ap.parse_args(argv)
     vmod = load_verify(args.verifier_file)
     scene = rail_scene(args.boxes, args.side, args.robot)
     traj = grazing_path(scene, args.passes, args.states_per_pass)
+    if args.robot == "turning":
+        traj[1::2, 2] = 1e-3
     size = len(Result(trajectory=traj.tolist(), scene={"name": scene.name,
                                                         "hash": scene.content_hash()}).to_json())
     t = time.process_time()

@@ -180,7 +180,14 @@ def solve(scene: Scene, *, seed: int | None = None, solver: str | None = None,
     Raises:
         SceneError: the scene fails the checks a scene file passes (``validate_scene``; a
             scene built in Python with a NaN size, say), naming the field.
+        ValueError: ``rounds`` or ``starts`` above 1 with a ``program``, which runs one of each.
     """
+    if program is not None:
+        asked = {k: v for k, v in (("rounds", rounds), ("starts", starts))
+                 if v is not None and v > 1}
+        if asked:
+            raise ValueError("solve: a prebuilt program runs one round and one start, got "
+                             + ", ".join(f"{k}={v}" for k, v in asked.items()))
     validate_scene(scene if program is None else _as_model_inputs(scene), source="scene")
     once = dict(seed=seed, solver=solver, polish_result=polish_result, joint=joint,
                 planning_options=planning_options, objective=objective, joint_starts=joint_starts,

@@ -275,3 +275,12 @@ def test_a_bound_between_windows_is_left_to_the_phases_that_move_the_path():
     held = solve(scene, program=coupled(), joint=False)
     assert held.status == INFEASIBLE and not held.feasible
     assert held.refinement.polish.kept and "'turn rate step'" in held.message
+
+
+@pytest.mark.parametrize("option", ["rounds", "starts"])
+def test_a_program_solve_refuses_more_rounds_or_starts(option):
+    """A prebuilt program runs one round and one start: asking for more is refused, not
+    ignored."""
+    scene = scenes.load("one_obstacle")
+    with pytest.raises(ValueError, match=f"one round and one start, got {option}=3"):
+        solve(scene, program=RecedingHorizonProgram(scene), **{option: 3})

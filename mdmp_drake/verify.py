@@ -148,9 +148,9 @@ FEATURE_GAP = 0.5
 #: Most poses one path check evaluates, bisection included (a path needing more even steps than
 #: this is bad input, as one needing more than MAX_CHECKS); a walk that reaches it reports the
 #: gaps it left open as ``uncertified``. A plan of the bundled scenes takes a few thousand (ias
-#: 1,178). A pose costs more the more obstacles lie within reach of the path: a square robot
-#: along a rail of 200 boxes, every gap touching, costs about 50 us a pose on the 2-core
-#: machine: the walk stops after 131,081 poses and 7 s (``benchmarks/verify_grazing.py``).
+#: 1,178). A pose costs more the more obstacles lie within reach of the path: a turning robot
+#: of two discs along a rail of 200 boxes, every gap touching and bisected, stops after 131,081
+#: poses and 2.4 s of CPU on the 2-core machine (``benchmarks/verify_grazing.py``).
 MAX_POSES = 250_000
 #: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
 #: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.

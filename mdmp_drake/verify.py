@@ -28,11 +28,12 @@ motion apart. Between two neighbouring checks a and b with motion bound g, the s
 the robot to any one obstacle is 1-Lipschitz in that motion, so if its clearances phi_a, phi_b at
 the two ends satisfy phi_a + phi_b >= g, the robot stays clear of that obstacle over the whole gap
 (clearances are taken per obstacle, which certifies more gaps than the overall minimum would).
-Where every robot shape is a disc crossing the gap in a straight line (a segment that does not
-turn, or discs centred on the robot origin), an obstacle the bound leaves open is checked
+Where the robot crosses the gap by a translation (a segment that does not turn, or any segment
+for a robot of discs centred on its origin), an obstacle the bound leaves open is checked
 exactly instead: the distance from each disc's swept capsule (its centre's segment,
-``plane_distances.segment_polygon``) to the obstacle's pieces, minus the radius, at least minus
-the touching tolerance; a robot grazing a wall along its face certifies this way without
+``plane_distances.segment_polygon``) to the obstacle's pieces, minus the radius, and for each
+robot polygon the separating-axis gap of its swept hull (``_swept_gap``), at least minus the
+touching tolerance; a robot grazing a wall along its face certifies this way without
 bisection. Gaps that fail both are bisected down to a motion of ``min(resolution,
 DEFAULT_RESOLUTION, FEATURE_GAP f) / MIN_GAP_DIVISOR``; a gap still not certified there, with
 both ends clear within the touching tolerance ``min(PENETRATION_TOL, FEATURE_TOUCH f)``,

@@ -42,13 +42,28 @@ def _load_scene(spec: str):
         elif (path := Path(spec)).suffix in (".yaml", ".yml") or path.exists() or "/" in spec:
             scene = load_scene(path)
         else:
-            scene = scenes.load(spec)
+            scene = _bundled_scene(spec)
     for w in caught:
         if issubclass(w.category, SceneWarning):
             print(f"mdmp: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return scene
+
+
+def _bundled_scene(name: str):
+    """The bundled scene ``name``; when there is none, the error says how a scene file is
+    named (by its path, with its suffix), and names ``name``.yaml when it is there."""
+    from mdmp_drake import scenes
+    from mdmp_drake.scene import SceneError
+
+    try:
+        return scenes.load(name)
+    except SceneError as e:
+        files = [f"{name}{s}" for s in (".yaml", ".yml") if Path(f"{name}{s}").is_file()]
+        hint = (f"did you mean the file {files[0]}?" if files else
+                "a scene file is named by its path, e.g. my_scene.yaml")
+        raise SceneError(f"{e}; {hint}") from None
 
 
 def _is_bundled(name: str) -> bool:

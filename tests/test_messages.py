@@ -97,6 +97,18 @@ def test_show_of_an_unbundled_scene_says_pass_scene(tmp_path, capsys):
     assert "'my_room' is not a bundled scene: pass its file with --scene FILE" in err
 
 
+def test_an_unknown_scene_name_says_how_a_file_is_named(tmp_path, capsys, monkeypatch):
+    """A bare name that is no bundled scene: the error says a file is named by its path, and
+    names the file when NAME.yaml is there."""
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run_main(["verify", "my_room", "result.json"], capsys)
+    assert rc == cli.EXIT_BAD_INPUT and len(err.splitlines()) == 1
+    assert "no bundled scene 'my_room'" in err and "named by its path" in err
+    (tmp_path / "my_room.yaml").write_text(SCENE.format(shape="!Disc {radius: 0.25}"))
+    rc, _, err = _run_main(["verify", "my_room", "result.json"], capsys)
+    assert rc == cli.EXIT_BAD_INPUT and err.rstrip().endswith("did you mean the file my_room.yaml?")
+
+
 # ------------------------------------------------------------------------------------------------
 # Warnings for suspect scenes
 # ------------------------------------------------------------------------------------------------

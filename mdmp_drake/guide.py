@@ -198,11 +198,18 @@ class Guide:
 
     def distance(self, a, b) -> tuple[float, float]:
         """How far a and b are from the goal: straight-line distances when the goal is in sight
-        of both, else their route lengths."""
+        of both, else their route lengths (``_route_distance``)."""
         if self.in_sight(a, self.goal) and self.in_sight(b, self.goal):
             return (math.hypot(*(np.asarray(a[:2]) - self.goal)),
                     math.hypot(*(np.asarray(b[:2]) - self.goal)))
-        return self.route_length(a), self.route_length(b)
+        return self._route_distance(a), self._route_distance(b)
+
+    def _route_distance(self, p) -> float:
+        """The route length from p's cell, or in the goal's own cell (a route of length 0) the
+        straight distance: a robot converging on the goal there is making progress."""
+        if self.index(p) == self.index(self.goal):
+            return math.hypot(*(np.asarray(p[:2], float) - self.goal))
+        return self.route_length(p)
 
     def in_sight(self, a, b) -> bool:
         """Whether the robot's blocking disc moving straight from a to b stays clear of fixed

@@ -160,6 +160,17 @@ def test_guide_aims_at_the_goal_not_at_its_cells_centre():
     np.testing.assert_array_equal(field.target(near, 0.5), goal)
 
 
+def test_guide_distance_in_the_goals_cell_is_the_straight_distance():
+    scene = load_scene(MINIMAL_NAV_ONLY)
+    field = guide.Guide.build(scene)
+    goal = np.asarray(scene.goal[:2])
+    near = field.centre(field.index(goal))  # a route of length 0 on the grid
+    assert not field.in_sight(near, goal)
+    off = float(np.hypot(*(near - goal)))
+    assert off > 0.0
+    assert field.distance(near, near) == (off, off)  # main: (0.0, 0.0)
+
+
 def test_minimal_nav_only_solves():
     scene = load_scene(MINIMAL_NAV_ONLY)
     result = solve(scene, seed=0)

@@ -179,6 +179,18 @@ def _check_limits(limits: object, source: str) -> Limits:
     return out
 
 
+def _no_repeats(values: list, key: str, source: str) -> None:
+    """Refuse a value given twice in one list of the grid: it would name the same tasks twice
+    (the same task id, run once but counted, tabulated and plotted as often as it is named)."""
+    seen: dict[str, int] = {}
+    for j, value in enumerate(values):
+        form = json.dumps(json_form(value), sort_keys=True, default=str)
+        if form in seen:
+            raise SweepError(f"{source}: {key}[{j}]: {form:.60} is given twice (also "
+                             f"{key}[{seen[form]}]); each task is run and counted once")
+        seen[form] = j
+
+
 def _check_grid(raw: object, source: str) -> dict[str, Any]:
     if not isinstance(raw, dict):
         raise SweepError(f"{source}: a grid file is a mapping with keys {sorted(_GRID_KEYS)}")
@@ -198,6 +210,11 @@ def _check_grid(raw: object, source: str) -> dict[str, Any]:
             isinstance(c, dict) and all(isinstance(k, str) for k in c) for c in cases):
         raise SweepError(f"{source}: cases: expected a list of mappings field -> value")
     seeds = _check_seeds(raw.get("seeds", [0]), source)
+    _no_repeats(scenes, "scenes", source)
+    for key, values in grid.items():
+        _no_repeats(values, f"grid.{key}", source)
+    _no_repeats(cases, "cases", source)
+    _no_repeats(seeds, "seeds", source)
     # The task count, before anything is expanded.
     count = len(scenes) * math.prod(len(v) for v in grid.values()) * max(1, len(cases)) * len(
         seeds)
@@ -269,11 +286,18 @@ def load_grid(path: str | Path) -> list[Task]:
             raise SweepError(f"{path}: scenes[{i}]: {e}") from None
         _check_values(spec, label, scene, str(path))
         texts.append((label, scene))
-    tasks = []
-    for label, scene in texts:
+    tasks, first = [], {}
+    for i, (label, scene) in enumerate(texts):
         for overrides in settings(spec["grid"], spec["cases"]):
             for seed in spec["seeds"]:
-                tasks.append(Task(label, scene, overrides, seed, spec["limits"]))
+                task = Task(label, scene, overrides, seed, spec["limits"])
+                said = (f"scenes[{i}] ({spec['scenes'][i]}) with "
+                        f"{json.dumps(overrides, default=str):.80}")
+                if task.id in first:  # two names of one scene, or a case repeating a value
+                    raise SweepError(f"{path}: {said}, seed {seed}: the same task as "
+                                     f"{first[task.id]}; each task is run and counted once")
+                first[task.id] = said
+                tasks.append(task)
     return tasks
 
 

@@ -140,6 +140,16 @@ def test_task_limits(limits, why):
     ("scenes: [one_obstacle]\nlimits: [1]\n", "limits: expected a mapping"),
     ("scenes: [one_obstacle]\ngrid: {weights.M_i: [1.0, 2.0]}\ngrid: {}\n",
      "duplicate key 'grid'"),
+    # A task named twice (each would be run once but counted and tabulated twice).
+    ("scenes: [one_obstacle, doorway, one_obstacle]\n", "scenes[2]: \"one_obstacle\" is given "
+     "twice (also scenes[0])"),
+    ("scenes: [one_obstacle]\nseeds: [0, 1, 0]\n", "seeds[2]: 0 is given twice"),
+    ("scenes: [one_obstacle]\ngrid: {weights.M_i: [1.0, 2.0, 1.0]}\n",
+     "grid.weights.M_i[2]: 1.0 is given twice"),
+    ("scenes: [one_obstacle]\ncases: [{weights.M_i: 1.0}, {weights.M_i: 1.0}]\n",
+     "cases[1]: {\"weights.M_i\": 1.0} is given twice"),
+    ("scenes: [one_obstacle]\ngrid: {weights.M_i: [1.0, 2.0]}\n"
+     "cases: [{weights.M_i: 2.0}, {weights.M_i: 3.0}]\n", "the same task as scenes[0]"),
 ])
 def test_bad_grid(tmp_path, text, message, capsys):
     path = write_grid(tmp_path, text)
@@ -314,6 +324,31 @@ def test_tasks_folder_that_is_a_file(tmp_path, capsys):
     assert cli.main(["sweep", str(grid), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exists and is not a folder" in err[0]
+
+
+def test_same_scene_by_two_names_is_one_task(tmp_path):
+    text = scenes.path("one_obstacle").read_text()
+    (tmp_path / "one_obstacle.yaml").write_text(text)  # the bundled scene under its own label
+    (tmp_path / "copy.yaml").write_text(text)  # another label: another task
+    same = tmp_path / "same.yaml"
+    same.write_text("scenes: [one_obstacle, one_obstacle.yaml]\n")
+    with pytest.raises(mut.SweepError, match=r"\(one_obstacle\.yaml\).*same task as scenes"):
+        mut.load_grid(same)
+    other = tmp_path / "other.yaml"
+    other.write_text("scenes: [one_obstacle, copy.yaml]\n")
+    assert len(mut.load_grid(other)) == 2
+
+
+@pytest.mark.parametrize("out", ["/proc/self/sweep", "file/sweep"])
+def test_out_folder_that_cannot_be_made(tmp_path, out, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("a file where the folder's parent would be")
+    grid = write_grid(tmp_path, "scenes: [one_obstacle]\n")
+    assert cli.main(["sweep", str(grid), "--out", out]) == 2
+    assert cli.main(["tune", "one_obstacle", "--trials", "1", "--out", out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith(f"mdmp: error: --out {out}: cannot make")
+                                 for line in err)
 
 
 def test_damaged_record_runs_again(tmp_path, capsys):

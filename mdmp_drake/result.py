@@ -2,9 +2,11 @@
 
 import dataclasses as dc
 import enum
+import errno
 import json
 import math
 import os
+import stat
 import tempfile
 import types
 import typing
@@ -479,8 +481,17 @@ def json_safe(value):
 
 def write_atomic(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename, so a
-    reader never sees a half-written file."""
+    reader never sees a half-written file. Only a regular file (or a link, itself replaced) is
+    replaced: a device, FIFO or socket at ``path`` is an OSError (the rename would put a file in
+    its place, for root even under /dev)."""
     path = Path(path)
+    try:
+        kind = os.lstat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        kind = None
+    if kind is not None and not (stat.S_ISREG(kind) or stat.S_ISLNK(kind)):
+        raise OSError(errno.EEXIST, "exists and is not a regular file (never replaced)",
+                      str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

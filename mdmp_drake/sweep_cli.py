@@ -59,11 +59,23 @@ def _on_cluster(args, total: int, desc: str, work):
     out = _out_dir(args.out)
     if out is None:
         return None, None, _bad_input(f"--out {args.out}: exists and is not a folder")
+    # Before the cluster starts: the nearest folder that exists must take the new one.
+    there = Path(os.path.abspath(out))
+    while not there.exists() and there != there.parent:
+        there = there.parent
+    if not there.is_dir() or not os.access(there, os.W_OK | os.X_OK):
+        return None, None, _bad_input(f"--out {args.out}: cannot make the folder: {there} is "
+                                      "not a writable folder")
     try:
         client = sweep.open_client(args.scheduler, workers=args.workers)
     except (sweep.SweepError, OSError, TimeoutError, ValueError) as e:
         return None, None, _bad_input(f"cannot start or reach the Dask cluster: {e}")
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # /proc and the like pass the check above and refuse here
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        sweep.close_client(client)
+        return None, None, _bad_input(f"--out {args.out}: cannot make the folder: "
+                                      f"{e.strerror or e}")
     bar, update = _progress_bar(total, desc, args.quiet)
     try:
         return out, work(client, update), None
@@ -130,8 +142,8 @@ def cmd_import_namosim(args) -> int:
     from mdmp_drake.importers import namosim
 
     out = Path(args.out)
-    if out.is_dir():
-        return _bad_input(f"--out {out}: is a folder; give the scene file to write")
+    if out.is_dir() or args.out.endswith(("/", os.sep)):  # Path drops a trailing slash
+        return _bad_input(f"--out {args.out}: is a folder; give the scene file to write")
     folder = out.parent if str(out.parent) else Path(".")
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
         return _bad_input(f"--out {out}: cannot write into {folder} (not a writable folder)")

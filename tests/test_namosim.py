@@ -303,6 +303,50 @@ def test_bad_coordinates_name_the_element(tmp_path, capsys, edit, message):
     assert reason  # never an empty reason
 
 
+_WALL = '<path id="wall_top" type="wall" d="M 0,0 H 300 V 10 H 0 Z"/>'
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    # A second wall under the first one's id was dropped unsaid (a dict keyed by id).
+    (lambda s: s.replace(_WALL, _WALL + _WALL.replace("V 10", "V 20")),
+     "two <path> elements have id 'wall_top'"),
+    (lambda s: s.replace('<path id="goal_0"', '<path id="robot_0" d="M 0,0 h 1 v 1 z"/>'
+                                              '<path id="goal_0"'), "id 'robot_0'"),
+    # Obstacles that are not paths (a rect, a <use> of a wall) vanished from the scene.
+    (lambda s: s.replace(_WALL, _WALL + '<rect id="box" type="movable" x="140" y="90" '
+                                        'width="20" height="20"/>'), "element <rect> 'box'"),
+    (lambda s: s.replace(_WALL, _WALL + '<use href="#wall_top" transform="translate(0 150)"/>'),
+     "element <use> None"),
+])
+def test_every_obstacle_is_converted_or_refused(tmp_path, capsys, edit, message):
+    path = _write(tmp_path, edit(SVG))
+    assert cli.main(["import", "namosim", str(path), "--out", str(tmp_path / "s.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(path) in err[0], err
+    assert not (tmp_path / "s.yaml").exists()
+
+
+def test_out_with_a_trailing_slash_is_a_folder(tmp_path, capsys):
+    path = _write(tmp_path, SVG)
+    out = f"{tmp_path}/new/"
+    assert cli.main(["import", "namosim", str(path), "--out", out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"mdmp: error: --out {out}: is a folder; give the scene file to write"]
+    assert not (tmp_path / "new").exists()
+
+
+def test_out_that_is_a_fifo_is_not_replaced(tmp_path, capsys):
+    import os
+
+    path = _write(tmp_path, SVG)
+    out = tmp_path / "s.yaml"
+    os.mkfifo(out)
+    assert cli.main(["import", "namosim", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"mdmp: error: --out {out}: cannot write: ")
+    assert "not a regular file" in err[0] and out.is_fifo()
+
+
 @pytest.mark.parametrize("what", ["fifo", "dev_zero", "empty", "utf16", "proc_out"])
 def test_import_guards(tmp_path, capsys, what):
     import os

@@ -2,13 +2,14 @@
 caps, YAML nesting and alias caps, bounded JSON, one-line errors naming the file."""
 
 import os
+import stat
 from pathlib import Path
 
 import pytest
 
 import mdmp_drake.reading as mut
 from mdmp_drake.loader import load_scene
-from mdmp_drake.result import Result
+from mdmp_drake.result import Result, write_atomic
 from mdmp_drake.scene import SceneError
 
 #: An alias bomb of nine levels of ten: 10**9 nodes once expanded, 300 bytes of text.
@@ -126,6 +127,27 @@ def test_json_constants_can_be_refused():
     assert mut.load_json("[NaN]", source="r.json")[0] != 0
     with pytest.raises(mut.ReadError, match="NaN is not JSON"):
         mut.load_json("[NaN]", source="r.json", allow_nan=False)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_write_atomic_never_replaces_a_special_file(tmp_path, kind):
+    path = tmp_path / "out.yaml"
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        try:
+            os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 3))  # a /dev/null of our own
+        except PermissionError:
+            pytest.skip("making a device node needs root")
+    before = os.lstat(path).st_mode
+    with pytest.raises(OSError, match="not a regular file"):
+        write_atomic(path, "name: x\n")
+    assert os.lstat(path).st_mode == before
+    assert [p.name for p in tmp_path.iterdir()] == ["out.yaml"]  # no temporary file left
+    link = tmp_path / "link.yaml"
+    link.symlink_to(path)
+    write_atomic(link, "name: x\n")  # a link is itself replaced, its target left alone
+    assert link.read_text() == "name: x\n" and os.lstat(path).st_mode == before
 
 
 def test_scene_and_result_readers_use_it(tmp_path, fifo):

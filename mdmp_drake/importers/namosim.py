@@ -463,7 +463,15 @@ def _paths(root: ET.Element, source: str) -> dict[str, tuple[ET.Element, object]
     parents = {child: parent for parent in root.iter() for child in parent}
     out = {}
     for e in root.iter():
-        if _local(e.tag) == "path" and e.get("id"):
+        tag = _local(e.tag)
+        if tag == "use" or (tag != "path" and e.get("type") in ("wall", "movable", "shape")):
+            # Only path outlines are read: anything else would vanish from the scene unsaid.
+            raise _fail(source, f"element <{tag}> {e.get('id')!r}: only <path> outlines are "
+                                "converted (convert it to a path in the editor first)")
+        if tag == "path" and e.get("id"):
+            if e.get("id") in out:
+                raise _fail(source, f"two <path> elements have id {e.get('id')!r} (ids name "
+                                    "the robot, goals and obstacles, so each must be unique)")
             out[e.get("id")] = (e, _matrix(e, parents, source), None)
     for g in root.iter():
         if _local(g.tag) != "g" or not g.get("id") or g.get("id") in out:

@@ -13,6 +13,7 @@ the file and the offending field (``obstacles[3].geometry[0].radius``) instead o
 import dataclasses as dc
 import hashlib
 import math
+import numbers
 import pickle
 import re
 import types
@@ -568,6 +569,9 @@ FIELD_RANGES: dict[type, dict[str, object]] = {
 
 
 def _check_number(v: float, bounds: tuple, path: str, source: str) -> None:
+    # A scene built in Python may hold anything here: a string, None, an array.
+    if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
+        raise SceneError(f"must be a number, got {_shown(v)}", source=source, field=path)
     lo, hi = bounds
     if math.isnan(v) or not lo <= v <= hi or (math.isinf(v) and hi != math.inf):
         raise SceneError(f"must be in [{lo:g}, {hi:g}], got {v}", source=source, field=path)
@@ -586,9 +590,13 @@ def check_ranges(obj: object, path: str = "", *, source: str = "<scene>") -> Non
         value = getattr(obj, f.name)
         sub = f"{path}.{f.name}" if path else f.name
         bounds = ranges.get(f.name)
-        if bounds is None or value is None:
+        listed = f.default_factory is not dc.MISSING  # the list fields
+        if bounds is None or (value is None and f.default is None):
             check_ranges(value, sub, source=source)
-        elif isinstance(value, list):
+        elif listed != _is_sequence(value):
+            want = "a list of numbers" if listed else "a number"
+            raise SceneError(f"must be {want}, got {_shown(value)}", source=source, field=sub)
+        elif listed:
             for i, v in enumerate(value):
                 b = bounds[min(i, len(bounds) - 1)] if isinstance(bounds, list) else bounds
                 _check_number(v, b, f"{sub}[{i}]", source)
@@ -596,7 +604,22 @@ def check_ranges(obj: object, path: str = "", *, source: str = "<scene>") -> Non
             _check_number(value, bounds, sub, source)
 
 
+def _is_sequence(value: object) -> bool:
+    """Whether a value read as a list of entries is one (a list, a tuple or a numpy array with
+    at least one dimension)."""
+    return isinstance(value, list | tuple) or (isinstance(value, np.ndarray) and value.ndim > 0)
+
+
+def _shown(value: object) -> str:
+    """A value in a message: its repr, cut to 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _length(values: list, n: int, path: str, source: str) -> None:
+    if not _is_sequence(values):
+        raise SceneError(f"expected a list of {n} entries, got {_shown(values)}", source=source,
+                         field=path)
     if len(values) != n:
         raise SceneError(f"expected {n} entries, got {len(values)}", source=source, field=path)
 
@@ -689,6 +712,9 @@ def _check_shape(shape: Shape, path: str, source: str) -> None:
     if isinstance(shape, Box):
         _length(shape.size, 2, f"{path}.size", source)
     elif isinstance(shape, Polygon):
+        if not _is_sequence(shape.vertices):
+            raise SceneError(f"expected a list of vertices [x, y], got {_shown(shape.vertices)}",
+                             source=source, field=f"{path}.vertices")
         if not 3 <= len(shape.vertices) <= MAX_VERTICES:
             raise SceneError(f"a polygon needs 3 to {MAX_VERTICES} vertices, got "
                              f"{len(shape.vertices)}", source=source, field=f"{path}.vertices")
@@ -705,6 +731,9 @@ def _check_geometry(shapes: list[Shape], path: str, source: str) -> None:
     if not shapes:
         raise SceneError("geometry is empty; give at least one shape", source=source, field=path)
     for j, shape in enumerate(shapes):
+        if not isinstance(shape, SHAPE_TYPES):
+            raise SceneError(f"expected a Disc, Box or Polygon, got {_shown(shape)}",
+                             source=source, field=f"{path}[{j}]")
         _check_shape(shape, f"{path}[{j}]", source)
 
 
@@ -742,7 +771,19 @@ def _check_states(scene: Scene, source: str) -> None:
                              field=key)
 
 
+def _check_obstacle_list(scene: Scene, source: str) -> None:
+    """``scene.obstacles`` is a list of Obstacle (a scene built in Python may hold anything)."""
+    if not _is_sequence(scene.obstacles):
+        raise SceneError(f"must be a list of obstacles, got {_shown(scene.obstacles)}",
+                         source=source, field="obstacles")
+    for i, ob in enumerate(scene.obstacles):
+        if not isinstance(ob, Obstacle):
+            raise SceneError(f"expected an Obstacle, got {_shown(ob)}", source=source,
+                             field=f"obstacles[{i}]")
+
+
 def _check_obstacles(scene: Scene, source: str) -> None:
+    _check_obstacle_list(scene, source)
     names: set[str] = set()
     for i, ob in enumerate(scene.obstacles):
         path = f"obstacles[{i}]"
@@ -792,6 +833,9 @@ def validate_geometry(scene: Scene, *, source: str = "<scene>") -> Scene:
     shapes; raise SceneError naming the first bad field. The verifier checks a scene this way
     (the closed loop's planning scenes differ from a valid scene only in what it does not
     read: overlap weights, and modes turned fixed)."""
+    _check_obstacle_list(scene, source)
+    for key, n in (("start", 3), ("goal", 3), ("workspace", 4)):
+        _length(getattr(scene, key), n, key, source)
     for shapes, path in [(scene.robot.geometry, "robot.geometry")] + [
             (ob.geometry, f"obstacles[{i}].geometry") for i, ob in enumerate(scene.obstacles)]:
         check_ranges(shapes, path, source=source)

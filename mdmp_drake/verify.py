@@ -82,6 +82,7 @@ import copy
 import dataclasses as dc
 import hashlib
 import math
+import pickle
 from collections import OrderedDict
 from collections.abc import Mapping
 
@@ -1281,8 +1282,12 @@ class Verifier:
     A scene that fails ``mdmp_drake.scene.validate_geometry`` (however it was built) is checked
     no further: every verdict is infeasible with one ``bad_input`` violation naming the field.
 
+    Every check first compares a digest of the scene (``_scene_fingerprint``) with the one it
+    was built from: a scene changed in place (an obstacle added, moved, resized) is loaded
+    again and the kept verdicts dropped, so a verdict is always on the scene as it is then.
+
     Args:
-        scene: the problem (not changed while this verifier is in use).
+        scene: the problem.
         resolution: largest motion (m) of any point of the robot between two path checks.
         queries: how the path check computes clearances, one of ``PATH_QUERIES``.
         max_poses: most poses one path check evaluates, bisection included; a walk that
@@ -1304,6 +1309,19 @@ class Verifier:
         self.resolution = _check_resolution(resolution)
         self.reach = self.resolution * (1.0 + 1e-9)
         self.max_poses = max_poses
+        #: Drake worlds built so far (none for the "plane" path check; one per scene unless
+        #: paths reach new obstacles for "scenegraph").
+        self.worlds_built = 0
+        #: Checks answered with a kept verdict.
+        self.reused = 0
+        #: Times the scene was found changed in place and everything kept was built again.
+        self.reloads = 0
+        self._load()
+
+    def _load(self) -> None:
+        """Everything kept between checks, built from the scene as it is now."""
+        scene = self.scene
+        self._fingerprint = _scene_fingerprint(scene)
         #: Why the scene itself is not valid (empty when it is).
         self.scene_problems = _scene_problems(scene)
         valid = not self.scene_problems
@@ -1324,11 +1342,15 @@ class Verifier:
         self._world: World | None = None
         self._held: set[int] = set()
         self._verdicts: OrderedDict[bytes, Verification] = OrderedDict()
-        #: Drake worlds built so far (none for the "plane" path check; one per scene unless
-        #: paths reach new obstacles for "scenegraph").
-        self.worlds_built = 0
-        #: Checks answered with a kept verdict.
-        self.reused = 0
+
+    def _reload_if_changed(self) -> None:
+        """Build everything kept again when the scene was changed in place since it was built
+        (an obstacle added, moved or resized after this verifier was made): a verdict is always
+        the verdict on the scene as it is when ``verify`` is called."""
+        now = _scene_fingerprint(self.scene)
+        if now is None or now != self._fingerprint:
+            self.reloads += 1
+            self._load()
 
     def placed(self, disp: Mapping[int, np.ndarray]) -> list[_Piece]:
         """Every obstacle shape in the plane at its displaced pose."""
@@ -1346,10 +1368,11 @@ class Verifier:
                goal_angle_tolerance: float | None = None, max_violations: int = 100
                ) -> Verification:
         """Check a solution; arguments and result as ``verify`` (module function)."""
-        scene = self.scene
         if isinstance(max_violations, bool) or not isinstance(max_violations, int) or \
                 max_violations < 1:
             raise ValueError(f"max_violations must be an integer >= 1, got {max_violations!r}")
+        self._reload_if_changed()
+        scene = self.scene
         if self.scene_problems:
             return Verification(False, copy.deepcopy(self.scene_problems[:max_violations]), 0,
                                 math.inf, 0)
@@ -1518,6 +1541,16 @@ class Verifier:
                                    self.tolerances, self.max_poses)
         checker.walk(traj, motions, counts.astype(int), ~near_seg)
         return checker.violations(), checker
+
+
+def _scene_fingerprint(scene) -> bytes | None:
+    """A digest of everything in the scene (its pickle), or None when it cannot be pickled
+    (then nothing kept is trusted: every check builds again). About 0.1 ms for ias, 3 ms at
+    1,000 obstacles, against a check's milliseconds."""
+    try:
+        return hashlib.blake2b(pickle.dumps(scene, protocol=5), digest_size=20).digest()
+    except Exception:  # anything unpicklable: rebuild rather than trust
+        return None
 
 
 def _digest(traj: np.ndarray, disp: Mapping[int, np.ndarray], settings: tuple) -> bytes:

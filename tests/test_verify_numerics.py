@@ -231,6 +231,69 @@ def test_nan_robot_radius_and_pose_are_refused_by_verify():
     assert check.violations[0].condition == 3
 
 
+@pytest.mark.parametrize("shape, field", [
+    (lambda: Disc(radius=None), "obstacles[0].geometry[0].radius"),
+    (lambda: Disc(radius="0.1"), "obstacles[0].geometry[0].radius"),
+    (lambda: Disc(radius=[0.1]), "obstacles[0].geometry[0].radius"),
+    (lambda: Box(size=None), "obstacles[0].geometry[0].size"),
+    (lambda: Box(size=["0.1", "0.2"]), "obstacles[0].geometry[0].size[0]"),
+    (lambda: Box(size=0.2), "obstacles[0].geometry[0].size"),
+    (lambda: Polygon(vertices=[0.0, 0.0, 0.1, 0.0, 0.0, 0.1]),
+     "obstacles[0].geometry[0].vertices[0]"),
+    (lambda: Polygon(vertices=[["0", "0"], ["1", "0"], ["0", "1"]]),
+     "obstacles[0].geometry[0].vertices[0][0]"),
+    (lambda: Disc(radius=0.1, offset=0.0), "obstacles[0].geometry[0].offset"),
+    (lambda: "disc", "obstacles[0].geometry[0]"),
+])
+def test_a_python_scene_with_a_value_of_the_wrong_type_is_refused_naming_it(shape, field):
+    scene = _scene([Obstacle(name="crate", geometry=[shape()])])
+    check = mut.verify(scene, _through_the_middle(scene), {})  # never a traceback
+    assert [v.kind for v in check.violations] == [mut.BAD_INPUT]
+    assert check.violations[0].message.startswith(f"scene: {field}: ")
+    with pytest.raises(SceneError) as e:
+        solve(scene)
+    assert e.value.field == field
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"start": None}, "start"),
+    ({"workspace": ("-2", "2", "-1", "1")}, "workspace[0]"),
+    ({"obstacles": None}, "obstacles"),
+    ({"obstacles": [{"name": "crate"}]}, "obstacles[0]"),
+])
+def test_a_python_scene_with_a_field_of_the_wrong_type_is_refused_naming_it(change, field):
+    scene = dc.replace(_scene([]), **change)
+    check = mut.verify(scene, [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], {})
+    assert [v.kind for v in check.violations] == [mut.BAD_INPUT]
+    assert check.violations[0].message.startswith(f"scene: {field}: ")
+    with pytest.raises(SceneError) as e:
+        solve(scene)
+    assert e.value.field == field
+
+
+def test_numpy_sizes_and_tuple_offsets_are_read_as_lists():
+    crate = Obstacle(name="crate", geometry=[Box(size=np.array([0.2, 0.2]),
+                                                 offset=(0.0, 0.0, 0.0))])
+    scene = _scene([crate])
+    check = mut.verify(scene, _through_the_middle(scene), {})
+    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
+
+
+def test_a_scene_changed_after_the_verifier_was_made_is_checked_as_it_is_now():
+    scene = _scene([])
+    path = _through_the_middle(scene)
+    verifier = mut.Verifier(scene)
+    assert verifier.verify(path, {}).feasible
+    scene.obstacles.append(Obstacle(name="crate", geometry=[Box(size=[0.2, 0.2])]))
+    check = verifier.verify(path, {})  # the same path: the kept verdict must not answer
+    assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
+    scene.obstacles[0].pose[1] = 0.3  # moved in place, out of the way
+    assert verifier.verify(path, {}).feasible
+    scene.obstacles[0].geometry[0].size[1] = 0.7  # grown in place, back across the path
+    assert mut.ROBOT_COLLISION in [v.kind for v in verifier.verify(path, {}).violations]
+    assert verifier.reloads == 3
+
+
 # ------------------------------------------------------------------------------------------------
 # 5c. Bounded work
 # ------------------------------------------------------------------------------------------------

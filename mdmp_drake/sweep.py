@@ -29,6 +29,7 @@ import io
 import itertools
 import json
 import math
+import os
 import socket
 import subprocess
 import sys
@@ -467,9 +468,27 @@ def check_record(data: Any, task_id: str) -> str | None:
     return None
 
 
-def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], list[str]]:
+def _task_mismatch(data: dict[str, Any], task: Task) -> str | None:
+    """Why a record (trusted otherwise) is not the record of ``task``: its scene, seed or
+    parameters differ from the task's."""
+    expected = base_row(task.payload())
+    for key in ("scene", "seed", *(k for k in expected if k.startswith("param."))):
+        if data.get(key) != expected[key]:
+            return f"{key} {data.get(key)!r:.40} is not the task's {expected[key]!r:.40}"
+    extra = sorted(k for k in data if k.startswith("param.") and k not in expected)
+    return f"{extra[0]} is no parameter of the task" if extra else None
+
+
+def read_records(out_dir: str | Path, tasks: Iterable[Task] | None = None,
+                 ) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """The trusted records of the tasks already finished in ``out_dir``, by task id, and one
     note per record not trusted (its task runs again).
+
+    Args:
+        out_dir: the sweep's folder.
+        tasks: the grid's tasks: only their records are read (other files in the folder are
+            not this grid's and are left alone, however many), and each must record its task's
+            scene, seed and parameters. None: every ``*.json`` in the folder.
 
     Raises:
         SweepError: ``out_dir/tasks`` exists and is not a folder.
@@ -478,12 +497,19 @@ def read_records(out_dir: str | Path) -> tuple[dict[str, dict[str, Any]], list[s
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{folder}: exists and is not a folder (the sweep records its tasks "
                          "there)")
+    if not folder.is_dir():
+        return {}, []
+    by_id = None if tasks is None else {t.id: t for t in tasks}
+    paths = (sorted(folder.glob("*.json")) if by_id is None else
+             [folder / f"{tid}.json" for tid in by_id if os.path.lexists(folder / f"{tid}.json")])
     rows, notes = {}, []
-    for path in sorted(folder.glob("*.json")) if folder.is_dir() else []:
+    for path in paths:
         try:
             data = reading.read_json(path, max_bytes=MAX_RECORD_BYTES,
                                      max_depth=MAX_RECORD_DEPTH)
             why = check_record(data, path.stem)
+            if why is None and by_id is not None:
+                why = _task_mismatch(data, by_id[path.stem])
         except reading.ReadError as e:
             why = e.reason
         if why is None:
@@ -528,7 +554,7 @@ def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
 
     out_dir = Path(out_dir)
     tasks = list(tasks)
-    done, notes = read_records(out_dir)
+    done, notes = read_records(out_dir, tasks)
     for line in notes:
         if note is not None:
             note(line)

@@ -316,6 +316,31 @@ def test_records_round_trip_and_refuse_damage(tmp_path):
         assert why in joined, why
 
 
+def test_records_are_those_of_the_grids_tasks(tmp_path):
+    label, text = mut.scene_text("one_obstacle")
+    task = mut.Task(label, text, {"weights.M_i": 50.0}, 3)
+    out = tmp_path / "out"
+    folder = out / mut.TASKS_DIR
+    honest = {**base_row(task.payload()), "status": "feasible", "feasible": True, "sum_y": 0.1,
+              "sum_d": 0.102, "moved": 1, "touched": 1}
+    mut._record(out, honest)
+    assert list(mut.read_records(out, [task])[0]) == [task.id]
+    # The digest recomputed over another scene, seed or parameter, under the task's own id.
+    for key, value in (("scene", "doorway"), ("seed", 4), ("param.weights.M_i", 1e6),
+                       ("param.weights.M_u", 1.0)):
+        mut._record(out, {**honest, key: value})
+        rows, notes = mut.read_records(out, [task])
+        assert rows == {} and len(notes) == 1 and key in notes[0], notes
+    # Files that are no task of the grid are not read at all: junk, a FIFO, another record.
+    mut._record(out, honest)
+    for i in range(50):
+        (folder / f"junk{i}.json").write_text("[" * 10_000)
+    os.mkfifo(folder / "pipe.json")
+    mut._record(out, {**honest, "task_id": "f" * 16})
+    assert mut.read_records(out, [task]) == (mut.read_records(out, [task])[0], [])
+    assert list(mut.read_records(out, [task])[0]) == [task.id]
+
+
 def test_tasks_folder_that_is_a_file(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()

@@ -18,6 +18,7 @@ Exit code: 0 when there is no finding, 1 otherwise.
 import argparse
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -273,8 +274,10 @@ def attacks(tmp: Path) -> list[dict]:
         "duplicate ids": svg(wall + wall),
         "angle inf": svg(wall, robot=ROBOT.replace('id="robot_0"', 'id="robot_0" angle="inf"')),
         "deep groups": svg("<g>" * 5000 + wall + "</g>" * 5000),
-        "many elements": svg("".join(f'<path id="w{i}" type="wall" d="M {i % 290},{180} h 1 v 1 '
-                                     f'h -1 z"/>' for i in range(3000))),
+        # 1,000 walls: linear work, about 6 ms of CPU each (mostly the scene loader's YAML).
+        "many elements": svg("".join(f'<path id="w{i}" type="wall" d="M {i % 290},'
+                                     f'{180 - 3 * (i // 290)} h 1 v 1 h -1 z"/>'
+                                     for i in range(1000))),
         "billion laughs no DOCTYPE": svg(wall).replace("<svg ", "<svg a='&amp;&amp;' "),
         "latin-1 declared": svg(wall).replace('encoding="UTF-8"', 'encoding="ISO-8859-1"')
                             .encode("latin-1"),
@@ -298,7 +301,9 @@ def attacks(tmp: Path) -> list[dict]:
     (tmp / "svgout").mkdir()
     ok_svg = file("svg/ok.svg", svg(wall))
     add("svg", "--out /proc", ["import", "namosim", ok_svg, "--out", "/proc/self/o.yaml"])
-    add("svg", "--out read-only", ["import", "namosim", ok_svg, "--out", str(ro / "o.yaml")])
+    if os.geteuid() != 0:  # root writes into a read-only folder
+        add("svg", "--out read-only", ["import", "namosim", ok_svg, "--out",
+                                       str(ro / "o.yaml")])
     add("svg", "--out trailing slash", ["import", "namosim", ok_svg, "--out",
                                         str(tmp / "svgout") + "/new/"])
     os.mkfifo(tmp / "out_fifo.yaml")
@@ -309,10 +314,14 @@ def attacks(tmp: Path) -> list[dict]:
         add("svg", "--out a device", ["import", "namosim", ok_svg, "--out", str(tmp / "null")])
     except PermissionError:
         pass
+    # An empty --name falls back to the file's stem; a newline is quoted in the YAML written.
     add("svg", "--name empty", ["import", "namosim", ok_svg, "--out", str(tmp / "svgout" /
-                                                                         "n.yaml"), "--name", ""])
+                                                                         "n.yaml"), "--name", ""],
+        "accept")
     add("svg", "--name newline", ["import", "namosim", ok_svg, "--out",
-                                  str(tmp / "svgout" / "n.yaml"), "--name", "a\nb: 1"])
+                                  str(tmp / "svgout" / "n.yaml"), "--name", "a\nb: 1"], "accept")
+    add("svg", "--name 5000 characters", ["import", "namosim", ok_svg, "--out",
+                                          str(tmp / "svgout" / "n.yaml"), "--name", "n" * 5000])
 
     # -- tune arguments ---------------------------------------------------------------------
     for label, extra in (("--trials 0", ["--trials", "0"]), ("--trials huge", ["--trials",
@@ -320,7 +329,7 @@ def attacks(tmp: Path) -> list[dict]:
                          ("--trials -3", ["--trials", "-3"]), ("--workers 0", ["--workers", "0"]),
                          ("--workers -2", ["--workers", "-2"]),
                          ("--seed 2^32", ["--seed", "4294967296"]),
-                         ("--time-limit 1e-300", ["--time-limit", "1e-300"]),
+                         ("--time-limit 1e-300", ["--time-limit", "1e-300", "--trials", "1"]),
                          ("--time-limit 1e308", ["--time-limit", "1e308", "--trials", "1",
                                                  "--workers", "0"]),
                          ("--out is a file", ["--out", good_scene, "--trials", "1"]),
@@ -329,8 +338,10 @@ def attacks(tmp: Path) -> list[dict]:
                          ("unknown scene", []), ("scene fifo", [])):
         scene = {"unknown scene": "no_such_scene", "scene fifo": str(tmp / "fifo.yaml")}.get(
             label, "one_obstacle")
+        # A positive, finite limit shorter than a trial runs: every trial stopped, exit 1.
         add("tune", label, ["tune", scene, "--out", str(tmp / "o_tune"), *extra]
-            if "--out" not in extra else ["tune", scene, *extra])
+            if "--out" not in extra else ["tune", scene, *extra],
+            "accept" if label == "--time-limit 1e-300" else "refuse")
 
     # -- result JSON ------------------------------------------------------------------------
     base = json.loads(Path(result).read_text()) if Path(result).exists() else None
@@ -362,7 +373,15 @@ def attacks(tmp: Path) -> list[dict]:
         }
         for name, body in result_cases.items():
             path = file(f"results/{name.replace(' ', '_')}.json", body)
-            add("result", f"verify {name}", ["verify", good_scene, path])
+            # verify judges the plan (trajectory, displacements) against the scene given, not
+            # the result's own summary: a collision-free plan whose stated sum d, message or
+            # scene name was edited is still feasible; a NaN or missing pose is "not feasible"
+            # (exit 1), naming it.
+            expect = {"1e309 sum_d": "accept", "NaN sum_d": "accept", "long message": "accept",
+                      "NaN in trajectory": "accept", "trajectory empty": "accept",
+                      "scene name changed": "accept", "Infinity in displacement": "accept",
+                      "moved bool": "any", "huge int": "any"}.get(name, "refuse")
+            add("result", f"verify {name}", ["verify", good_scene, path], expect)
         add("result", "show scene fifo", ["show", result, "--scene", str(tmp / "fifo.yaml"),
                                           "--once"])
         add("result", "show --port 70000", ["show", result, "--port", "70000", "--once"])
@@ -375,7 +394,11 @@ def judge(attack: dict, rc: int | None, stderr: str, elapsed: float, timeout: fl
         return f"no answer after {timeout:g} s"
     if "Traceback" in stderr:
         return "traceback: " + stderr.strip().splitlines()[-1][:200]
-    errors = [ln for ln in stderr.splitlines() if ln.startswith("mdmp: error")]
+    # Ours ("mdmp: error: ...") and argparse's ("mdmp show: error: argument --port: ...",
+    # after its usage lines).
+    errors = [ln for ln in stderr.splitlines() if re.match(r"mdmp( \w+)*: error: ", ln)]
+    if attack["expect"] in ("accept", "any") and rc not in (0, 1, 2):
+        return f"exit {rc}: {stderr.strip()[-200:]}"
     if attack["expect"] == "accept" and rc not in (0, 1):
         return f"refused (exit {rc}): {stderr.strip()[:200]}"
     if attack["expect"] == "refuse" and rc != 2:

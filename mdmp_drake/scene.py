@@ -27,7 +27,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from mdmp_drake import reading
-from mdmp_drake.systems import DEFAULT_LIMITS, MODEL_INPUTS, MODEL_NAMES
+from mdmp_drake.systems import DEFAULT_LIMITS, MODEL_INPUTS, MODEL_NAMES, RobotParams, make_robot
 
 #: Robot dynamics models known to the planner, and their input counts (``mdmp_drake.systems``).
 ROBOT_MODELS = MODEL_NAMES
@@ -877,28 +877,71 @@ def _model_defaults(scene: Scene, raw: dict) -> None:
     if "M_u" not in weights and n_u is not None:
         scene.weights.M_u = [1.0] * n_u
     if "goal_tolerance" not in (raw.get("planner") or {}):
-        scene.planner.goal_tolerance = default_goal_tolerance(scene.robot.geometry)
+        scene.planner.goal_tolerance = default_goal_tolerance(scene)
 
 
-#: Default goal tolerance (m) of a robot at least GOAL_TOLERANCE_SIZE in size.
+#: Robot scale (m) from which every length tolerance keeps its absolute value
+#: (``mdmp_drake.scale``): below the smallest bundled scale (0.1118 m, the step of the bundled
+#: dct limits 0.1 x 0.05 m), so that every bundled scene keeps its tolerances to the bit.
+REFERENCE_SCALE = 0.1
+#: Default goal tolerance (m) of a robot at least REFERENCE_SCALE in scale (every bundled one).
 GOAL_TOLERANCE = 0.05
-#: Robot size (m) below which the default goal tolerance shrinks in proportion: the smallest
-#: bundled robot (the 2 cm disc of ``rotation_discs``), so every bundled scene keeps 0.05 m.
-GOAL_TOLERANCE_SIZE = 0.02
 
 
-def default_goal_tolerance(shapes: list[Shape]) -> float:
-    """The goal tolerance (m) of a scene file that gives none: GOAL_TOLERANCE times
-    min(1, size / GOAL_TOLERANCE_SIZE), size the radius of the smallest disc about the robot
-    origin that holds its shapes; GOAL_TOLERANCE for shapes that are not valid numbers (the
-    validation names them)."""
+def scale_factor(scale: float) -> float:
+    """How much an absolute tolerance shrinks for a robot of scale ``scale`` (m):
+    min(1, scale / REFERENCE_SCALE); 1 for a scale that is not a positive finite number."""
+    if not (math.isfinite(scale) and scale > 0.0):
+        return 1.0
+    return min(1.0, scale / REFERENCE_SCALE)
+
+
+def scaled(absolute: float, scale: float) -> float:
+    """An absolute tolerance (m) for a robot of scale ``scale`` (m):
+    ``absolute * scale_factor(scale)``; exactly ``absolute`` at or above REFERENCE_SCALE."""
+    factor = scale_factor(scale)
+    return absolute if factor == 1.0 else absolute * factor
+
+
+def robot_extent(scene: Scene) -> float:
+    """Radius (m) of the smallest disc about the robot origin that holds all its shapes."""
+    return max(_shape_extent(s) for s in scene.robot.geometry)
+
+
+def robot_step(scene: Scene) -> float:
+    """Largest planar distance (m) the robot covers in one time step: the norm of the bounds of
+    its first two inputs (an unbounded input counted as 1, as
+    ``mdmp_drake.transcription.step_reach`` does), times the time step for a continuous model."""
+    lo, hi = scene.control_limits()
+    bound = np.maximum(np.abs(lo), np.abs(hi))
+    bound = np.where(np.isfinite(bound), bound, 1.0)
+    planar = float(np.linalg.norm(bound[:2]))
+    system = make_robot(scene.robot.model, RobotParams(time_step=scene.robot.time_step,
+                                                       lower=tuple(lo), upper=tuple(hi)))
+    return planar if system.is_discrete() else planar * scene.robot.time_step
+
+
+def robot_scale(scene: Scene, *, step: float | None = None) -> float:
+    """The robot's scale (m): the larger of its extent and its longest step.
+
+    Args:
+        scene: a validated scene.
+        step: the robot's longest step (m) when its system is not the scene's model (a user's
+            LeafSystem); None computes it from the scene (``robot_step``).
+    """
+    return max(robot_extent(scene), robot_step(scene) if step is None else float(step))
+
+
+def default_goal_tolerance(scene: Scene) -> float:
+    """The goal tolerance (m) of a scene file that gives none: GOAL_TOLERANCE at the robot's
+    scale (``scaled(GOAL_TOLERANCE, robot_scale(scene))``, the rule of every planner
+    tolerance), at least the field's least value; GOAL_TOLERANCE for a robot whose shapes,
+    model or limits are not valid (the validation names them)."""
     try:
-        size = max(_shape_extent(s) for s in shapes)
-    except (TypeError, ValueError, IndexError):
+        scale = robot_scale(scene)
+    except Exception:  # any bad field: validate_scene names it
         return GOAL_TOLERANCE
-    if not (math.isfinite(size) and size > 0.0) or size >= GOAL_TOLERANCE_SIZE:
-        return GOAL_TOLERANCE
-    return GOAL_TOLERANCE * size / GOAL_TOLERANCE_SIZE
+    return max(scaled(GOAL_TOLERANCE, scale), FIELD_RANGES[Planner]["goal_tolerance"][0])
 
 
 def _shape_extent(shape: Shape) -> float:

@@ -47,6 +47,40 @@ def test_scale_factor_shrinks_in_proportion_below_the_reference():
     assert mut.scale_factor(0.0) == 1.0
 
 
+#: A one-disc scene file without a goal tolerance; RADIUS and SPEED filled in.
+_BARE = """
+name: bare
+robot: {{model: point, geometry: [!Disc {{radius: {radius}}}],
+        limits: {{lower: [{lo}, {lo}], upper: [{hi}, {hi}]}}}}
+start: [0.0, 0.0, 0.0]
+goal: [0.5, 0.0, 0.0]
+workspace: [-1.0, 1.0, -1.0, 1.0]
+"""
+
+
+@pytest.mark.parametrize("radius, speed", [(0.2, 1.0), (1e-3, 1.0), (0.2, 1e-3), (1e-3, 1e-3),
+                                           (1e-3, 0.05)])
+def test_default_goal_tolerance_follows_the_planners_scale(radius, speed):
+    """One rule of scale: a scene file without planner.goal_tolerance gets GOAL_TOLERANCE at
+    the robot's scale (the larger of its size and its step), the rule every planner tolerance
+    follows; a small robot that steps far keeps the full tolerance."""
+    from mdmp_drake.loader import load_scene_string
+
+    scene = load_scene_string(_BARE.format(radius=radius, lo=-speed, hi=speed), warn=False)
+    scale = max(radius, speed * scene.robot.time_step * np.sqrt(2))
+    assert mut.robot_scale(scene) == pytest.approx(scale, rel=1e-12)
+    assert scene.planner.goal_tolerance == mut.scaled(mut.GOAL_TOLERANCE, mut.robot_scale(scene))
+    assert scene.planner.goal_tolerance == pytest.approx(
+        mut.GOAL_TOLERANCE * min(1.0, scale / mut.REFERENCE_SCALE), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_robot_extent_is_the_worlds_extent(name):
+    """The scale's extent (computed in ``mdmp_drake.scene`` without Drake) is the geometry's."""
+    scene = _load(name)
+    assert mut.robot_extent(scene) == geometry_extent(scene.robot.geometry)
+
+
 # ------------------------------------------------------------------------------------------------
 # The tolerances in use equal the absolute constants on the bundled scenes
 # ------------------------------------------------------------------------------------------------

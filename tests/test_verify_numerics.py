@@ -23,6 +23,7 @@ from mdmp_drake.result import Result
 from mdmp_drake.scene import (
     GOAL_TOLERANCE,
     MIN_EDGE_RTOL,
+    REFERENCE_SCALE,
     Box,
     Disc,
     Obstacle,
@@ -144,12 +145,16 @@ MICRO_RADIUS = 5e-6
 MICRO_WALL = 2e-5
 #: Where the robot just touches the wall on either side, plus a hair (m).
 MICRO_STANDOFF = MICRO_RADIUS + MICRO_WALL / 2 + 5e-7
+#: The robot's speed limit (m/s): a step of 14 um, in proportion to its size (its scale sets
+#: the default goal tolerance, ``scene.default_goal_tolerance``).
+MICRO_SPEED = 1e-4
 
 
 def _micro_scene(**planner) -> Scene:
     text = f"""
 name: micro
-robot: {{model: point, geometry: [!Disc {{radius: {MICRO_RADIUS}}}]}}
+robot: {{model: point, geometry: [!Disc {{radius: {MICRO_RADIUS}}}],
+        limits: {{lower: [{-MICRO_SPEED}, {-MICRO_SPEED}], upper: [{MICRO_SPEED}, {MICRO_SPEED}]}}}}
 start: [{-MICRO_STANDOFF}, 0.0, 0.0]
 goal: [{MICRO_STANDOFF}, 0.0, 0.0]
 workspace: [-1.0e-3, 1.0e-3, -1.0e-3, 1.0e-3]
@@ -175,10 +180,11 @@ def test_a_10_um_robot_does_not_jump_through_a_20_um_wall():
 
 
 def test_a_small_robot_has_a_small_default_goal_tolerance():
-    """A scene file that names no goal tolerance gets one in proportion to the robot."""
+    """A scene file that names no goal tolerance gets one in proportion to the robot's scale
+    (the larger of its size and its step: here the step, MICRO_SPEED x 0.1 s x sqrt 2)."""
     scene = _micro_scene()
     assert scene.planner.goal_tolerance == pytest.approx(
-        GOAL_TOLERANCE * MICRO_RADIUS / 0.02)
+        GOAL_TOLERANCE * MICRO_SPEED * 0.1 * math.sqrt(2) / REFERENCE_SCALE)
     # Standing still at the start is not reaching a goal 31 um away.
     check = mut.verify(scene, [scene.start], {})
     assert [v.kind for v in check.violations] == [mut.GOAL]

@@ -44,6 +44,7 @@ from mdmp_drake.active import ACTIVE_MARGIN, ActiveSet, near_path
 from mdmp_drake.geometry import displacement_cost, wrap_angle
 from mdmp_drake.polish_program import (
     OBSTACLE_MARGIN,
+    POLISH_SLACK,
     add_displacement_cost,
     add_pair_constraint,
     magnitude,
@@ -51,7 +52,7 @@ from mdmp_drake.polish_program import (
     solution_status,
 )
 from mdmp_drake.program_check import NO_TERMS, ProgramTerms, add_to_program
-from mdmp_drake.scene import Scene
+from mdmp_drake.scene import Scene, robot_scale, scaled
 from mdmp_drake.swept_clearance import (
     add_step_bounds,
     bound_steps,
@@ -111,6 +112,34 @@ PATH_REACH = ACTIVE_MARGIN
 #: Margin (m) of each robot-clearance plant beyond the constraint's reach.
 GROUP_REACH = PATH_REACH
 
+
+
+@dc.dataclass(frozen=True)
+class JointLengths:
+    """The joint polish's lengths (m) at the robot's scale (``mdmp_drake.scale``): each the
+    module's absolute constant on every bundled scene, in proportion below REFERENCE_SCALE."""
+
+    #: Clearance kept from obstacles (``polish_program.OBSTACLE_MARGIN``).
+    margin: float
+    #: Extra clearance of the pair constraints (``polish_program.POLISH_SLACK``).
+    slack: float
+    #: SWEPT_GAP.
+    swept_gap: float
+    #: PAIR_DISTANCE.
+    pair_distance: float
+    #: INFLUENCE.
+    influence: float
+    #: PATH_REACH (= GROUP_REACH).
+    path_reach: float
+
+
+def joint_lengths(scene: Scene) -> JointLengths:
+    """The joint polish's lengths for the robot of ``scene``."""
+    scale = robot_scale(scene)
+    return JointLengths(*(scaled(v, scale) for v in (
+        OBSTACLE_MARGIN, POLISH_SLACK, SWEPT_GAP, PAIR_DISTANCE, INFLUENCE, PATH_REACH)))
+
+
 #: A knot held at the seed whose pin has a multiplier above this (objective per m or rad)
 #: binds: the result would be lower with the path free there, so the held steps next to it join
 #: the window and the program is solved again. Measured at the seed's window: doorway 300,
@@ -144,7 +173,7 @@ def _sample_margin(scene: Scene, reach: float, turn: float) -> float:
     """Clearance covering the gaps between robot samples (see the module docstring)."""
     motion = (reach + geometry_extent(scene.robot.geometry) * turn) / SAMPLES_PER_STEP
     return sample_gap(scene.robot.geometry, reach / SAMPLES_PER_STEP,
-                      other=motion / 2) + OBSTACLE_MARGIN
+                      other=motion / 2) + joint_lengths(scene).margin
 
 
 @dc.dataclass
@@ -167,6 +196,8 @@ class _JointProgram:
     reach: "_Reach"
     #: the knots held at the seed that end a run of the window, with their bindings.
     pins: list = dc.field(default_factory=list)
+    #: the lengths at the robot's scale (``joint_lengths``).
+    lengths: JointLengths | None = None
 
 
 @dc.dataclass
@@ -209,6 +240,8 @@ class _Window:
     seed_d: dict[int, np.ndarray]
     extent: float
     knots: jw.SeedKnots
+    #: the robot's scale (m, ``mdmp_drake.scale``).
+    scale: float = math.inf
 
     def grown(self, also: set[int] = frozenset()) -> set[int]:
         """The seed's window with the steps ``also``."""
@@ -216,7 +249,8 @@ class _Window:
 
     def needed(self, d: dict[int, np.ndarray], steps: set[int]) -> set[int]:
         """The steps outside ``steps`` that the free obstacles at ``d`` come too close to."""
-        return jw.steps_needed(self.world, self.X0, d, steps, set(self.seed_d), self.extent)
+        return jw.steps_needed(self.world, self.X0, d, steps, set(self.seed_d), self.extent,
+                               scale=self.scale)
 
 
 def joint_polish(scene: Scene, system, trajectory: np.ndarray, controls: np.ndarray,
@@ -300,7 +334,7 @@ def _solve_on(scene: Scene, system, X0: np.ndarray, U0: np.ndarray,
     out = {scene.obstacles[i].name: np.asarray(res.GetSolution(jp.D[i]), float) for i in free}
     out = {n: d for n, d in out.items() if magnitude(d) > 1e-9}
     bound = () if steps is None else tuple(int(k) for k in bound_steps(
-        Xs, steps.rho, steps.tau, steps.reach, steps.turn))
+        Xs, steps.rho, steps.tau, steps.reach, steps.turn, scale=steps.scale))
     what = (f"margin {margin:.2e} m" if steps is None else
             f"margins {steps.clearance.min():.2e}-{margin:.2e} m, trust bound at "
             f"{counted(len(bound), 'step')}")
@@ -367,8 +401,9 @@ def _solve(prog: MathematicalProgram, major_iterations: int):
 def _active(scene: Scene, X: np.ndarray, d: dict[int, np.ndarray], clearance: float,
             margin: float) -> set[int]:
     """The active set of path X with the obstacles at displacements ``d`` (by index)."""
-    active = ActiveSet(scene, X, clearance=max(clearance, OBSTACLE_MARGIN),
-                       margin=margin + max(INFLUENCE, PAIR_DISTANCE))
+    lengths = joint_lengths(scene)
+    active = ActiveSet(scene, X, clearance=max(clearance, lengths.margin),
+                       margin=margin + max(lengths.influence, lengths.pair_distance))
     active.grow(d)
     for i, di in d.items():
         active.grow_around(i, magnitude(di))
@@ -390,9 +425,10 @@ def _seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
     (``mdmp_drake.active``, with the robot's ``clearance`` and a margin of ``PATH_REACH``
     beyond the constraints' reach ``INFLUENCE`` and ``PAIR_DISTANCE``), and per group the
     members within ``clearance`` + ``INFLUENCE`` + ``PATH_REACH`` of its samples."""
-    members = _active(scene, X0, seed_d, clearance, PATH_REACH)
-    return _Reach(members, _groups(scene, X0, seed_d, clearance + INFLUENCE + GROUP_REACH,
-                                   members))
+    lengths = joint_lengths(scene)
+    members = _active(scene, X0, seed_d, clearance, lengths.path_reach)
+    return _Reach(members, _groups(scene, X0, seed_d,
+                                   clearance + lengths.influence + lengths.path_reach, members))
 
 
 def seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
@@ -403,9 +439,9 @@ def seed_reach(scene: Scene, X0: np.ndarray, seed_d: dict[int, np.ndarray],
     sub = _welded_scene(scene, set(seed_d))
     world = _ProximityWorld(sub, robot_copies=1, obstacle_pairs=False,
                             robot_fixed_pairs=True, obstacles=reach.members)
-    extent = jw.robot_extent(scene)
+    extent, scale = jw.robot_extent(scene), robot_scale(scene)
     window = _Window(world, X0, seed_d, extent,
-                     jw.seed_knots(world, X0, seed_d, extent, clearance))
+                     jw.seed_knots(world, X0, seed_d, extent, clearance, scale=scale), scale)
     reach.steps = window.grown()
     return reach, window
 
@@ -425,7 +461,8 @@ def _reach_of(scene: Scene, r: JointResult, clearance: float, index: dict[str, i
     d = {index[n]: v for n, v in r.displacements.items()}
     members = _active(scene, r.trajectory, d, clearance, 0.0)
     every = set(range(len(scene.obstacles)))
-    return _Reach(members, _groups(scene, r.trajectory, d, clearance + INFLUENCE, every))
+    return _Reach(members, _groups(scene, r.trajectory, d,
+                                   clearance + joint_lengths(scene).influence, every))
 
 
 class _ProximityWorld(World):
@@ -459,7 +496,8 @@ def _new_program(scene: Scene, n_x: int, n_u: int, T: int, free: list[int], reac
         U[a:b] = prog.NewContinuousVariables(b - a, n_u, "u")
     D = {i: prog.NewContinuousVariables(len(obstacle_world.obstacle_q_indices(i)), f"d{i}")
          for i in free}
-    return _JointProgram(prog, X, U, D, robot_worlds, obstacle_world, reach)
+    return _JointProgram(prog, X, U, D, robot_worlds, obstacle_world, reach,
+                         lengths=joint_lengths(scene))
 
 
 def _shared_worlds(sub: Scene, groups: list[set[int]]) -> list[World]:
@@ -567,7 +605,7 @@ def _add_robot_clearance(jp: _JointProgram, margin: float, X0: np.ndarray, U0: n
             continue
         if id(rw) not in constraints:
             constraints[id(rw)] = MinimumDistanceLowerBoundConstraint(
-                rw.plant, margin, rw.plant_context, None, INFLUENCE)
+                rw.plant, margin, rw.plant_context, None, jp.lengths.influence)
         robot_c = constraints[id(rw)]
         robot_vars = _plant_vars(jp, rw)
 
@@ -596,6 +634,8 @@ class _StepClearance:
     turn: float
     samples: np.ndarray
     clearance: np.ndarray
+    #: the robot's scale (m) that the trust region's lengths follow (``mdmp_drake.scale``).
+    scale: float = math.inf
 
 
 def _step_clearance(scene: Scene, system, X0: np.ndarray) -> "_StepClearance | None":
@@ -606,11 +646,14 @@ def _step_clearance(scene: Scene, system, X0: np.ndarray) -> "_StepClearance | N
         return None
     reach = step_reach(system, scene.robot.time_step)
     turn = step_turn(system, scene.robot.time_step)
-    rho, tau = step_bounds(X0, reach, turn)
-    samples = step_samples(geometry, rho, tau, SWEPT_GAP, SWEPT_SAMPLES_PER_STEP,
+    scale = robot_scale(scene)
+    rho, tau = step_bounds(X0, reach, turn, scale=scale)
+    lengths = joint_lengths(scene)
+    samples = step_samples(geometry, rho, tau, lengths.swept_gap, SWEPT_SAMPLES_PER_STEP,
                            SWEPT_SAMPLES_MOST)
     return _StepClearance(rho, tau, reach, turn, samples,
-                          sample_clearances(geometry, rho, tau, samples, OBSTACLE_MARGIN))
+                          sample_clearances(geometry, rho, tau, samples, lengths.margin,
+                                            scale=scale), scale)
 
 
 def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.ndarray,
@@ -632,7 +675,7 @@ def _add_stepwise_clearance(jp: _JointProgram, steps: _StepClearance, X0: np.nda
             bound = float(bound)
             if (id(rw), bound) not in constraints:
                 constraints[id(rw), bound] = MinimumDistanceLowerBoundConstraint(
-                    rw.plant, bound, rw.plant_context, None, INFLUENCE)
+                    rw.plant, bound, rw.plant_context, None, jp.lengths.influence)
             return constraints[id(rw), bound]
 
         for k in range(g * GROUP_STEPS, min((g + 1) * GROUP_STEPS, len(U0))):
@@ -660,11 +703,13 @@ def _add_obstacle_pairs(jp: _JointProgram, seed_d: dict[int, np.ndarray]) -> int
     for i, d in jp.D.items():
         ovars[ow.obstacle_q_indices(i)] = d
     count = 0
-    for r in ow.query_object.ComputeSignedDistancePairwiseClosestPoints(PAIR_DISTANCE):
+    lengths = jp.lengths
+    for r in ow.query_object.ComputeSignedDistancePairwiseClosestPoints(lengths.pair_distance):
         oa, ob = ow.owners[r.id_A], ow.owners[r.id_B]
         if not ((oa.kind == OBSTACLE and oa.index in jp.D)
                 or (ob.kind == OBSTACLE and ob.index in jp.D)):
             continue
-        add_pair_constraint(jp.prog, ow, (r.id_A, r.id_B), OBSTACLE_MARGIN, ovars)
+        add_pair_constraint(jp.prog, ow, (r.id_A, r.id_B), lengths.margin, ovars,
+                            slack=lengths.slack)
         count += 1
     return count

@@ -32,10 +32,12 @@ step no constraint saw.
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
 from mdmp_drake.polish_program import OBSTACLE_MARGIN, POLISH_SLACK
+from mdmp_drake.scene import scaled
 from mdmp_drake.world import OBSTACLE, ROBOT, World, geometry_extent
 
 #: Distance (m) beyond the seed step's own reach within which a free obstacle brings the step
@@ -48,6 +50,9 @@ WINDOW_CLEAR = 0.01
 #: Held runs of fewer steps join the window: they save little, and their pins bind more often
 #: than not (ias_dct_few, sofa: 2-3 steps at the start or the goal).
 HOLD_LEAST = 5
+#: Distance (m) beyond the largest it looks for that a knot's distance query reaches, so that a
+#: distance just past the threshold is not read as the cap.
+CAP_PAD = 1e-3
 
 
 def step_motion(X: np.ndarray, extent: float) -> np.ndarray:
@@ -77,11 +82,13 @@ def knot_distances(world: World, X: np.ndarray, d: dict[int, np.ndarray], cap: f
     return to_only, to_any
 
 
-def near_steps(free_dist: np.ndarray, motion: np.ndarray, reach: float) -> set[int]:
-    """The steps k with a knot closer than m_k / 2 + OBSTACLE_MARGIN + ``reach`` to a free
-    obstacle (``free_dist``: per knot, ``motion``: m_k per step)."""
+def near_steps(free_dist: np.ndarray, motion: np.ndarray, reach: float, *,
+               margin: float = OBSTACLE_MARGIN) -> set[int]:
+    """The steps k with a knot closer than m_k / 2 + ``margin`` + ``reach`` to a free
+    obstacle (``free_dist``: per knot, ``motion``: m_k per step; ``margin`` the polish's
+    OBSTACLE_MARGIN at the robot's scale)."""
     knot = np.minimum(free_dist[:-1], free_dist[1:])
-    return {int(k) for k in np.flatnonzero(knot < motion / 2 + OBSTACLE_MARGIN + reach)}
+    return {int(k) for k in np.flatnonzero(knot < motion / 2 + margin + reach)}
 
 
 def grow_window(steps: set[int], T: int, any_dist: np.ndarray, clear: float) -> set[int]:
@@ -136,16 +143,18 @@ def held_runs(knots: set[int], window: set[int], T: int) -> set[int]:
 
 
 def steps_needed(world: World, X0: np.ndarray, d: dict[int, np.ndarray], window: set[int],
-                 free: set[int], extent: float) -> set[int]:
+                 free: set[int], extent: float, *, scale: float = math.inf) -> set[int]:
     """The steps outside ``window`` (at the seed path X0) that a free obstacle at ``d`` comes
-    closer to than m_k / 2 + OBSTACLE_MARGIN + POLISH_SLACK (see the module docstring)."""
+    closer to than m_k / 2 + OBSTACLE_MARGIN + POLISH_SLACK (see the module docstring), those
+    lengths at the robot's ``scale`` (m, ``mdmp_drake.scale``; the default keeps them)."""
     motion = step_motion(X0, extent)
     outside = [k for k in range(len(motion)) if k not in window]
     if not outside:
         return set()
-    cap = float(motion.max()) / 2 + OBSTACLE_MARGIN + POLISH_SLACK + 1e-3
+    margin, slack = scaled(OBSTACLE_MARGIN, scale), scaled(POLISH_SLACK, scale)
+    cap = float(motion.max()) / 2 + margin + slack + scaled(CAP_PAD, scale)
     dist, _ = knot_distances(world, X0, d, cap, free)
-    need = np.minimum(dist[:-1], dist[1:]) < motion / 2 + OBSTACLE_MARGIN + POLISH_SLACK
+    need = np.minimum(dist[:-1], dist[1:]) < motion / 2 + margin + slack
     return {k for k in outside if need[k]}
 
 
@@ -159,22 +168,28 @@ class SeedKnots:
     free_dist: np.ndarray
     any_dist: np.ndarray
     clear: float
+    #: OBSTACLE_MARGIN and WINDOW_REACH (m) at the robot's scale.
+    margin: float = OBSTACLE_MARGIN
+    reach: float = WINDOW_REACH
 
     def window(self, also: set[int] = frozenset()) -> set[int]:
         """The window of the seed, with the steps ``also`` (see the module docstring)."""
-        near = near_steps(self.free_dist, self.motion, WINDOW_REACH) | set(also)
+        near = near_steps(self.free_dist, self.motion, self.reach,
+                          margin=self.margin) | set(also)
         return grow_window(near, len(self.motion), self.any_dist, self.clear)
 
 
 def seed_knots(world: World, X0: np.ndarray, seed_d: dict[int, np.ndarray], extent: float,
-               clearance: float) -> SeedKnots:
+               clearance: float, *, scale: float = math.inf) -> SeedKnots:
     """The seed's (path X0, displacements ``seed_d`` by index; ``clearance`` the program's
-    largest) ``SeedKnots``, from one distance query per knot."""
+    largest) ``SeedKnots``, from one distance query per knot; WINDOW_CLEAR, OBSTACLE_MARGIN and
+    WINDOW_REACH at the robot's ``scale`` (m, ``mdmp_drake.scale``; the default keeps them)."""
     motion = step_motion(X0, extent)
-    clear = clearance + WINDOW_CLEAR
-    cap = max(float(motion.max()) / 2 + OBSTACLE_MARGIN + WINDOW_REACH, clear) + 1e-3
+    margin, reach = scaled(OBSTACLE_MARGIN, scale), scaled(WINDOW_REACH, scale)
+    clear = clearance + scaled(WINDOW_CLEAR, scale)
+    cap = max(float(motion.max()) / 2 + margin + reach, clear) + scaled(CAP_PAD, scale)
     free_dist, any_dist = knot_distances(world, X0, seed_d, cap, set(seed_d))
-    return SeedKnots(motion, free_dist, any_dist, clear)
+    return SeedKnots(motion, free_dist, any_dist, clear, margin, reach)
 
 
 def robot_extent(scene) -> float:

@@ -42,7 +42,7 @@ from mdmp_drake.refinement import (
     polish,
     sample_displacement,
 )
-from mdmp_drake.scene import REFINEMENT_OBJECTIVES
+from mdmp_drake.scene import REFINEMENT_OBJECTIVES, scaled
 from mdmp_drake.world import OBSTACLE
 
 #: The objectives of ``refinement.objective``.
@@ -127,7 +127,8 @@ def candidate(program: RefinementProgram, label: str, displacements: Displacemen
         return displacement_size(by_name[n], d)
 
     kept = {n: np.asarray(d, float) for n, d in displacements.items() if size(n, d) > ZERO}
-    small = {n: d for n, d in kept.items() if size(n, d) >= TINY}
+    tiny = scaled(TINY, program.scale)  # the pipeline's snap at the robot's scale
+    small = {n: d for n, d in kept.items() if size(n, d) >= tiny}
     tries = [small, kept] if len(small) < len(kept) else [kept]
     d = next((t for t in tries if check(t)), None)
     ok = d is not None
@@ -190,8 +191,8 @@ def reweighted_rounds(program: RefinementProgram, incumbent: Candidate, check: C
     out: list[Candidate] = []
     current = incumbent
     for k in range(1, rounds + 1):
-        weights = {n: REWEIGHT_EPS / (_size(program, n, current.displacements)
-                                      + REWEIGHT_EPS) for n in free}
+        eps = scaled(REWEIGHT_EPS, program.scale)  # twice Delta, which scales with the scene
+        weights = {n: eps / (_size(program, n, current.displacements) + eps) for n in free}
         c = polished(program, f"round {k}", current.displacements, free, check, weights)
         out.append(c)
         if not c.verified or (c.moved >= current.moved and k > 1):

@@ -16,7 +16,7 @@ import numpy as np
 from mdmp_drake.active import ActiveSet
 from mdmp_drake.geometry import rotation_length
 from mdmp_drake.overlap import MIN_LEVER, RobotPairs
-from mdmp_drake.scene import Scene
+from mdmp_drake.scene import Scene, robot_scale, scaled
 from mdmp_drake.world import OBSTACLE, World, centred_disc_radius, geometry_extent
 
 #: Spacing of the overlap samples along the executed path: no point of the robot moves more than
@@ -104,7 +104,7 @@ def path_ghosts(scene: Scene, trajectory: np.ndarray, *, spacing: float,
 
 
 def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
-                  resolution: float = OVERLAP_RESOLUTION,
+                  resolution: float | None = None,
                   pairs: RobotPairs | None = None) -> dict[str, ObstacleOverlap]:
     """The paper's {md_ij} for every obstacle along the continuous executed path, and y_i, keyed
     by obstacle name (only the obstacles the path touches).
@@ -114,6 +114,8 @@ def path_overlaps(scene: Scene, trajectory: np.ndarray, *,
     else through a world of the obstacles within reach of the path, welded."""
     if not scene.movable():
         return {}
+    if resolution is None:  # OVERLAP_RESOLUTION at the robot's scale (``mdmp_drake.scale``)
+        resolution = scaled(OVERLAP_RESOLUTION, robot_scale(scene))
     S, P = path_samples(trajectory, geometry_extent(scene.robot.geometry), resolution)
     if pairs is None:
         near = ActiveSet(scene, trajectory, clearance=0.0, margin=resolution).members

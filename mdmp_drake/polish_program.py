@@ -17,7 +17,7 @@ from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from pydrake.symbolic import sqrt as sym_sqrt
 
 from mdmp_drake.geometry import displacement_parts, rotation_length, zero_displacement
-from mdmp_drake.scene import Obstacle, Scene
+from mdmp_drake.scene import Obstacle, Scene, robot_scale, scaled
 
 #: Clearance kept between obstacles and from fixed geometry and walls, in meters: well above
 #: the verifier's touching tolerance (1e-6 m) so that polished solutions pass it robustly.
@@ -31,6 +31,26 @@ POLISH_EPS = 1e-3
 FEASIBILITY_TOL = 1e-7
 
 
+def obstacle_margin(scene: Scene) -> float:
+    """OBSTACLE_MARGIN (m) at the robot's scale (``mdmp_drake.scale``): the absolute value
+    on every bundled scene; a robot of a hundredth of the size keeps a hundredth of it, which
+    stays 20 times the verifier's touching tolerance there (1 um or a thousandth of the
+    smallest feature)."""
+    return scaled(OBSTACLE_MARGIN, robot_scale(scene))
+
+
+def polish_slack(scene: Scene) -> float:
+    """POLISH_SLACK (m) at the robot's scale, in proportion to ``obstacle_margin``."""
+    return scaled(POLISH_SLACK, robot_scale(scene))
+
+
+def polish_eps(scene: Scene) -> float:
+    """POLISH_EPS (m) of a translation at the robot's scale: below it |d| is smoothed to a
+    quadratic, so an absolute 1 mm would keep the polish from shrinking a 1 mm displacement
+    of a small scene. A rotation's smoothing (rad) stays POLISH_EPS."""
+    return scaled(POLISH_EPS, robot_scale(scene))
+
+
 def magnitude(d) -> float:
     """|d|: the norm of a translation or the absolute angle of a rotation."""
     return float(np.linalg.norm(np.atleast_1d(np.asarray(d, float))))
@@ -42,9 +62,10 @@ def add_displacement_cost(prog: MathematicalProgram, scene: Scene, ob: Obstacle,
     obstacle, bounds that keep its origin inside the workspace."""
     shift, turn = displacement_parts(ob.mode, d)
     c = float(ob.weight)
-    for part, scale in ((shift, 1.0), (turn, rotation_length(ob))):
+    for part, scale, eps in ((shift, 1.0, polish_eps(scene)),
+                             (turn, rotation_length(ob), POLISH_EPS)):
         if part:
-            prog.AddCost(c * scale * sym_sqrt(sum(v * v for v in part) + POLISH_EPS**2))
+            prog.AddCost(c * scale * sym_sqrt(sum(v * v for v in part) + eps**2))
     if shift:
         xmin, xmax, ymin, ymax = scene.workspace
         prog.AddBoundingBoxConstraint([xmin - ob.pose[0], ymin - ob.pose[1]],
@@ -76,15 +97,18 @@ class DisplacementCost:
     """
 
     def __init__(self, scene: Scene, obstacles: list[int]):
-        groups, scales, start = [], [], 0
+        groups, scales, smoothing, start = [], [], [], 0
+        shift_eps = polish_eps(scene)
         for i in obstacles:
             ob = scene.obstacles[i]
             size = len(zero_displacement(ob.mode))
             shift, turn = displacement_parts(ob.mode, list(range(start, start + size)))
-            for part, scale in ((shift, 1.0), (turn, rotation_length(ob))):
+            for part, scale, eps in ((shift, 1.0, shift_eps),
+                                     (turn, rotation_length(ob), POLISH_EPS)):
                 if part:
                     groups.append(part)
                     scales.append(float(ob.weight) * scale)
+                    smoothing.append(eps**2)
             start += size
         #: Variables of each part (padded with the part's first), and whether each is real.
         width = max((len(g) for g in groups), default=1)
@@ -93,12 +117,14 @@ class DisplacementCost:
         self.real = np.array([[k < len(g) for k in range(width)] for g in groups], bool
                              ).reshape(-1, width)
         self.scales = np.array(scales, float)
+        #: eps**2 of each part: POLISH_EPS at the robot's scale for a shift, POLISH_EPS for a turn.
+        self.smoothing = np.array(smoothing, float)
         self.nx = start
 
     def evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """(the cost, its gradient (nx,)) at ``x``."""
         v = np.where(self.real, np.asarray(x, float)[self.columns], 0.0)
-        norm = np.sqrt((v * v).sum(axis=1) + POLISH_EPS**2)
+        norm = np.sqrt((v * v).sum(axis=1) + self.smoothing)
         grad = np.zeros(self.nx)
         np.add.at(grad, self.columns[self.real],
                   (self.scales[:, None] * v / norm[:, None])[self.real])
@@ -130,10 +156,10 @@ def add_displacement_costs(prog: MathematicalProgram, scene: Scene, obstacles: l
 
 
 def add_pair_constraint(prog: MathematicalProgram, world, pair, required: float,
-                        variables) -> None:
-    """Geometry pair ``pair`` of ``world`` at least ``required`` + POLISH_SLACK apart."""
-    c = DistanceConstraint(world.plant, pair, world.plant_context, required + POLISH_SLACK,
-                           np.inf)
+                        variables, *, slack: float = POLISH_SLACK) -> None:
+    """Geometry pair ``pair`` of ``world`` at least ``required`` + ``slack`` apart (m;
+    ``polish_slack`` of the scene for a small robot)."""
+    c = DistanceConstraint(world.plant, pair, world.plant_context, required + slack, np.inf)
     prog.AddConstraint(c, variables)
 
 

@@ -64,7 +64,7 @@ from mdmp_drake.polish_program import (
     snopt,
     solution_status,
 )
-from mdmp_drake.scene import Scene
+from mdmp_drake.scene import Scene, robot_scale, scaled
 from mdmp_drake.wording import counted
 from mdmp_drake.world import GHOST, OBSTACLE, World, convex_vertices, geometry_extent
 
@@ -147,13 +147,20 @@ class RefinementProgram:
     def __init__(self, scene: Scene, trajectory: np.ndarray, *,
                  ghost_spacing: float = GHOST_SPACING):
         self.scene = scene
-        ghosts = path_ghosts(scene, trajectory, spacing=ghost_spacing, clearance=OBSTACLE_MARGIN)
+        #: The robot's scale (m) and the lengths that follow it (``mdmp_drake.scale``): the
+        #: absolute constants on every bundled scene.
+        self.scale = robot_scale(scene)
+        self.margin = scaled(OBSTACLE_MARGIN, self.scale)
+        self.slack = scaled(POLISH_SLACK, self.scale)
+        self.pair_distance = scaled(POLISH_PAIR_DISTANCE, self.scale)
+        self.neighbour_distance = scaled(NEIGHBOUR_DISTANCE, self.scale)
+        ghosts = path_ghosts(scene, trajectory, spacing=ghost_spacing, clearance=self.margin)
         self.exact_sweep = ghosts.capsules
         self.ghosts = ghosts
         self.ghost_margin = ghosts.margin
         self.ghost_poses = ghosts.poses
         self.trajectory = np.asarray(trajectory, float)
-        self.active = ActiveSet(scene, trajectory, clearance=max(ghosts.margin, OBSTACLE_MARGIN))
+        self.active = ActiveSet(scene, trajectory, clearance=max(ghosts.margin, self.margin))
         #: A superset of the active set with SAMPLING_RESERVE more reach, grown by the same
         #: calls, that the sampling's world holds (made when a sampling first grows the set).
         self.reserve: ActiveSet | None = None
@@ -298,7 +305,7 @@ class RefinementProgram:
             self.set(i, displacements.get(i, np.zeros_like(self.d[i])))
 
     def required(self, other_kind: str) -> float:
-        return self.ghost_margin if other_kind == GHOST else OBSTACLE_MARGIN
+        return self.ghost_margin if other_kind == GHOST else self.margin
 
     def set(self, i: int, d) -> None:
         """Displace obstacle ``i`` (a member of the active set); the set grows, and the program
@@ -609,7 +616,8 @@ def polish(program: RefinementProgram, displacements: Displacements, *,
                             time.perf_counter() - t0)
     program.set_all(start)
     # The polish shrinks displacements: cover the way back to each origin.
-    program.reach_all({i: magnitude(start.get(i, 0.0)) + POLISH_PAIR_DISTANCE for i in free})
+    program.reach_all({i: magnitude(start.get(i, 0.0)) + program.pair_distance
+                         for i in free})
     program.frozen = True
     scene = program.scene
     program.scene = reweighted(scene, weights or {})  # the costs' c_i only; same geometry
@@ -672,7 +680,7 @@ def _free_obstacles(program: RefinementProgram, start: dict[int, np.ndarray],
     free = {i for i, d in start.items() if magnitude(d) > 0}
     if neighbours and free:
         program.set_all(start)
-        for a, b, _ in program.world.pair_distances(NEIGHBOUR_DISTANCE):
+        for a, b, _ in program.world.pair_distances(program.neighbour_distance):
             if a.kind == OBSTACLE and b.kind == OBSTACLE and (a.index in free) != (
                     b.index in free):
                 free |= {a.index, b.index}
@@ -724,7 +732,7 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0:
     for _ in range(POLISH_ROUNDS):
         q[idx] = guess
         world.set_q(q)
-        new = [(a, b, kind) for a, b, kind in _near_pairs(world, set(free), POLISH_PAIR_DISTANCE,
+        new = [(a, b, kind) for a, b, kind in _near_pairs(world, set(free), program.pair_distance,
                                                           sweep if not pairs else None)
                if (a, b) not in pairs]
         if not new and out:
@@ -733,7 +741,7 @@ def _polish_rounds(program: RefinementProgram, prog: MathematicalProgram, x, q0:
             pairs |= {(a, b) for a, b, _ in new}
             world.set_q(q0)  # the non-free obstacles' configuration
             clearance = PairClearance(world, free, [(a, b) for a, b, _ in new])
-            bounds = np.array([program.required(kind) + POLISH_SLACK for _, _, kind in new])
+            bounds = np.array([program.required(kind) + program.slack for _, _, kind in new])
             binding = prog.AddConstraint(clearance, bounds, np.full(len(new), np.inf), x)
             binding.evaluator().SetGradientSparsityPattern(clearance.sparsity())
         try:

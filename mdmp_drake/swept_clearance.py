@@ -38,7 +38,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from mdmp_drake.geometry import shape_extent
-from mdmp_drake.scene import Disc
+from mdmp_drake.scene import Disc, scaled
 
 #: Slack (m) of a step's translation bound beyond the seed's. Tighter regions give smaller
 #: clearances but hold the path nearer its seed: with (0.01 m, 0.02 rad) the final sum d of
@@ -56,14 +56,16 @@ LEVEL = 5e-4
 _OCTAGON = np.array([[math.cos(j * math.pi / 4), math.sin(j * math.pi / 4)] for j in range(4)])
 
 
-def step_bounds(X0: np.ndarray, reach: float, turn: float) -> tuple[np.ndarray, np.ndarray]:
+def step_bounds(X0: np.ndarray, reach: float, turn: float, *,
+                scale: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     """Per step of the seed path X0 (T + 1 states), the translation bound rho_k (m) and the
     rotation bound tau_k (rad) of the trust region (see the module docstring), capped at the
-    system's ``reach`` and ``turn`` when those are finite."""
+    system's ``reach`` and ``turn`` when those are finite; TRUST_SHIFT at the robot's
+    ``scale`` (m, ``mdmp_drake.scale``; the default keeps it absolute)."""
     X0 = np.asarray(X0, float)
     dt = np.hypot(*np.diff(X0[:, :2], axis=0).T)
     dth = np.abs(np.diff(X0[:, 2]))
-    rho = dt / math.cos(math.pi / 8) + TRUST_SHIFT
+    rho = dt / math.cos(math.pi / 8) + scaled(TRUST_SHIFT, scale)
     tau = dth + TRUST_TURN
     if math.isfinite(reach):
         rho = np.minimum(rho, reach)
@@ -73,16 +75,17 @@ def step_bounds(X0: np.ndarray, reach: float, turn: float) -> tuple[np.ndarray, 
 
 
 def bound_steps(X: np.ndarray, rho: np.ndarray, tau: np.ndarray, reach: float,
-                turn: float) -> np.ndarray:
+                turn: float, *, scale: float = math.inf) -> np.ndarray:
     """The steps of the path X (T + 1 states) whose motion reaches its trust bound
-    (``add_step_bounds``: the octagon of rho_k, or tau_k) within BOUND_TOL, where that bound is
-    tighter than the system's own (``reach``, ``turn``): a result bounded there could go
-    further from a region centred on it."""
+    (``add_step_bounds``: the octagon of rho_k, or tau_k) within BOUND_TOL (m at the robot's
+    ``scale`` for the octagon, rad for tau_k), where that bound is tighter than the system's
+    own (``reach``, ``turn``): a result bounded there could go further from a region centred
+    on it."""
     X = np.asarray(X, float)
     dxy, dth = np.diff(X[:, :2], axis=0), np.abs(np.diff(X[:, 2]))
     face = np.abs(dxy @ _OCTAGON.T).max(axis=1)
     rho, tau = np.asarray(rho, float), np.asarray(tau, float)
-    shift = (rho < reach) & (face >= rho * math.cos(math.pi / 8) - BOUND_TOL)
+    shift = (rho < reach) & (face >= rho * math.cos(math.pi / 8) - scaled(BOUND_TOL, scale))
     rotation = (tau < turn) & (dth >= tau - BOUND_TOL)
     return np.flatnonzero(shift | rotation)
 
@@ -120,11 +123,13 @@ def step_samples(geometry, rho: np.ndarray, tau: np.ndarray, gap: float, least: 
 
 
 def sample_clearances(geometry, rho: np.ndarray, tau: np.ndarray, samples,
-                      margin: float) -> np.ndarray:
+                      margin: float, *, scale: float = math.inf) -> np.ndarray:
     """Per step, the robot's clearance at its samples: the gap between them
-    (``piece_gaps``) plus ``margin``, rounded up to LEVEL."""
+    (``piece_gaps``) plus ``margin``, rounded up to LEVEL at the robot's ``scale`` (m; the
+    default keeps it absolute: 0.5 mm would be a 1 mm robot's radius)."""
     gap = piece_gaps(geometry, rho, tau, samples) + margin
-    return np.ceil(gap / LEVEL) * LEVEL
+    level = scaled(LEVEL, scale)
+    return np.ceil(gap / level) * level
 
 
 def add_step_bounds(prog: MathematicalProgram, X: np.ndarray, rho: np.ndarray,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import mdmp_drake.scale as mut
-from mdmp_drake import guide, pipeline, planning, polish_program, scenes, solve, verify
+from mdmp_drake import guide, joint, pipeline, planning, polish_program, scenes, solve, verify
 from mdmp_drake.generate import clutter_scene, scaled_scene
 from mdmp_drake.loader import load_scene
 from mdmp_drake.planning import robot_system
@@ -155,17 +155,17 @@ def test_scaled_scene_scales_every_length_and_keeps_the_angles():
 
 
 #: Relative difference allowed between the sum d of a scaled scene (divided by the factor) and
-#: the original's: the planning phase's early-stopped SNOPT steps are not invariant to the scale
-#: of the heading terms (their weights scale by s^2 while the heading does not), and the executed
-#: paths differ by a few percent (one_obstacle: y 0.1020 at scale 1, 0.1040 at 0.1 and 0.01).
+#: the original's. Every length of the planner and of the polishes follows the robot's scale,
+#: so what remains is the planning phase: its early-stopped SNOPT steps are not invariant to
+#: the scale of the heading terms (their weights scale by s^2 while the heading does not), and
+#: the executed paths differ by a few percent (one_obstacle: y 0.1020 at scale 1, 0.1040 at 0.1
+#: and 0.01). Measured: one_obstacle 0.1044, 0.1044, 0.1061 at s = 0.1, 0.01, 0.001 against
+#: 0.1022 (3.8 % at most); with the polishes' lengths absolute it was 0.1250 at 0.01 and
+#: infeasible at 0.001.
 SUM_D_RTOL = 0.05
-#: Absolute lengths (m) of the displacement polish that do not follow the robot's scale (its
-#: clearance margin and the smoothing of |d|, ``mdmp_drake.polish_program``): at scale s each
-#: can add up to its value / s to the unscaled sum d of every moved obstacle.
-POLISH_LENGTHS = polish_program.OBSTACLE_MARGIN + polish_program.POLISH_EPS
 
 
-@pytest.mark.parametrize("factor", [0.1, 0.01])
+@pytest.mark.parametrize("factor", [0.1, 0.01, 0.001])
 def test_scaled_one_obstacle_solves_as_the_original(factor):
     scene = scenes.load("one_obstacle")
     original = solve(scene, seed=0)
@@ -174,8 +174,59 @@ def test_scaled_one_obstacle_solves_as_the_original(factor):
     assert result.status == original.status == "feasible"
     assert result.moved == original.moved
     assert verify(small, result.trajectory, result.displacements()).feasible
-    allowed = SUM_D_RTOL * original.sum_d + POLISH_LENGTHS / factor * original.moved
-    assert abs(result.sum_d / factor - original.sum_d) <= allowed, (result.sum_d, factor)
+    assert abs(result.sum_d / factor - original.sum_d) <= SUM_D_RTOL * original.sum_d, (
+        result.sum_d, factor)
+
+
+#: Relative difference allowed for doorway and planar_bar at a hundredth of their size, whose
+#: joint polish runs (SUM_D_RTOL's reason; measured 0.29 % and 0.31 %: 0.43298 against 0.43174,
+#: 0.07351 against 0.07374). With the joint polish's lengths absolute, doorway's was rejected by
+#: the verifier there (sum d / s 0.588).
+JOINT_SUM_D_RTOL = 0.02
+
+
+@pytest.mark.parametrize("name", ["doorway", "planar_bar"])
+def test_scaled_scene_keeps_its_joint_polish(name):
+    scene = scenes.load(name)
+    original = solve(scene, seed=0)
+    small = scaled_scene(scene, 0.01)
+    result = solve(small, seed=0)
+    assert result.status == original.status == "feasible"
+    assert verify(small, result.trajectory, result.displacements()).feasible
+    assert original.refinement.joint.kept and result.refinement.joint.kept, (
+        result.refinement.joint.message)
+    assert abs(result.sum_d / 0.01 - original.sum_d) <= JOINT_SUM_D_RTOL * original.sum_d, (
+        result.sum_d)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_polish_lengths_keep_their_absolute_values(name):
+    """The refinement's, the displacement polish's and the joint polish's lengths equal their
+    absolute constants (bit for bit) on every bundled scene."""
+    scene = _load(name)
+    assert polish_program.obstacle_margin(scene) == polish_program.OBSTACLE_MARGIN
+    assert polish_program.polish_slack(scene) == polish_program.POLISH_SLACK
+    assert polish_program.polish_eps(scene) == polish_program.POLISH_EPS
+    assert joint.joint_lengths(scene) == joint.JointLengths(
+        polish_program.OBSTACLE_MARGIN, polish_program.POLISH_SLACK, joint.SWEPT_GAP,
+        joint.PAIR_DISTANCE, joint.INFLUENCE, joint.PATH_REACH)
+
+
+def test_polish_lengths_at_a_hundredth_of_the_size():
+    """At a hundredth of one_obstacle's size (robot scale 0.1118 m -> 1.118 mm) every length
+    is a hundredth of 1.118 times its absolute value; a rotation's smoothing stays in rad."""
+    scene = scaled_scene(scenes.load("one_obstacle"), 0.01)
+    factor = mut.scale_factor(mut.robot_scale(scene))
+    assert factor == pytest.approx(0.01 * mut.robot_scale(scenes.load("one_obstacle"))
+                                   / mut.REFERENCE_SCALE, rel=1e-12)
+    assert polish_program.obstacle_margin(scene) == pytest.approx(
+        polish_program.OBSTACLE_MARGIN * factor, rel=1e-15)
+    lengths = joint.joint_lengths(scene)
+    assert lengths.influence == pytest.approx(joint.INFLUENCE * factor, rel=1e-15)
+    assert lengths.pair_distance == pytest.approx(joint.PAIR_DISTANCE * factor, rel=1e-15)
+    cost = polish_program.DisplacementCost(scene, [0])
+    assert np.sqrt(cost.smoothing[0]) == pytest.approx(polish_program.POLISH_EPS * factor,
+                                                       rel=1e-12)
 
 
 # ------------------------------------------------------------------------------------------------

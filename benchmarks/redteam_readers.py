@@ -10,7 +10,7 @@ naming the file (or the argument) at fault; never a traceback, never past the ti
 input that should be accepted must end with exit code 0 (or 1, "ran but not feasible"). Each
 attack names what it expects ("refuse" or "accept"); an outcome that breaks the contract is a
 finding. Classes: paths (what a file name can point to), yaml (scene text), grid, records
-(resume of a sweep), svg (namosim import), tune (arguments), result (result JSON).
+(the folder a sweep resumes from), svg (namosim import), tune (arguments), result (result JSON).
 
 Exit code: 0 when there is no finding, 1 otherwise.
 """
@@ -209,6 +209,24 @@ def attacks(tmp: Path) -> list[dict]:
     add("grid", "--scheduler port 99999", ["sweep", ok_grid, "--out", str(tmp / "o_s"),
                                            "--scheduler", "tcp://127.0.0.1:99999"])
     del gdir
+
+    # -- records: the folder a sweep resumes from -------------------------------------------
+    for label, make in (("tasks is a file", lambda d: (d / "tasks").write_text("x")),
+                        ("tasks links into /proc", lambda d: (d / "tasks").symlink_to(
+                            "/proc/self/fdinfo")),
+                        ("tasks links to a file", lambda d: (d / "tasks").symlink_to(ok_grid))):
+        folder = tmp / "rec" / label.replace(" ", "_")
+        folder.mkdir(parents=True)
+        make(folder)
+        add("records", label, ["sweep", ok_grid, "--out", str(folder), "--workers", "1"])
+    junk = tmp / "rec" / "junk" / "tasks"
+    junk.mkdir(parents=True)
+    for i in range(200):  # no task of the grid: not read, the sweep runs
+        (junk / f"{i:016x}.json").write_text("[" * 10_000 if i % 2 else "{}")
+    os.mkfifo(junk / "fifo.json")
+    (junk / "loop.json").symlink_to(junk / "loop.json")
+    add("records", "tasks full of unrelated files", ["sweep", ok_grid, "--out", str(junk.parent),
+                                                     "--workers", "1"], "accept")
 
     # -- svg: namosim import ----------------------------------------------------------------
     wall = '<path id="w" type="wall" d="M 0,0 H 300 V 10 H 0 Z"/>'

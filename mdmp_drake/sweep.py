@@ -524,6 +524,25 @@ def finished_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
     return read_records(out_dir)[0]
 
 
+def check_records_folder(out_dir: str | Path) -> None:
+    """Make ``out_dir/tasks`` and write (and remove) a file there, so that a folder where no
+    record can be written (a link into /proc, a full or read-only disk) fails before any task
+    runs, not after its solve.
+
+    Raises:
+        SweepError: the folder cannot be made or written, naming it and why.
+    """
+    folder = Path(out_dir) / TASKS_DIR
+    probe = folder / ".write-check"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        write_atomic(probe, "")
+        probe.unlink()
+    except OSError as e:
+        raise SweepError(f"{folder}: cannot write task records there: {e.strerror or e}"
+                         ) from None
+
+
 def _record(out_dir: Path, row: dict[str, Any]) -> None:
     row = {**row, "digest": ""}
     row["digest"] = record_digest(row)
@@ -545,7 +564,8 @@ def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
     called with one line saying so.
 
     Raises:
-        SweepError: ``out_dir/tasks`` exists and is not a folder (checked before any task runs).
+        SweepError: ``out_dir/tasks`` exists and is not a folder, or no record can be written
+            there (checked before any task runs), or a record cannot be written.
 
     Returns:
         (the rows of all the tasks, in task order; the number of tasks skipped).
@@ -555,6 +575,7 @@ def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
     out_dir = Path(out_dir)
     tasks = list(tasks)
     done, notes = read_records(out_dir, tasks)
+    check_records_folder(out_dir)
     for line in notes:
         if note is not None:
             note(line)
@@ -571,7 +592,11 @@ def run_sweep(tasks: Iterable[Task], out_dir: str | Path, *, client,
         except Exception as e:  # the worker itself died or the task could not be run
             row = base_row(todo[tid].payload())
             row["error"] = f"{type(e).__name__}: {e}"
-        _record(out_dir, row)
+        try:
+            _record(out_dir, row)
+        except OSError as e:  # the disk filled or the folder went away mid-sweep
+            raise SweepError(f"{out_dir / TASKS_DIR}: cannot write the record of task {tid}: "
+                             f"{e.strerror or e}") from None
         done[tid] = row
         finished += 1
         if progress is not None:

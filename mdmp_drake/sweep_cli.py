@@ -95,9 +95,12 @@ def cmd_sweep(args) -> int:
         sweep.read_records(Path(args.out))  # a tasks "folder" that is a file: before any solve
     except sweep.SweepError as e:
         return _bad_input(str(e))
-    out, outcome, failed = _on_cluster(args, len(tasks), "sweep", lambda client, update: (
-        sweep.run_sweep(tasks, Path(args.out), client=client, progress=update,
-                        retry_errors=args.retry_errors, note=_note)))
+    try:
+        out, outcome, failed = _on_cluster(args, len(tasks), "sweep", lambda client, update: (
+            sweep.run_sweep(tasks, Path(args.out), client=client, progress=update,
+                            retry_errors=args.retry_errors, note=_note)))
+    except sweep.SweepError as e:  # the records folder cannot be written
+        return _bad_input(str(e))
     if failed is not None:
         return failed
     rows, skipped = outcome

@@ -341,6 +341,21 @@ def test_records_are_those_of_the_grids_tasks(tmp_path):
     assert list(mut.read_records(out, [task])[0]) == [task.id]
 
 
+def test_records_folder_that_cannot_be_written(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / mut.TASKS_DIR).symlink_to("/proc/self/fdinfo")  # a folder where no file can be made
+    with pytest.raises(mut.SweepError, match="cannot write task records there"):
+        mut.check_records_folder(out)
+    grid = write_grid(tmp_path, "scenes: [one_obstacle]\n")
+    assert cli.main(["sweep", str(grid), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"mdmp: error: {out / mut.TASKS_DIR}: cannot write task records there: "
+                   "No such file or directory"]
+    mut.check_records_folder(tmp_path / "fresh")  # made, written and left empty
+    assert list((tmp_path / "fresh" / mut.TASKS_DIR).iterdir()) == []
+
+
 def test_tasks_folder_that_is_a_file(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()

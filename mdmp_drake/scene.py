@@ -177,7 +177,9 @@ class Planner:
     horizon: int = 21
     # Cap on receding-horizon steps; hitting it is a failure.
     max_steps: int = 600
-    # Goal reached when the position is within this distance of the goal, in meters.
+    # Goal reached when the position is within this distance of the goal, in meters. A scene
+    # file without it gets 0.05 at the robot's scale (default_goal_tolerance); a Planner built
+    # in Python gets 0.05.
     goal_tolerance: float = 0.05
     # ... and the heading within this angle, in radians (pi or more ignores the heading).
     goal_angle_tolerance: float = 0.2

@@ -47,7 +47,9 @@ bundled scene) both lengths are the absolute ones, 78 um and 1 um.
 ``Verification.touching_gaps`` counts the gaps accepted as touching.
 
 The work is bounded: the walk checks at most ``max_poses`` poses (MAX_POSES by default,
-bisection included). A walk that reaches the limit stops, and the gaps it left open are one
+bisection included) and evaluates at most ``max_work`` vertex pairs (MAX_WORK: a pose costs
+more the more vertices meet; the pairs are also taken in chunks of PAIR_CHUNK, which bounds
+the memory). A walk that reaches a limit stops, and the gaps it left open are one
 violation (kind ``uncertified``, naming the limit): an uncertified gap is never feasible.
 
 Numbers that are not numbers
@@ -154,6 +156,18 @@ FEATURE_GAP = 0.5
 #: of two discs along a rail of 200 boxes, every gap touching and bisected, stops after 131,081
 #: poses and 2.4 s of CPU on the 2-core machine (``benchmarks/verify_grazing.py``).
 MAX_POSES = 250_000
+#: Most vertex pairs one path check ("plane") evaluates: a pose of a robot of n vertices
+#: against an obstacle of m costs n x m (a disc counts as one vertex), a swept certificate
+#: (n + m)^2. MAX_POSES bounds the poses, this bounds the work of each: a 1,000-vertex robot
+#: turning along a rail of 196 boxes, every gap touching, ran past 300 s under MAX_POSES alone.
+#: The 200-box rail walks of ``benchmarks/verify_grazing.py`` take 1.8e7 (disc, 100 passes) and
+#: 7.1e7 (square, 100 passes); at about 7e6 pairs a second of CPU (2-core machine) the limit
+#: bounds a check to about 30 s. A walk that reaches it reports ``uncertified``, naming it.
+MAX_WORK = 200_000_000
+#: Most vertex pairs one array operation of the "plane" path check holds (bounds its memory to
+#: a few times PAIR_CHUNK x 8 bytes: a 1,000-vertex robot beside a 1,000-vertex obstacle took
+#: 2.4 GB for one pair block before the pairs were taken in chunks).
+PAIR_CHUNK = 2_000_000
 #: Added (m) to every bound when pruning obstacles and path segments beyond the query distance
 #: (``Verifier.within_reach``), far above the rounding of the bounding-circle arithmetic.
 PRUNE_MARGIN = 1e-3
@@ -650,6 +664,10 @@ class _StopWalk(Exception):
     """Enough violations were found."""
 
 
+class _WorkLimit(Exception):
+    """The path check's limit of vertex pairs (MAX_WORK) is reached."""
+
+
 @dc.dataclass
 class _Sample:
     segment: int
@@ -843,8 +861,9 @@ def _limit_violation(walk) -> list[Violation]:
     if walk.stopped_at is None:
         return []
     k, f = walk.stopped_at
-    return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {walk.max_poses} "
-                      f"poses (bisection included) with {counted(walk.open_gaps, 'gap')} not "
+    limit = getattr(walk, "limit", f"{walk.max_poses} poses")
+    return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {limit} "
+                      f"(bisection included) with {counted(walk.open_gaps, 'gap')} not "
                       f"certified, "
                       f"the first on segment {k} at fraction {f:.4g}; an uncertified gap is not "
                       "feasible (a path that grazes many obstacles at touching distance costs "
@@ -903,6 +922,10 @@ class _Clearances:
         self.reach = reach
         self.touch = touch
         self.robot = robot
+        #: Vertex pairs evaluated so far, and the most allowed (see MAX_WORK; passing it
+        #: raises ``_WorkLimit``).
+        self.work = 0
+        self.max_work = math.inf
         self.discs = all(rp.disc for rp in robot)
         self.centred = self.discs and all(not np.any(rp.centre) for rp in robot)
         self.robot_tables = [None if rp.disc else Polygons.stack([_edges(rp)]) for rp in robot]
@@ -930,20 +953,32 @@ class _Clearances:
                 at, of = np.nonzero(~(gap > self.reach))
                 if not len(at):
                     continue
-                if polys is None and table is None:
-                    d = gap[at, of]
-                elif polys is None:  # robot polygon, obstacle disc: in the robot frame
-                    local = np.einsum("kji,kj->ki", rot[at], oc[of] - shift[at])
-                    d = disc_polygon(local, radii[of], table)
-                elif table is None:
-                    d = disc_polygon(centres[at], np.full(len(at), rp.radius), polys.take(of))
-                else:
-                    d = polygon_polygon(table.moved(rot[at], shift[at]), polys.take(of))
-                np.minimum.at(out, (at, cols[of]), np.where(np.isnan(d), -math.inf, d))
+                cost = _vertex_count(rp) * (1 if polys is None else polys.starts.shape[1])
+                self._spend(len(at) * cost)
+                for s in range(0, len(at), max(1, PAIR_CHUNK // cost)):
+                    at_, of_ = (x[s:s + max(1, PAIR_CHUNK // cost)] for x in (at, of))
+                    if polys is None and table is None:
+                        d = gap[at_, of_]
+                    elif polys is None:  # robot polygon, obstacle disc: in the robot frame
+                        local = np.einsum("kji,kj->ki", rot[at_], oc[of_] - shift[at_])
+                        d = disc_polygon(local, radii[of_], table)
+                    elif table is None:
+                        d = disc_polygon(centres[at_], np.full(len(at_), rp.radius),
+                                         polys.take(of_))
+                    else:
+                        d = polygon_polygon(table.moved(rot[at_], shift[at_]), polys.take(of_))
+                    np.minimum.at(out, (at_, cols[of_]), np.where(np.isnan(d), -math.inf, d))
+        self._spend(len(poses) * sum(_vertex_count(rp) for rp in self.robot))
         out[:, -1] = self._workspace(poses, rot, shift)
         out[np.isnan(out)] = -math.inf
         out[out > self.reach] = math.inf
         return out
+
+    def _spend(self, pairs: int) -> None:
+        """Count vertex pairs about to be evaluated; ``_WorkLimit`` past ``max_work``."""
+        self.work += pairs
+        if self.work > self.max_work:
+            raise _WorkLimit
 
     def straight(self, traj: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Which segments every robot shape crosses by a translation: a segment that does not
@@ -970,10 +1005,17 @@ class _Clearances:
                 continue
             g = pair[at]
             for rp in self.robot:
+                cost = (_vertex_count(rp) + 2 + (1 if polys is None else
+                                                 polys.starts.shape[1]))**2
+                self._spend(len(at) * cost)
                 if not rp.disc:
-                    d = _swept_gap(rp, rot_a[g], a[g, :2], b[g, :2] - a[g, :2], oc[of],
-                                   radii[of], None if polys is None else polys.take(of))
-                    out[at[~(d >= -self.touch)]] = False
+                    step = max(1, PAIR_CHUNK // cost)
+                    for s in range(0, len(at), step):
+                        at_, of_, g_ = at[s:s + step], of[s:s + step], g[s:s + step]
+                        d = _swept_gap(rp, rot_a[g_], a[g_, :2], b[g_, :2] - a[g_, :2],
+                                       oc[of_], radii[of_],
+                                       None if polys is None else polys.take(of_))
+                        out[at_[~(d >= -self.touch)]] = False
                     continue
                 ca = rot_a[g] @ rp.centre + a[g, :2]
                 cb = rot_b[g] @ rp.centre + b[g, :2]
@@ -1030,6 +1072,11 @@ def _swept_gap(rp: _Piece, rot: np.ndarray, shift: np.ndarray, move: np.ndarray,
     return np.maximum(other_low - high, low - other_high).max(axis=1)
 
 
+def _vertex_count(p: _Piece) -> int:
+    """Vertices of a piece, one for a disc (the unit of MAX_WORK)."""
+    return 1 if p.disc else len(p.vertices)
+
+
 def _edges(p: _Piece) -> tuple:
     return p.vertices, p.edges, p.normals, p.offsets
 
@@ -1056,8 +1103,12 @@ class _BatchWalk:
     """
 
     def __init__(self, scene: Scene, clear: _Clearances, max_violations: int, min_gap: float,
-                 max_poses: int):
+                 max_poses: int, max_work: int = MAX_WORK):
         self.clear = clear
+        self.max_work = max_work
+        clear.max_work = max_work
+        self._where = (0, 0.0)  # where the poses being evaluated begin (segment, fraction)
+        self.limit = f"{max_poses} poses"  # the limit named when the walk stops at one
         self.scene = scene
         self.reach = clear.reach
         self.touch = clear.touch
@@ -1087,12 +1138,19 @@ class _BatchWalk:
     def walk(self, traj: np.ndarray, motions: np.ndarray, counts: np.ndarray,
              far: np.ndarray) -> None:
         """Check the path in order (arguments as ``_PathChecker.walk``)."""
-        knots = self._eval(traj)
-        if len(traj) == 1:
-            self._emit(np.zeros(1, int), np.zeros(1), knots, traj)
-        else:
-            near_end = np.isfinite(knots).any(axis=1)
-            self._segments(traj, motions, counts, ~far | near_end[:-1] | near_end[1:], knots)
+        try:
+            knots = self._eval(traj)
+            if len(traj) == 1:
+                self._emit(np.zeros(1, int), np.zeros(1), knots, traj)
+            else:
+                near_end = np.isfinite(knots).any(axis=1)
+                self._segments(traj, motions, counts, ~far | near_end[:-1] | near_end[1:],
+                               knots)
+        except _WorkLimit:
+            # What is left of the path from the poses being evaluated is not certified.
+            self.limit = f"{self.max_work:,} vertex pairs"
+            self.stopped_at = None
+            self._stop(np.array([self._where[0]]), np.array([self._where[1]]))
         self.runs += self.open.values()
         self.open = {}
         self.runs = sorted(self.runs, key=lambda r: (r["order"], r["column"]))
@@ -1110,6 +1168,7 @@ class _BatchWalk:
             clear = np.empty((len(seg), knots.shape[1]))
             at_knot = knot >= 0
             clear[at_knot] = knots[knot[at_knot]]
+            self._where = (int(seg[0]), float(np.nan_to_num(fa[0])))
             clear[~at_knot] = self._eval(_poses(traj, seg[~at_knot], frac[~at_knot]))
             left = np.concatenate([prev, clear[:-1]])
             prev = clear[-1:]
@@ -1124,6 +1183,7 @@ class _BatchWalk:
                        np.concatenate([clear, mclear])[order], traj)
             if self._enough() or self.stopped_at is not None:
                 return
+
 
     def _certified(self, traj, left: np.ndarray, right: np.ndarray, seg, fa, fb,
                    g: np.ndarray) -> np.ndarray:
@@ -1161,6 +1221,8 @@ class _BatchWalk:
                 self._stop(seg, fa)
                 break
             fm = 0.5 * (fa + fb)
+            first = int(np.lexsort((fa, seg))[0])
+            self._where = (int(seg[first]), float(fa[first]))
             mid = self._eval(_poses(traj, seg, fm))
             found.append((seg, fm, mid))
             left, right = np.concatenate([left, mid]), np.concatenate([mid, right])
@@ -1292,19 +1354,24 @@ class Verifier:
         queries: how the path check computes clearances, one of ``PATH_QUERIES``.
         max_poses: most poses one path check evaluates, bisection included; a walk that
             reaches it reports an ``uncertified`` violation (see the module docstring).
+        max_work: most vertex pairs one "plane" path check evaluates (``MAX_WORK``); the
+            same.
 
     Raises:
         ValueError: ``resolution`` is not a finite number > 0, ``queries`` is unknown, or
-            ``max_poses`` is not a positive integer.
+            ``max_poses`` or ``max_work`` is not a positive integer.
     """
 
     def __init__(self, scene: Scene, *, resolution: float = DEFAULT_RESOLUTION,
-                 queries: str = "plane", max_poses: int = MAX_POSES):
+                 queries: str = "plane", max_poses: int = MAX_POSES,
+                 max_work: int = MAX_WORK):
         if queries not in PATH_QUERIES:
             raise ValueError(f"queries must be one of {list(PATH_QUERIES)}, got {queries!r}")
-        if isinstance(max_poses, bool) or not isinstance(max_poses, int) or max_poses < 1:
-            raise ValueError(f"max_poses must be an integer >= 1, got {max_poses!r}")
+        for name, value in (("max_poses", max_poses), ("max_work", max_work)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         self.scene = scene
+        self.max_work = max_work
         self.queries = queries
         self.resolution = _check_resolution(resolution)
         self.reach = self.resolution * (1.0 + 1e-9)
@@ -1534,7 +1601,8 @@ class Verifier:
         if self.queries == "plane":
             checker = _BatchWalk(self.scene, _Clearances(self.scene, self._robot, near,
                                                          self.reach, self.tolerances[0]),
-                                 max_violations, self.tolerances[1], self.max_poses)
+                                 max_violations, self.tolerances[1], self.max_poses,
+                                 self.max_work)
         else:
             world = self._path_world({p.key[1] for p in near}, disp)
             checker = _PathChecker(self.scene, world, near, self.resolution, max_violations,

@@ -397,6 +397,50 @@ def test_the_reference_path_check_stops_at_the_limit_too():
     assert check.checks <= 2_000
 
 
+#: Vertices of the round robot polygon below, and the work limit its walk is given (vertex
+#: pairs: a few hundred of its poses beside the rail).
+ROUND_VERTICES = 200
+SMALL_WORK = 2_000_000
+
+
+def _round_rail_scene() -> Scene:
+    """The rail with a robot polygon of ROUND_VERTICES vertices on the disc robot's circle."""
+    a = np.linspace(0.0, 2.0 * math.pi, ROUND_VERTICES, endpoint=False)
+    return _rail_scene(Polygon(vertices=np.c_[RAIL_ROBOT * np.cos(a),
+                                              RAIL_ROBOT * np.sin(a)].tolist()))
+
+
+def test_a_many_vertex_robot_turning_along_a_rail_stops_at_the_work_limit():
+    """MAX_POSES alone let a 1,000-vertex robot turning along a rail run past 300 s: each pose
+    costs its vertices times the boxes' within reach, so the walk also counts vertex pairs."""
+    scene = _round_rail_scene()
+    path = _turning(_grazing(scene, 2))
+    verifier = mut.Verifier(scene, max_work=SMALL_WORK)
+    check = verifier.verify(path, {}, goal_tolerance=math.inf)
+    assert [v.kind for v in check.violations] == [mut.UNCERTIFIED]
+    assert f"{SMALL_WORK:,} vertex pairs" in check.violations[0].message
+    _, walk = verifier.check_path(path, {}, 10)
+    assert walk.clear.work > SMALL_WORK and walk.checks < mut.MAX_POSES  # the work stopped it
+
+
+def test_pairs_taken_in_chunks_give_the_same_verdict(monkeypatch):
+    scene = _round_rail_scene()
+    path = _turning(_straight(scene.start, [RAIL_SIDE * 3, scene.start[1], 0.0], 3))
+    dip = [[1.046, scene.start[1], 0.0], [1.05, scene.start[1] - 1e-3, 0.0],
+           [1.054, scene.start[1], 0.0]]
+    whole = [mut.Verifier(scene).verify(p, {}, goal_tolerance=math.inf) for p in (path, dip)]
+    monkeypatch.setattr(mut, "PAIR_CHUNK", 7)  # a pair or two per array operation
+    chunked = [mut.Verifier(scene).verify(p, {}, goal_tolerance=math.inf) for p in (path, dip)]
+    assert whole[0].feasible and not whole[1].feasible
+    assert [c.to_dict() for c in chunked] == [c.to_dict() for c in whole]
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_max_work_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="max_work"):
+        mut.Verifier(_rail_scene(), max_work=bad)
+
+
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True])
 def test_max_poses_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="max_poses"):

@@ -219,6 +219,11 @@ def attacks(tmp: Path) -> list[dict]:
         folder.mkdir(parents=True)
         make(folder)
         add("records", label, ["sweep", ok_grid, "--out", str(folder), "--workers", "1"])
+    (tmp / "rec" / "out_link").symlink_to("/proc/self/fdinfo")  # a folder that takes no file
+    add("records", "--out links into /proc", ["sweep", ok_grid, "--out",
+                                              str(tmp / "rec" / "out_link")])
+    add("tune", "--out links into /proc", ["tune", "one_obstacle", "--trials", "1", "--out",
+                                           str(tmp / "rec" / "out_link")])
     junk = tmp / "rec" / "junk" / "tasks"
     junk.mkdir(parents=True)
     for i in range(200):  # no task of the grid: not read, the sweep runs

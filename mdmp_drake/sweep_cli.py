@@ -10,6 +10,7 @@ import os
 import sys
 from pathlib import Path
 
+from mdmp_drake.result import write_atomic
 from mdmp_drake.wording import counted
 
 EXIT_OK = 0
@@ -70,11 +71,13 @@ def _on_cluster(args, total: int, desc: str, work):
         client = sweep.open_client(args.scheduler, workers=args.workers)
     except (sweep.SweepError, OSError, TimeoutError, ValueError) as e:
         return None, None, _bad_input(f"cannot start or reach the Dask cluster: {e}")
-    try:  # /proc and the like pass the check above and refuse here
+    try:  # /proc and the like pass the check above and refuse here, before any work
         out.mkdir(parents=True, exist_ok=True)
+        probe = write_atomic(out / ".write-check", "")
+        probe.unlink()
     except OSError as e:
         sweep.close_client(client)
-        return None, None, _bad_input(f"--out {args.out}: cannot make the folder: "
+        return None, None, _bad_input(f"--out {args.out}: cannot make or write the folder: "
                                       f"{e.strerror or e}")
     bar, update = _progress_bar(total, desc, args.quiet)
     try:

@@ -379,10 +379,11 @@ def test_same_scene_by_two_names_is_one_task(tmp_path):
     assert len(mut.load_grid(other)) == 2
 
 
-@pytest.mark.parametrize("out", ["/proc/self/sweep", "file/sweep"])
+@pytest.mark.parametrize("out", ["/proc/self/sweep", "file/sweep", "proc_link"])
 def test_out_folder_that_cannot_be_made(tmp_path, out, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "file").write_text("a file where the folder's parent would be")
+    (tmp_path / "proc_link").symlink_to("/proc/self/fdinfo")  # a folder that takes no file
     grid = write_grid(tmp_path, "scenes: [one_obstacle]\n")
     assert cli.main(["sweep", str(grid), "--out", out]) == 2
     assert cli.main(["tune", "one_obstacle", "--trials", "1", "--out", out]) == 2

@@ -162,8 +162,8 @@ MAX_POSES = 250_000
 #: turning along a rail of 196 boxes, every gap touching, ran past 300 s under MAX_POSES alone.
 #: The 200-box rail walks of ``benchmarks/verify_grazing.py`` take 1.8e7 (disc, 100 passes) and
 #: 7.1e7 (square, 100 passes); at about 7e6 pairs a second of CPU (2-core machine) the limit
-#: bounds a check to about 30 s. A walk that reaches it reports ``uncertified``, naming it.
-MAX_WORK = 200_000_000
+#: bounds a check to about 15 s. A walk that reaches it reports ``uncertified``, naming it.
+MAX_WORK = 100_000_000
 #: Most vertex pairs one array operation of the "plane" path check holds (bounds its memory to
 #: a few times PAIR_CHUNK x 8 bytes: a 1,000-vertex robot beside a 1,000-vertex obstacle took
 #: 2.4 GB for one pair block before the pairs were taken in chunks).
@@ -567,8 +567,8 @@ def _check_endpoints(scene: Scene, traj: np.ndarray, tol: float, angle_tol: floa
     return out
 
 
-def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, touch: float
-                   ) -> dict:
+def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, touch: float,
+                   max_work: float = math.inf) -> tuple[dict, bool]:
     """Overlapping pairs of the pieces ``rows`` (movable shapes) with any other piece, by exact
     in-plane distances on the candidates whose bounding circles meet: (OBSTACLE, i, j) with
     i < j or (FIXED, movable i, fixed j) -> signed distance, for distances below -``touch``
@@ -577,12 +577,17 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, tou
 
     The rows are taken 64 at a time in order of x, each batch against the pieces whose centres
     lie within the batch's bounding box grown by its largest radius plus the largest radius
-    (the others' circles cannot meet any of the batch's)."""
+    (the others' circles cannot meet any of the batch's).
+
+    Returns the overlaps and whether the pairs were all evaluated: the exact distances stop
+    when the vertex pairs they cost (n x m a pair, a disc counting as one vertex) would pass
+    ``max_work``."""
     centres = np.array([p.centre for p in pieces]).reshape(-1, 2)
     radii = np.array([p.radius for p in pieces])
     owner = np.array([p.key[1] for p in pieces], int)
     fixed = np.array([p.key[0] == FIXED for p in pieces], bool)
     worst: dict[tuple, float] = {}
+    work = 0
     rows = rows[np.argsort(centres[rows, 0], kind="stable")] if len(rows) else rows
     for start in range(0, len(rows), 64):
         chunk = rows[start:start + 64]
@@ -596,6 +601,9 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, tou
                 & (~once[None, cols] | ~once[chunk, None] | later))
         for r, jj in zip(*np.nonzero(mask), strict=True):
             a, j = int(chunk[r]), int(cols[jj])
+            work += _vertex_count(pieces[a]) * _vertex_count(pieces[j])
+            if work > max_work:
+                return worst, False
             distance = _signed_distance(pieces[a], pieces[j])
             if distance >= -touch:
                 continue
@@ -604,7 +612,7 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, tou
             i, k = int(owner[a]), int(owner[j])
             key = (FIXED, i, k) if fixed[j] else (OBSTACLE, min(i, k), max(i, k))
             worst[key] = min(worst.get(key, math.inf), distance)
-    return worst
+    return worst, True
 
 
 def _outside_workspace(scene: Scene, i: int, pieces: list[_Piece], d, touch: float
@@ -1405,7 +1413,7 @@ class Verifier:
             else []
         if valid:
             self.scene_problems = _nonfinite_pieces(scene, self._robot, self._local)
-        self._static: tuple[dict, dict] | None = None
+        self._static: tuple[dict, dict, bool] | None = None
         self._world: World | None = None
         self._held: set[int] = set()
         self._verdicts: OrderedDict[bytes, Verification] = OrderedDict()
@@ -1489,27 +1497,36 @@ class Verifier:
         if self._static is None:
             home = [p for ps in self._home for p in ps]
             movable = np.array([p.key[0] != FIXED for p in home], bool)
-            worst = _pair_overlaps(home, np.flatnonzero(movable), movable, self.tolerances[0])
+            worst, complete = _pair_overlaps(home, np.flatnonzero(movable), movable,
+                                             self.tolerances[0], self.max_work)
             origins = {}
             for i, ps in enumerate(self._home):
                 if scene.obstacles[i].mode != "fixed" and not self._well_inside(i, ps):
                     worst, origins = self._note_workspace(worst, origins, i, ps, None)
-            self._static = (worst, origins)
+            self._static = (worst, origins, complete)
         moved = {i for i, d in disp.items() if np.any(d != 0)}
-        static, static_origins = self._static
+        static, static_origins, complete = self._static
         worst = {k: v for k, v in static.items() if not (moved & set(k[1:]) if k[0] != WORKSPACE
                                                           else k[1] in moved)}
         origins = {i: xy for i, xy in static_origins.items() if i not in moved}
         if moved:
             pieces = self.placed(disp)
             mine = np.array([p.key[1] in moved for p in pieces], bool)
-            for key, distance in _pair_overlaps(pieces, np.flatnonzero(mine), mine,
-                                                self.tolerances[0]).items():
+            found, done = _pair_overlaps(pieces, np.flatnonzero(mine), mine, self.tolerances[0],
+                                         self.max_work)
+            complete &= done
+            for key, distance in found.items():
                 worst[key] = min(worst.get(key, math.inf), distance)
             for i in moved:
                 own = [p for p, m in zip(pieces, mine, strict=True) if m and p.key[1] == i]
                 worst, origins = self._note_workspace(worst, origins, i, own, disp[i])
-        return _obstacle_violations(scene, worst, origins)
+        out = _obstacle_violations(scene, worst, origins)
+        if not complete:
+            out.append(Violation(2, UNCERTIFIED, "the obstacle pairs check reached its limit of "
+                                 f"{self.max_work:,} vertex pairs with pairs of obstacles not "
+                                 "checked; an unchecked pair is not feasible (many obstacles "
+                                 "of many vertices close together cost the most)"))
+        return out
 
     def _well_inside(self, i: int, pieces: list[_Piece]) -> bool:
         """Whether obstacle i at home is surely inside the workspace: its origin inside, and

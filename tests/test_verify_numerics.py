@@ -435,6 +435,21 @@ def test_pairs_taken_in_chunks_give_the_same_verdict(monkeypatch):
     assert [c.to_dict() for c in chunked] == [c.to_dict() for c in whole]
 
 
+def test_the_obstacle_pairs_check_stops_at_the_work_limit():
+    """Condition 2 among many-vertex obstacles whose bounding circles meet: 100 such 1,000-vertex
+    polygons took minutes of exact distances; past the limit the pairs left are uncertified."""
+    a = np.linspace(0.0, 2.0 * math.pi, ROUND_VERTICES, endpoint=False)
+    flat = np.c_[0.1 * np.cos(a), 0.02 * np.sin(a)].tolist()  # an ellipse 20 cm by 4 cm
+    crates = [Obstacle(name=f"c{i}", pose=[0.0, 0.1 + 0.05 * i, 0.0],
+                       geometry=[Polygon(vertices=flat)]) for i in range(5)]  # clear by 1 cm
+    scene = _scene(crates, workspace=(-1.5, 1.5, -0.5, 0.5))
+    path = [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    assert mut.Verifier(scene).verify(path, {}).feasible
+    check = mut.Verifier(scene, max_work=ROUND_VERTICES**2 * 2).verify(path, {})
+    assert [(v.condition, v.kind) for v in check.violations] == [(2, mut.UNCERTIFIED)]
+    assert f"{ROUND_VERTICES**2 * 2:,} vertex pairs" in check.violations[0].message
+
+
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True])
 def test_max_work_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="max_work"):

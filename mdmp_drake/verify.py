@@ -580,7 +580,7 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, tou
     (the others' circles cannot meet any of the batch's).
 
     Returns the overlaps and whether the pairs were all evaluated: the exact distances stop
-    when the vertex pairs they cost (n x m a pair, a disc counting as one vertex) would pass
+    when the vertex pairs they cost (3 n m a pair, a disc counting as one vertex) would pass
     ``max_work``."""
     centres = np.array([p.centre for p in pieces]).reshape(-1, 2)
     radii = np.array([p.radius for p in pieces])
@@ -601,7 +601,8 @@ def _pair_overlaps(pieces: list[_Piece], rows: np.ndarray, once: np.ndarray, tou
                 & (~once[None, cols] | ~once[chunk, None] | later))
         for r, jj in zip(*np.nonzero(mask), strict=True):
             a, j = int(chunk[r]), int(cols[jj])
-            work += _vertex_count(pieces[a]) * _vertex_count(pieces[j])
+            # Separating axes, then (apart) vertex-edge distances both ways round: 3 n m.
+            work += 3 * _vertex_count(pieces[a]) * _vertex_count(pieces[j])
             if work > max_work:
                 return worst, False
             distance = _signed_distance(pieces[a], pieces[j])

@@ -445,9 +445,9 @@ def test_the_obstacle_pairs_check_stops_at_the_work_limit():
     scene = _scene(crates, workspace=(-1.5, 1.5, -0.5, 0.5))
     path = [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
     assert mut.Verifier(scene).verify(path, {}).feasible
-    check = mut.Verifier(scene, max_work=ROUND_VERTICES**2 * 2).verify(path, {})
+    check = mut.Verifier(scene, max_work=ROUND_VERTICES**2 * 6).verify(path, {})
     assert [(v.condition, v.kind) for v in check.violations] == [(2, mut.UNCERTIFIED)]
-    assert f"{ROUND_VERTICES**2 * 2:,} vertex pairs" in check.violations[0].message
+    assert f"{ROUND_VERTICES**2 * 6:,} vertex pairs" in check.violations[0].message
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True])

@@ -416,3 +416,48 @@ def test_robot_and_goal_as_groups(tmp_path):
     np.testing.assert_allclose(scene.goal[:2], [2.6, H - 0.6], atol=1e-6)
     assert abs(scene.goal[2]) == pytest.approx(math.pi)  # pointing left: +-pi
     assert scene.planner.goal_angle_tolerance == pytest.approx(0.2)
+
+
+def arc_circle(cx: float, cy: float, r: float) -> str:
+    """A circle as two SVG arcs: an exact circle (each half sampled at CURVE_POINTS points)."""
+    return (f"M {cx + r},{cy} A {r},{r} 0 0 1 {cx - r},{cy} "
+            f"A {r},{r} 0 0 1 {cx + r},{cy} Z")
+
+
+#: Vertices of shapely's circle of many segments, scaled to lie outside the true circle, so
+#: that containing it means containing the circle; 1 nm off for the rounding of the test's own
+#: polygon operations.
+CONTAIN_TOL_M = 1e-9
+#: Most the converted outline may lie beyond the true circle (m): a half circle as one arc is
+#: sampled every 11.25 degrees, chords up to 0.48 mm inside a 10 cm circle; the outline is
+#: grown by CURVE_MARGIN times that plus CURVE_PAD_M (0.51 mm); 0.6 mm, far below the 0.1 m
+#: radius.
+MAX_GROWTH_M = 0.6e-3
+
+
+@pytest.mark.parametrize("draw", [arc_circle, circle], ids=["arcs", "bezier"])
+def test_curved_walls_and_movables_contain_the_curve(tmp_path, draw):
+    """A curved wall or movable is converted to an outline that contains the curve (the
+    sampled polygon alone is inscribed in it: up to 0.48 mm inside a 10 cm circle), and
+    straight-edged obstacles beside it are converted exactly as before."""
+    r_cm, wall_cm, crate_cm = 10.0, (150.0, 115.0), (100.0, 30.0)
+    curved = SVG.replace(
+        '<path id="robot_0"',
+        f'<path id="pillar" type="wall" d="{draw(*wall_cm, r_cm)}"/>\n'
+        f'  <path id="drum" type="movable" d="{draw(*crate_cm, r_cm)}"/>\n  <path id="robot_0"')
+    assert 'id="pillar"' in curved and 'id="drum"' in curved
+    plain = mut.convert_file(_write(tmp_path, SVG)).scene
+    scene = mut.convert_file(_write(tmp_path, curved)).scene
+    by_name = {o.name: o for o in scene.obstacles}
+    r = r_cm / 100
+    quad_segs = 1024
+    outside = r / math.cos(math.pi / (4 * quad_segs))  # the polygon's edges touch the circle
+    for name, (cx, cy) in (("pillar", wall_cm), ("drum", crate_cm)):
+        centre = shapely.Point(cx / 100, H - cy / 100)
+        exact = centre.buffer(outside, quad_segs=quad_segs)
+        outline = world_polygon(by_name[name])
+        assert exact.buffer(-CONTAIN_TOL_M).within(outline), name
+        assert outline.within(centre.buffer(r + MAX_GROWTH_M, quad_segs=quad_segs)), name
+    assert by_name["drum"].mode == "translate"
+    others = [o for o in scene.obstacles if o.name not in ("pillar", "drum")]
+    assert others == plain.obstacles  # dataclasses: every coordinate equal, bit for bit

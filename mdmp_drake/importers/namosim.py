@@ -18,7 +18,10 @@ Conversion:
   model, whose linear limits, goal tolerance and refinement increment are the defaults for a
   0.2 m robot scaled by radius / 0.2 (the heading limit is kept), and a step cap that lets it
   cover four times the straight distance to the goal;
-- a goal without ``angle`` leaves the heading free (goal angle tolerance pi).
+- a goal without ``angle`` leaves the heading free (goal angle tolerance pi);
+- curved segments are sampled at CURVE_POINTS points; a wall or movable with curves is then
+  grown by how far the curves stray from those chords, so that it contains the curved outline
+  (the robot's disc is the circumradius of points on its curve, as large as the curve).
 """
 
 import dataclasses as dc
@@ -59,6 +62,14 @@ MAX_SVG_BYTES = 20_000_000
 #: Points sampled along each curved segment of a path (namosim's robots and goals are drawn as
 #: circles of four Bezier arcs; 16 points per arc keep the outline within 0.1 % of the radius).
 CURVE_POINTS = 16
+#: Extra points sampled inside each of those CURVE_POINTS sub-arcs to measure how far the curve
+#: strays from its chord (the outline is then grown by that much: see ``path_geometry``).
+CURVE_CHECK_POINTS = 8
+#: Factor on the measured stray: the CURVE_CHECK_POINTS points sit at j / 9 of a sub-arc, so on
+#: a smooth sub-arc (its stray near 4 s t (1 - t), s its peak) the largest sampled stray is at
+#: least 4 (4/9) (5/9) = 0.988 of the peak; 5 % covers that and a parameter that is not uniform
+#: along one sixteenth of a segment.
+CURVE_MARGIN = 1.05
 #: Robot radius (m) the default dct limits are made for (the paper's disc robot).
 REFERENCE_RADIUS = 0.2
 #: Two areas agree within this relative tolerance (convexity and rectangle tests).
@@ -68,6 +79,18 @@ SIMPLIFY_M = 1e-6
 #: Convex pieces of less area (m^2) are slivers of the triangulation along collinear vertices
 #: and are dropped (0.1 mm x 0.1 mm: far below any robot's clearance).
 SLIVER_M2 = 1e-8
+#: Added to the growth of a curved outline (m): Douglas-Peucker (``SIMPLIFY_M``) may move the
+#: simplified outline up to SIMPLIFY_M inside the sampled one, and 1 nm covers the rounding of
+#: the offset (coordinates below MAX_COORD, relative error near 1e-16).
+CURVE_PAD_M = SIMPLIFY_M + 1e-9
+#: Mitre limit of that growth: a corner turning by up to 120 degrees (the turns along a sampled
+#: curve are a few degrees) keeps a single mitred vertex; a sharper one is cut at twice the
+#: growth from the vertex.
+CURVE_MITRE_LIMIT = 2.0
+#: Curves that stray less than this (m) from their chords are straight to rounding (namosim's
+#: maps draw straight walls as Bezier segments with collinear control points: 1e-14 m) and are
+#: kept as sampled, like straight segments.
+CURVE_STRAIGHT_M = 1e-9
 #: Most subpaths in one path element, and most outline points in one file (after curves are
 #: sampled): the work of the conversion and of loading the scene it makes grows with them (1,000
 #: subpaths of one movable: 0.5 s to convert, 7 s of CPU with the scene's own checks; 2,000:
@@ -152,9 +175,26 @@ class _Budget:
                                f"sampled {CURVE_POINTS} points each); simplify the map")
 
 
+def _stray(seg, ts: np.ndarray) -> float:
+    """The largest distance (SVG units) of points sampled densely along ``seg`` between the
+    parameters ``ts`` from the chords joining its points at ``ts``."""
+    ends = np.asarray(seg.npoint(ts), float)
+    fractions = np.arange(1, CURVE_CHECK_POINTS + 1) / (CURVE_CHECK_POINTS + 1)
+    inner = ts[:-1, None] + np.diff(ts)[:, None] * fractions[None, :]
+    mid = np.asarray(seg.npoint(inner.ravel()), float).reshape(len(ts) - 1, -1, 2)
+    a, b = ends[:-1, None, :], ends[1:, None, :]
+    ab = b - a
+    length2 = np.maximum(np.sum(ab * ab, axis=-1, keepdims=True), np.finfo(float).tiny)
+    t = np.clip(np.sum((mid - a) * ab, axis=-1, keepdims=True) / length2, 0.0, 1.0)
+    stray = np.hypot(*np.moveaxis(mid - (a + t * ab), -1, 0))
+    return float(stray.max()) if np.isfinite(stray).all() else 0.0
+
+
 def _rings(d: str, height: float, transform: str | None, what: str,
-           budget: _Budget) -> list[np.ndarray]:
-    """Closed outlines of an SVG path, in metres with y up, the ``transform`` applied."""
+           budget: _Budget) -> tuple[list[np.ndarray], float]:
+    """Closed outlines of an SVG path, in metres with y up, the ``transform`` applied, and the
+    largest distance (m) of its curved segments from the chords that sample them (0 for a path
+    of straight segments only)."""
     from svgelements import Close, Line, Matrix, Move, Path
 
     path = Path(d)
@@ -164,14 +204,16 @@ def _rings(d: str, height: float, transform: str | None, what: str,
     subpaths = list(path.as_subpaths())
     if len(subpaths) > MAX_SUBPATHS:
         raise NamosimError(f"{what}: {len(subpaths)} subpaths, more than {MAX_SUBPATHS}")
-    rings = []
+    rings, stray = [], 0.0
+    ts = np.linspace(0, 1, CURVE_POINTS + 1)
     for sub in subpaths:
         pts = []
         for seg in sub:
             if isinstance(seg, Move | Line | Close):
                 pts.append(seg.end)
             elif seg.start is not None and seg.end is not None:
-                pts.extend(seg.point(t) for t in np.linspace(0, 1, CURVE_POINTS + 1)[1:])
+                pts.extend(seg.point(t) for t in ts[1:])
+                stray = max(stray, _stray(seg, ts) / UNITS_PER_M)
         budget.spend(len(pts), what)
         xy = np.array([[p.x, p.y] for p in pts if p is not None], float).reshape(-1, 2)
         if not np.isfinite(xy).all():
@@ -182,7 +224,7 @@ def _rings(d: str, height: float, transform: str | None, what: str,
                                f"scene's limit of {MAX_COORD:g} m")
         if len(xy) >= 3:
             rings.append(xy)
-    return rings
+    return rings, stray
 
 
 def _even_odd(polys: list):
@@ -196,8 +238,13 @@ def _even_odd(polys: list):
 
 
 def path_geometry(d: str, height: float, *, what: str, transform: str | None = None,
-                  budget: _Budget | None = None):
+                  budget: _Budget | None = None, contain: bool = False):
     """A path's area as a shapely (Multi)Polygon, subpaths combined by the even-odd rule.
+
+    Curved segments are sampled at CURVE_POINTS points, a polygon inscribed in the curve; with
+    ``contain`` a path with curves is grown by how far its curves stray from those chords
+    (times CURVE_MARGIN, plus CURVE_PAD_M), so that it contains the curved outline (a path of
+    straight segments is returned as it is).
 
     Args:
         d: the path data.
@@ -205,9 +252,11 @@ def path_geometry(d: str, height: float, *, what: str, transform: str | None = N
         what: the element, for errors.
         transform: the element's SVG transform (its own after its ancestors'), or None.
         budget: the outline points left for the file (default: MAX_POINTS for this path).
+        contain: grow a curved outline to contain the curves (walls and movables), rather than
+            keep the polygon inscribed in them.
     """
     try:
-        rings = _rings(d, height, transform, what, budget or _Budget())
+        rings, stray = _rings(d, height, transform, what, budget or _Budget())
     except NamosimError:
         raise
     except Exception as e:  # svgelements raises various errors on malformed data
@@ -216,6 +265,20 @@ def path_geometry(d: str, height: float, *, what: str, transform: str | None = N
     geom = geom.simplify(SIMPLIFY_M)
     if geom.is_empty or geom.area <= 0:
         raise NamosimError(f"{what}: its path encloses no area")
+    if contain and stray > CURVE_STRAIGHT_M:
+        # Every point of the curve lies within ``stray`` of a chord, so the polygon grown by the
+        # s-neighbourhood (a disc of radius s about each boundary point) contains the curve. A
+        # mitred offset contains that neighbourhood: along an edge it is the edge moved out by
+        # s; at a convex corner the mitre point is where the two moved edges meet, and both are
+        # tangent to the disc about the corner, so the wedge between them holds it; where the
+        # mitre would pass CURVE_MITRE_LIMIT * s, GEOS cuts it square to the bisector at that
+        # distance (>= s) from the corner, a line that is still outside the disc. Concave
+        # corners are exact. A round join would do the same with many more vertices. The offset
+        # can leave nearly collinear vertices (a convex piece 0.3 um wide, refused by the
+        # loader, in one of namosim's maps): it is grown by SIMPLIFY_M more and simplified
+        # again, which moves it at most SIMPLIFY_M back.
+        geom = geom.buffer(CURVE_MARGIN * stray + CURVE_PAD_M + SIMPLIFY_M, join_style="mitre",
+                           mitre_limit=CURVE_MITRE_LIMIT).simplify(SIMPLIFY_M)
     return geom
 
 
@@ -505,9 +568,10 @@ def _orientation(entry, what: str) -> float | None:
     return math.atan2(-dy, dx)  # SVG's y axis points down
 
 
-def _geometry(entry, height: float, what: str, budget: _Budget):
+def _geometry(entry, height: float, what: str, budget: _Budget, contain: bool = False):
     el, matrix, _ = entry
-    return path_geometry(el.get("d", ""), height, what=what, transform=matrix, budget=budget)
+    return path_geometry(el.get("d", ""), height, what=what, transform=matrix, budget=budget,
+                         contain=contain)
 
 
 def _pose(paths, key: str, height: float, source: str, budget: _Budget
@@ -553,7 +617,7 @@ def _obstacles(paths, height: float, source: str, budget: _Budget
         kind = entry[0].get("type")
         if kind not in ("wall", "movable"):
             continue
-        geom = _geometry(entry, height, f"{source}: {kind} {key!r}", budget)
+        geom = _geometry(entry, height, f"{source}: {kind} {key!r}", budget, contain=True)
         if kind == "wall":
             shapes = [PolygonShape(vertices=_vertices(p, (0.0, 0.0))) for p in convex_pieces(geom)]
             out.append(Obstacle(name=key, mode="fixed", pose=[0.0, 0.0, 0.0], geometry=shapes))

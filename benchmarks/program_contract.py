@@ -18,12 +18,10 @@ import time
 
 import numpy as np
 from mdmp_drake.systems import RobotParams
-from pydrake.math import cos, sin
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from mdmp_drake import scenes, solve, verify
 from mdmp_drake.planning import RecedingHorizonProgram
+from mdmp_drake.testing import Unicycle_
 
 #: (scene, robot, |y| bound in m or None for none).
 CASES = [
@@ -35,59 +33,12 @@ CASES = [
 ]
 
 
-@TemplateSystem.define("BenchUnicycle_")
-def BenchUnicycle_(T):
-    """The custom_robot notebook's unicycle: state (x, y, theta), input (v, omega)."""
-
-    class Impl(LeafSystem_[T]):
-        STATE_NAMES = ("x", "y", "theta")
-        INPUT_NAMES = ("v", "omega")
-
-        def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            self._params = RobotParams() if params is None else params
-            self.DeclareVectorInputPort("u", 2)
-            self.DeclareStateOutputPort("x", self.DeclareContinuousState(3))
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params(), converter=converter)
-
-        def params(self):
-            return self._params
-
-        def num_inputs(self):
-            return 2
-
-        def num_states(self):
-            return 3
-
-        def is_discrete(self):
-            return False
-
-        def time_step(self):
-            return float(self._params.time_step)
-
-        def control_lower(self):
-            return np.asarray(self._params.lower, float)
-
-        def control_upper(self):
-            return np.asarray(self._params.upper, float)
-
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            x = context.get_continuous_state_vector().CopyToVector()
-            u = self.get_input_port(0).Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.array([u[0] * cos(x[2]), u[0] * sin(x[2]), u[1]]))
-
-    return Impl
-
-
 def run_case(name: str, robot: str, bound: float | None) -> dict:
     scene = scenes.load(name)
     kwargs = {}
     if robot == "unicycle":
         scene = dc.replace(scene, weights=dc.replace(scene.weights, M_u=[1.0, 0.1]))
-        kwargs["system"] = BenchUnicycle_[None](RobotParams(
+        kwargs["system"] = Unicycle_[None](RobotParams(
             time_step=scene.robot.time_step, lower=(-0.5, -3.0), upper=(1.0, 3.0)))
     t = time.perf_counter()
     try:

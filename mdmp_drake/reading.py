@@ -40,8 +40,9 @@ MAX_JSON_DEPTH = 64
 MAX_SCALAR_CHARS = 4096
 
 
-class ReadError(ValueError):
-    """A file that cannot be read as what it should be; the message names the file and field."""
+class FieldError(ValueError):
+    """An error that names where it is: "source: field: reason" (either part may be absent),
+    each part kept as an attribute for callers that rephrase it."""
 
     def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
         self.source = source
@@ -49,6 +50,10 @@ class ReadError(ValueError):
         self.reason = message
         where = ": ".join(p for p in (source, field) if p)
         super().__init__(f"{where}: {message}" if where else message)
+
+
+class ReadError(FieldError):
+    """A file that cannot be read as what it should be; the message names the file and field."""
 
 
 def _kind(mode: int) -> str:

@@ -43,15 +43,8 @@ MAX_SCENE_BYTES = 8_000_000
 MAX_YAML_NODES = reading.MAX_YAML_NODES
 
 
-class SceneError(ValueError):
+class SceneError(reading.FieldError):
     """A scene that cannot be loaded or is not valid; the message names the file and field."""
-
-    def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
-        self.source = source
-        self.field = field
-        self.reason = message
-        where = ": ".join(p for p in (source, field) if p)
-        super().__init__(f"{where}: {message}" if where else message)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -8,16 +8,14 @@ import itertools
 import numpy as np
 import pytest
 from mdmp_drake.systems import MODEL_NAMES, RobotParams, make_robot, step
-from pydrake.math import cos, sin
 from pydrake.solvers import BoundingBoxConstraint, MathematicalProgram, QuadraticCost
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from mdmp_drake import pipeline, program_check, scenes, solve
 from mdmp_drake.planning import RecedingHorizonProgram
 from mdmp_drake.program_check import CONSTRAINT_TOL, CONTROL, STATE
 from mdmp_drake.result import FEASIBLE, INFEASIBLE
 from mdmp_drake.scene import Box
+from mdmp_drake.testing import Unicycle_
 from mdmp_drake.transcription import control_bound, step_reach, step_turn
 
 #: The lateral bound of the doorway tests (m): the default doorway plan reaches |y| = 0.21 (its
@@ -130,58 +128,10 @@ def test_a_binding_bound_is_kept_through_every_phase():
     assert not kept and "'lateral bound'" in why
 
 
-@TemplateSystem.define("TestUnicycle_")
-def TestUnicycle_(T):
-    """A user's differential-drive robot: state (x, y, theta), input (v, omega) in (m/s,
-    rad/s); continuous, x' = v cos(theta), y' = v sin(theta), theta' = omega."""
-
-    class Impl(LeafSystem_[T]):
-        STATE_NAMES = ("x", "y", "theta")
-        INPUT_NAMES = ("v", "omega")
-
-        def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            self._params = RobotParams() if params is None else params
-            self.DeclareVectorInputPort("u", 2)
-            self.DeclareStateOutputPort("x", self.DeclareContinuousState(3))
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params(), converter=converter)
-
-        def params(self):
-            return self._params
-
-        def num_inputs(self):
-            return 2
-
-        def num_states(self):
-            return 3
-
-        def is_discrete(self):
-            return False
-
-        def time_step(self):
-            return float(self._params.time_step)
-
-        def control_lower(self):
-            return np.asarray(self._params.lower, float)
-
-        def control_upper(self):
-            return np.asarray(self._params.upper, float)
-
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            x = context.get_continuous_state_vector().CopyToVector()
-            u = self.get_input_port(0).Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.array([u[0] * cos(x[2]), u[0] * sin(x[2]), u[1]]))
-
-    return Impl
-
-
 def _unicycle_scene(name: str):
     base = scenes.load(name)
     scene = dc.replace(base, weights=dc.replace(base.weights, M_u=[1.0, 0.1]))
-    robot = TestUnicycle_[None](RobotParams(time_step=scene.robot.time_step,
+    robot = Unicycle_[None](RobotParams(time_step=scene.robot.time_step,
                                             lower=(-0.5, -3.0), upper=(1.0, 3.0)))
     return scene, robot
 

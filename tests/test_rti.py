@@ -9,8 +9,6 @@ import pytest
 from mdmp_drake.systems import RobotParams, discrete_step_expressions, make_robot, step
 from pydrake.math import cos, sin
 from pydrake.symbolic import Jacobian
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 import mdmp_drake.rti as mut
 from mdmp_drake import scenes, solve
@@ -18,6 +16,7 @@ from mdmp_drake.loader import load_scene_string
 from mdmp_drake.path import OVERLAP_RESOLUTION
 from mdmp_drake.planning import PlanningOptions, RecedingHorizonProgram, plan
 from mdmp_drake.scene import Disc
+from mdmp_drake.testing import Unicycle_
 
 #: The overlap samples are 1 cm apart along the straight pass: the deepest one misses the
 #: closest approach by at most 5 mm, which changes the depth by s^2 / (2 (r + R)) < 1e-4 m; the
@@ -141,49 +140,6 @@ def test_two_side_by_side_gets_the_enumerated_optimum():
     p = plan(base, options=RTI)
     assert p.reached_goal and _rti_steps(p) == len(p.steps)
     np.testing.assert_allclose(p.sum_y, 2 * (r + 0.3 - 0.32), rtol=0, atol=SUM_Y_ATOL)
-
-
-@TemplateSystem.define("Unicycle_")
-def Unicycle_(T):
-    """A user's robot: state (x, y, theta), input (v, omega), continuous time."""
-
-    class Impl(LeafSystem_[T]):
-        INPUT_NAMES = ("v", "omega")
-
-        def _construct(self, params=None, converter=None):
-            LeafSystem_[T].__init__(self, converter=converter)
-            self._params = params or RobotParams()
-            self.DeclareVectorInputPort("u", 2)
-            self.DeclareStateOutputPort("x", self.DeclareContinuousState(3))
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._params, converter=converter)
-
-        def params(self):
-            return self._params
-
-        def num_inputs(self):
-            return 2
-
-        def is_discrete(self):
-            return False
-
-        def time_step(self):
-            return float(self._params.time_step)
-
-        def control_lower(self):
-            return np.asarray(self._params.lower, float)
-
-        def control_upper(self):
-            return np.asarray(self._params.upper, float)
-
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            x = context.get_continuous_state_vector().CopyToVector()
-            u = self.get_input_port(0).Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.array([u[0] * cos(x[2]), u[0] * sin(x[2]), u[1]]))
-
-    return Impl
 
 
 def test_a_user_leaf_system_is_planned_with_rti():

@@ -518,3 +518,18 @@ def test_a_10_um_square_does_not_jump_through_a_20_um_wall():
     check = mut.verify(scene, [scene.start, scene.goal], {})
     assert [v.kind for v in check.violations] == [mut.ROBOT_COLLISION]
     assert check.violations[0].depth > MICRO_RADIUS
+
+
+#: Classes of benchmarks/verify_attacks.py this test runs (the others take minutes together).
+ATTACK_CLASSES = ("jump", "far vertex", "paths", "displacement", "collinear")
+
+
+def test_the_hostile_pass_finds_no_false_feasible():
+    path = Path(__file__).parents[1] / "benchmarks" / "verify_attacks.py"
+    spec = importlib.util.spec_from_file_location("verify_attacks", path)
+    attacks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(attacks)
+    rows = [attacks.run_attack(*a) for a in attacks.attacks() if a[0] in ATTACK_CLASSES]
+    rows += [attacks.run_python_attack(*a) for a in attacks.python_attacks()]
+    assert sum(bool(r.get("oracle", {}).get("overlapping")) for r in rows) > 0  # it sees them
+    assert [r for r in rows if r["problem"]] == []

@@ -273,6 +273,11 @@ def attacks():
         obstacles=two, **base), through, {"a": [0.0, 0.1]}, expect="oracle")
     add("displacement", "overlapping by 1e-3 after displacement", _scene(
         obstacles=two, **base), through, {"a": [0.0, 0.101]}, expect="infeasible")
+    planar = Obstacle(name="p", mode="planar", pose=[0, 0, 0], geometry=[Box(size=[0.04, 1.2])])
+    for d in ([0.0, 0.0, 2 * math.pi], [0.0, 0.0, math.pi / 2], [0.0, 1.0, 0.0], [0.0, 0.0, 1e300],
+              [0.0, 0.75, 2 * math.pi + 1e-12]):
+        add("displacement", f"planar displacement {d}", _scene(obstacles=[planar], **base),
+            through, {"p": d})
     # Multi-shape obstacles, workspace boundary on shapes.
     multi = Obstacle(name="m", mode="fixed", pose=[0, 0, 0], geometry=[
         Box(size=[0.2, 0.2]), Box(size=[0.2, 0.2], offset=[0.05, 0, 0]),

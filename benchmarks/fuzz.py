@@ -24,7 +24,9 @@ must never verify (counted as "tampered accepted", which must be 0).
 Then ``--degenerate`` cases of degenerate geometry (``benchmarks/fuzz_geometry.py``: vertices next
 to a corner, extreme scales, grazing contacts), each plan checked independently with shapely; a
 "false feasible" there (the verifier accepting a plan shapely finds overlapping beyond the stated
-bound) must be 0.
+bound) must be 0. Then ``--readers`` damaged files for each reader (``benchmarks/fuzz_readers.py``:
+sweep grids, task records, namosim SVGs, result files), each of which must be refused by name or
+read, never raise anything else, and no damaged task record may be trusted.
 
 Exit code: 0 when there was no exception, no rejected "feasible", no accepted tamper and no false
 feasible, 1 otherwise.
@@ -44,6 +46,7 @@ import traceback
 from pathlib import Path
 
 import fuzz_geometry
+import fuzz_readers
 
 from mdmp_drake.fuzz_scenes import random_scenes
 from mdmp_drake.geometry import TRANSLATING, zero_displacement
@@ -297,6 +300,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quiet", action="store_true", help="no line per scene")
     p.add_argument("--degenerate", type=int, default=100,
                    help="degenerate-geometry cases checked with shapely (default: 100)")
+    p.add_argument("--readers", type=int, default=50,
+                   help="damaged files per reader (grid, task record, SVG, result; "
+                        "benchmarks/fuzz_readers.py; default: 50)")
     args = p.parse_args(argv)
     if args.count < 0:
         p.error("--count must be >= 0")
@@ -328,17 +334,22 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(rows)
     degenerate, degenerate_rows = fuzz_geometry.run(args.degenerate, args.seed)
     summary["degenerate"] = degenerate
+    readers, reader_problems = fuzz_readers.run(args.readers, args.seed)
+    summary["readers"] = readers
     summary["wall_s"] = time.perf_counter() - t0
     summary["seed"] = args.seed
     print(table(summary))
     print(fuzz_geometry.table(degenerate))
+    print(fuzz_readers.table(readers))
     write_atomic(args.out, json.dumps({"summary": summary, "scenes": rows,
-                                       "degenerate": degenerate_rows}, indent=1,
+                                       "degenerate": degenerate_rows,
+                                       "reader_problems": reader_problems}, indent=1,
                                       default=float) + "\n")
     print(f"wrote {args.out}")
     clean = (summary["exceptions"] == summary["feasible_but_rejected"] ==
              summary["tamper_exceptions"] == summary["tampered_accepted"] ==
-             degenerate["false_feasible"] == degenerate["exceptions"] == 0)
+             degenerate["false_feasible"] == degenerate["exceptions"] == 0
+             and fuzz_readers.clean(readers))
     return 0 if clean else 1
 
 

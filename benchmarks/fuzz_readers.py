@@ -219,18 +219,15 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--count", type=int, default=200, help="cases per reader")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    args = p.parse_args(argv)
-    rng = random.Random(args.seed)
+def run(count: int, seed: int) -> tuple[dict, dict]:
+    """``count`` damaged files per reader from ``seed``: the summary per reader and the problem
+    rows (an exception, or a damaged record trusted), as ``main`` prints and writes them."""
+    rng = random.Random(seed)
     base = _result_text()
     rows: dict[str, list[dict]] = {"grid": [], "task record": [], "svg": [], "result": []}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        for i in range(args.count):
+        for i in range(count):
             for name, gen in (("grid", fuzz_grid), ("task record", fuzz_record),
                               ("svg", fuzz_svg),
                               ("result", lambda i, r, f: fuzz_result(i, r, f, base))):
@@ -240,14 +237,27 @@ def main(argv: list[str] | None = None) -> int:
                 if row["status"] != "exception" and not row.get("damaged_trusted"):
                     row.pop("case", None)
                 rows[name].append(row)
-    summary = summarize(rows)
-    print(table(summary))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     problems = {k: [r for r in v if r["status"] == "exception" or r.get("damaged_trusted")]
                 for k, v in rows.items()}
+    return summarize(rows), problems
+
+
+def clean(summary: dict) -> bool:
+    """No exception and no damaged record trusted, over every reader."""
+    return sum(s["exceptions"] + s["damaged_trusted"] for s in summary.values()) == 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--count", type=int, default=200, help="cases per reader")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = p.parse_args(argv)
+    summary, problems = run(args.count, args.seed)
+    print(table(summary))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"summary": summary, "problems": problems}, indent=1) + "\n")
-    bad = sum(s["exceptions"] + s["damaged_trusted"] for s in summary.values())
-    return 0 if bad == 0 else 1
+    return 0 if clean(summary) else 1
 
 
 if __name__ == "__main__":

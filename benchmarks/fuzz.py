@@ -65,7 +65,8 @@ def run_one(index: int, fz, seed: int) -> dict:
            "features": fz.features, "status": None, "problem": None, "message": "",
            "solve_s": None}
     try:
-        scene = load_scene_string(fz.text, source=f"fuzz[{index}]")
+        # warn=False: random clutter overlaps at rest by design; the warnings say nothing here.
+        scene = load_scene_string(fz.text, source=f"fuzz[{index}]", warn=False)
     except SceneError as e:
         row["status"] = "refused"
         row["message"] = str(e)

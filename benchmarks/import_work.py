@@ -16,6 +16,7 @@ import warnings
 from pathlib import Path
 
 import mdmp_drake.importers.namosim as namosim
+from mdmp_drake.testing import comb_path
 
 #: A 3 m x 2 m room (cm, y down) with the robot and goal of the tests' map; WALL and CRATE are
 #: replaced by each case's path data.
@@ -30,15 +31,6 @@ MAP = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
-def comb(teeth: int) -> str:
-    """A wall of ``teeth`` teeth 2 cm wide, 2 cm apart, on a spine (cm)."""
-    d = ["M 10,150 H " + str(10 + 4 * teeth) + " V 130"]
-    for k in reversed(range(teeth)):
-        x = 10 + 4 * k
-        d.append(f"H {x + 2} V 100 H {x} V 130")
-    return " ".join(d) + " Z"
-
-
 def squares(n: int) -> str:
     """``n`` squares of 0.5 cm as the subpaths of one path."""
     return " ".join(f"M {x % 280},{100 + 2 * (x // 280)} h 0.5 v 0.5 h -0.5 z" for x in range(n))
@@ -50,7 +42,7 @@ def cases(maps: Path | None) -> list[tuple[str, str | Path]]:
     out: list[tuple[str, str | Path]] = []
     for teeth in (300, 1000):
         out.append((f"comb of {teeth} teeth", MAP.replace("WIDTH", str(20 + 4 * teeth))
-                    .replace("WALL", comb(teeth)).replace("CRATE", box)))
+                    .replace("WALL", comb_path(teeth)).replace("CRATE", box)))
     for n in (1000, 3000):
         out.append((f"{n} subpaths in one movable", MAP.replace("WIDTH", "300")
                     .replace("WALL", wall).replace("CRATE", squares(n))))

@@ -1,9 +1,10 @@
-"""Robot systems for tests and benchmarks that are not among the bundled models.
+"""Inputs for tests and benchmarks that the package itself does not ship.
 
 ``Unicycle_`` is a user's robot as the custom_robot notebook writes one: a differential-drive
 LeafSystem that ``RecedingHorizonProgram(scene, system=...)`` takes in place of the scene's
 model. The tests and benchmarks of the program contract and of the RTI step use it to check that
-a robot the package does not know goes through every phase.
+a robot the package does not know goes through every phase. ``comb_path`` is the SVG path of a
+comb-shaped wall, the case that once made the namosim importer's convex split cubic.
 """
 
 import numpy as np
@@ -60,3 +61,13 @@ def Unicycle_(T):
                 np.array([u[0] * cos(x[2]), u[0] * sin(x[2]), u[1]]))
 
     return Impl
+
+
+def comb_path(teeth: int) -> str:
+    """SVG path data (cm, y down) of a wall of ``teeth`` teeth 2 cm wide and 2 cm apart on a
+    spine, as one path."""
+    d = ["M 10,150 H " + str(10 + 4 * teeth) + " V 130"]
+    for k in reversed(range(teeth)):
+        x = 10 + 4 * k
+        d.append(f"H {x + 2} V 100 H {x} V 130")
+    return " ".join(d) + " Z"

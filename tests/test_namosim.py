@@ -18,6 +18,7 @@ from mdmp_drake import cli, scenes
 from mdmp_drake.loader import load_scene
 from mdmp_drake.pipeline import solve
 from mdmp_drake.scene import Box, Disc, Polygon, SceneError
+from mdmp_drake.testing import comb_path
 from mdmp_drake.verify import verify
 from mdmp_drake.world import shape_vertices
 
@@ -209,15 +210,6 @@ def test_unknown_namosim_name(name):
 TEETH = 300
 
 
-def comb(teeth: int) -> str:
-    """A wall of ``teeth`` teeth 2 cm wide, 2 cm apart, on a spine, as one path (cm)."""
-    d = ["M 10,150 H " + str(10 + 4 * teeth) + " V 130"]
-    for k in reversed(range(teeth)):
-        x = 10 + 4 * k
-        d.append(f"H {x + 2} V 100 H {x} V 130")
-    return " ".join(d) + " Z"
-
-
 def _write(tmp_path, svg: str | bytes, name: str = "map.svg"):
     path = tmp_path / name
     if isinstance(svg, bytes):
@@ -230,7 +222,7 @@ def _write(tmp_path, svg: str | bytes, name: str = "map.svg"):
 def test_comb_wall_is_bounded_work(tmp_path):
     svg = SVG.replace('viewBox="0 0 300 200"', f'viewBox="0 0 {20 + 4 * TEETH} 200"').replace(
         '<path id="wall_l" type="wall" d="M 20,140 H 120 V 190 H 20 V 140 M 70,140 V 140"/>',
-        f'<path id="wall_l" type="wall" d="{comb(TEETH)}"/>').replace(
+        f'<path id="wall_l" type="wall" d="{comb_path(TEETH)}"/>').replace(
         '<path id="wall_ell" type="wall" d="M 160,190 H 280 V 140 H 260 V 170 H 160 Z"/>', "")
     path = _write(tmp_path, svg)
     scene = mut.convert_file(path).scene

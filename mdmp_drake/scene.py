@@ -802,6 +802,21 @@ def _check_weights(scene: Scene, source: str) -> None:
         _length(getattr(w, key), n, f"weights.{key}", source)
 
 
+#: The sections of a Scene and the record type each must hold.
+_SECTIONS = {"robot": Robot, "weights": Weights, "planner": Planner, "refinement": Refinement}
+
+
+def _check_sections(scene: Scene, source: str, keys=tuple(_SECTIONS)) -> None:
+    """Each section of a scene built in Python is its record (a ``Planner``, not None)."""
+    if not isinstance(scene, Scene):
+        raise SceneError(f"expected a Scene, got {type(scene).__name__}", source=source)
+    for key in keys:
+        value = getattr(scene, key)
+        if not isinstance(value, _SECTIONS[key]):
+            raise SceneError(f"must be a {_SECTIONS[key].__name__}, got "
+                             f"{type(value).__name__}", source=source, field=key)
+
+
 def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
     """Check every value of ``scene``; raise SceneError naming the first bad field.
 
@@ -809,6 +824,7 @@ def validate_scene(scene: Scene, *, source: str = "<scene>") -> Scene:
     world (start or goal inside fixed geometry) are made by
     ``mdmp_drake.world.check_scene_geometry``, which ``mdmp_drake.loader.load_scene`` also runs.
     """
+    _check_sections(scene, source)
     if not scene.name:
         raise SceneError("must not be empty", source=source, field="name")
     check_ranges(scene, source=source)
@@ -828,6 +844,7 @@ def validate_geometry(scene: Scene, *, source: str = "<scene>") -> Scene:
     shapes; raise SceneError naming the first bad field. The verifier checks a scene this way
     (the closed loop's planning scenes differ from a valid scene only in what it does not
     read: overlap weights, and modes turned fixed)."""
+    _check_sections(scene, source, ("robot", "planner"))
     _check_obstacle_list(scene, source)
     for key, n in (("start", 3), ("goal", 3), ("workspace", 4)):
         _length(getattr(scene, key), n, key, source)

@@ -309,6 +309,15 @@ _WALL = '<path id="wall_top" type="wall" d="M 0,0 H 300 V 10 H 0 Z"/>'
                                         'width="20" height="20"/>'), "element <rect> 'box'"),
     (lambda s: s.replace(_WALL, _WALL + '<use href="#wall_top" transform="translate(0 150)"/>'),
      "element <use> None"),
+    # A wall without an id, a type namosim does not know, a wall that is never drawn: each was
+    # skipped without a word.
+    (lambda s: s.replace(_WALL, _WALL + '<path type="wall" d="M 130,80 H 170 V 120 H 130 Z"/>'),
+     "a <path> without an id has type 'wall': give it an id"),
+    (lambda s: s.replace('type="movable"', 'type="Movable"', 1),
+     "has type 'Movable'; namosim's path types are wall, movable, shape, orientation"),
+    (lambda s: s.replace(_WALL, _WALL + '<defs><path id="hidden" type="wall" '
+                                        'd="M 130,80 H 170 V 120 H 130 Z"/></defs>'),
+     "<path> 'hidden' of type 'wall' lies inside <defs>"),
 ])
 def test_every_obstacle_is_converted_or_refused(tmp_path, capsys, edit, message):
     path = _write(tmp_path, edit(SVG))

@@ -805,3 +805,22 @@ def test_functions_fit_on_a_screen():
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{rel}:{node.name} ({n} lines)")
     assert long == []
+
+
+@pytest.mark.parametrize("section", ["robot", "weights", "planner", "refinement"])
+def test_a_python_scene_without_a_section_is_refused_naming_it(section):
+    import dataclasses as dc
+
+    from mdmp_drake import scenes, solve, verify
+
+    base = scenes.load("one_obstacle")
+    scene = dc.replace(base, **{section: None})
+    with pytest.raises(mut.SceneError, match=rf"^scene: {section}: must be a "):
+        mut.validate_scene(scene, source="scene")
+    with pytest.raises(mut.SceneError, match=rf": {section}: must be a "):
+        solve(scene)
+    verdict = verify(scene, [base.start, base.goal], {})
+    assert not verdict.feasible
+    if section in ("robot", "planner"):  # the sections Definition 1 reads
+        assert [v.kind for v in verdict.violations] == ["bad_input"]
+        assert f"{section}: must be a " in verdict.violations[0].message

@@ -518,6 +518,32 @@ def _matrix(e: ET.Element, parents: dict, source: str):
     return matrix
 
 
+#: The ``type`` attributes of namosim's paths: walls, movable obstacles, and the shape and
+#: heading of a robot or goal drawn as a group.
+PATH_TYPES = ("wall", "movable", "shape", "orientation")
+
+
+def _check_path_type(e: ET.Element, parents: dict, source: str) -> None:
+    """Refuse a path that namosim's types would not read as meant, rather than let it vanish
+    from the scene: an unknown type (``Movable``, ``mov``), a wall or movable without the id
+    that names it, or one inside ``<defs>`` (never drawn)."""
+    kind, name = e.get("type"), e.get("id")
+    what = f"<path> {name!r}" if name else "a <path> without an id"
+    if kind is not None and kind not in PATH_TYPES:
+        raise _fail(source, f"{what} has type {kind!r}; namosim's path types are "
+                            f"{', '.join(PATH_TYPES)} (lower case)")
+    if kind in ("wall", "movable"):
+        if not name:
+            raise _fail(source, f"{what} has type {kind!r}: give it an id (ids name the "
+                                "obstacles)")
+        p = parents.get(e)
+        while p is not None:
+            if _local(p.tag) == "defs":
+                raise _fail(source, f"{what} of type {kind!r} lies inside <defs>, which is "
+                                    "never drawn: move it out of <defs> or delete it")
+            p = parents.get(p)
+
+
 def _paths(root: ET.Element, source: str) -> dict[str, tuple[ET.Element, object]]:
     """Each path element with an id, and its transform (``_matrix``). A group with an id whose
     paths are typed ``shape`` (and ``orientation``), namosim's newer form of a robot or goal, is
@@ -531,6 +557,8 @@ def _paths(root: ET.Element, source: str) -> dict[str, tuple[ET.Element, object]
             # Only path outlines are read: anything else would vanish from the scene unsaid.
             raise _fail(source, f"element <{tag}> {e.get('id')!r}: only <path> outlines are "
                                 "converted (convert it to a path in the editor first)")
+        if tag == "path":
+            _check_path_type(e, parents, source)
         if tag == "path" and e.get("id"):
             if e.get("id") in out:
                 raise _fail(source, f"two <path> elements have id {e.get('id')!r} (ids name "

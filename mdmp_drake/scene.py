@@ -20,7 +20,7 @@ import types
 import typing
 from collections import OrderedDict
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 import yaml
@@ -300,6 +300,18 @@ _TAGS = {cls.__name__: cls for cls in SHAPE_TYPES}
 class _Tagged:
     tag: str
     value: object
+
+
+def json_form(value: Any) -> Any:
+    """A value read from YAML as plain JSON data: a tagged shape ``!Disc {radius: 0.2}`` is the
+    one-key object ``{"Disc": {"radius": 0.2}}`` (the scene schema's form)."""
+    if isinstance(value, _Tagged):
+        return {value.tag: json_form(value.value)}
+    if isinstance(value, dict):
+        return {k: json_form(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_form(v) for v in value]
+    return value
 
 
 class _SafeLoader(yaml.SafeLoader):

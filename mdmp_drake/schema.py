@@ -42,7 +42,7 @@ from mdmp_drake.scene import (
     Scene,
     Weights,
     _read_raw,
-    _Tagged,
+    json_form,
 )
 from mdmp_drake.systems import MODEL_INPUTS
 
@@ -309,18 +309,7 @@ def scene_json_form(text: str, *, source: str = "<string>") -> Any:
     Raises:
         SceneError: the text is not YAML, or is outside the safe subset the loader reads.
     """
-    raw = _read_raw(text, source)
-
-    def convert(value: Any) -> Any:
-        if isinstance(value, _Tagged):
-            return {value.tag: convert(value.value)}
-        if isinstance(value, dict):
-            return {k: convert(v) for k, v in value.items()}
-        if isinstance(value, list):
-            return [convert(v) for v in value]
-        return value
-
-    return convert(raw)
+    return json_form(_read_raw(text, source))
 
 
 def schema_text(kind: str) -> str:

@@ -21,7 +21,15 @@ from typing import Any
 import yaml
 
 from mdmp_drake.loader import load_scene_string
-from mdmp_drake.scene import _TAGS, Scene, SceneError, _read_raw, _Tagged, parse_scene_string
+from mdmp_drake.scene import (
+    _TAGS,
+    Scene,
+    SceneError,
+    _read_raw,
+    _Tagged,
+    json_form,
+    parse_scene_string,
+)
 
 #: Status of a task that did not produce a Result (it raised, or hit a limit).
 ERROR = "error"
@@ -47,18 +55,6 @@ def field_type(path: str) -> object:
         if typing.get_origin(tp) in (typing.Union, type(int | None)) and len(args) == 1:
             tp = args[0]
     return tp
-
-
-def json_form(value: Any) -> Any:
-    """A value read from YAML as plain JSON data: a tagged shape ``!Disc {radius: 0.2}`` is the
-    one-key object ``{"Disc": {"radius": 0.2}}`` (the scene schema's form)."""
-    if isinstance(value, _Tagged):
-        return {value.tag: json_form(value.value)}
-    if isinstance(value, dict):
-        return {k: json_form(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [json_form(v) for v in value]
-    return value
 
 
 def _yaml_form(value: Any) -> Any:

@@ -481,11 +481,11 @@ def on_joint_path(run: _Run, current: Plan) -> Plan:
     joint = run.result.refinement.joint
     if not (joint and joint.kept):
         return current
+    moved = run.objective == "moved"
     if run.polish:
         run.phase("polish on the joint path")
-    if run.objective == "moved":
-        return fewest_on_path(run, current) if run.polish else current
-    return joint_again(run, polish_on_path(run, current) if run.polish else current)
+        current = fewest_on_path(run, current) if moved else polish_on_path(run, current)
+    return current if moved else joint_again(run, current)
 
 
 def joint_again(run: _Run, current: Plan) -> Plan:

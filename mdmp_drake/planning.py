@@ -180,14 +180,13 @@ NON_DISC_GAP_CAP = 5e-3
 FIXED_INFLUENCE = 0.3
 
 
-def fixed_clearance(scene: Scene, reach: float, scale: float | None = None) -> float:
+def fixed_clearance(scene: Scene, reach: float, scale: float) -> float:
     """Clearance from fixed geometry at the planner's samples (knots and step midpoints, c =
     reach / 2 apart): for a robot that is one centred disc of radius r, the sagitta of that
     chord (``mdmp_drake.geometry.sagitta``), or c / 2 when the chord is longer than the
     diameter (c / 2 >= r: the samples' discs do not overlap); otherwise the gap is capped at
     NON_DISC_GAP_CAP. Both on top of FIXED_MARGIN, the absolute lengths scaled with the
-    robot's ``scale`` (m; None: ``robot_scale(scene)``)."""
-    scale = robot_scale(scene, step=reach) if scale is None else scale
+    robot's ``scale`` (m)."""
     margin = scaled(FIXED_MARGIN, scale)
     r = centred_disc_radius(scene.robot.geometry)
     if r is not None and reach / 4 >= r:

@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mdmp_drake.wording import plural
+from mdmp_drake.wording import counted
 
 #: Seconds between redraws of the status line while a phase runs without reporting.
 REFRESH_S = 0.5
@@ -129,7 +129,7 @@ class SolveProgress:
     def planning_text(self, now: float) -> str:
         """The planning phase's part of the line: steps, distance covered, time left."""
         label = "planning" if self.rounds <= 1 else f"planning (round {self.rounds})"
-        text = (f"{label}: {self.step} {plural(self.step, 'step')}, {self.covered_m:.2f} of "
+        text = (f"{label}: {counted(self.step, 'step')}, {self.covered_m:.2f} of "
                 f"{self.total_m:.2f} m to the goal covered")
         elapsed = now - self._planning_began
         if self.total_m > 0 and self.covered_m >= ESTIMATE_AFTER * self.total_m and elapsed > 0:
@@ -217,8 +217,7 @@ class RepeatedLogs(logging.Filter):
         IPOPT terminated after ..."."""
         out = []
         for (level, message), n in self.counts.items():
-            times = "once" if n == 1 else f"{n} times"
-            out.append(f"{self.logger.name} {level} ({times}): {' '.join(message.split())}")
+            out.append(f"{self.logger.name} {level} ({_times(n)}): {_one_line(message)}")
         return out
 
     @staticmethod
@@ -228,9 +227,8 @@ class RepeatedLogs(logging.Filter):
         the process that reports them (a ``RepeatedLogs`` there adds them to its own)."""
         log = logging.getLogger(logger)
         for (level, message), n in counts.items():
-            times = "once" if n == 1 else f"{n} times"
             log.log(logging.getLevelName(level.upper()),
-                    f"{' '.join(message.split())} ({times} {where})",
+                    f"{_one_line(message)} ({_times(n)} {where})",
                     extra={"said": message, "repeats": n})
 
 
@@ -252,10 +250,14 @@ def logs_said_once(fn):
     return said_once
 
 
-def elapsed_total(phases: list[tuple[str, float]]) -> float:
-    """Sum of the phases' elapsed seconds."""
-    return math.fsum(s for _, s in phases)
+def _times(n: int) -> str:
+    """How often a message came: "once", "3 times"."""
+    return "once" if n == 1 else f"{n} times"
 
 
-__all__ = ["REFRESH_S", "RepeatedLogs", "SolveProgress", "TerminalLine", "elapsed_total",
-           "logs_said_once"]
+def _one_line(message: str) -> str:
+    """A log message on one line, its runs of white space one space."""
+    return " ".join(message.split())
+
+
+__all__ = ["REFRESH_S", "RepeatedLogs", "SolveProgress", "TerminalLine", "logs_said_once"]

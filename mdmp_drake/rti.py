@@ -46,7 +46,7 @@ from pydrake.solvers import (
 from pydrake.symbolic import Jacobian
 
 from mdmp_drake.overlap import RobotPairs, pose_gradient
-from mdmp_drake.scale import REFERENCE_SCALE, scaled
+from mdmp_drake.scale import scaled
 from mdmp_drake.systems import discrete_step_expressions
 from mdmp_drake.world import FIXED, WALL, World
 
@@ -435,7 +435,7 @@ class RtiSolver:
         self._trust = self.options.trust_fraction * np.tile(
             np.where(np.isfinite(span), span, 1.0), L)
         self._goal_weights(rhp.scene.weights)
-        self.converged_step = scaled(CONVERGED_STEP, getattr(rhp, "scale", REFERENCE_SCALE))
+        self.converged_step = scaled(CONVERGED_STEP, rhp.scale)
         self.fixed = None
         if rhp.fixed_constraint is not None:
             scene = rhp.scene

@@ -688,8 +688,9 @@ class _Sample:
 class _PathChecker:
     """Robot clearances along the path, gap certification and the merging of violations."""
 
-    def __init__(self, scene: Scene, world: World, pieces: list[_Piece], resolution: float,
-                 max_violations: int, tolerances: tuple[float, float], max_poses: int):
+    def __init__(self, scene: Scene, world: World, robot: list[_Piece], pieces: list[_Piece],
+                 resolution: float, max_violations: int, tolerances: tuple[float, float],
+                 max_poses: int):
         self.scene = scene
         self.resolution = resolution
         # Query distance: every gap's motion bound is <= resolution (a hair above for rounding).
@@ -699,11 +700,12 @@ class _PathChecker:
         # smallest feature (``scene_tolerances``).
         self.touch, self.min_gap = tolerances
         self.max_poses = max_poses
+        self.limit = f"{max_poses} poses"  # the limit named when the walk stops at one
         self.open_gaps = 0  # gaps left uncertified when the limit stopped the walk
         self.stopped_at: tuple[int, float] | None = None
         self.max_violations = max_violations
         self.world = world
-        self.robot_pieces = [_local_piece(s, (ROBOT, 0)) for s in scene.robot.geometry]
+        self.robot_pieces = robot  # the robot's shapes in its body frame (``Verifier._robot``)
         self.sweeper = _Clearances(scene, self.robot_pieces, pieces, self.reach, self.touch)
         # For each robot shape: the obstacle shapes Drake leaves to FCL, evaluated in the plane.
         self.candidates = []
@@ -786,8 +788,7 @@ class _PathChecker:
             return
         if self.checks >= self.max_poses:
             self.open_gaps += 1
-            if self.stopped_at is None:
-                self.stopped_at = (k, fa)
+            self.stopped_at = self.stopped_at or (k, fa)
             raise _StopWalk
         fm = 0.5 * (fa + fb)
         m = self.sample(traj, k, fm)
@@ -801,7 +802,7 @@ class _PathChecker:
         sweeper = self.sweeper
         if not sweeper.straight(traj, np.array([k]))[0]:
             return False
-        col = {key: j for j, key in enumerate(sweeper.keys)}
+        col = sweeper.col
         if any(key not in col for key in keys):  # an owner it holds no pieces of: bisect
             return False
         cols = np.array([col[key] for key in keys], int)
@@ -870,8 +871,7 @@ def _limit_violation(walk) -> list[Violation]:
     if walk.stopped_at is None:
         return []
     k, f = walk.stopped_at
-    limit = getattr(walk, "limit", f"{walk.max_poses} poses")
-    return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {limit} "
+    return [Violation(3, UNCERTIFIED, f"the path check reached its limit of {walk.limit} "
                       f"(bisection included) with {counted(walk.open_gaps, 'gap')} not "
                       f"certified, "
                       f"the first on segment {k} at fraction {f:.4g}; an uncertified gap is not "
@@ -938,8 +938,9 @@ class _Clearances:
         self.discs = all(rp.disc for rp in robot)
         self.centred = self.discs and all(not np.any(rp.centre) for rp in robot)
         self.robot_tables = [None if rp.disc else Polygons.stack([_edges(rp)]) for rp in robot]
+        self.robot_vertices = sum(_vertex_count(rp) for rp in robot)
         self.keys = [*sorted({p.key for p in pieces}, key=lambda k: k[1]), _WORKSPACE_KEY]
-        col = {k: j for j, k in enumerate(self.keys)}
+        self.col = col = {k: j for j, k in enumerate(self.keys)}  # owner key -> column
         self.groups = []  # (centres, radii, columns, Polygons or None for discs)
         for disc in (True, False):
             group = [p for p in pieces if p.disc == disc]
@@ -964,8 +965,9 @@ class _Clearances:
                     continue
                 cost = _vertex_count(rp) * (1 if polys is None else polys.starts.shape[1])
                 self._spend(len(at) * cost)
-                for s in range(0, len(at), max(1, PAIR_CHUNK // cost)):
-                    at_, of_ = (x[s:s + max(1, PAIR_CHUNK // cost)] for x in (at, of))
+                step = max(1, PAIR_CHUNK // cost)
+                for s in range(0, len(at), step):
+                    at_, of_ = (x[s:s + step] for x in (at, of))
                     if polys is None and table is None:
                         d = gap[at_, of_]
                     elif polys is None:  # robot polygon, obstacle disc: in the robot frame
@@ -977,7 +979,7 @@ class _Clearances:
                     else:
                         d = polygon_polygon(table.moved(rot[at_], shift[at_]), polys.take(of_))
                     np.minimum.at(out, (at_, cols[of_]), np.where(np.isnan(d), -math.inf, d))
-        self._spend(len(poses) * sum(_vertex_count(rp) for rp in self.robot))
+        self._spend(len(poses) * self.robot_vertices)
         out[:, -1] = self._workspace(poses, rot, shift)
         out[np.isnan(out)] = -math.inf
         out[out > self.reach] = math.inf
@@ -1623,8 +1625,8 @@ class Verifier:
                                  self.max_work)
         else:
             world = self._path_world({p.key[1] for p in near}, disp)
-            checker = _PathChecker(self.scene, world, near, self.resolution, max_violations,
-                                   self.tolerances, self.max_poses)
+            checker = _PathChecker(self.scene, world, self._robot, near, self.resolution,
+                                   max_violations, self.tolerances, self.max_poses)
         checker.walk(traj, motions, counts.astype(int), ~near_seg)
         return checker.violations(), checker
 

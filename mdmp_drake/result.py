@@ -13,6 +13,8 @@ import typing
 from pathlib import Path
 from typing import Any, Literal
 
+from mdmp_drake import reading
+
 #: Status of a Result: "feasible" only when the independent verifier accepts the plan,
 #: "infeasible" when the planner finished but no verified plan came out, "failed" when the
 #: planning phase did not reach the goal.
@@ -336,7 +338,7 @@ class Result:
 #: Largest result file read, in bytes (a 10,000-state path with 1,000 obstacles is ~10 MB).
 MAX_RESULT_BYTES = 64_000_000
 #: Deepest nesting of JSON arrays and objects accepted in a result file (it needs 4).
-MAX_JSON_DEPTH = 64
+MAX_JSON_DEPTH = reading.MAX_JSON_DEPTH
 #: Displacement entries per obstacle mode (none at all is an untouched obstacle).
 DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "planar": (0, 3), "fixed": (0,)}
 
@@ -344,8 +346,6 @@ DISPLACEMENT_SIZES = {"translate": (0, 2), "rotate": (0, 1), "planar": (0, 3), "
 def read_json(path: str | Path, *, max_bytes: int) -> Any:
     """Parse a JSON file, refusing what is not a regular file (a FIFO, /dev/zero), larger than
     ``max_bytes``, or nested deeper than MAX_JSON_DEPTH (``mdmp_drake.reading``)."""
-    from mdmp_drake import reading
-
     try:
         return reading.read_json(path, max_bytes=max_bytes, max_depth=MAX_JSON_DEPTH)
     except reading.ReadError as e:
@@ -353,9 +353,7 @@ def read_json(path: str | Path, *, max_bytes: int) -> Any:
 
 
 def _check_depth(data: Any) -> None:
-    from mdmp_drake.reading import check_json_depth
-
-    check_json_depth(data, max_depth=MAX_JSON_DEPTH)
+    reading.check_json_depth(data, max_depth=MAX_JSON_DEPTH)
 
 
 def _check_obstacle_records(obstacles: list[ObstacleResult]) -> None:

@@ -24,6 +24,7 @@ scene, and each value and case applied to each scene by the scene loader.
 """
 
 import dataclasses as dc
+import functools
 import hashlib
 import io
 import itertools
@@ -43,12 +44,12 @@ from mdmp_drake import reading
 from mdmp_drake.result import FEASIBLE, STATUSES, write_atomic
 from mdmp_drake.scene import (
     FIELD_RANGES,
-    MAX_SCENE_BYTES,
     Refinement,
     SceneError,
     _read_raw,
     _SafeLoader,
     parse_scene_string,
+    read_scene_text,
 )
 from mdmp_drake.sweep_task import ERROR, base_row, field_type, json_form, overridden_text
 
@@ -116,7 +117,7 @@ class Task:
     # Per-task limits.
     limits: Limits = dc.field(default_factory=Limits)
 
-    @property
+    @functools.cached_property
     def id(self) -> str:
         """Identity of the task: a hash of the scene text, the overrides and the seed."""
         key = json.dumps([self.scene, self.scene_text, self.overrides, self.seed],
@@ -149,10 +150,7 @@ def scene_text(spec: str, *, base: Path | None = None) -> tuple[str, str]:
         if base is not None and not path.is_absolute():
             path = base / path
         label = path.stem
-    try:
-        return label, reading.read_text(path, max_bytes=MAX_SCENE_BYTES)
-    except reading.ReadError as e:
-        raise SceneError(e.reason, source=str(path)) from None
+    return label, read_scene_text(path)
 
 
 def _check_seeds(seeds: object, source: str) -> list[int]:
@@ -479,6 +477,16 @@ def _task_mismatch(data: dict[str, Any], task: Task) -> str | None:
     return f"{extra[0]} is no parameter of the task" if extra else None
 
 
+def check_tasks_folder(out_dir: str | Path) -> Path:
+    """``out_dir/tasks``, where the sweep records its tasks; SweepError when it exists and is
+    not a folder (checked before any solve)."""
+    folder = Path(out_dir) / TASKS_DIR
+    if folder.exists() and not folder.is_dir():
+        raise SweepError(f"{folder}: exists and is not a folder (the sweep records its tasks "
+                         "there)")
+    return folder
+
+
 def read_records(out_dir: str | Path, tasks: Iterable[Task] | None = None,
                  ) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """The trusted records of the tasks already finished in ``out_dir``, by task id, and one
@@ -493,10 +501,7 @@ def read_records(out_dir: str | Path, tasks: Iterable[Task] | None = None,
     Raises:
         SweepError: ``out_dir/tasks`` exists and is not a folder.
     """
-    folder = Path(out_dir) / TASKS_DIR
-    if folder.exists() and not folder.is_dir():
-        raise SweepError(f"{folder}: exists and is not a folder (the sweep records its tasks "
-                         "there)")
+    folder = check_tasks_folder(out_dir)
     if not folder.is_dir():
         return {}, []
     by_id = None if tasks is None else {t.id: t for t in tasks}

@@ -95,7 +95,7 @@ def cmd_sweep(args) -> int:
 
     try:
         tasks = sweep.load_grid(args.grid)
-        sweep.read_records(Path(args.out))  # a tasks "folder" that is a file: before any solve
+        sweep.check_tasks_folder(args.out)  # a tasks "folder" that is a file: before any solve
     except sweep.SweepError as e:
         return _bad_input(str(e))
     try:

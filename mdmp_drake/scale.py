@@ -15,11 +15,9 @@ bundled scenes do: their scales are 0.11-0.44 m); a smaller one gets every toler
 proportion. The step counts as well as the size because a small robot that moves far per step
 (the 2 cm disc of ``rotation_discs``, 0.11 m a step) plans on the scale of its motion.
 
-This module imports only the scene, so the verifier may use it too.
-
-The arithmetic lives in ``mdmp_drake.scene`` (which this module re-exports), so that the
-default goal tolerance of a scene file (``scene.default_goal_tolerance``) follows the same rule
-while the imports keep pointing one way (scale -> scene).
+The arithmetic lives in ``mdmp_drake.scene``, and this module only re-exports it under the
+name of the concept: the scene's default goal tolerance (``scene.default_goal_tolerance``)
+follows the same rule, and the imports keep pointing one way (scale -> scene).
 """
 
 from mdmp_drake.scene import (
